@@ -1,0 +1,282 @@
+r"""Features of an outline: inflections, vertices, concavity and the largest finger.
+
+* Inflections: arc lengths where :math:`\kappa` changes sign.
+* Vertices: local extrema of :math:`\kappa` (where :math:`\kappa'` changes sign;
+  on a cubic spline :math:`\kappa'` may jump at a knot, which then is the vertex).
+* :func:`min_concave_radius`: :math:`1 / \max(-\kappa)` over the concave parts.
+* :func:`max_finger_radius`: the largest disk radius r such that a disk touching
+  the outline from outside at any point touches it nowhere else.
+
+All are located to :data:`ROOT_XTOL` of the perimeter by a bracketing root finder
+(:func:`scipy.optimize.elementwise.find_root`) on the exact curve evaluator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tactloc.geometry.profile import Profile
+
+__all__ = [
+    "ROOT_XTOL",
+    "ZERO_CURVATURE",
+    "Features",
+    "features",
+    "inflections",
+    "max_finger_radius",
+    "min_concave_radius",
+    "self_intersection",
+    "sign_change_roots",
+    "vertices",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Roots (inflections, vertices) are located to this fraction of the perimeter.
+ROOT_XTOL = 1e-12
+#: |kappa| below this times 2 pi / P counts as zero: a straight edge has no
+#: inflections inside it, and rounding on a circle makes no vertices.
+ZERO_CURVATURE = 1e-9
+#: Samples per axis of the brute-force pair scan for :func:`max_finger_radius`.
+FINGER_SCAN_SAMPLES = 1536
+#: Polyline samples used by the self-intersection test.
+SIMPLE_TEST_SAMPLES = 2048
+
+
+def sign_change_roots(
+    profile: Profile,
+    grid_values: FloatArray,
+    func: Callable[[FloatArray], FloatArray],
+    zero: float,
+) -> FloatArray:
+    """Roots of ``func`` where its samples on the uniform grid change sign.
+
+    Parameters
+    ----------
+    profile : Profile
+    grid_values : ndarray, shape (N,)
+        ``func`` sampled at ``profile.s``.
+    func : callable
+        Exact evaluator of the function at arc lengths (vectorized).
+    zero : float
+        Magnitudes below this count as zero (no sign): a sign change is only
+        counted between two samples that are clearly of opposite sign, and runs of
+        "zero" samples between them are bridged.
+
+    Returns
+    -------
+    ndarray
+        Sorted arc lengths in [0, P).
+    """
+    sign = np.where(grid_values > zero, 1, np.where(grid_values < -zero, -1, 0))
+    nz = np.flatnonzero(sign)
+    if nz.size < 2:
+        return np.empty(0)
+    # consecutive non-zero samples (cyclically) with opposite signs bracket a root
+    nxt = np.roll(nz, -1)
+    change = sign[nz] != sign[nxt]
+    lo_idx = nz[change]
+    hi_idx = nxt[change]
+    h = profile.h
+    lo = lo_idx * h
+    hi = hi_idx * h
+    hi = np.where(hi_idx <= lo_idx, hi + profile.perimeter, hi)
+    from scipy.optimize import elementwise
+
+    xtol = ROOT_XTOL * profile.perimeter
+    res = elementwise.find_root(
+        func, (lo, hi), tolerances={"xatol": xtol, "xrtol": 0.0, "fatol": 0.0, "frtol": 0.0}
+    )
+    roots = profile.wrap(np.asarray(res.x))
+    return np.sort(roots)
+
+
+def _curvature_scale(profile: Profile) -> float:
+    return 2.0 * math.pi / profile.perimeter
+
+
+def inflections(profile: Profile) -> FloatArray:
+    """Arc lengths of the inflections (sign changes of kappa), sorted, in [0, P)."""
+    zero = ZERO_CURVATURE * _curvature_scale(profile)
+    return sign_change_roots(profile, np.asarray(profile.kappa), profile.curvature, zero)
+
+
+def vertices(profile: Profile) -> FloatArray:
+    """Arc lengths of the vertices (local extrema of kappa), sorted, in [0, P)."""
+    zero = ZERO_CURVATURE * _curvature_scale(profile) / profile.perimeter
+    return sign_change_roots(
+        profile, np.asarray(profile.dkappa), lambda s: profile.evaluate(s).dkappa, zero
+    )
+
+
+def min_concave_radius(profile: Profile, vertex_s: FloatArray | None = None) -> float | None:
+    """Smallest radius of curvature over the concave parts, metres; None when convex.
+
+    The minimum of kappa is at a vertex (or a grid sample when kappa has no
+    interior extremum), so it is taken over the vertices and the grid.
+    """
+    zero = ZERO_CURVATURE * _curvature_scale(profile)
+    vs = vertices(profile) if vertex_s is None else vertex_s
+    kmin = float(np.min(profile.kappa))
+    if vs.size:
+        kmin = min(kmin, float(np.min(profile.curvature(vs))))
+    if kmin >= -zero:
+        return None
+    return -1.0 / kmin
+
+
+def _disk_limit(p: FloatArray, n_out: FloatArray, q: FloatArray) -> FloatArray:
+    """Largest r with |q - (p + r n)| >= r: |q - p|^2 / (2 (q - p).n), inf when (q - p).n <= 0."""
+    d = q - p
+    num = np.sum(d * d, axis=-1)
+    den = 2.0 * np.sum(d * n_out, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 0, num / den, np.inf)
+
+
+def max_finger_radius(profile: Profile) -> float | None:
+    r"""The largest disk radius that touches the outline at one point only, from any point.
+
+    For a disk touching at :math:`\alpha(s)` from outside (centre
+    :math:`\alpha(s) + r\,n_{out}(s)`) to stay clear of a point q it needs
+    :math:`r \le |q - \alpha(s)|^2 / (2 (q - \alpha(s)) \cdot n_{out}(s))`
+    whenever the denominator is positive. The answer is the minimum of that
+    bound over all pairs (s, q); as q approaches s it tends to the local limit
+    :math:`1/(-\kappa(s))` on concave parts. Computed by a brute-force scan of
+    sample pairs, refined by a local minimization on the exact curve.
+
+    Returns
+    -------
+    float or None
+        Metres; None when the outline is convex (no limit).
+    """
+    local = min_concave_radius(profile)
+    if local is None:
+        return None
+    m = min(FINGER_SCAN_SAMPLES, profile.resolution)
+    idx = np.linspace(0, profile.resolution, m, endpoint=False).astype(int)
+    pts = np.asarray(profile.points)[idx]
+    psi = np.asarray(profile.psi)[idx]
+    nout = np.column_stack([np.sin(psi), -np.cos(psi)])
+    best = math.inf
+    best_pair = (0.0, 0.0)
+    chunk = 256
+    for start in range(0, m, chunk):  # chunks of rows bound memory; not a loop over samples
+        rows = slice(start, min(start + chunk, m))
+        lim = _disk_limit(pts[rows, None, :], nout[rows, None, :], pts[None, :, :])
+        # exclude the point itself and its immediate neighbours (the local limit
+        # is handled exactly through the curvature)
+        ii = np.arange(rows.start, rows.stop)[:, None]
+        jj = np.arange(m)[None, :]
+        gap = np.abs(ii - jj)
+        gap = np.minimum(gap, m - gap)
+        lim = np.where(gap <= 2, np.inf, lim)
+        k = int(np.argmin(lim))
+        if lim.flat[k] < best:
+            best = float(lim.flat[k])
+            r, c = divmod(k, m)
+            best_pair = (float(profile.s[idx[rows.start + r]]), float(profile.s[idx[c]]))
+    if not math.isfinite(best) or best >= local:
+        return local
+    from scipy.optimize import minimize
+
+    def objective(x: FloatArray) -> float:
+        ev = profile.evaluate(x)
+        val = _disk_limit(ev.point[0], ev.normal_out[0], ev.point[1])
+        return float(val) if np.isfinite(val) else 1e300
+
+    res = minimize(
+        objective,
+        np.array(best_pair),
+        method="Nelder-Mead",
+        options={"xatol": 1e-12 * profile.perimeter, "fatol": 1e-15 * best, "maxiter": 4000},
+    )
+    refined = min(best, float(res.fun))
+    return min(local, refined)
+
+
+def self_intersection(profile: Profile) -> tuple[float, float] | None:
+    """A pair of arc lengths where the outline crosses itself, or None when simple.
+
+    Tests every pair of non-adjacent chords of a polyline of
+    :data:`SIMPLE_TEST_SAMPLES` points (vectorized in blocks).
+    """
+    m = min(SIMPLE_TEST_SAMPLES, profile.resolution)
+    idx = np.linspace(0, profile.resolution, m, endpoint=False).astype(int)
+    p = np.asarray(profile.points)[idx]
+    q = np.roll(p, -1, axis=0)
+    chunk = 256
+
+    def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
+        return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
+            c[..., 0] - a[..., 0]
+        )
+
+    for start in range(0, m, chunk):  # blocks of rows bound memory
+        rows = slice(start, min(start + chunk, m))
+        a, b = p[rows, None, :], q[rows, None, :]
+        c, d = p[None, :, :], q[None, :, :]
+        d1 = orient(a, b, c)
+        d2 = orient(a, b, d)
+        d3 = orient(c, d, a)
+        d4 = orient(c, d, b)
+        cross = (d1 * d2 < 0) & (d3 * d4 < 0)
+        ii = np.arange(rows.start, rows.stop)[:, None]
+        jj = np.arange(m)[None, :]
+        gap = np.abs(ii - jj)
+        gap = np.minimum(gap, m - gap)
+        cross &= gap > 1
+        hits = np.argwhere(cross)
+        if hits.size:
+            i, j = hits[0]
+            return float(profile.s[idx[rows.start + i]]), float(profile.s[idx[j]])
+    return None
+
+
+@dataclass(frozen=True)
+class Features:
+    """The features of one outline (see the module docstring).
+
+    Attributes
+    ----------
+    perimeter : float
+        Metres.
+    curvature_min, curvature_max : float
+        1/m.
+    inflections, vertices : ndarray
+        Sorted arc lengths in [0, P), metres.
+    min_concave_radius : float or None
+        Metres; None for a convex outline.
+    max_finger_radius : float or None
+        Metres; None for a convex outline (no limit).
+    """
+
+    perimeter: float
+    curvature_min: float
+    curvature_max: float
+    inflections: FloatArray
+    vertices: FloatArray
+    min_concave_radius: float | None
+    max_finger_radius: float | None
+
+
+def features(profile: Profile) -> Features:
+    """All the features of ``profile``'s outline."""
+    vs = vertices(profile)
+    kv = profile.curvature(vs) if vs.size else np.empty(0)
+    kmin = float(min(np.min(profile.kappa), np.min(kv) if kv.size else math.inf))
+    kmax = float(max(np.max(profile.kappa), np.max(kv) if kv.size else -math.inf))
+    return Features(
+        perimeter=profile.perimeter,
+        curvature_min=kmin,
+        curvature_max=kmax,
+        inflections=inflections(profile),
+        vertices=vs,
+        min_concave_radius=min_concave_radius(profile, vs),
+        max_finger_radius=max_finger_radius(profile),
+    )

@@ -1,0 +1,1 @@
+"""The I/O layer: YAML shapes, MCAP logs and JSON/MCAP results to and from core types."""

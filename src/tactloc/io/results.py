@@ -1,0 +1,80 @@
+"""Result documents (JSON) and safe output files.
+
+Every JSON result carries ``kind`` and ``tactloc_version``; the formats are
+documented in ``docs/results.md``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from tactloc import __version__
+from tactloc.errors import TactlocError
+
+__all__ = ["atomic_output", "dumps", "jsonable"]
+
+
+def jsonable(value: Any) -> Any:
+    """Convert numpy scalars/arrays, tuples and non-finite floats to plain JSON values.
+
+    Non-finite floats become ``null``.
+    """
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover - numpy is a hard dependency
+        np = None  # type: ignore[assignment]
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if np is not None and isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if np is not None and isinstance(value, np.generic):
+        return jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def dumps(doc: dict[str, Any], indent: int | None = None) -> str:
+    """Serialize a result document (with ``tactloc_version`` filled in when absent)."""
+    out = {"kind": doc["kind"], "tactloc_version": __version__}
+    out.update(doc)
+    return json.dumps(jsonable(out), indent=indent, allow_nan=False)
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path | None, binary: bool = False) -> Iterator[IO[Any]]:
+    """Open an output that appears only when the block succeeds.
+
+    ``path`` None or ``-`` yields stdout. Otherwise a temporary file is created
+    in the target directory and renamed over ``path`` on success; on any error
+    it is removed and an existing file at ``path`` is left untouched.
+    """
+    if path is None or str(path) == "-":
+        yield sys.stdout.buffer if binary else sys.stdout
+        return
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise TactlocError(f"{target}: cannot write: directory {parent} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
+    except OSError as exc:
+        raise TactlocError(f"{target}: cannot write: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as fh:
+            yield fh
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

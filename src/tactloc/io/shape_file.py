@@ -1,0 +1,376 @@
+"""Shape files (format 1): YAML -> :class:`~tactloc.geometry.curves.Curve`.
+
+See ``docs/shape-format.md``. Every refusal is a :class:`~tactloc.errors.ShapeError`
+whose message names the file, the field and the value, and says what is valid.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tactloc.errors import ShapeError
+from tactloc.geometry.curves import (
+    Curve,
+    bspline_curve,
+    ellipse_curve,
+    limacon_curve,
+    polar_curve,
+    spline_curve,
+)
+
+__all__ = [
+    "MAX_SHAPE_FILE_BYTES",
+    "SHAPE_FORMAT",
+    "Shape",
+    "load_shape",
+    "parse_shape",
+    "safe_yaml_load",
+]
+
+#: The only shape format so far.
+SHAPE_FORMAT = 1
+#: Largest shape file read: an outline needs kilobytes; this bounds memory.
+MAX_SHAPE_FILE_BYTES = 4 * 1024 * 1024
+#: Deepest YAML nesting accepted (a shape needs 4 levels).
+MAX_YAML_DEPTH = 32
+#: Most control/interpolation points accepted.
+MAX_POINTS = 100_000
+#: Relative size (to the outline's extent) below which two points are "the same".
+POINT_TOLERANCE = 1e-9
+
+_TOP_FIELDS = {"format", "name", "description", "curve"}
+_CURVE_FIELDS = {
+    "spline": ({"points"}, {"parameterization", "scale"}),
+    "bspline": ({"control_points"}, {"degree", "weights", "knots", "scale"}),
+    "ellipse": ({"a", "b"}, {"center", "rotation", "scale"}),
+    "limacon": ({"a", "b"}, {"scale"}),
+    "polar": ({"r"}, {"scale"}),
+}
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A loaded shape: its name, description, source and curve.
+
+    Attributes
+    ----------
+    name : str
+    description : str or None
+    curve : Curve
+    source : str
+        Where it came from (a path, or ``<string>``).
+    """
+
+    name: str
+    description: str | None
+    curve: Curve
+    source: str
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the canonical curve definition."""
+        return self.curve.sha256()
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses aliases (billion-laughs bombs) and deep nesting."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()  # type: ignore[no-untyped-call]
+            line = event.start_mark.line + 1
+            raise yaml.YAMLError(f"line {line}: YAML aliases (*name) are not accepted")
+        depth = getattr(self, "_depth", 0) + 1
+        if depth > MAX_YAML_DEPTH:
+            event = self.peek_event()  # type: ignore[no-untyped-call]
+            raise yaml.YAMLError(
+                f"line {event.start_mark.line + 1}: nested deeper than {MAX_YAML_DEPTH} levels"
+            )
+        self._depth = depth
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth = depth - 1
+
+
+def safe_yaml_load(text: str, source: str, error: type[Exception] = ShapeError) -> Any:
+    """Parse YAML text safely, turning every YAML problem into ``error`` naming ``source``."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
+        raise error(f"{source}: invalid YAML at {where}: {exc.problem}") from None
+    except yaml.YAMLError as exc:
+        raise error(f"{source}: invalid YAML: {exc}") from None
+
+
+def load_shape(path: str | Path) -> Shape:
+    """Read and validate a shape file.
+
+    Raises
+    ------
+    ShapeError
+        When the file cannot be read or is not a valid format-1 shape.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > MAX_SHAPE_FILE_BYTES:
+            raise ShapeError(
+                f"{p}: the file is {size} bytes; a shape file must be at most "
+                f"{MAX_SHAPE_FILE_BYTES} bytes"
+            )
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ShapeError(f"{p}: no such shape file") from None
+    except IsADirectoryError:
+        raise ShapeError(f"{p}: is a directory, not a shape file") from None
+    except UnicodeDecodeError:
+        raise ShapeError(f"{p}: not a text (UTF-8) file") from None
+    except OSError as exc:
+        raise ShapeError(f"{p}: cannot read: {exc.strerror}") from None
+    return parse_shape(text, str(p))
+
+
+def parse_shape(text: str, source: str = "<string>") -> Shape:
+    """Validate a shape document given as YAML text (see :func:`load_shape`)."""
+    doc = safe_yaml_load(text, source)
+    if not isinstance(doc, dict):
+        raise ShapeError(f"{source}: a shape file must be a YAML mapping with a `curve` field")
+    ctx = _Context(source)
+    ctx.unknown(doc, _TOP_FIELDS, "")
+    fmt = doc.get("format", SHAPE_FORMAT)
+    if fmt != SHAPE_FORMAT or isinstance(fmt, bool):
+        raise ctx.error("format", fmt, f"must be {SHAPE_FORMAT} (the only shape format)")
+    name = doc.get("name", Path(source).stem if source != "<string>" else "shape")
+    if not isinstance(name, str) or not name:
+        raise ctx.error("name", name, "must be a non-empty string")
+    desc = doc.get("description")
+    if desc is not None and not isinstance(desc, str):
+        raise ctx.error("description", desc, "must be a string")
+    if "curve" not in doc:
+        raise ShapeError(f"{source}: missing field `curve`")
+    curve = _curve(ctx, doc["curve"])
+    from tactloc.geometry.profile import Profile
+
+    _check_outline(ctx, curve, Profile)
+    return Shape(name=name, description=desc, curve=curve, source=source)
+
+
+class _Context:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def error(self, field: str, value: Any, what: str) -> ShapeError:
+        shown = repr(value)
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        return ShapeError(f"{self.source}: field `{field}` = {shown}: {what}")
+
+    def unknown(self, mapping: dict[str, Any], allowed: set[str], prefix: str) -> None:
+        extra = sorted(str(k) for k in mapping if k not in allowed)
+        if extra:
+            raise ShapeError(
+                f"{self.source}: unknown field `{prefix}{extra[0]}`; "
+                f"allowed here: {', '.join(sorted(allowed))}"
+            )
+
+    def number(self, field: str, value: Any, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(field, value, "must be a number")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.error(field, value, "must be a finite number")
+        if positive and x <= 0:
+            raise self.error(field, value, "must be greater than 0")
+        return x
+
+    def points(self, field: str, value: Any) -> list[list[float]]:
+        if not isinstance(value, list) or not value:
+            raise self.error(field, value, "must be a list of [x, y] pairs")
+        if len(value) > MAX_POINTS:
+            raise self.error(field, f"<{len(value)} points>", f"at most {MAX_POINTS} points")
+        out = []
+        for i, p in enumerate(value):
+            if not isinstance(p, list) or len(p) != 2:
+                raise self.error(f"{field}[{i}]", p, "must be a pair [x, y]")
+            out.append([self.number(f"{field}[{i}]", c) for c in p])
+        return out
+
+
+def _curve(ctx: _Context, spec: Any) -> Curve:
+    if not isinstance(spec, dict):
+        raise ctx.error("curve", spec, "must be a mapping with a `type` field")
+    kind = spec.get("type")
+    if kind not in _CURVE_FIELDS:
+        raise ctx.error(
+            "curve.type", kind, f"unknown curve type; valid types: {', '.join(_CURVE_FIELDS)}"
+        )
+    required, optional = _CURVE_FIELDS[kind]
+    ctx.unknown(spec, required | optional | {"type"}, "curve.")
+    for f in sorted(required):
+        if f not in spec:
+            raise ShapeError(f"{ctx.source}: missing field `curve.{f}` (required by type {kind})")
+    scale = ctx.number("curve.scale", spec.get("scale", 1.0), positive=True)
+    return _BUILDERS[kind](ctx, spec, scale)
+
+
+def _distinct_points(ctx: _Context, field: str, pts: list[list[float]], minimum: int) -> None:
+    import numpy as np
+
+    arr = np.asarray(pts)
+    extent = float(np.ptp(arr, axis=0).max()) if len(arr) else 0.0
+    tol = POINT_TOLERANCE * max(extent, 1e-300)
+    gaps = np.linalg.norm(np.diff(np.vstack([arr, arr[:1]]), axis=0), axis=1)
+    if len(arr) >= 2:
+        for i in range(len(arr) - 1):  # a short list of user points, not a grid
+            if gaps[i] <= tol:
+                raise ctx.error(
+                    f"{field}[{i + 1}]",
+                    pts[i + 1],
+                    f"repeats the point before it ({field}[{i}]); consecutive points must differ",
+                )
+    distinct = len({(round(x / tol), round(y / tol)) for x, y in pts}) if tol > 0 else 1
+    if distinct < minimum:
+        raise ctx.error(field, pts, f"needs at least {minimum} distinct points, not {distinct}")
+
+
+def _build_spline(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    pts = ctx.points("curve.points", spec["points"])
+    if len(pts) >= 2 and pts[-1] == pts[0]:
+        pts = pts[:-1]  # the outline closes by itself; a repeated first point is dropped
+    _distinct_points(ctx, "curve.points", pts, 4)
+    par = spec.get("parameterization", "chord")
+    if par not in ("chord", "centripetal", "uniform"):
+        raise ctx.error("curve.parameterization", par, "must be one of chord, centripetal, uniform")
+    scaled = [[scale * x, scale * y] for x, y in pts]
+    return spline_curve(scaled, par)
+
+
+def _build_bspline(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    import numpy as np
+
+    pts = ctx.points("curve.control_points", spec["control_points"])
+    deg = spec.get("degree", 3)
+    if isinstance(deg, bool) or not isinstance(deg, int) or not 2 <= deg <= 5:
+        raise ctx.error("curve.degree", deg, "must be an integer from 2 to 5")
+    _distinct_points(ctx, "curve.control_points", pts, max(4, deg + 1))
+    n = len(pts)
+    weights = spec.get("weights")
+    if weights is not None:
+        if not isinstance(weights, list) or len(weights) != n:
+            raise ctx.error(
+                "curve.weights", weights, f"must be a list of {n} numbers (one per control point)"
+            )
+        weights = [
+            ctx.number(f"curve.weights[{i}]", w, positive=True) for i, w in enumerate(weights)
+        ]
+    knots = spec.get("knots")
+    if knots is not None:
+        if not isinstance(knots, list) or len(knots) != n + 1:
+            raise ctx.error(
+                "curve.knots",
+                knots,
+                f"must be a list of {n + 1} increasing numbers (one period: control points + 1)",
+            )
+        values = [ctx.number(f"curve.knots[{i}]", k) for i, k in enumerate(knots)]
+        if np.any(np.diff(values) <= 0):
+            raise ctx.error("curve.knots", knots, "must be strictly increasing")
+        knots = values
+    scaled = [[scale * x, scale * y] for x, y in pts]
+    return bspline_curve(scaled, deg, weights, knots)
+
+
+def _build_ellipse(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    a = ctx.number("curve.a", spec["a"], positive=True)
+    b = ctx.number("curve.b", spec["b"], positive=True)
+    center = spec.get("center", [0.0, 0.0])
+    if not isinstance(center, list) or len(center) != 2:
+        raise ctx.error("curve.center", center, "must be a pair [x, y]")
+    cx, cy = (ctx.number("curve.center", c) for c in center)
+    rot = ctx.number("curve.rotation", spec.get("rotation", 0.0))
+    return ellipse_curve(scale * a, scale * b, (scale * cx, scale * cy), rot)
+
+
+def _build_limacon(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    a = ctx.number("curve.a", spec["a"], positive=True)
+    b = ctx.number("curve.b", spec["b"], positive=True)
+    if b <= a:
+        raise ctx.error(
+            "curve.b", spec["b"], f"must be greater than `a` = {a!r} (else the limacon has a loop)"
+        )
+    return limacon_curve(scale * a, scale * b)
+
+
+def _build_polar(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    text = spec["r"]
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        text = repr(float(text))
+    if not isinstance(text, str):
+        raise ctx.error("curve.r", text, "must be an expression in phi (a string)")
+    try:
+        curve = polar_curve(text, scale)
+    except ShapeError as exc:
+        raise ShapeError(f"{ctx.source}: field `curve.r`: {exc}") from None
+    import numpy as np
+
+    phi = np.linspace(0.0, 2.0 * math.pi, 4096, endpoint=False)
+    r = curve.radius(phi)[0]
+    bad = ~np.isfinite(r) | (r <= 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ctx.error(
+            "curve.r",
+            text,
+            f"r(phi) must be finite and positive for every phi, but r({phi[i]:.4g}) = {r[i]:.4g}",
+        )
+    return curve
+
+
+_BUILDERS: dict[str, Callable[[_Context, dict[str, Any], float], Curve]] = {
+    "spline": _build_spline,
+    "bspline": _build_bspline,
+    "ellipse": _build_ellipse,
+    "limacon": _build_limacon,
+    "polar": _build_polar,
+}
+
+
+def _check_outline(ctx: _Context, curve: Curve, profile_cls: Any) -> None:
+    """Refuse curves that are clockwise, self-intersecting or not regular."""
+    import numpy as np
+
+    from tactloc.geometry.features import self_intersection
+
+    try:
+        prof = profile_cls(curve, 4096)
+    except ShapeError as exc:
+        raise ShapeError(f"{ctx.source}: field `curve`: {exc}") from None
+    pts = np.asarray(prof.points)
+    area = 0.5 * float(
+        np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+    )
+    field = {"spline": "curve.points", "bspline": "curve.control_points"}.get(curve.kind, "curve")
+    crossing = self_intersection(prof)
+    turning = prof.total_turning
+    if crossing is not None or abs(abs(turning) - 2 * math.pi) > 1e-6:
+        where = (
+            f" near arc lengths {crossing[0]:.6g} m and {crossing[1]:.6g} m"
+            if crossing is not None
+            else f" (its tangent turns by {turning:.4g} rad, not 2 pi)"
+        )
+        raise ShapeError(
+            f"{ctx.source}: field `{field}`: the outline intersects itself{where}; "
+            "a shape must be a simple closed curve"
+        )
+    if area < 0 or turning < 0:
+        raise ShapeError(
+            f"{ctx.source}: field `{field}`: points run clockwise; list them counterclockwise"
+        )

@@ -107,5 +107,145 @@ def shape_check(files: tuple[str, ...], as_json: bool, resolution: int | None) -
         sys.exit(EXIT_BAD_INPUT)
 
 
+def _notes(notes: list[str] | tuple[str, ...]) -> None:
+    for note in notes:
+        click.echo(f"Warning: {note}", err=True)
+
+
+def _floats(text: str | None, option: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise click.BadParameter(
+            f"{text!r} is not a comma-separated list of numbers", param_hint=option
+        ) from None
+
+
+@main.command()
+@click.argument("scenario", required=False, type=click.Path(dir_okay=False))
+@click.option(
+    "--shape",
+    "shape_path",
+    type=click.Path(dir_okay=False),
+    help="Shape file (overrides the scenario's).",
+)
+@click.option(
+    "-o", "--output", default="-", show_default=True, help="Output MCAP file; - for stdout."
+)
+@click.option("--duration", type=float, help="Seconds.")
+@click.option("--seed", type=click.IntRange(min=0), help="Random seed (noise, jitter, phases).")
+@click.option("--radius", help="Finger radius in metres; one value, or one per finger (r0,r1).")
+@click.option("--start", help="Start contacts as arc lengths (m): s0 or s0,s1.")
+@click.option("--start-fraction", help="Start contacts as fractions of the perimeter: f0 or f0,f1.")
+@click.option("--omega", help="Constant finger angular velocities (rad/s): w0 or w0,w1.")
+@click.option(
+    "--object-omega",
+    type=float,
+    help="Constant object angular velocity (rad/s); implies a free object.",
+)
+@click.option("--noise-u", type=float, help="1-sigma noise on u (rad).")
+@click.option("--noise-angle", type=float, help="1-sigma noise on the finger angle (rad).")
+@click.option("--jitter", type=float, help="1-sigma timing jitter (s).")
+@click.option("--contact-rate", type=float, help="Contact stream rate (Hz).")
+@click.option("--angle-rate", type=float, help="Angle stream rate (Hz).")
+@click.option(
+    "--compression", type=click.Choice(["zstd", "lz4", "none"]), default="zstd", show_default=True
+)
+@handle_errors
+def simulate(
+    scenario: str | None, shape_path: str | None, output: str, compression: str, **opts: Any
+) -> None:
+    """Simulate fingers rolling on a shape and write a format-1 log with ground truth.
+
+    SCENARIO is a scenario YAML file (docs/scenario-format.md); the options
+    override its fields, or describe the whole scenario without a file.
+    """
+    from tactloc.api import simulate_log
+
+    doc: dict[str, Any] = {}
+    if scenario is not None:
+        from tactloc.io.scenario_file import load_scenario
+
+        spec = load_scenario(scenario)
+        doc = dict(spec.doc)
+        if shape_path is None and spec.shape is not None:
+            shape_path = spec.shape
+        doc.pop("shape", None)
+    for key in ("duration", "seed", "jitter"):
+        if opts[key] is not None:
+            doc[key] = opts[key]
+    noise = dict(doc.get("noise") or {})
+    if opts["noise_u"] is not None:
+        noise["u"] = opts["noise_u"]
+    if opts["noise_angle"] is not None:
+        noise["angle"] = opts["noise_angle"]
+    if noise:
+        doc["noise"] = noise
+    rates = dict(doc.get("rates") or {})
+    if opts["contact_rate"] is not None:
+        rates["contact"] = opts["contact_rate"]
+    if opts["angle_rate"] is not None:
+        rates["angle"] = opts["angle_rate"]
+    if rates:
+        doc["rates"] = rates
+    if opts["object_omega"] is not None:
+        doc["object"] = {"free": True, "omega": opts["object_omega"]}
+    radius = _floats(opts["radius"], "--radius")
+    start = _floats(opts["start"], "--start")
+    frac = _floats(opts["start_fraction"], "--start-fraction")
+    omega = _floats(opts["omega"], "--omega")
+    given = [x for x in (radius, start, frac, omega) if x is not None]
+    if given:
+        n = max(len(x) for x in given) if not doc.get("fingers") else len(doc["fingers"])
+        fingers = [dict(f) for f in doc.get("fingers") or [{} for _ in range(n)]]
+        if len(fingers) < n:
+            fingers += [{} for _ in range(n - len(fingers))]
+        for key, vals in (("radius", radius), ("start", start), ("omega", omega)):
+            if vals is not None:
+                for i, f in enumerate(fingers):
+                    f[key] = vals[min(i, len(vals) - 1)]
+        if frac is not None:
+            for i, f in enumerate(fingers):
+                f["start"] = {"fraction": frac[min(i, len(frac) - 1)]}
+        doc["fingers"] = fingers
+    sim = simulate_log(doc, output, shape=shape_path, compression=compression)
+    _notes(sim.log.notes)
+
+
+@main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@handle_errors
+def info(log: str, as_json: bool) -> None:
+    """Summarize a tactile log: fingers, radii, duration, topics and rates, metadata."""
+    from tactloc.api import log_info
+    from tactloc.io.results import dumps
+
+    doc = log_info(log)
+    _notes(doc["notes"])
+    if as_json:
+        click.echo(dumps(doc))
+        return
+    radii = ", ".join(f"{r * 1000:g} mm" for r in doc["finger_radius"])
+    lines = [
+        f"log:          {doc['log']}",
+        f"fingers:      {doc['fingers']} (radius {radii})",
+        f"object:       {'free' if doc['object_free'] else 'stationary'}"
+        + (f", shape {doc['shape']}" if doc["shape"] else ""),
+        f"duration:     {doc['duration']:.3f} s",
+        f"ground truth: {'yes' if doc['ground_truth'] else 'no'}",
+        "topics:",
+    ]
+    width = max(len(t["topic"]) for t in doc["topics"])
+    for t in doc["topics"]:
+        rate = f"{t['rate_hz']:.1f} Hz" if t["rate_hz"] is not None else "-"
+        lines.append(f"  {t['topic']:<{width}}  {t['messages']:>8} msgs  {rate:>10}")
+    lines.append("metadata:")
+    lines += [f"  {k} = {v}" for k, v in sorted(doc["metadata"].items())]
+    click.echo("\n".join(lines))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -71,6 +71,9 @@ def atomic_output(path: str | Path | None, binary: bool = False) -> Iterator[IO[
     except OSError as exc:
         raise TactlocError(f"{target}: cannot write: {exc.strerror}") from None
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as fh:
             yield fh
         os.replace(tmp, target)

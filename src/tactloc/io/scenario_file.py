@@ -1,0 +1,175 @@
+"""Simulation scenarios (YAML, ``docs/scenario-format.md``) -> ``tactloc.simulate.Scenario``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactloc.errors import ScenarioError
+from tactloc.io.shape_file import safe_yaml_load
+from tactloc.kinematics.rolling import PiecewiseLinear
+from tactloc.simulate import FingerMotion, Scenario
+
+__all__ = ["ScenarioSpec", "load_scenario", "scenario_from_mapping"]
+
+_TOP = {"shape", "duration", "object", "fingers", "rates", "noise", "jitter", "wrap_angles", "seed"}
+_FINGER = {"radius", "start", "omega", "angle"}
+_OBJECT = {"free", "omega"}
+_RATES = {"contact", "angle", "position", "truth"}
+_NOISE = {"u", "angle"}
+
+
+class ScenarioSpec:
+    """A scenario document before the shape is known: ``build(perimeter)`` makes the Scenario.
+
+    Start contacts may be given as a fraction of the perimeter, so the
+    perimeter is needed to build the :class:`~tactloc.simulate.Scenario`.
+    """
+
+    def __init__(self, doc: dict[str, Any], source: str) -> None:
+        self.doc = doc
+        self.source = source
+
+    @property
+    def shape(self) -> str | None:
+        """The shape path named in the document (relative to it), if any."""
+        shape = self.doc.get("shape")
+        if shape is None:
+            return None
+        if not isinstance(shape, str):
+            raise self.error("shape", shape, "must be a path to a shape file")
+        base = Path(self.source).parent if self.source != "<options>" else Path(".")
+        return str(base / shape)
+
+    def error(self, field: str, value: Any, what: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: field `{field}` = {value!r}: {what}")
+
+    def _number(
+        self, field: str, value: Any, minimum: float | None = None, strict: bool = False
+    ) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(field, value, "must be a number")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.error(field, value, "must be a finite number")
+        if minimum is not None and (x < minimum or (strict and x == minimum)):
+            raise self.error(field, value, f"must be {'>' if strict else '>='} {minimum:g}")
+        return x
+
+    def _profile(self, field: str, value: Any) -> PiecewiseLinear:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return PiecewiseLinear.constant(self._number(field, value))
+        if not isinstance(value, list) or not value:
+            raise self.error(field, value, "must be a number (rad/s) or a list of [t, omega] pairs")
+        pts = []
+        for i, p in enumerate(value):
+            if not isinstance(p, list) or len(p) != 2:
+                raise self.error(f"{field}[{i}]", p, "must be a pair [t, omega]")
+            pts.append(
+                (self._number(f"{field}[{i}]", p[0], 0.0), self._number(f"{field}[{i}]", p[1]))
+            )
+        t = np.array([p[0] for p in pts])
+        if np.any(np.diff(t) <= 0):
+            raise self.error(field, value, "times must be strictly increasing")
+        return PiecewiseLinear(t, np.array([p[1] for p in pts]))
+
+    def _mapping(self, field: str, value: Any, allowed: set[str]) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.error(field, value, "must be a mapping")
+        extra = sorted(str(k) for k in value if k not in allowed)
+        if extra:
+            raise ScenarioError(
+                f"{self.source}: unknown field `{field}.{extra[0]}`; allowed here: "
+                f"{', '.join(sorted(allowed))}"
+            )
+        return value
+
+    def build(self, perimeter: float, shape_name: str | None = None) -> Scenario:
+        """The :class:`~tactloc.simulate.Scenario` on an outline of this perimeter."""
+        d = self.doc
+        extra = sorted(str(k) for k in d if k not in _TOP)
+        if extra:
+            raise ScenarioError(
+                f"{self.source}: unknown field `{extra[0]}`; "
+                f"allowed here: {', '.join(sorted(_TOP))}"
+            )
+        if "duration" not in d:
+            raise ScenarioError(f"{self.source}: missing field `duration` (seconds)")
+        duration = self._number("duration", d["duration"], 0.0, strict=True)
+        obj = self._mapping("object", d.get("object", {}), _OBJECT)
+        free = obj.get("free", False)
+        if not isinstance(free, bool):
+            raise self.error("object.free", free, "must be true or false")
+        object_omega = self._profile("object.omega", obj.get("omega", 0.0))
+        fingers_doc = d.get("fingers")
+        if not isinstance(fingers_doc, list) or not 1 <= len(fingers_doc) <= 2:
+            raise self.error("fingers", fingers_doc, "must be a list of 1 or 2 fingers")
+        fingers = []
+        for i, fd in enumerate(fingers_doc):
+            f = self._mapping(f"fingers[{i}]", fd, _FINGER)
+            for req in ("radius", "start", "omega"):
+                if req not in f:
+                    raise ScenarioError(f"{self.source}: missing field `fingers[{i}].{req}`")
+            radius = self._number(f"fingers[{i}].radius", f["radius"], 0.0, strict=True)
+            start = f["start"]
+            if isinstance(start, dict):
+                start = self._mapping(f"fingers[{i}].start", start, {"fraction"})
+                if "fraction" not in start:
+                    raise self.error(f"fingers[{i}].start", start, "give {fraction: x}")
+                s0 = self._number(f"fingers[{i}].start.fraction", start["fraction"]) * perimeter
+            else:
+                s0 = self._number(f"fingers[{i}].start", start)
+            fingers.append(
+                FingerMotion(
+                    radius=radius,
+                    start_s=s0,
+                    omega=self._profile(f"fingers[{i}].omega", f["omega"]),
+                    start_angle=self._number(f"fingers[{i}].angle", f.get("angle", 0.0)),
+                )
+            )
+        rates = self._mapping("rates", d.get("rates", {}), _RATES)
+        noise = self._mapping("noise", d.get("noise", {}), _NOISE)
+        seed = d.get("seed", 0)
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise self.error("seed", seed, "must be an integer >= 0")
+        wrap = d.get("wrap_angles", False)
+        if not isinstance(wrap, bool):
+            raise self.error("wrap_angles", wrap, "must be true or false")
+        return Scenario(
+            fingers=tuple(fingers),
+            duration=duration,
+            object_omega=object_omega,
+            object_free=free,
+            contact_rate=self._number("rates.contact", rates.get("contact", 100.0), 0.0, True),
+            angle_rate=self._number("rates.angle", rates.get("angle", 250.0), 0.0, True),
+            position_rate=self._number("rates.position", rates.get("position", 50.0), 0.0, True),
+            truth_rate=self._number("rates.truth", rates.get("truth", 100.0), 0.0, True),
+            noise_u=self._number("noise.u", noise.get("u", 0.0), 0.0),
+            noise_angle=self._number("noise.angle", noise.get("angle", 0.0), 0.0),
+            jitter=self._number("jitter", d.get("jitter", 0.0), 0.0),
+            wrap_angles=wrap,
+            seed=seed,
+            shape_name=shape_name,
+        )
+
+
+def scenario_from_mapping(doc: Any, source: str = "<options>") -> ScenarioSpec:
+    """Wrap an already-parsed scenario mapping (e.g. built from CLI options)."""
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{source}: a scenario must be a YAML mapping")
+    return ScenarioSpec(doc, source)
+
+
+def load_scenario(path: str | Path) -> ScenarioSpec:
+    """Read a scenario YAML file (validated fully by :meth:`ScenarioSpec.build`)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{p}: no such scenario file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{p}: cannot read: {exc}") from None
+    return scenario_from_mapping(safe_yaml_load(text, str(p), ScenarioError), str(p))

@@ -1,0 +1,1 @@
+"""Rolling-contact kinematics (numerical core; no files)."""

@@ -1,0 +1,155 @@
+"""Per-finger time series and the setup of a log: the core type the log I/O produces.
+
+Times are integer nanoseconds (the log's ``timestamp``, authoritative);
+angles are unwrapped radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "FingerSeries",
+    "GroundTruth",
+    "LogSetup",
+    "TactileLog",
+    "TimeSeries",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """One scalar stream: sorted times (ns) and values.
+
+    Attributes
+    ----------
+    t_ns : ndarray of int64, shape (M,)
+    value : ndarray of float64, shape (M,)
+    """
+
+    t_ns: IntArray
+    value: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.t_ns.shape[0])
+
+    @property
+    def span_ns(self) -> tuple[int, int]:
+        """First and last time, ns."""
+        return int(self.t_ns[0]), int(self.t_ns[-1])
+
+
+@dataclass(frozen=True)
+class FingerSeries:
+    """What one finger recorded.
+
+    Attributes
+    ----------
+    u : TimeSeries
+        Contact location on the fingertip (rad, finger frame, unwrapped); only
+        in-contact samples.
+    angle : TimeSeries
+        Finger orientation in the world frame (rad, unwrapped).
+    position : tuple of TimeSeries (x, y) or None
+        Disk centre in the world frame, metres, when logged.
+    """
+
+    u: TimeSeries
+    angle: TimeSeries
+    position: tuple[TimeSeries, TimeSeries] | None = None
+
+
+@dataclass(frozen=True)
+class LogSetup:
+    """The ``tactloc`` metadata of a log.
+
+    Attributes
+    ----------
+    fingers : int
+        1 or 2.
+    radii : tuple of float
+        Disk radius of each finger, metres.
+    object_free : bool
+    shape : str or None
+        Name of the shape the log was recorded on, when known.
+    noise_u, noise_angle : float or None
+        1-sigma sensor noise (rad), when known.
+    angles_calibrated : bool
+        u = 0 and angle = 0 aligned with the world frame for both fingers.
+    metadata : dict
+        Every key of the metadata record, as strings.
+    """
+
+    fingers: int
+    radii: tuple[float, ...]
+    object_free: bool
+    shape: str | None = None
+    noise_u: float | None = None
+    noise_angle: float | None = None
+    angles_calibrated: bool = False
+    metadata: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Simulated truth: each finger's contact on the object and the object pose.
+
+    Attributes
+    ----------
+    contact_t_ns : tuple of int64 arrays, one per finger
+    contact_s : tuple of float arrays
+        Arc length in [0, P), metres.
+    contact_xy : tuple of (M, 2) arrays
+        Contact point in the object frame.
+    pose_t_ns : int64 array
+    pose : (M, 3) array
+        Object pose x, y, theta in the world frame.
+    """
+
+    contact_t_ns: tuple[IntArray, ...]
+    contact_s: tuple[FloatArray, ...]
+    contact_xy: tuple[FloatArray, ...]
+    pose_t_ns: IntArray
+    pose: FloatArray
+
+
+@dataclass(frozen=True)
+class TactileLog:
+    """A whole tactile recording: setup, per-finger series, optional ground truth.
+
+    Attributes
+    ----------
+    setup : LogSetup
+    fingers : tuple of FingerSeries
+    ground_truth : GroundTruth or None
+    source : str
+        Where it was read from.
+    notes : tuple of str
+        Warnings raised while reading (salvage, dropped samples); the CLI
+        prints them on stderr.
+    topics : tuple of (topic, message count, first ns, last ns)
+        Every topic in the file, for ``tactloc info``.
+    """
+
+    setup: LogSetup
+    fingers: tuple[FingerSeries, ...]
+    ground_truth: GroundTruth | None = None
+    source: str = "<memory>"
+    notes: tuple[str, ...] = ()
+    topics: tuple[tuple[str, int, int, int], ...] = ()
+
+    @property
+    def t_ref_ns(self) -> int:
+        """The smallest timestamp on the finger contact and angle streams."""
+        return min(min(int(f.u.t_ns[0]), int(f.angle.t_ns[0])) for f in self.fingers)
+
+    @property
+    def t_end_ns(self) -> int:
+        """The largest timestamp on the finger contact and angle streams."""
+        return max(max(int(f.u.t_ns[-1]), int(f.angle.t_ns[-1])) for f in self.fingers)

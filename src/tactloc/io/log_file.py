@@ -36,6 +36,9 @@ MAX_UNWRAP_JUMP = 0.8 * math.pi
 #: The library string written into the MCAP header (fixed, so that a given
 #: scenario always produces the same bytes).
 WRITER_LIBRARY = "tactloc"
+#: Uncompressed chunk size written: small enough that a truncated file loses
+#: little, large enough for good compression.
+CHUNK_SIZE = 32 * 1024
 
 _TIMESTAMP = {
     "type": "object",
@@ -132,8 +135,12 @@ def write_log(
     else:
         fh = output
     try:
-        writer = Writer(fh, compression=comp[compression], use_chunking=chunked)
+        writer = Writer(
+            fh, chunk_size=CHUNK_SIZE, compression=comp[compression], use_chunking=chunked
+        )
         writer.start(profile="", library=WRITER_LIBRARY)
+        # metadata first: a truncated file still says what it is
+        writer.add_metadata("tactloc", dict(log.setup.metadata))
         schema_ids = {
             name: writer.register_schema(name, "jsonschema", json.dumps(s).encode())
             for name, s in SCHEMAS.items()
@@ -184,7 +191,6 @@ def write_log(
             writer.add_message(
                 cid, log_time=t, publish_time=t, sequence=n, data=json.dumps(payload).encode()
             )
-        writer.add_metadata("tactloc", dict(log.setup.metadata))
         writer.finish()  # type: ignore[no-untyped-call]
     finally:
         if close:
@@ -209,7 +215,6 @@ class _Topic:
 
 def _records(fh: IO[bytes], source: str, notes: list[str]) -> Iterator[Any]:
     """Records in file order; stops (with a note) at the first damaged record."""
-    from mcap.exceptions import McapError
     from mcap.stream_reader import StreamReader
 
     reader = StreamReader(fh, validate_crcs=True)
@@ -218,26 +223,15 @@ def _records(fh: IO[bytes], source: str, notes: list[str]) -> Iterator[Any]:
         for rec in reader.records:
             count += 1
             yield rec
-    except McapError as exc:
+    except LogError:
+        raise
+    except Exception as exc:  # mcap, struct and the decompressors raise their own types
+        detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         if count == 0:
-            raise LogError(f"{source}: not an MCAP file ({exc})") from None
+            raise LogError(f"{source}: not an MCAP file ({detail})") from None
         notes.append(
-            f"{source}: the file is damaged after {count} records ({exc}); "
+            f"{source}: the file is damaged or truncated after {count} records ({detail}); "
             "using the messages before the damage"
-        )
-    except (EOFError, ValueError, OSError, KeyError, IndexError) as exc:
-        if count == 0:
-            raise LogError(f"{source}: not an MCAP file ({type(exc).__name__}: {exc})") from None
-        notes.append(
-            f"{source}: the file is damaged or truncated after {count} records "
-            f"({type(exc).__name__}); using the messages before the damage"
-        )
-    except Exception as exc:  # third-party decompressors raise their own types
-        if count == 0:
-            raise LogError(f"{source}: not an MCAP file ({type(exc).__name__})") from None
-        notes.append(
-            f"{source}: the file is damaged after {count} records "
-            f"({type(exc).__name__}: {exc}); using the messages before the damage"
         )
 
 
@@ -336,10 +330,11 @@ def read_log(path: str | Path) -> TactileLog:
             topic = f"/finger{i}/{kind}"
             if topic not in streams:
                 listing = ", ".join(present) if present else "none"
-                what = "no in-contact samples" if topic in topics else "is missing"
+                what = "has no in-contact samples" if topic in topics else "is missing"
+                damage = f" ({notes[0]})" if notes else ""
                 raise LogError(
                     f"{source}: required topic {topic} {what} (the log says "
-                    f"fingers = {setup.fingers}); topics in the file: {listing}"
+                    f"fingers = {setup.fingers}); topics in the file: {listing}{damage}"
                 )
             ts, vs = _sorted(streams[topic])
             series.append(TimeSeries(ts, _unwrap(vs[:, 0], topic, source)))

@@ -7,6 +7,7 @@ documented in ``docs/results.md``.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import math
 import os
@@ -60,7 +61,14 @@ def atomic_output(path: str | Path | None, binary: bool = False) -> Iterator[IO[
     it is removed and an existing file at ``path`` is left untouched.
     """
     if path is None or str(path) == "-":
-        yield sys.stdout.buffer if binary else sys.stdout
+        if not binary:
+            yield sys.stdout
+            return
+        # binary writers (MCAP) need tell(), which a pipe lacks: buffer, then copy
+        buf = io.BytesIO()
+        yield buf
+        sys.stdout.buffer.write(buf.getvalue())
+        sys.stdout.buffer.flush()
         return
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")

@@ -178,7 +178,8 @@ def test_huge_file_is_refused(tmp_path: Path) -> None:
     big = tmp_path / "big.yaml"
     big.write_text("# " + "x" * (5 * 1024 * 1024))
     with pytest.raises(
-        ShapeError, match=r"big.yaml: the file is \d+ bytes; a shape file must be at most"
+        ShapeError,
+        match=r"big.yaml: the file is larger than 4194304 bytes, the most a shape file may be",
     ):
         load_shape(big)
 

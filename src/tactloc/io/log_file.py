@@ -18,6 +18,7 @@ from typing import IO, Any
 import numpy as np
 
 from tactloc.errors import LogError
+from tactloc.io.files import open_input
 from tactloc.series import FingerSeries, GroundTruth, LogSetup, TactileLog, TimeSeries
 
 __all__ = [
@@ -271,14 +272,7 @@ def read_log(path: str | Path) -> TactileLog:
     metadata: dict[str, str] | None = None
     dropped: dict[str, int] = {}
     wanted = _topics(2)
-    try:
-        fh = open(path, "rb")  # noqa: SIM115 - closed in finally
-    except FileNotFoundError:
-        raise LogError(f"{source}: no such log file") from None
-    except IsADirectoryError:
-        raise LogError(f"{source}: is a directory, not a log file") from None
-    except OSError as exc:
-        raise LogError(f"{source}: cannot read: {exc.strerror}") from None
+    fh = open_input(path, "log", LogError)
     try:
         for rec in _records(fh, source, notes):
             if isinstance(rec, Message):

@@ -9,11 +9,15 @@ from typing import Any
 import numpy as np
 
 from tactloc.errors import ScenarioError
+from tactloc.io.files import read_text
 from tactloc.io.shape_file import safe_yaml_load
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.simulate import FingerMotion, Scenario
 
 __all__ = ["ScenarioSpec", "load_scenario", "scenario_from_mapping"]
+
+#: Largest scenario file read (a scenario is a few lines; bounds memory).
+MAX_SCENARIO_BYTES = 4 * 1024 * 1024
 
 _TOP = {"shape", "duration", "object", "fingers", "rates", "noise", "jitter", "wrap_angles", "seed"}
 _FINGER = {"radius", "start", "omega", "angle"}
@@ -166,10 +170,5 @@ def scenario_from_mapping(doc: Any, source: str = "<options>") -> ScenarioSpec:
 def load_scenario(path: str | Path) -> ScenarioSpec:
     """Read a scenario YAML file (validated fully by :meth:`ScenarioSpec.build`)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: cannot read: {exc}") from None
+    text = read_text(p, "scenario", ScenarioError, MAX_SCENARIO_BYTES)
     return scenario_from_mapping(safe_yaml_load(text, str(p), ScenarioError), str(p))

@@ -23,6 +23,7 @@ from tactloc.geometry.curves import (
     polar_curve,
     spline_curve,
 )
+from tactloc.io.files import read_text
 
 __all__ = [
     "MAX_SHAPE_FILE_BYTES",
@@ -120,22 +121,7 @@ def load_shape(path: str | Path) -> Shape:
         When the file cannot be read or is not a valid format-1 shape.
     """
     p = Path(path)
-    try:
-        size = p.stat().st_size
-        if size > MAX_SHAPE_FILE_BYTES:
-            raise ShapeError(
-                f"{p}: the file is {size} bytes; a shape file must be at most "
-                f"{MAX_SHAPE_FILE_BYTES} bytes"
-            )
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ShapeError(f"{p}: no such shape file") from None
-    except IsADirectoryError:
-        raise ShapeError(f"{p}: is a directory, not a shape file") from None
-    except UnicodeDecodeError:
-        raise ShapeError(f"{p}: not a text (UTF-8) file") from None
-    except OSError as exc:
-        raise ShapeError(f"{p}: cannot read: {exc.strerror}") from None
+    text = read_text(p, "shape", ShapeError, MAX_SHAPE_FILE_BYTES)
     return parse_shape(text, str(p))
 
 

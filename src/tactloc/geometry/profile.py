@@ -290,10 +290,3 @@ class Profile:
         """Arc lengths wrapped into [0, P)."""
         sw = np.mod(np.asarray(s, dtype=float), self.perimeter)
         return np.where(sw >= self.perimeter, 0.0, sw)
-
-    def grid_psi_extended(self, turns: int = 2) -> FloatArray:
-        """psi on the uniform grid over ``turns`` periods, shape (turns * N + 1,)."""
-        k = np.arange(turns)[:, None] * 2.0 * math.pi
-        return np.asarray(
-            np.r_[(self.psi[None, :] + k).ravel(), self.psi[0] + 2.0 * math.pi * turns], dtype=float
-        )

@@ -144,9 +144,7 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
     if "curve" not in doc:
         raise ShapeError(f"{source}: missing field `curve`")
     curve = _curve(ctx, doc["curve"])
-    from tactloc.geometry.profile import Profile
-
-    _check_outline(ctx, curve, Profile)
+    _check_outline(ctx, curve)
     return Shape(name=name, description=desc, curve=curve, source=source)
 
 
@@ -329,14 +327,19 @@ _BUILDERS: dict[str, Callable[[_Context, dict[str, Any], float], Curve]] = {
 }
 
 
-def _check_outline(ctx: _Context, curve: Curve, profile_cls: Any) -> None:
+#: Resolution of the profile used to validate an outline (orientation, simplicity).
+CHECK_RESOLUTION = 4096
+
+
+def _check_outline(ctx: _Context, curve: Curve) -> None:
     """Refuse curves that are clockwise, self-intersecting or not regular."""
     import numpy as np
 
     from tactloc.geometry.features import self_intersection
+    from tactloc.geometry.profile import Profile
 
     try:
-        prof = profile_cls(curve, 4096)
+        prof = Profile(curve, CHECK_RESOLUTION)
     except ShapeError as exc:
         raise ShapeError(f"{ctx.source}: field `curve`: {exc}") from None
     pts = np.asarray(prof.points)

@@ -181,20 +181,16 @@ def simulate(
     for key in ("duration", "seed", "jitter"):
         if opts[key] is not None:
             doc[key] = opts[key]
-    noise = dict(doc.get("noise") or {})
-    if opts["noise_u"] is not None:
-        noise["u"] = opts["noise_u"]
-    if opts["noise_angle"] is not None:
-        noise["angle"] = opts["noise_angle"]
-    if noise:
-        doc["noise"] = noise
-    rates = dict(doc.get("rates") or {})
-    if opts["contact_rate"] is not None:
-        rates["contact"] = opts["contact_rate"]
-    if opts["angle_rate"] is not None:
-        rates["angle"] = opts["angle_rate"]
-    if rates:
-        doc["rates"] = rates
+    # options that override one key of a nested mapping of the scenario
+    nested = {
+        "noise": (("noise_u", "u"), ("noise_angle", "angle")),
+        "rates": (("contact_rate", "contact"), ("angle_rate", "angle")),
+    }
+    for section, pairs in nested.items():
+        values = dict(doc.get(section) or {})
+        values.update({key: opts[opt] for opt, key in pairs if opts[opt] is not None})
+        if values:
+            doc[section] = values
     if opts["object_omega"] is not None:
         doc["object"] = {"free": True, "omega": opts["object_omega"]}
     radius = _floats(opts["radius"], "--radius")

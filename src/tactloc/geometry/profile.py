@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -290,3 +291,17 @@ class Profile:
         """Arc lengths wrapped into [0, P)."""
         sw = np.mod(np.asarray(s, dtype=float), self.perimeter)
         return np.where(sw >= self.perimeter, 0.0, sw)
+
+    @cached_property
+    def two_turns(self) -> tuple[FloatArray, FloatArray]:
+        """psi and kappa on the grid over two periods, shape (2N + 1,) each (read-only).
+
+        ``psi2[j] = psi(j h)`` for j = 0 .. 2N, unwrapped; lets window scans take
+        slices (views) instead of wrapping indices.
+        """
+        two_pi = 2.0 * math.pi
+        psi2 = np.concatenate([self.psi, self.psi + two_pi, self.psi[:1] + 2 * two_pi])
+        kap2 = np.concatenate([self.kappa, self.kappa, self.kappa[:1]])
+        psi2.flags.writeable = False
+        kap2.flags.writeable = False
+        return psi2, kap2

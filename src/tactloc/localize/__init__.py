@@ -1,0 +1,1 @@
+"""Localization: readings from series, segment searches, least squares, candidates."""

@@ -53,9 +53,8 @@ def check_complete(prof: Profile, length: float, theta: float) -> None:
         # flat (near-tangent roots, exempt as the issue says) 1e-12 rad moves s by 1e-12/|phi_L'|
         slope = abs(float(prof.window_derivative([r], length)[0]))
         tol = 1e-9 * p + 1e-12 / max(slope, 1e-300)
-        assert got.size and d.min() < tol, (
-            f"reference root {r} not found (L={length}, theta={theta})"
-        )
+        assert got.size, f"no start found; the reference has {r}"
+        assert d.min() < tol, f"reference root {r} not found (L={length}, theta={theta})"
     if got.size:
         err = np.abs(prof.window(got, length) - theta)
         assert err.max() < EXACT, "a reported start is not an exact solution"

@@ -184,7 +184,9 @@ def search_segments(
     near = ext & (np.abs(g) <= band)
     ek = np.flatnonzero(near)
     if ek.size:
-        extra, touch = _examine_extrema(profile, length, theta, ek * h, h, phi_tol, tol)
+        extra, touch = _examine_extrema(
+            profile, length, theta, np.asarray(ek * h, dtype=float), h, phi_tol, tol
+        )
         if extra.size:
             roots.append(extra)
             tangent.append(touch)

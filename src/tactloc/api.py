@@ -162,3 +162,163 @@ def log_info(path: str | Path) -> dict[str, Any]:
         "ground_truth": log.ground_truth is not None,
         "notes": list(log.notes),
     }
+
+
+# --- localization ----------------------------------------------------------------
+
+#: Sensor noise assumed when neither the log nor the options give it (rad, 1 sigma).
+DEFAULT_NOISE_U = 0.005
+DEFAULT_NOISE_ANGLE = 0.001
+
+
+@dataclass(frozen=True)
+class LocalizationReport:
+    """A localization with what it was computed from."""
+
+    log: str
+    shape: Shape
+    perimeter: float
+    result: Any  # tactloc.localize.candidates.Localization
+    notes: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``kind: localization`` document (``docs/results.md``)."""
+        loc = self.result
+        return {
+            "kind": "localization",
+            "format": 1,
+            "log": self.log,
+            "shape": self.shape.name,
+            "shape_sha256": self.shape.sha256,
+            "perimeter": self.perimeter,
+            "fingers": loc.fingers,
+            "object_free": loc.object_free,
+            "t_ref_ns": loc.t_ref_ns,
+            "t_start": loc.t_start,
+            "t_end": loc.t_end,
+            "readings": loc.readings,
+            "method": loc.method,
+            "noise": {"u": loc.noise.u, "angle": loc.noise.angle, "source": loc.noise.source},
+            "ambiguous": loc.ambiguous,
+            "candidates": [
+                {
+                    "residual": c.residual,
+                    "chi2": c.chi2,
+                    "dof": c.dof,
+                    "feasible": c.feasible,
+                    **({"reason": c.reason} if c.reason else {}),
+                    "contacts": [
+                        {
+                            "finger": k.finger,
+                            "radius": k.radius,
+                            "s_start": k.s_start,
+                            "s_end": k.s_end,
+                            "sigma_s": k.sigma_s,
+                            "point_start": list(k.point_start),
+                            "point_end": list(k.point_end),
+                        }
+                        for k in c.contacts
+                    ],
+                }
+                for c in loc.candidates
+            ],
+        }
+
+
+def localize(
+    log_path: str | Path,
+    shape_path: str | Path,
+    *,
+    at: list[float] | None = None,
+    method: str = "search",
+    resolution: int = DEFAULT_RESOLUTION,
+    noise_u: float | None = None,
+    noise_angle: float | None = None,
+) -> LocalizationReport:
+    """Localize the fingers of a log on a shape.
+
+    Parameters
+    ----------
+    log_path, shape_path : path
+    at : list of float, optional
+        Instants (seconds after the first finger timestamp); default: the whole log.
+    method : {"search", "marching"}
+        The all-segment method that seeds the fit.
+    resolution : int
+        Grid samples over the perimeter.
+    noise_u, noise_angle : float, optional
+        1-sigma noise (rad); default: the log's metadata, else
+        :data:`DEFAULT_NOISE_U`, :data:`DEFAULT_NOISE_ANGLE`.
+
+    Raises
+    ------
+    LogError, ShapeError
+        Bad input.
+    NoSolutionError
+        No location fits (exit status 3).
+    """
+    from tactloc.errors import LogError
+    from tactloc.io.log_file import read_log
+    from tactloc.localize.candidates import localize_one_finger
+    from tactloc.localize.fit import Noise
+    from tactloc.localize.readings import readings_at
+
+    shape = load_shape(shape_path)
+    log = read_log(log_path)
+    setup = log.setup
+    if setup.fingers == 1 and setup.object_free:
+        raise LogError(
+            f"{log.source}: one finger on a free object cannot be localized: the object's "
+            "unknown rotation hides the finger's turning; roll two fingers"
+        )
+    if setup.fingers != 1:
+        raise LogError(
+            f"{log.source}: two-finger localization is not available in this version "
+            "(it is the next issue); localize a one-finger log"
+        )
+    for name, value in (("--noise-u", noise_u), ("--noise-angle", noise_angle)):
+        if value is not None and (not value >= 0 or value == float("inf")):
+            raise LogError(f"{name} = {value!r} must be a finite number >= 0 (radians)")
+    if noise_u is not None or noise_angle is not None:
+        source = "options"
+    elif setup.noise_u is not None or setup.noise_angle is not None:
+        source = "log"
+    else:
+        source = "default"
+    noise = Noise(
+        u=noise_u
+        if noise_u is not None
+        else (setup.noise_u if setup.noise_u is not None else DEFAULT_NOISE_U),
+        angle=noise_angle
+        if noise_angle is not None
+        else (setup.noise_angle if setup.noise_angle is not None else DEFAULT_NOISE_ANGLE),
+        source=source,
+    )
+    profile = Profile(shape.curve, resolution)
+    readings = readings_at(log, at)
+    result = localize_one_finger(profile, readings, noise, method=method)
+    return LocalizationReport(str(log_path), shape, profile.perimeter, result, log.notes)
+
+
+def write_result_mcap(doc: dict[str, Any], output: str | Path | None, topic: str) -> None:
+    """Write a result document as one message on a JSON channel of a new MCAP file."""
+    import json
+
+    from mcap.writer import Writer
+
+    from tactloc.io.results import atomic_output, dumps
+
+    t = int(doc.get("t_ref_ns", 0) + round(doc.get("t_end", 0.0) * 1e9))
+    with atomic_output(output, binary=True) as fh:
+        w = Writer(fh)
+        w.start(profile="", library="tactloc")
+        schema = {
+            "type": "object",
+            "title": f"tactloc.{doc['kind']}",
+            "properties": {"kind": {"type": "string"}, "tactloc_version": {"type": "string"}},
+            "required": ["kind", "tactloc_version"],
+        }
+        sid = w.register_schema(f"tactloc.{doc['kind']}", "jsonschema", json.dumps(schema).encode())
+        cid = w.register_channel(topic, "json", sid)
+        w.add_message(cid, log_time=t, publish_time=t, data=dumps(doc).encode())
+        w.finish()  # type: ignore[no-untyped-call]

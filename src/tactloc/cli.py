@@ -248,5 +248,88 @@ def info(log: str, as_json: bool) -> None:
     click.echo("\n".join(lines))
 
 
+@main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option(
+    "--shape",
+    "shape_path",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Shape file of the object.",
+)
+@click.option(
+    "--at",
+    "at",
+    help="Instants T0,T1,... in seconds after the first finger timestamp (default: the whole log).",
+)
+@click.option(
+    "--method",
+    type=click.Choice(["search", "marching"]),
+    default="search",
+    show_default=True,
+    help="All-segment method that seeds the fit.",
+)
+@click.option(
+    "--resolution",
+    type=click.IntRange(min=64),
+    default=None,
+    help="Grid samples over the perimeter (default 16384).",
+)
+@click.option(
+    "--noise-u",
+    type=float,
+    help="1-sigma noise of u (rad); default: the log's metadata, else 0.005.",
+)
+@click.option(
+    "--noise-angle",
+    type=float,
+    help="1-sigma noise of the finger angle (rad); default: the log's, else 0.001.",
+)
+@click.option("-o", "--output", default="-", show_default=True, help="Output file; - for stdout.")
+@click.option(
+    "--format", "fmt", type=click.Choice(["json", "mcap"]), default="json", show_default=True
+)
+@handle_errors
+def localize(
+    log: str,
+    shape_path: str,
+    at: str | None,
+    method: str,
+    resolution: int | None,
+    noise_u: float | None,
+    noise_angle: float | None,
+    output: str,
+    fmt: str,
+) -> None:
+    """Find every location of the fingers on the shape consistent with LOG.
+
+    Prints a JSON localization (docs/results.md). Exit status 3 when no location fits.
+    """
+    from tactloc.api import localize as run_localize
+    from tactloc.api import write_result_mcap
+    from tactloc.geometry.profile import DEFAULT_RESOLUTION
+    from tactloc.io.results import atomic_output, dumps
+
+    report = run_localize(
+        log,
+        shape_path,
+        at=_floats(at, "--at"),
+        method=method,
+        resolution=resolution or DEFAULT_RESOLUTION,
+        noise_u=noise_u,
+        noise_angle=noise_angle,
+    )
+    _notes(report.notes)
+    doc = report.to_json()
+    if doc["ambiguous"]:
+        feasible = sum(c["feasible"] for c in doc["candidates"])
+        click.echo(f"Warning: ambiguous: {feasible} feasible candidates fit the readings", err=True)
+    if fmt == "mcap":
+        write_result_mcap(doc, output, "/tactloc/localization")
+        return
+    with atomic_output(output) as fh:
+        fh.write(dumps(doc) + "\n")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -18,7 +18,13 @@ from numpy.typing import NDArray
 
 from tactloc.errors import ScenarioError
 from tactloc.geometry.profile import Profile
-from tactloc.kinematics.rolling import PiecewiseLinear, RolledPath, disk_centre, roll
+from tactloc.kinematics.rolling import (
+    PiecewiseLinear,
+    RolledPath,
+    disk_centre,
+    roll,
+    single_contact_problem,
+)
 from tactloc.series import FingerSeries, GroundTruth, LogSetup, TactileLog, TimeSeries
 
 __all__ = [
@@ -33,9 +39,6 @@ FloatArray = NDArray[np.float64]
 #: Time samples per second (at least 400 in all) at which the feasibility of a
 #: scenario (single contact, disks apart) is checked.
 CHECK_RATE_HZ = 200.0
-#: A disk "touches elsewhere" when it comes closer than this (fraction of its
-#: radius) to an outline point away from the contact.
-CLEARANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -134,26 +137,19 @@ def _check(scenario: Scenario, profile: Profile) -> None:
 def _feasibility(
     scenario: Scenario, profile: Profile, paths: list[RolledPath], times: FloatArray
 ) -> None:
-    pts = np.asarray(profile.points)
     centres = []
     for i, (f, path) in enumerate(zip(scenario.fingers, paths, strict=True)):
         s = path(times)
-        c = disk_centre(profile, s, f.radius)
-        centres.append(c)
-        # distance from each centre to every outline sample, in blocks of times
-        for start in range(0, times.size, 64):
-            blk = slice(start, start + 64)
-            d = np.linalg.norm(c[blk, None, :] - pts[None, :, :], axis=2).min(axis=1)
-            worst = int(np.argmin(d))
-            if d[worst] < f.radius * (1 - CLEARANCE) - profile.h:
-                k = start + worst
-                raise ScenarioError(
-                    f"impossible scenario: finger {i} (radius {f.radius:g} m) cannot keep a "
-                    f"single point contact: at t = {times[k]:.4g} s (s = "
-                    f"{profile.wrap(s[k]):.6g} m) its disk would touch the outline at a second "
-                    f"point; use a smaller radius (the shape allows at most the "
-                    f"`max_finger_radius` of `tactloc shape check`) or another path"
-                )
+        problem = single_contact_problem(profile, s, f.radius)
+        if problem is not None:
+            k, why = problem
+            raise ScenarioError(
+                f"impossible scenario: finger {i} (radius {f.radius:g} m) cannot keep a "
+                f"single point contact: at t = {times[k]:.4g} s, {why}; use a smaller radius "
+                "(the shape allows at most the `max_finger_radius` of `tactloc shape check`) "
+                "or another path"
+            )
+        centres.append(disk_centre(profile, s, f.radius))
     if len(paths) == 2:
         r0, r1 = scenario.fingers[0].radius, scenario.fingers[1].radius
         gap = np.linalg.norm(centres[0] - centres[1], axis=1)

@@ -195,3 +195,42 @@ def geometry_residual(
         - math.pi / 2
     )
     return np.asarray(np.angle(np.exp(1j * r)), dtype=float)
+
+
+#: A disk "touches elsewhere" when it comes closer than this fraction of its
+#: radius (plus one grid spacing) to an outline sample away from the contact.
+CLEARANCE = 1e-6
+
+
+def single_contact_problem(profile: Profile, s: ArrayLike, radius: float) -> tuple[int, str] | None:
+    """Why a disk of ``radius`` rolling through contacts ``s`` cannot keep one point contact.
+
+    Returns
+    -------
+    (index, reason) or None
+        The first sample of ``s`` where the disk fits no more (kappa + 1/r <= 0:
+        it does not fit a concavity) or touches the outline at a second point;
+        None when every sample is fine.
+    """
+    ss = np.atleast_1d(np.asarray(s, dtype=float))
+    ev = profile.evaluate(ss)
+    bad = np.flatnonzero(ev.kappa + 1.0 / radius <= 0)
+    if bad.size:
+        k = int(bad[0])
+        return k, (
+            f"kappa + 1/r = {ev.kappa[k] + 1 / radius:.4g} 1/m <= 0 at s = "
+            f"{profile.wrap(ss[k]):.6g} m: the disk does not fit the concavity"
+        )
+    centres = ev.point + radius * ev.normal_out
+    pts = np.asarray(profile.points)
+    for start in range(0, ss.size, 64):  # blocks of samples bound memory
+        blk = slice(start, start + 64)
+        d = np.linalg.norm(centres[blk, None, :] - pts[None, :, :], axis=2).min(axis=1)
+        worst = int(np.argmin(d))
+        if d[worst] < radius * (1 - CLEARANCE) - profile.h:
+            k = start + worst
+            return k, (
+                f"at s = {profile.wrap(ss[k]):.6g} m the disk would touch the outline "
+                "at a second point"
+            )
+    return None

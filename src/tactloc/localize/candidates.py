@@ -1,0 +1,216 @@
+"""From readings to ranked candidate locations.
+
+One finger on a stationary object:
+
+1. the first and last readings give (L, theta); every start whose window
+   value comes within a few sigma of theta is a seed (all exact roots from the
+   complete segment search, plus every local minimum of |phi_L - theta| on the
+   grid inside the noise band: with noise, roots near tangencies move or vanish);
+2. each seed is refined by least squares over all readings
+   (:func:`tactloc.localize.fit.fit_one_finger`);
+3. distinct fits with chi2 inside the 0.999 quantile are kept, ranked by chi2,
+   with the 1-sigma uncertainty of each contact and a feasibility check.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tactloc.errors import NoSolutionError, TactlocError
+from tactloc.geometry.profile import Profile
+from tactloc.kinematics.rolling import single_contact_problem
+from tactloc.localize.fit import Noise, OneFingerFit, fit_one_finger
+from tactloc.localize.one_finger import grid_window, search_segments
+from tactloc.localize.readings import Readings
+
+__all__ = [
+    "BAND_SIGMAS",
+    "CHI2_QUANTILE",
+    "Candidate",
+    "Contact",
+    "Localization",
+    "localize_one_finger",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Seeds are taken where |phi_L - theta| is within this many sigma of the noise.
+BAND_SIGMAS = 6.0
+#: Candidates are kept while chi2 is within this quantile of chi2(dof).
+CHI2_QUANTILE = 0.999
+#: Most seeds refined (the closest to theta first); far more than any outline needs.
+MAX_SEEDS = 2000
+#: Path samples per candidate for the feasibility check.
+FEASIBILITY_SAMPLES = 64
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One finger's contact in a candidate (metres; points in the object frame)."""
+
+    finger: int
+    radius: float
+    s_start: float
+    s_end: float
+    sigma_s: float
+    point_start: tuple[float, float]
+    point_end: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A location consistent with the readings."""
+
+    residual: float
+    chi2: float
+    dof: int
+    feasible: bool
+    contacts: tuple[Contact, ...]
+    reason: str | None = None
+    covariance: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class Localization:
+    """The result of localizing one log (see ``docs/results.md``)."""
+
+    fingers: int
+    object_free: bool
+    t_ref_ns: int
+    t_start: float
+    t_end: float
+    readings: int
+    method: str
+    noise: Noise
+    candidates: tuple[Candidate, ...]
+
+    @property
+    def ambiguous(self) -> bool:
+        """More than one feasible candidate is kept."""
+        return sum(c.feasible for c in self.candidates) > 1
+
+
+def _seeds(profile: Profile, length: float, theta: float, band: float, method: str) -> FloatArray:
+    if method == "marching":
+        from tactloc.localize.marching import march_segments
+
+        exact = march_segments(profile, length, theta)
+    else:
+        exact = search_segments(profile, length, theta)
+    seeds = [exact.starts]
+    for a, b in exact.intervals:  # a continuum: seed along it
+        seeds.append(np.linspace(a, b, 9))
+    g = np.abs(grid_window(profile, length) - theta)
+    lm = (g <= np.roll(g, 1)) & (g <= np.roll(g, -1)) & (g <= band)
+    idx = np.flatnonzero(lm)
+    if idx.size > MAX_SEEDS:
+        idx = idx[np.argsort(g[idx])[:MAX_SEEDS]]
+    seeds.append(idx * profile.h)
+    return np.concatenate(seeds)
+
+
+def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFit]:
+    fits = sorted(fits, key=lambda f: f.chi2)
+    kept: list[OneFingerFit] = []
+    for f in fits:  # a few dozen fits at most
+        sd = math.sqrt(max(f.covariance[0, 0], 0.0)) if np.isfinite(f.covariance[0, 0]) else 0.0
+        eps = max(3 * sd, 1e-9 * perimeter)
+        if all(
+            abs((f.sigma_ref - k.sigma_ref + perimeter / 2) % perimeter - perimeter / 2) > eps
+            for k in kept
+        ):
+            kept.append(f)
+    return kept
+
+
+def localize_one_finger(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    method: str = "search",
+    finger: int = 0,
+) -> Localization:
+    """Every location of one finger on a stationary object consistent with ``readings``.
+
+    Raises
+    ------
+    NoSolutionError
+        When no location fits within the noise (the message gives the best chi2
+        and what the noise allows).
+    """
+    from scipy.stats import chi2 as chi2_dist
+
+    if method not in ("search", "marching"):
+        raise TactlocError(f"unknown method {method!r}; valid: search, marching")
+    r = readings.radii[finger]
+    lengths, thetas = readings.rolled(finger)
+    length, theta = float(lengths[-1]), float(thetas[-1])
+    su, sa = noise.u, noise.angle
+    kmax = float(np.max(np.abs(profile.kappa)))
+    # theta = d(angle) + d(u) carries two readings' noise each; the end of the window
+    # moves by r * du, which changes phi_L by up to kappa * r * du
+    sigma_theta = math.sqrt(2 * sa**2 + 2 * su**2 * (1 + (r * kmax) ** 2))
+    band = BAND_SIGMAS * max(sigma_theta, 1e-9)
+    seeds = _seeds(profile, length, theta, band, method)
+    u0 = float(readings.u[finger, 0])
+    fits = [fit_one_finger(profile, readings, noise, float(s0 + r * u0), finger) for s0 in seeds]
+    fits = _dedupe_fits(fits, profile.perimeter)
+    dof = readings.count - 2
+    # with as many unknowns as readings, only exact fits
+    limit = float(chi2_dist.ppf(CHI2_QUANTILE, dof)) if dof > 0 else 1e-6
+    kept = [f for f in fits if f.chi2 <= limit]
+    if not kept:
+        best = fits[0].chi2 if fits else math.inf
+        raise NoSolutionError(
+            f"no location fits the readings: the best chi2 is {best:.4g} with {dof} degrees of "
+            f"freedom, and the noise (u {su:g} rad, angle {sa:g} rad) allows at most {limit:.4g}; "
+            "the log may come from another object, or the finger slipped"
+        )
+    cands = [_candidate(profile, readings, noise, f, finger) for f in kept]
+    cands.sort(key=lambda c: (not c.feasible, c.chi2))
+    return Localization(
+        fingers=1,
+        object_free=False,
+        t_ref_ns=readings.t_ref_ns,
+        t_start=float(readings.t[0]),
+        t_end=float(readings.t[-1]),
+        readings=readings.count,
+        method=method,
+        noise=noise,
+        candidates=tuple(cands),
+    )
+
+
+def _candidate(
+    profile: Profile, readings: Readings, noise: Noise, fit: OneFingerFit, finger: int
+) -> Candidate:
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    s_path = fit.s_at(u, r)
+    var_ref = float(fit.covariance[0, 0]) if np.isfinite(fit.covariance[0, 0]) else math.inf
+    sigma_s = math.sqrt(max(var_ref, 0.0) + (r * noise.u) ** 2)
+    ends = profile.point(np.array([s_path[0], s_path[-1]]))
+    lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
+    problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
+    contact = Contact(
+        finger=finger,
+        radius=r,
+        s_start=float(profile.wrap(s_path[0])),
+        s_end=float(profile.wrap(s_path[-1])),
+        sigma_s=sigma_s,
+        point_start=(float(ends[0, 0]), float(ends[0, 1])),
+        point_end=(float(ends[1, 0]), float(ends[1, 1])),
+    )
+    return Candidate(
+        residual=fit.residual,
+        chi2=fit.chi2,
+        dof=fit.dof,
+        feasible=problem is None,
+        contacts=(contact,),
+        reason=None if problem is None else f"finger {finger}: {problem[1]}",
+    )

@@ -159,7 +159,10 @@ def test_disk_touching_a_second_point_is_refused() -> None:
     clip = Profile(load_shape(SHAPES / "c-clip.yaml").curve)
     # a 12 mm disk (above the clip's 8.4 mm global limit, below its local one) rolling over the tips
     sc = Scenario(fingers=(FingerMotion(0.012, 0.0, PiecewiseLinear.constant(-2.0)),), duration=1.5)
-    with pytest.raises(ScenarioError, match=r"cannot keep a single point contact: at t = .* s, at s = .* m the disk would touch the outline at a second point"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"cannot keep a single point contact: at t = .* s, at s = .* m the disk would touch the outline at a second point",
+    ):
         simulate(sc, clip)
 
 

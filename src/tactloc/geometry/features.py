@@ -203,38 +203,37 @@ def max_finger_radius(profile: Profile) -> float | None:
 def self_intersection(profile: Profile) -> tuple[float, float] | None:
     """A pair of arc lengths where the outline crosses itself, or None when simple.
 
-    Tests every pair of non-adjacent chords of a polyline of
-    :data:`SIMPLE_TEST_SAMPLES` points (vectorized in blocks).
+    Tests the chords of a polyline of :data:`SIMPLE_TEST_SAMPLES` points: only
+    pairs of chords whose midpoints are closer than one chord length can cross,
+    so a k-d tree (:meth:`scipy.spatial.cKDTree.query_pairs`) lists those and
+    the orientation test runs on them alone.
     """
+    from scipy.spatial import cKDTree
+
     m = min(SIMPLE_TEST_SAMPLES, profile.resolution)
     idx = np.linspace(0, profile.resolution, m, endpoint=False).astype(int)
     p = np.asarray(profile.points)[idx]
     q = np.roll(p, -1, axis=0)
-    chunk = 256
+    reach = float(np.max(np.linalg.norm(q - p, axis=1)))
+    pairs = cKDTree(0.5 * (p + q)).query_pairs(reach * (1 + 1e-9), output_type="ndarray")
+    if pairs.size == 0:
+        return None
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.abs(i - j)
+    keep = np.minimum(gap, m - gap) > 1  # neighbours share an end point
+    i, j = i[keep], j[keep]
 
     def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
-        return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
-            c[..., 0] - a[..., 0]
-        )
+        return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
-    for start in range(0, m, chunk):  # blocks of rows bound memory
-        rows = slice(start, min(start + chunk, m))
-        a, b = p[rows, None, :], q[rows, None, :]
-        c, d = p[None, :, :], q[None, :, :]
-        d1 = orient(a, b, c)
-        d2 = orient(a, b, d)
-        d3 = orient(c, d, a)
-        d4 = orient(c, d, b)
-        cross = (d1 * d2 < 0) & (d3 * d4 < 0)
-        ii = np.arange(rows.start, rows.stop)[:, None]
-        jj = np.arange(m)[None, :]
-        gap = np.abs(ii - jj)
-        gap = np.minimum(gap, m - gap)
-        cross &= gap > 1
-        hits = np.argwhere(cross)
-        if hits.size:
-            i, j = hits[0]
-            return float(profile.s[idx[rows.start + i]]), float(profile.s[idx[j]])
+    cross = (orient(p[i], q[i], p[j]) * orient(p[i], q[i], q[j]) < 0) & (
+        orient(p[j], q[j], p[i]) * orient(p[j], q[j], q[i]) < 0
+    )
+    hits = np.flatnonzero(cross)
+    if hits.size:
+        k = hits[0]
+        a_s, b_s = sorted((float(profile.s[idx[i[k]]]), float(profile.s[idx[j[k]]])))
+        return a_s, b_s
     return None
 
 

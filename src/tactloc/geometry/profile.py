@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -305,3 +306,10 @@ class Profile:
         psi2.flags.writeable = False
         kap2.flags.writeable = False
         return psi2, kap2
+
+    @cached_property
+    def point_tree(self) -> Any:
+        """A :class:`scipy.spatial.cKDTree` of the grid points (nearest-point queries)."""
+        from scipy.spatial import cKDTree
+
+        return cKDTree(np.asarray(self.points))

@@ -222,15 +222,11 @@ def single_contact_problem(profile: Profile, s: ArrayLike, radius: float) -> tup
             f"{profile.wrap(ss[k]):.6g} m: the disk does not fit the concavity"
         )
     centres = ev.point + radius * ev.normal_out
-    pts = np.asarray(profile.points)
-    for start in range(0, ss.size, 64):  # blocks of samples bound memory
-        blk = slice(start, start + 64)
-        d = np.linalg.norm(centres[blk, None, :] - pts[None, :, :], axis=2).min(axis=1)
-        worst = int(np.argmin(d))
-        if d[worst] < radius * (1 - CLEARANCE) - profile.h:
-            k = start + worst
-            return k, (
-                f"at s = {profile.wrap(ss[k]):.6g} m the disk would touch the outline "
-                "at a second point"
-            )
+    d, _ = profile.point_tree.query(centres)
+    close = np.flatnonzero(d < radius * (1 - CLEARANCE) - profile.h)
+    if close.size:
+        k = int(close[0])
+        return k, (
+            f"at s = {profile.wrap(ss[k]):.6g} m the disk would touch the outline at a second point"
+        )
     return None

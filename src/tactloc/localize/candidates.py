@@ -113,6 +113,43 @@ def _seeds(profile: Profile, length: float, theta: float, band: float, method: s
     return np.concatenate(seeds)
 
 
+#: Seeds whose chi2 (offset fitted, position as seeded) exceeds this multiple
+#: of the acceptance limit are not refined: one grid cell of error costs far less.
+SCREEN_FACTOR = 50.0
+
+
+def _screen(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    sigmas: FloatArray,
+    finger: int,
+    dof: int,
+) -> FloatArray:
+    """The seeds worth refining, by a cheap chi2 with the offset fitted (one pass for all)."""
+    from scipy.special import chdtri
+
+    from tactloc.localize.fit import NOISE_FLOOR, wrap_angle
+
+    if sigmas.size == 0:
+        return sigmas
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    y = readings.angle[finger] + u
+    su, sa = max(noise.u, NOISE_FLOOR), max(noise.angle, NOISE_FLOOR)
+    s = sigmas[:, None] - r * u[None, :]
+    ev = profile.evaluate(s.ravel())
+    psi = ev.psi.reshape(s.shape)
+    w = 1.0 / np.sqrt(sa**2 + su**2 * (1.0 + r * ev.kappa.reshape(s.shape)) ** 2)
+    c = np.angle(np.sum(w**2 * np.exp(1j * (y[None, :] - psi)), axis=1))
+    chi2 = np.sum((w * wrap_angle(y[None, :] - psi - c[:, None])) ** 2, axis=1)
+    limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
+    keep = chi2 <= SCREEN_FACTOR * max(limit, 1.0)
+    if not np.any(keep):  # nothing close: refine the best few, to report the best chi2
+        keep = np.argsort(chi2)[:3]
+    return np.asarray(sigmas[keep], dtype=float)
+
+
 def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFit]:
     fits = sorted(fits, key=lambda f: f.chi2)
     kept: list[OneFingerFit] = []
@@ -143,7 +180,7 @@ def localize_one_finger(
         When no location fits within the noise (the message gives the best chi2
         and what the noise allows).
     """
-    from scipy.stats import chi2 as chi2_dist
+    from scipy.special import chdtri  # chi2 quantiles without importing scipy.stats
 
     if method not in ("search", "marching"):
         raise TactlocError(f"unknown method {method!r}; valid: search, marching")
@@ -158,11 +195,12 @@ def localize_one_finger(
     band = BAND_SIGMAS * max(sigma_theta, 1e-9)
     seeds = _seeds(profile, length, theta, band, method)
     u0 = float(readings.u[finger, 0])
-    fits = [fit_one_finger(profile, readings, noise, float(s0 + r * u0), finger) for s0 in seeds]
+    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, readings.count - 2)
+    fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
     fits = _dedupe_fits(fits, profile.perimeter)
     dof = readings.count - 2
     # with as many unknowns as readings, only exact fits
-    limit = float(chi2_dist.ppf(CHI2_QUANTILE, dof)) if dof > 0 else 1e-6
+    limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
     kept = [f for f in fits if f.chi2 <= limit]
     if not kept:
         best = fits[0].chi2 if fits else math.inf

@@ -33,6 +33,8 @@ FloatArray = NDArray[np.float64]
 #: interpolation error of the angle between its samples (about 1e-5 rad for a
 #: finger accelerating at 10 rad/s^2 sampled at 250 Hz).
 NOISE_FLOOR = 1e-5
+#: Relative tolerances of the Levenberg-Marquardt refinement: sigma_ref to ~1e-12 m.
+FIT_XTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -98,17 +100,28 @@ def fit_one_finger(
     psi0 = profile.tangent_angle(sigma0 - r * u)
     c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
     x = np.array([sigma0, c0])
+    cache: dict[float, tuple[FloatArray, FloatArray]] = {}
+
+    def at(sig: float) -> tuple[FloatArray, FloatArray]:
+        """psi and kappa at the contacts for this sigma (residual and Jacobian share it)."""
+        if sig not in cache:
+            cache.clear()
+            ev = profile.evaluate(sig - r * u)
+            cache[sig] = (ev.psi, ev.kappa)
+        return cache[sig]
+
     for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
         w = weights(float(x[0]))
 
         def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return w * wrap_angle(y - p[1] - profile.tangent_angle(p[0] - r * u))
+            return w * wrap_angle(y - p[1] - at(float(p[0]))[0])
 
         def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            k = profile.curvature(p[0] - r * u)
-            return np.column_stack([-w * k, -w])
+            return np.column_stack([-w * at(float(p[0]))[1], -w])
 
-        sol = least_squares(res, x, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        sol = least_squares(
+            res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
+        )
         x = sol.x
     w = weights(float(x[0]))
     raw = wrap_angle(y - x[1] - profile.tangent_angle(x[0] - r * u))

@@ -109,7 +109,7 @@ def _seeds(profile: Profile, length: float, theta: float, band: float, method: s
     idx = np.flatnonzero(lm)
     if idx.size > MAX_SEEDS:
         idx = idx[np.argsort(g[idx])[:MAX_SEEDS]]
-    seeds.append(idx * profile.h)
+    seeds.append(np.asarray(idx * profile.h, dtype=float))
     return np.concatenate(seeds)
 
 

@@ -38,6 +38,7 @@ exact curve.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -108,7 +109,7 @@ class _Primitive:
         u = x / self.h - k
         j0, j1 = k % self.n, (k + 1) % self.n
         y0, y1 = self.node(k), self.node(k + 1)
-        d0, d1 = self.f[j0] * self.h, self.f[j1] * self.h
+        d0, d1 = float(self.f[j0]) * self.h, float(self.f[j1]) * self.h
         u2, u3 = u * u, u * u * u
         return (
             (2 * u3 - 3 * u2 + 1) * y0
@@ -163,7 +164,7 @@ def _pieces(zeros: FloatArray, length: float, period: float) -> list[tuple[float
     if cuts.size == 0:
         return [(0.0, period)]
     bounds = np.r_[cuts, cuts[0] + period]
-    return [(float(a), float(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+    return [(float(a), float(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
 def march(
@@ -297,16 +298,16 @@ def _march_piece(
                     continue
         if d < 0:  # Case 1: the segment must grow to reach C
             tgt = psi(s) + cc
-            t = _solve(prim, sign, tgt, s + ell, b + ell, stats)
-            if t is None:
+            t_end = _solve(prim, sign, tgt, s + ell, b + ell, stats)
+            if t_end is None:
                 break
-            s_new = t - ell
+            s_new = t_end - ell
         else:  # Case 2
-            t = s + ell
-            tgt = psi(t) - cc
-            s_new = _solve(prim, sign, tgt, s, b, stats)
-            if s_new is None:
+            tgt = psi(s + ell) - cc
+            s_next = _solve(prim, sign, tgt, s, b, stats)
+            if s_next is None:
                 break
+            s_new = s_next
         cell = (math.floor(s_new / h), math.floor((s_new + ell) / h))
         slow = slow + 1 if cell == last_cell else 0
         last_cell = cell
@@ -367,7 +368,7 @@ def _polish(profile: Profile, roots: FloatArray, func) -> tuple[FloatArray, NDAr
 
 
 def march_segments(profile: Profile, length: float, theta: float) -> SegmentSet:
-    """All s with Phi(s, s + L) = theta, by the marching algorithm (f = kappa, zeros = inflections)."""
+    """All s with Phi(s, s + L) = theta by marching (f = kappa; its zeros are the inflections)."""
     from tactloc.geometry.features import inflections
 
     roots, stats = march(

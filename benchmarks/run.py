@@ -28,6 +28,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -84,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         length = 0.3 * prof.perimeter
         theta = float(prof.window([0.2 * prof.perimeter], length)[0])
         search_segments(prof, length, theta)  # warm caches (two-turn arrays)
-        search = best_of(7, lambda: search_segments(prof, length, theta))
-        march = best_of(3, lambda: march_segments(prof, length, theta))
+        search = best_of(7, partial(search_segments, prof, length, theta))
+        march = best_of(3, partial(march_segments, prof, length, theta))
         steps = march_segments(prof, length, theta).steps
         for name, sec in (
             ("perimeter", base),

@@ -216,6 +216,14 @@ class LocalizationReport:
                             "sigma_s": k.sigma_s,
                             "point_start": list(k.point_start),
                             "point_end": list(k.point_end),
+                            **(
+                                {
+                                    "s_start_range": list(k.s_start_range),
+                                    "s_end_range": list(k.s_end_range or ()),
+                                }
+                                if k.s_start_range is not None
+                                else {}
+                            ),
                         }
                         for k in c.contacts
                     ],

@@ -162,3 +162,16 @@ def test_marching_and_search_give_the_same_candidates(kidney: Profile) -> None:
     sb = sorted(c.contacts[0].s_start for c in b.candidates)
     np.testing.assert_allclose(sa, sb, atol=1e-9)
     assert b.method == "marching"
+
+
+def test_a_circle_gives_one_continuum_candidate() -> None:
+    prof = Profile(ellipse_curve(0.03, 0.03))
+    log = simulate(one_finger(prof, 0.05, 2.0, duration=2.0, **REALISTIC), prof).log
+    loc = localize_one_finger(prof, readings_at(log), Noise(0.004, 0.0005))
+    assert len(loc.candidates) == 1
+    contact = loc.candidates[0].contacts[0]
+    assert contact.s_start_range is not None
+    assert contact.s_start_range[1] - contact.s_start_range[0] == pytest.approx(
+        prof.perimeter, rel=1e-6
+    )
+    assert loc.ambiguous

@@ -24,7 +24,7 @@ from tactloc.errors import NoSolutionError, TactlocError
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.fit import Noise, OneFingerFit, fit_one_finger
-from tactloc.localize.one_finger import grid_window, search_segments
+from tactloc.localize.one_finger import grid_window, runs, search_segments
 from tactloc.localize.readings import Readings
 
 __all__ = [
@@ -43,7 +43,12 @@ BAND_SIGMAS = 6.0
 #: Candidates are kept while chi2 is within this quantile of chi2(dof).
 CHI2_QUANTILE = 0.999
 #: Most seeds refined (the closest to theta first); far more than any outline needs.
-MAX_SEEDS = 2000
+MAX_SEEDS = 400
+#: A run of at least this many grid samples inside the noise band ...
+CONTINUUM_MIN_RUN = 8
+#: ... over which the window varies by less than this fraction of the band is a
+#: continuum (a circular arc longer than the segment), not a string of roots.
+FLAT_FRACTION = 0.01
 #: Path samples per candidate for the feasibility check.
 FEASIBILITY_SAMPLES = 64
 
@@ -59,6 +64,11 @@ class Contact:
     sigma_s: float
     point_start: tuple[float, float]
     point_end: tuple[float, float]
+    #: for a continuum of equally good locations (a circular arc longer than the
+    #: segment): the interval of starts and of ends; the upper end may exceed P
+    #: when the interval wraps past s = 0
+    s_start_range: tuple[float, float] | None = None
+    s_end_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -90,27 +100,44 @@ class Localization:
 
     @property
     def ambiguous(self) -> bool:
-        """More than one feasible candidate is kept."""
-        return sum(c.feasible for c in self.candidates) > 1
+        """More than one feasible candidate is kept, or one stands for a continuum."""
+        feasible = [c for c in self.candidates if c.feasible]
+        continuum = any(k.s_start_range is not None for c in feasible for k in c.contacts)
+        return len(feasible) > 1 or continuum
 
 
-def _seeds(profile: Profile, length: float, theta: float, band: float, method: str) -> FloatArray:
+def _seeds(
+    profile: Profile, length: float, theta: float, band: float, method: str
+) -> tuple[FloatArray, FloatArray]:
+    """Seeds for the fit, and the continua (intervals of starts) of the exact search."""
     if method == "marching":
         from tactloc.localize.marching import march_segments
 
         exact = march_segments(profile, length, theta)
     else:
         exact = search_segments(profile, length, theta)
-    seeds = [exact.starts]
-    for a, b in exact.intervals:  # a continuum: seed along it
-        seeds.append(np.linspace(a, b, 9))
-    g = np.abs(grid_window(profile, length) - theta)
-    lm = (g <= np.roll(g, 1)) & (g <= np.roll(g, -1)) & (g <= band)
+    g = grid_window(profile, length) - theta
+    # continua under noise: long runs inside the band over which the window is flat
+    inband = np.abs(g) <= band
+    flat: list[tuple[float, float]] = []
+    covered = np.zeros(g.size, dtype=bool)
+    for a, b in runs(inband, CONTINUUM_MIN_RUN):  # a handful of runs
+        idx = np.arange(a, b + 1) % g.size
+        if np.ptp(g[idx]) <= FLAT_FRACTION * band:
+            flat.append((a * profile.h, b * profile.h))
+            covered[idx] = True
+    seeds = [exact.starts[~covered[np.floor(exact.starts / profile.h).astype(int) % g.size]]]
+    ag = np.abs(g)
+    lm = (ag <= np.roll(ag, 1)) & (ag <= np.roll(ag, -1)) & inband & ~covered
     idx = np.flatnonzero(lm)
     if idx.size > MAX_SEEDS:
-        idx = idx[np.argsort(g[idx])[:MAX_SEEDS]]
+        idx = idx[np.argsort(ag[idx])[:MAX_SEEDS]]
     seeds.append(np.asarray(idx * profile.h, dtype=float))
-    return np.concatenate(seeds)
+    intervals = np.r_[
+        np.asarray(exact.intervals, dtype=float).reshape(-1, 2),
+        np.asarray(flat, dtype=float).reshape(-1, 2),
+    ]
+    return np.concatenate(seeds), intervals
 
 
 #: Seeds whose chi2 (offset fitted, position as seeded) exceeds this multiple
@@ -118,21 +145,12 @@ def _seeds(profile: Profile, length: float, theta: float, band: float, method: s
 SCREEN_FACTOR = 50.0
 
 
-def _screen(
-    profile: Profile,
-    readings: Readings,
-    noise: Noise,
-    sigmas: FloatArray,
-    finger: int,
-    dof: int,
+def _chi2_at(
+    profile: Profile, readings: Readings, noise: Noise, sigmas: FloatArray, finger: int
 ) -> FloatArray:
-    """The seeds worth refining, by a cheap chi2 with the offset fitted (one pass for all)."""
-    from scipy.special import chdtri
-
+    """chi2 of each sigma = s + r u with the offset C fitted (one vectorized pass for all)."""
     from tactloc.localize.fit import NOISE_FLOOR, wrap_angle
 
-    if sigmas.size == 0:
-        return sigmas
     r = readings.radii[finger]
     u = readings.u[finger]
     y = readings.angle[finger] + u
@@ -142,12 +160,51 @@ def _screen(
     psi = ev.psi.reshape(s.shape)
     w = 1.0 / np.sqrt(sa**2 + su**2 * (1.0 + r * ev.kappa.reshape(s.shape)) ** 2)
     c = np.angle(np.sum(w**2 * np.exp(1j * (y[None, :] - psi)), axis=1))
-    chi2 = np.sum((w * wrap_angle(y[None, :] - psi - c[:, None])) ** 2, axis=1)
-    limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
-    keep = chi2 <= SCREEN_FACTOR * max(limit, 1.0)
-    if not np.any(keep):  # nothing close: refine the best few, to report the best chi2
+    return np.asarray(np.sum((w * wrap_angle(y[None, :] - psi - c[:, None])) ** 2, axis=1))
+
+
+def _screen(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    sigmas: FloatArray,
+    finger: int,
+    limit: float,
+) -> FloatArray:
+    """The seeds worth refining: cheap chi2 within :data:`SCREEN_FACTOR` of the limit."""
+    if sigmas.size == 0:
+        return sigmas
+    chi2 = _chi2_at(profile, readings, noise, sigmas, finger)
+    keep = np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0))
+    if keep.size == 0:  # nothing close: refine the best few, to report the best chi2
         keep = np.argsort(chi2)[:3]
     return np.asarray(sigmas[keep], dtype=float)
+
+
+#: Samples along a continuum of starts at which the readings are checked.
+CONTINUUM_SAMPLES = 65
+
+
+def _continua(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    intervals: FloatArray,
+    finger: int,
+    limit: float,
+) -> list[tuple[float, float, float]]:
+    """The parts (a, b, best chi2) of each continuum of starts where every reading fits."""
+    out = []
+    r = readings.radii[finger]
+    u0 = float(readings.u[finger, 0])
+    for a, b in intervals:  # a handful of intervals
+        s = np.linspace(a, b, CONTINUUM_SAMPLES)
+        chi2 = _chi2_at(profile, readings, noise, s + r * u0, finger)
+        ok = chi2 <= limit
+        if np.count_nonzero(ok) >= 2:
+            idx = np.flatnonzero(ok)
+            out.append((float(s[idx[0]]), float(s[idx[-1]]), float(chi2[ok].min())))
+    return out
 
 
 def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFit]:
@@ -193,23 +250,30 @@ def localize_one_finger(
     # moves by r * du, which changes phi_L by up to kappa * r * du
     sigma_theta = math.sqrt(2 * sa**2 + 2 * su**2 * (1 + (r * kmax) ** 2))
     band = BAND_SIGMAS * max(sigma_theta, 1e-9)
-    seeds = _seeds(profile, length, theta, band, method)
-    u0 = float(readings.u[finger, 0])
-    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, readings.count - 2)
-    fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
-    fits = _dedupe_fits(fits, profile.perimeter)
     dof = readings.count - 2
     # with as many unknowns as readings, only exact fits
     limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
-    kept = [f for f in fits if f.chi2 <= limit]
-    if not kept:
+    seeds, intervals = _seeds(profile, length, theta, band, method)
+    continua = _continua(profile, readings, noise, intervals, finger, limit)
+    seeds = seeds[~_inside(profile, seeds, continua)]
+    u0 = float(readings.u[finger, 0])
+    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit)
+    fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
+    fits = _dedupe_fits(fits, profile.perimeter)
+    kept = [
+        f
+        for f in fits
+        if f.chi2 <= limit and not _inside(profile, np.array([f.sigma_ref - r * u0]), continua)[0]
+    ]
+    cands = [_candidate(profile, readings, noise, f, finger) for f in kept]
+    cands += [_continuum_candidate(profile, readings, c, finger, dof) for c in continua]
+    if not cands:
         best = fits[0].chi2 if fits else math.inf
         raise NoSolutionError(
             f"no location fits the readings: the best chi2 is {best:.4g} with {dof} degrees of "
             f"freedom, and the noise (u {su:g} rad, angle {sa:g} rad) allows at most {limit:.4g}; "
             "the log may come from another object, or the finger slipped"
         )
-    cands = [_candidate(profile, readings, noise, f, finger) for f in kept]
     cands.sort(key=lambda c: (not c.feasible, c.chi2))
     return Localization(
         fingers=1,
@@ -221,6 +285,47 @@ def localize_one_finger(
         method=method,
         noise=noise,
         candidates=tuple(cands),
+    )
+
+
+def _inside(
+    profile: Profile, s: FloatArray, continua: list[tuple[float, float, float]]
+) -> NDArray[np.bool_]:
+    """Which starts lie on one of the continua (allowing for wrapping)."""
+    out = np.zeros(s.shape, dtype=bool)
+    for a, b, _ in continua:  # a handful
+        d = np.mod(s - a, profile.perimeter)
+        out |= d <= (b - a) + 1e-9 * profile.perimeter
+    return out
+
+
+def _continuum_candidate(
+    profile: Profile, readings: Readings, cont: tuple[float, float, float], finger: int, dof: int
+) -> Candidate:
+    """A candidate standing for a whole interval of equally good starts."""
+    a, b, chi2 = cont
+    r = readings.radii[finger]
+    du = float(readings.u[finger, -1] - readings.u[finger, 0])
+    ends = profile.point(np.array([a, a - r * du]))
+    span = min(b - a, profile.perimeter)
+    contact = Contact(
+        finger=finger,
+        radius=r,
+        s_start=float(profile.wrap(a)),
+        s_end=float(profile.wrap(a - r * du)),
+        sigma_s=math.inf,
+        point_start=(float(ends[0, 0]), float(ends[0, 1])),
+        point_end=(float(ends[1, 0]), float(ends[1, 1])),
+        s_start_range=(float(profile.wrap(a)), float(profile.wrap(a)) + span),
+        s_end_range=(float(profile.wrap(a - r * du)), float(profile.wrap(a - r * du)) + span),
+    )
+    return Candidate(
+        residual=math.nan,
+        chi2=chi2,
+        dof=dof,
+        feasible=True,
+        contacts=(contact,),
+        reason=None,
     )
 
 

@@ -39,6 +39,7 @@ __all__ = [
     "PHI_TOL",
     "SegmentSet",
     "grid_window",
+    "runs",
     "search_segments",
 ]
 
@@ -148,7 +149,7 @@ def search_segments(
 
     # continua: runs of samples where the window is flat at theta
     flat = np.abs(g) <= phi_tol
-    intervals = _runs(flat, 3)
+    intervals = runs(flat, 3)
     in_run = np.zeros(n, dtype=bool)
     for a, b in intervals:  # a handful of runs
         idx = np.arange(a, b + 1) % n
@@ -250,7 +251,7 @@ def _examine_extrema(
     return np.array(out), np.array(touch, dtype=bool)
 
 
-def _runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
+def runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
     """Cyclic runs of True of at least ``min_len`` samples, as (first, last) indices."""
     n = mask.size
     if mask.all():

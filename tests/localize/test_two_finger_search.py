@@ -1,0 +1,82 @@
+"""Two-finger pair search: complete against a dense 2-D brute-force reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactloc.geometry.curves import ellipse_curve
+from tactloc.geometry.profile import Profile
+from tactloc.io.shape_file import load_shape
+from tactloc.localize.two_finger import PairProblem, monotone_pieces, search_pairs
+from tests.conftest import SHAPES
+from tests.localize.reference2 import brute_force_pairs
+from tests.localize.test_one_finger_search import random_profile
+
+
+def problem_from_truth(prof: Profile, s0: float, g0: float, lengths0, lengths1) -> PairProblem:  # type: ignore[no-untyped-def]
+    d = tuple(
+        float(prof.window([s0], lengths0[k])[0] - prof.window([g0], lengths1[k])[0])
+        for k in range(2)
+    )
+    return PairProblem(tuple(lengths0), tuple(lengths1), d)  # type: ignore[arg-type]
+
+
+def check(
+    prof: Profile, problem: PairProblem, truth: tuple[float, float] | None = None
+) -> np.ndarray:
+    p = prof.perimeter
+    got = search_pairs(prof, problem)
+    pairs = np.column_stack([got.s, got.sigma])
+    ref = brute_force_pairs(prof, problem.lengths0, problem.lengths1, problem.deltas)
+    for x in ref:
+        d = np.abs((pairs - x + p / 2) % p - p / 2)
+        assert pairs.size and np.any(np.all(d < 1e-8 * max(1, p), axis=1)), f"missing {x}"
+    if pairs.size:
+        r = problem.residuals(prof, got.s, got.sigma)
+        assert np.max(np.abs(r)) < 1e-9
+    if truth is not None:
+        d = np.abs((pairs - np.array(truth) + p / 2) % p - p / 2)
+        assert np.any(np.all(d < 1e-9, axis=1))
+    return pairs
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_complete_on_random_shapes_and_motions(seed: int) -> None:
+    rng = np.random.default_rng(500 + seed)
+    prof = random_profile(rng)
+    p = prof.perimeter
+    s0, g0 = rng.uniform(0, p, 2)
+    l1 = rng.uniform(0.02, 0.15) * p * rng.choice([-1, 1])
+    m1 = rng.uniform(0.02, 0.15) * p * rng.choice([-1, 1])
+    lengths0 = (l1, l1 * rng.uniform(1.5, 2.5))
+    lengths1 = (m1, m1 * rng.uniform(1.5, 2.5))
+    check(prof, problem_from_truth(prof, s0, g0, lengths0, lengths1), (s0, g0))
+
+
+def test_ellipse_solutions_come_in_twins() -> None:
+    prof = Profile(ellipse_curve(0.05, 0.03))
+    p = prof.perimeter
+    pr = problem_from_truth(prof, 0.02, 0.15, (0.03, 0.06), (-0.02, -0.045))
+    pairs = check(prof, pr, (0.02, 0.15))
+    shifted = np.mod(pairs + p / 2, p)  # point symmetry moves both contacts by half the perimeter
+    for x in shifted:
+        assert np.any(np.all(np.abs((pairs - x + p / 2) % p - p / 2) < 1e-8, axis=1))
+
+
+def test_non_convex_spline() -> None:
+    prof = Profile(load_shape(SHAPES / "kidney.yaml").curve)
+    pr = problem_from_truth(prof, 0.03, 0.19, (0.02, 0.05), (-0.015, -0.04))
+    pairs = check(prof, pr, (0.03, 0.19))
+    assert len(pairs) > 1
+
+
+def test_monotone_pieces_cover_the_circle() -> None:
+    x = np.sin(np.linspace(0, 4 * np.pi, 400, endpoint=False))
+    pieces = monotone_pieces(x)
+    assert len(pieces) == 4
+    assert pieces[-1][1] - pieces[0][0] == 400
+    for a, b in pieces:
+        seg = x[np.arange(a, b + 1) % 400]
+        d = np.diff(seg)
+        assert np.all(d >= 0) or np.all(d <= 0)

@@ -31,7 +31,8 @@ def check(
     ref = brute_force_pairs(prof, problem.lengths0, problem.lengths1, problem.deltas)
     for x in ref:
         d = np.abs((pairs - x + p / 2) % p - p / 2)
-        assert pairs.size and np.any(np.all(d < 1e-8 * max(1, p), axis=1)), f"missing {x}"
+        assert pairs.size, f"nothing found; the reference has {x}"
+        assert np.any(np.all(d < 1e-8 * max(1, p), axis=1)), f"missing {x}"
     if pairs.size:
         r = problem.residuals(prof, got.s, got.sigma)
         assert np.max(np.abs(r)) < 1e-9

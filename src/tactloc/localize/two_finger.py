@@ -84,7 +84,7 @@ class PairSet:
 def newton_pairs(
     profile: Profile, problem: PairProblem, s: FloatArray, sigma: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Polish starting pairs by Newton's method on the exact curve; keep the converged, distinct ones."""
+    """Polish starting pairs by Newton on the exact curve; keep the converged, distinct ones."""
     s = np.asarray(s, dtype=float).copy()
     sg = np.asarray(sigma, dtype=float).copy()
     (l1, l2), (m1, m2) = problem.lengths0, problem.lengths1

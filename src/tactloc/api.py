@@ -207,6 +207,9 @@ class LocalizationReport:
                     "dof": c.dof,
                     "feasible": c.feasible,
                     **({"reason": c.reason} if c.reason else {}),
+                    **({"covariance": [list(r) for r in c.covariance]} if c.covariance else {}),
+                    "object_angular_velocity": c.object_angular_velocity,
+                    "object_angular_velocity_stderr": c.object_angular_velocity_stderr,
                     "contacts": [
                         {
                             "finger": k.finger,
@@ -242,6 +245,9 @@ def localize(
     resolution: int = DEFAULT_RESOLUTION,
     noise_u: float | None = None,
     noise_angle: float | None = None,
+    calibrated: bool | None = None,
+    starts: int = 100,
+    seed: int | None = 0,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -257,6 +263,11 @@ def localize(
     noise_u, noise_angle : float, optional
         1-sigma noise (rad); default: the log's metadata, else
         :data:`DEFAULT_NOISE_U`, :data:`DEFAULT_NOISE_ANGLE`.
+    calibrated : bool, optional
+        Use the absolute relation between the two fingers' angles (default: the
+        log's ``angles_calibrated``).
+    starts, seed : int
+        Random starts and their seed for ``method="lm"`` (two fingers).
 
     Raises
     ------
@@ -267,7 +278,11 @@ def localize(
     """
     from tactloc.errors import LogError
     from tactloc.io.log_file import read_log
-    from tactloc.localize.candidates import localize_one_finger
+    from tactloc.localize.candidates import (
+        localize_one_finger,
+        localize_stationary_pair,
+        localize_two_fingers,
+    )
     from tactloc.localize.fit import Noise
     from tactloc.localize.readings import readings_at
 
@@ -279,10 +294,14 @@ def localize(
             f"{log.source}: one finger on a free object cannot be localized: the object's "
             "unknown rotation hides the finger's turning; roll two fingers"
         )
-    if setup.fingers != 1:
+    one_finger_methods = ("search", "marching")
+    two_finger_methods = ("search", "global", "lm")
+    single = setup.fingers == 1 or not setup.object_free
+    valid = one_finger_methods if single else two_finger_methods
+    if method not in valid:
+        what = "one finger (or a stationary object)" if single else "two fingers on a free object"
         raise LogError(
-            f"{log.source}: two-finger localization is not available in this version "
-            "(it is the next issue); localize a one-finger log"
+            f"--method {method} does not apply to {what}; valid here: {', '.join(valid)}"
         )
     for name, value in (("--noise-u", noise_u), ("--noise-angle", noise_angle)):
         if value is not None and (not value >= 0 or value == float("inf")):
@@ -304,7 +323,15 @@ def localize(
     )
     profile = Profile(shape.curve, resolution)
     readings = readings_at(log, at)
-    result = localize_one_finger(profile, readings, noise, method=method)
+    if setup.fingers == 1:
+        result = localize_one_finger(profile, readings, noise, method=method)
+    elif not setup.object_free:
+        result = localize_stationary_pair(profile, readings, noise, method=method)
+    else:
+        cal = setup.angles_calibrated if calibrated is None else calibrated
+        result = localize_two_fingers(
+            profile, readings, noise, method=method, calibrated=cal, starts=starts, seed=seed
+        )
     return LocalizationReport(str(log_path), shape, profile.perimeter, result, log.notes)
 
 

@@ -264,10 +264,31 @@ def info(log: str, as_json: bool) -> None:
 )
 @click.option(
     "--method",
-    type=click.Choice(["search", "marching"]),
+    type=click.Choice(["search", "marching", "global", "lm"]),
     default="search",
     show_default=True,
-    help="All-segment method that seeds the fit.",
+    help="search (complete, default); marching (one finger, the later paper); global (two "
+    "fingers, the later paper); lm (two fingers, the earlier paper's multi-start baseline).",
+)
+@click.option(
+    "--starts",
+    type=click.IntRange(min=1),
+    default=100,
+    show_default=True,
+    help="Random starts for --method lm.",
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Seed of the random starts of --method lm.",
+)
+@click.option(
+    "--calibrated/--no-calibrated",
+    default=None,
+    help="Use the absolute relation of the two fingers' angles (default: the log's "
+    "angles_calibrated metadata).",
 )
 @click.option(
     "--resolution",
@@ -300,6 +321,9 @@ def localize(
     noise_angle: float | None,
     output: str,
     fmt: str,
+    starts: int,
+    seed: int,
+    calibrated: bool | None,
 ) -> None:
     """Find every location of the fingers on the shape consistent with LOG.
 
@@ -318,6 +342,9 @@ def localize(
         resolution=resolution or DEFAULT_RESOLUTION,
         noise_u=noise_u,
         noise_angle=noise_angle,
+        calibrated=calibrated,
+        starts=starts,
+        seed=seed,
     )
     _notes(report.notes)
     doc = report.to_json()

@@ -81,3 +81,45 @@ def test_monotone_pieces_cover_the_circle() -> None:
         seg = x[np.arange(a, b + 1) % 400]
         d = np.diff(seg)
         assert np.all(d >= 0) or np.all(d <= 0)
+
+
+def well_posed(prof: Profile, pr: PairProblem, x: np.ndarray) -> bool:
+    """False for a near-tangent intersection (exempt: either method may miss or split it)."""
+    a = prof.window_derivative(x[:1], pr.lengths0[0])[0]
+    b = prof.window_derivative(x[1:], pr.lengths1[0])[0]
+    c = prof.window_derivative(x[:1], pr.lengths0[1])[0]
+    d = prof.window_derivative(x[1:], pr.lengths1[1])[0]
+    return abs(a * d - b * c) > 1e-2 * (abs(a * d) + abs(b * c))
+
+
+def same_pairs(prof: Profile, pr: PairProblem, a: np.ndarray, b: np.ndarray) -> bool:
+    p = prof.perimeter
+    for x, other in ((x, b) for x in a):
+        if well_posed(prof, pr, x) and not np.any(
+            np.all(np.abs((other - x + p / 2) % p - p / 2) < 1e-9, axis=1)
+        ):
+            return False
+    for x in b:
+        if well_posed(prof, pr, x) and not np.any(
+            np.all(np.abs((a - x + p / 2) % p - p / 2) < 1e-9, axis=1)
+        ):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_global_algorithm_gives_the_same_set(seed: int) -> None:
+    from tactloc.localize.two_finger import global_pairs
+
+    rng = np.random.default_rng(900 + seed)
+    prof = random_profile(rng)
+    p = prof.perimeter
+    s0, g0 = rng.uniform(0, p, 2)
+    l1 = rng.uniform(0.02, 0.15) * p * rng.choice([-1, 1])
+    m1 = rng.uniform(0.02, 0.15) * p * rng.choice([-1, 1])
+    pr = problem_from_truth(prof, s0, g0, (l1, 2 * l1), (m1, 1.8 * m1))
+    fast = search_pairs(prof, pr)
+    paper = global_pairs(prof, pr)
+    fast_set = np.column_stack([fast.s, fast.sigma])
+    paper_set = np.column_stack([paper.s, paper.sigma])
+    assert same_pairs(prof, pr, fast_set, paper_set)

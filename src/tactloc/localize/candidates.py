@@ -22,10 +22,17 @@ from numpy.typing import NDArray
 
 from tactloc.errors import NoSolutionError, TactlocError
 from tactloc.geometry.profile import Profile
-from tactloc.kinematics.rolling import single_contact_problem
-from tactloc.localize.fit import Noise, OneFingerFit, fit_one_finger
+from tactloc.kinematics.rolling import disk_centre, single_contact_problem
+from tactloc.localize.fit import (
+    Noise,
+    OneFingerFit,
+    TwoFingerFit,
+    fit_one_finger,
+    fit_two_fingers,
+)
 from tactloc.localize.one_finger import grid_window, runs, search_segments
 from tactloc.localize.readings import Readings
+from tactloc.localize.two_finger import PairProblem, search_pairs
 
 __all__ = [
     "BAND_SIGMAS",
@@ -34,12 +41,19 @@ __all__ = [
     "Contact",
     "Localization",
     "localize_one_finger",
+    "localize_stationary_pair",
+    "localize_two_fingers",
 ]
 
 FloatArray = NDArray[np.float64]
 
 #: Seeds are taken where |phi_L - theta| is within this many sigma of the noise.
 BAND_SIGMAS = 6.0
+#: The same for the second equation along the branches of the first (two
+#: fingers): wider, since the first equation is itself off by the noise.
+PAIR_BAND_SIGMAS = 12.0
+#: Two-finger seeds always refined, the best by their screening chi2.
+PAIR_MIN_FITS = 24
 #: Candidates are kept while chi2 is within this quantile of chi2(dof).
 CHI2_QUANTILE = 0.999
 #: Most seeds refined (the closest to theta first); far more than any outline needs.
@@ -81,7 +95,11 @@ class Candidate:
     feasible: bool
     contacts: tuple[Contact, ...]
     reason: str | None = None
+    #: 2x2 covariance of the two fingers' start contacts (two fingers only), m^2
     covariance: tuple[tuple[float, float], tuple[float, float]] | None = None
+    #: the object's angular velocity over the last second of the readings, rad/s
+    object_angular_velocity: float = 0.0
+    object_angular_velocity_stderr: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -357,3 +375,346 @@ def _candidate(
         contacts=(contact,),
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
     )
+
+
+# --- two fingers ---------------------------------------------------------------
+
+#: Seconds at the end of the readings over which the object's angular velocity is estimated.
+OMEGA_WINDOW = 1.0
+
+
+def _instant_pairs(count: int) -> list[tuple[int, int]]:
+    """The (k1, k2) instants (after the first) whose equations seed the two-finger search."""
+    k = count - 1
+    if k < 2:
+        return []
+    cands = [(k // 2, k), (k // 3, (2 * k) // 3), (k // 4, k), ((3 * k) // 4, k)]
+    out = []
+    for a, b in cands:  # at most four
+        if 0 < a < b <= k and (a, b) not in out:
+            out.append((a, b))
+    return out
+
+
+def _object_omega(
+    profile: Profile, readings: Readings, s_path: FloatArray, finger: int
+) -> tuple[float, float]:
+    """Slope of theta_B = angle + u - psi(s) - pi/2 over the last second, and its standard error."""
+    t = readings.t
+    sel = t >= t[-1] - OMEGA_WINDOW
+    if np.count_nonzero(sel) < 3:
+        sel = np.ones_like(t, dtype=bool)
+    if np.count_nonzero(sel) < 3:
+        return math.nan, math.inf
+    theta = readings.angle[finger] + readings.u[finger] - profile.tangent_angle(s_path)
+    tt, yy = t[sel], np.unwrap(theta[sel])
+    a = np.column_stack([tt - tt.mean(), np.ones_like(tt)])
+    coef, *_ = np.linalg.lstsq(a, yy, rcond=None)
+    res = yy - a @ coef
+    dof = max(tt.size - 2, 1)
+    var = float(res @ res) / dof
+    se = math.sqrt(var / float(np.sum((tt - tt.mean()) ** 2)))
+    return float(coef[0]), se
+
+
+#: Readings on each side of an instant averaged (by a local straight-line fit) when
+#: the seeding equations are formed: noise shrinks by about sqrt(2 W + 1).
+SMOOTH_FRACTION = 0.05
+
+
+def _smoothed(readings: Readings, k: int, width: int) -> tuple[FloatArray, FloatArray]:
+    """u and angle of every finger at instant k from a straight-line fit over nearby readings."""
+    lo = max(0, min(k - width, readings.count - 2 * width - 1))
+    hi = min(readings.count, lo + 2 * width + 1)
+    t = readings.t[lo:hi]
+    tk = readings.t[k]
+    a = np.column_stack([t - tk, np.ones_like(t)])
+    out = []
+    for arr in (readings.u, readings.angle):
+        coef, *_ = np.linalg.lstsq(a, arr[:, lo:hi].T, rcond=None)
+        out.append(np.asarray(coef[1], dtype=float))
+    return out[0], out[1]
+
+
+def _pair_problem_at(readings: Readings, k1: int, k2: int, width: int = 0) -> PairProblem:
+    """The seeding equations of instants (0, k1, k2), each reading smoothed over +-width."""
+    if width > 0:
+        vals = [_smoothed(readings, k, width) for k in (0, k1, k2)]
+        u = np.array([v[0] for v in vals]).T
+        ang = np.array([v[1] for v in vals]).T
+    else:
+        u = readings.u[:, [0, k1, k2]]
+        ang = readings.angle[:, [0, k1, k2]]
+    du = u - u[:, :1]
+    da = ang - ang[:, :1]
+    lengths = -np.array(readings.radii)[:, None] * du
+    turn = da + du
+    d = turn[0] - turn[1]
+    return PairProblem(
+        (float(lengths[0, 1]), float(lengths[0, 2])),
+        (float(lengths[1, 1]), float(lengths[1, 2])),
+        (float(d[1]), float(d[2])),
+    )
+
+
+def _pair_chi2(
+    profile: Profile, readings: Readings, noise: Noise, starts: FloatArray, calibrated: bool
+) -> FloatArray:
+    """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized."""
+    from tactloc.localize.fit import NOISE_FLOOR, wrap_angle
+
+    r0, r1 = readings.radii[0], readings.radii[1]
+    u0, u1 = readings.u[0], readings.u[1]
+    y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
+    su, sa = max(noise.u, NOISE_FLOOR), max(noise.angle, NOISE_FLOOR)
+    e0 = profile.evaluate((starts[:, :1] - r0 * u0[None, :]).ravel())
+    e1 = profile.evaluate((starts[:, 1:2] - r1 * u1[None, :]).ravel())
+    shape = (starts.shape[0], u0.size)
+    m = (e0.psi - e1.psi).reshape(shape)
+    var = 2 * sa**2 + su**2 * ((1 + r0 * e0.kappa) ** 2 + (1 + r1 * e1.kappa) ** 2)
+    w = 1.0 / np.sqrt(var.reshape(shape))
+    if calibrated:
+        d = np.zeros(shape[0])
+    else:
+        d = np.angle(np.sum(w**2 * np.exp(1j * (y[None, :] - m)), axis=1))
+    return np.asarray(np.sum((w * wrap_angle(y[None, :] - m - d[:, None])) ** 2, axis=1))
+
+
+def localize_two_fingers(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    method: str = "search",
+    calibrated: bool = False,
+    starts: int = 100,
+    seed: int | None = 0,
+) -> Localization:
+    """Every pair of locations of two fingers on a free object consistent with ``readings``.
+
+    Seeds come from the complete pair search on the equations of a few instant
+    triples (first instant plus two later ones); each is refined over all
+    readings by :func:`tactloc.localize.fit.fit_two_fingers`. ``method="lm"`` is
+    the earlier paper's baseline instead: Levenberg-Marquardt from ``starts``
+    random pairs (seeded), keeping the distinct minima. With calibrated
+    angles the absolute relation psi(s_k) - psi(sigma_k) = (angle_0 + u_0)_k -
+    (angle_1 + u_1)_k is used at every reading (one unknown fewer).
+
+    Raises
+    ------
+    NoSolutionError
+        When no pair fits within the noise.
+    """
+    from scipy.special import chdtri
+
+    if method not in ("search", "global", "lm"):
+        raise TactlocError(f"unknown method {method!r}; valid: search, global, lm")
+    r0, r1 = readings.radii[0], readings.radii[1]
+    unknowns = 2 if calibrated else 3
+    dof = readings.count - unknowns
+    limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
+    u_first = np.array([r0 * readings.u[0, 0], r1 * readings.u[1, 0]])
+    kmax = float(np.max(np.abs(profile.kappa)))
+    rmax = max(r0, r1)
+    # each equation carries two readings of each finger's angle and u (cf. one finger)
+    width = int(SMOOTH_FRACTION * readings.count) if not readings.explicit else 0
+    band = PAIR_BAND_SIGMAS * max(
+        math.sqrt(4 * noise.angle**2 + 4 * noise.u**2 * (1 + (rmax * kmax) ** 2))
+        / math.sqrt(2 * width + 1),
+        1e-9,
+    )
+    if method == "lm":
+        rng = np.random.default_rng(seed)
+        seeds_ref = rng.uniform(0.0, profile.perimeter, (int(starts), 2)) + u_first
+    else:
+        seeds: list[FloatArray] = []
+        for k1, k2 in _instant_pairs(readings.count):  # up to four triples
+            problem = _pair_problem_at(readings, k1, k2, width)
+            if method == "global":
+                from tactloc.localize.two_finger import global_pairs
+
+                pairs = global_pairs(profile, problem)
+                near = search_pairs(profile, problem, band).near
+            else:
+                pairs = search_pairs(profile, problem, band)
+                near = pairs.near
+            seeds.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
+            seeds.append(near + u_first)
+        seeds_ref = np.concatenate(seeds) if seeds else np.empty((0, 2))
+        if seeds_ref.shape[0]:
+            # the chi2 valley of two fingers can be long and narrow (the contacts are
+            # correlated): keep the seeds inside the screen and always the best few
+            chi2 = _pair_chi2(profile, readings, noise, seeds_ref, calibrated)
+            keep = np.union1d(
+                np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0)),
+                np.argsort(chi2)[:PAIR_MIN_FITS],
+            )
+            seeds_ref = seeds_ref[keep]
+    fits = [
+        fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated)
+        for a, b in seeds_ref
+    ]
+    fits = _dedupe_pair_fits(fits, profile.perimeter)
+    kept = [f for f in fits if f.chi2 <= limit]
+    if not kept:
+        best = fits[0].chi2 if fits else math.inf
+        raise NoSolutionError(
+            f"no pair of locations fits the readings: the best chi2 is {best:.4g} with {dof} "
+            f"degrees of freedom, and the noise (u {noise.u:g} rad, angle {noise.angle:g} rad) "
+            f"allows at most {limit:.4g}; the log may come from another object, or a finger slipped"
+        )
+    cands = [_pair_candidate(profile, readings, noise, f) for f in kept]
+    cands.sort(key=lambda c: (not c.feasible, c.chi2))
+    return Localization(
+        fingers=2,
+        object_free=True,
+        t_ref_ns=readings.t_ref_ns,
+        t_start=float(readings.t[0]),
+        t_end=float(readings.t[-1]),
+        readings=readings.count,
+        method=method,
+        noise=noise,
+        candidates=tuple(cands),
+    )
+
+
+def _dedupe_pair_fits(fits: list[TwoFingerFit], perimeter: float) -> list[TwoFingerFit]:
+    fits = sorted(fits, key=lambda f: f.chi2)
+    kept: list[TwoFingerFit] = []
+
+    def close(a: float, b: float, eps: float) -> bool:
+        return abs((a - b + perimeter / 2) % perimeter - perimeter / 2) <= eps
+
+    for f in fits:  # a few dozen fits at most
+        sd = np.sqrt(np.clip(np.diag(f.covariance), 0, None))
+        sd = np.where(np.isfinite(sd), sd, 0.0)
+        eps = [max(3 * float(x), 1e-9 * perimeter) for x in sd]
+        if all(
+            not (
+                close(f.sigma_ref[0], k.sigma_ref[0], eps[0])
+                and close(f.sigma_ref[1], k.sigma_ref[1], eps[1])
+            )
+            for k in kept
+        ):
+            kept.append(f)
+    return kept
+
+
+def _pair_candidate(
+    profile: Profile, readings: Readings, noise: Noise, fit: TwoFingerFit
+) -> Candidate:
+    contacts = []
+    paths = []
+    problems = []
+    for i in range(2):
+        r = readings.radii[i]
+        s_path = fit.sigma_ref[i] - r * readings.u[i]
+        paths.append(s_path)
+        var = float(fit.covariance[i, i]) if np.isfinite(fit.covariance[i, i]) else math.inf
+        ends = profile.point(np.array([s_path[0], s_path[-1]]))
+        contacts.append(
+            Contact(
+                finger=i,
+                radius=r,
+                s_start=float(profile.wrap(s_path[0])),
+                s_end=float(profile.wrap(s_path[-1])),
+                sigma_s=math.sqrt(max(var, 0.0) + (r * noise.u) ** 2),
+                point_start=(float(ends[0, 0]), float(ends[0, 1])),
+                point_end=(float(ends[1, 0]), float(ends[1, 1])),
+            )
+        )
+        lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
+        problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
+        if problem is not None:
+            problems.append(f"finger {i}: {problem[1]}")
+    reason = _pair_conflict(profile, readings, paths)
+    if reason:
+        problems.append(reason)
+    omega, se = _object_omega(profile, readings, paths[0], 0)
+    cov = fit.covariance
+    return Candidate(
+        residual=fit.residual,
+        chi2=fit.chi2,
+        dof=fit.dof,
+        feasible=not problems,
+        contacts=tuple(contacts),
+        reason="; ".join(problems) if problems else None,
+        covariance=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
+        object_angular_velocity=omega,
+        object_angular_velocity_stderr=se,
+    )
+
+
+def _pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray]) -> str | None:
+    """Why the two contacts (or disks) cannot be where this candidate puts them, if they cannot."""
+    idx = np.unique(np.linspace(0, readings.count - 1, min(readings.count, 64)).astype(int))
+    p = profile.perimeter
+    rel = (paths[1][idx] - paths[0][idx]) / p
+    turns = np.floor(rel)
+    if np.any(turns != turns[0]):
+        k = int(idx[np.flatnonzero(turns != turns[0])[0]])
+        return f"the two contacts would meet or cross at t = {readings.t[k]:.4g} s"
+    c0 = disk_centre(profile, paths[0][idx], readings.radii[0])
+    c1 = disk_centre(profile, paths[1][idx], readings.radii[1])
+    gap = np.linalg.norm(c0 - c1, axis=1)
+    k = int(np.argmin(gap))
+    if gap[k] < readings.radii[0] + readings.radii[1]:
+        return f"the two disks would overlap at t = {readings.t[idx[k]]:.4g} s"
+    return None
+
+
+def localize_stationary_pair(
+    profile: Profile, readings: Readings, noise: Noise, *, method: str = "search"
+) -> Localization:
+    """Two fingers on a stationary object: each finger on its own, then every combination."""
+    per = []
+    for i in range(2):
+        one = Readings(
+            readings.t_ref_ns,
+            readings.t,
+            readings.u[i : i + 1],
+            readings.angle[i : i + 1],
+            (readings.radii[i],),
+            readings.explicit,
+        )
+        per.append(localize_one_finger(profile, one, noise, method=method).candidates)
+    cands = []
+    for a in per[0]:  # products of a few candidates each
+        for b in per[1]:
+            ka = a.contacts[0]
+            kb = Contact(**{**b.contacts[0].__dict__, "finger": 1})
+            paths = [
+                _path(profile, readings, 0, ka),
+                _path(profile, readings, 1, kb),
+            ]
+            conflict = _pair_conflict(profile, readings, paths)
+            reasons = [x for x in (a.reason, b.reason, conflict) if x]
+            cands.append(
+                Candidate(
+                    residual=math.sqrt((a.residual**2 + b.residual**2) / 2),
+                    chi2=a.chi2 + b.chi2,
+                    dof=a.dof + b.dof,
+                    feasible=a.feasible and b.feasible and conflict is None,
+                    contacts=(ka, kb),
+                    reason="; ".join(reasons) if reasons else None,
+                    covariance=((ka.sigma_s**2, 0.0), (0.0, kb.sigma_s**2)),
+                )
+            )
+    cands.sort(key=lambda c: (not c.feasible, c.chi2))
+    return Localization(
+        fingers=2,
+        object_free=False,
+        t_ref_ns=readings.t_ref_ns,
+        t_start=float(readings.t[0]),
+        t_end=float(readings.t[-1]),
+        readings=readings.count,
+        method=method,
+        noise=noise,
+        candidates=tuple(cands),
+    )
+
+
+def _path(profile: Profile, readings: Readings, finger: int, contact: Contact) -> FloatArray:
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    return np.asarray(contact.s_start + r * u[0] - r * u, dtype=float)

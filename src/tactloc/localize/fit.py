@@ -25,7 +25,15 @@ from numpy.typing import NDArray
 from tactloc.geometry.profile import Profile
 from tactloc.localize.readings import Readings
 
-__all__ = ["NOISE_FLOOR", "Noise", "OneFingerFit", "fit_one_finger", "wrap_angle"]
+__all__ = [
+    "NOISE_FLOOR",
+    "Noise",
+    "OneFingerFit",
+    "TwoFingerFit",
+    "fit_one_finger",
+    "fit_two_fingers",
+    "wrap_angle",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -136,5 +144,109 @@ def fit_one_finger(
         covariance=cov,
         chi2=float(np.sum((w * raw) ** 2)),
         dof=int(u.size - 2),
+        residual=float(np.sqrt(np.mean(raw**2))),
+    )
+
+
+@dataclass(frozen=True)
+class TwoFingerFit:
+    """A least-squares fit of (sigma_0, sigma_1[, D]) for two fingers on a free object.
+
+    With y_k = (angle_0 + u_0)_k - (angle_1 + u_1)_k the geometry gives
+    y_k = psi(sigma_0 - r_0 u_0k) - psi(sigma_1 - r_1 u_1k) + D: the object's
+    rotation cancels. D is the offset between the fingers' angle references,
+    0 when the angles are calibrated (then it is not fitted).
+
+    Attributes
+    ----------
+    sigma_ref : (float, float)
+        s + r_0 u_0 and sigma + r_1 u_1, metres (unwrapped).
+    offset : float
+        D, radians.
+    covariance : ndarray, shape (2, 2)
+        Of (sigma_ref[0], sigma_ref[1]) (D profiled out).
+    chi2, dof, residual : as for :class:`OneFingerFit`.
+    """
+
+    sigma_ref: tuple[float, float]
+    offset: float
+    covariance: FloatArray
+    chi2: float
+    dof: int
+    residual: float
+
+
+def fit_two_fingers(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    start: tuple[float, float],
+    calibrated: bool = False,
+) -> TwoFingerFit:
+    """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings."""
+    from scipy.optimize import least_squares
+
+    r0, r1 = readings.radii[0], readings.radii[1]
+    u0, u1 = readings.u[0], readings.u[1]
+    y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
+    su = max(noise.u, NOISE_FLOOR)
+    sa = max(noise.angle, NOISE_FLOOR)
+
+    def weights(x: FloatArray) -> FloatArray:
+        k0 = profile.curvature(x[0] - r0 * u0)
+        k1 = profile.curvature(x[1] - r1 * u1)
+        var = 2 * sa**2 + su**2 * ((1 + r0 * k0) ** 2 + (1 + r1 * k1) ** 2)
+        return np.asarray(1.0 / np.sqrt(var), dtype=float)
+
+    def model(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        e0 = profile.evaluate(x[0] - r0 * u0)
+        e1 = profile.evaluate(x[1] - r1 * u1)
+        return e0.psi - e1.psi, e0.kappa, e1.kappa
+
+    base = np.array(start, dtype=float)
+    m0 = model(base)[0]
+    d0 = 0.0 if calibrated else float(np.angle(np.mean(np.exp(1j * (y - m0)))))
+    x = np.r_[base, d0] if not calibrated else base
+    cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+    def at(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        key = (float(p[0]), float(p[1]))
+        if key not in cache:
+            cache.clear()
+            cache[key] = model(p)
+        return cache[key]
+
+    for _ in range(2):  # weights depend weakly on the solution: refresh once
+        w = weights(x)
+
+        def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
+            d = 0.0 if calibrated else p[2]
+            return w * wrap_angle(y - at(p)[0] - d)
+
+        def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
+            _, k0, k1 = at(p)
+            cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
+            return np.column_stack(cols)
+
+        sol = least_squares(
+            res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
+        )
+        x = sol.x
+    w = weights(x)
+    d = 0.0 if calibrated else float(x[2])
+    m, k0, k1 = model(x)
+    raw = wrap_angle(y - m - d)
+    cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
+    jm = np.column_stack(cols)
+    try:
+        cov = np.linalg.inv(jm.T @ jm)[:2, :2]
+    except np.linalg.LinAlgError:
+        cov = np.full((2, 2), np.inf)
+    return TwoFingerFit(
+        sigma_ref=(float(x[0]), float(x[1])),
+        offset=float(wrap_angle(np.array([d]))[0]),
+        covariance=cov,
+        chi2=float(np.sum((w * raw) ** 2)),
+        dof=int(u0.size - (2 if calibrated else 3)),
         residual=float(np.sqrt(np.mean(raw**2))),
     )

@@ -64,6 +64,107 @@ def process_time(cmd: list[str], k: int = 3) -> float:
     return best_of(k, lambda: subprocess.run(cmd, check=True, capture_output=True))
 
 
+def _recall(found: np.ndarray, ref: np.ndarray, p: float) -> float:
+    if ref.size == 0:
+        return 1.0
+    hits = 0
+    for x in ref:
+        d = np.abs((found - x + p / 2) % p - p / 2) if found.size else np.full((1, 2), np.inf)
+        hits += bool(np.any(np.all(d < 1e-7, axis=1)))
+    return hits / len(ref)
+
+
+def two_finger_records(curve: Any, sizes: list[int], quick: bool) -> list[dict[str, Any]]:
+    """Global all-pairs search vs the LM multi-start baseline on three-instant readings."""
+    sys.path.insert(0, str(ROOT))
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.localize.candidates import localize_two_fingers
+    from tactloc.localize.fit import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.two_finger import global_pairs, search_pairs
+    from tactloc.simulate import FingerMotion, Scenario, simulate
+    from tests.localize.reference2 import brute_force_pairs
+
+    out: list[dict[str, Any]] = []
+    for n in sizes:
+        prof = Profile(curve, n)
+        p = prof.perimeter
+        sc = Scenario(
+            fingers=(
+                FingerMotion(0.006, 0.03, PiecewiseLinear.constant(2.0)),
+                FingerMotion(0.005, 0.19, PiecewiseLinear.constant(-1.9)),
+            ),
+            duration=3.0,
+            object_omega=PiecewiseLinear.constant(0.25),
+            object_free=True,
+        )
+        log = simulate(sc, prof).log
+        rd = readings_at(log, [0.1, 1.5, 2.9])
+        l0, th0 = rd.rolled(0)
+        l1, th1 = rd.rolled(1)
+        d = th0 - th1
+        from tactloc.localize.two_finger import PairProblem
+
+        pr = PairProblem(
+            (float(l0[1]), float(l0[2])), (float(l1[1]), float(l1[2])), (float(d[1]), float(d[2]))
+        )
+        ref = brute_force_pairs(prof, pr.lengths0, pr.lengths1, pr.deltas)
+        t = np.linspace(0.0, curve.period, n, endpoint=False)
+        base = best_of(7, lambda t=t: np.hypot(*curve.derivatives(t, 1)[1].T).sum())
+        fast = search_pairs(prof, pr)
+        sec = best_of(5, partial(search_pairs, prof, pr))
+        rec = _recall(np.column_stack([fast.s, fast.sigma]), ref, p)
+        out.append(
+            {
+                "name": "two_finger_search",
+                "n": n,
+                "seconds": sec,
+                "ratio_to_perimeter": sec / base,
+                "recall": rec,
+                "solutions": len(ref),
+            }
+        )
+        paper = global_pairs(prof, pr)
+        sec = best_of(3, partial(global_pairs, prof, pr))
+        rec = _recall(np.column_stack([paper.s, paper.sigma]), ref, p)
+        out.append(
+            {
+                "name": "two_finger_global",
+                "n": n,
+                "seconds": sec,
+                "ratio_to_perimeter": sec / base,
+                "recall": rec,
+                "solutions": len(ref),
+            }
+        )
+        if n != sizes[-1] and not quick:
+            continue
+        for starts in (10, 100, 1000):
+
+            def lm(starts: int = starts) -> Any:
+                return localize_two_fingers(
+                    prof, rd, Noise(0.0, 0.0), method="lm", starts=starts, seed=0
+                )
+
+            t0 = time.perf_counter()
+            loc = lm()
+            sec = time.perf_counter() - t0
+            found = np.array(
+                [[c.contacts[0].s_start, c.contacts[1].s_start] for c in loc.candidates]
+            )
+            out.append(
+                {
+                    "name": f"lm_baseline_{starts}",
+                    "n": n,
+                    "seconds": sec,
+                    "ratio_to_perimeter": sec / base,
+                    "recall": _recall(found, ref, p),
+                    "solutions": len(ref),
+                }
+            )
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, help="write the records to this file")
@@ -103,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             if name == "one_finger_marching":
                 rec["increments"] = steps
             records.append(rec)
+    records += two_finger_records(curve, [10_000, 100_000], args.quick)
     cmd = [sys.executable, "-m", "tactloc.cli", "localize", str(LOG), "--shape", str(SHAPE)]
     loc = process_time(cmd)
     imp = process_time([sys.executable, "-c", DEPENDENCY_IMPORTS])
@@ -118,10 +220,11 @@ def main(argv: list[str] | None = None) -> int:
             "ratio_to_imports": loc / imp,
         }
     )
-    print(f"{'name':<22}{'N':>10}{'seconds':>12}{'/ perimeter':>14}")
+    print(f"{'name':<22}{'N':>10}{'seconds':>12}{'/ perimeter':>14}{'recall':>9}")
     for r in records:
         ratio = "" if r["ratio_to_perimeter"] is None else f"{r['ratio_to_perimeter']:.3f}"
-        print(f"{r['name']:<22}{r['n']:>10}{r['seconds']:>12.5f}{ratio:>14}")
+        recall = f"{r['recall']:.2f}" if "recall" in r else ""
+        print(f"{r['name']:<22}{r['n']:>10}{r['seconds']:>12.5f}{ratio:>14}{recall:>9}")
     per = {r["n"]: r["seconds"] / r["n"] for r in records if r["name"] == "one_finger_search"}
     if 1_000_000 in per:
         print(f"search time per sample, N=1e6 / N=1e5: {per[1_000_000] / per[100_000]:.3f}")

@@ -147,7 +147,8 @@ def test_marching_method_from_the_cli() -> None:
         (["--at", "0.1,99"], 1, "instant 99 s is outside the span of /finger0/contact, \\[0"),
         (["--at", "x,y"], 2, "is not a comma-separated list of numbers"),
         (["--noise-u", "-1"], 1, "--noise-u = -1.0 must be a finite number >= 0"),
-        (["--method", "lm"], 2, "Invalid value for '--method'"),
+        (["--method", "lm"], 1, "--method lm does not apply to one finger \\(or a stationary object\\); valid here: search, marching"),
+        (["--method", "newton"], 2, "Invalid value for '--method'"),
     ],
 )
 def test_localize_errors(args: list[str], status: int, message: str) -> None:
@@ -180,9 +181,68 @@ def test_one_finger_on_a_free_object_is_refused(tmp_path: Path) -> None:
     assert "one finger on a free object cannot be localized" in result.stderr
 
 
-def test_two_finger_logs_are_refused_until_supported(tmp_path: Path) -> None:
-    log = tmp_path / "two.mcap"
-    simulate_log(SAMPLE_LOGS / "scenarios" / "two-finger-ellipse-clean.yaml", log)
-    result = run("localize", str(log), "--shape", str(SHAPES / "ellipse.yaml"))
+TWO_FINGER = sorted(SAMPLE_LOGS.glob("two-finger-*.mcap"))
+
+
+@pytest.mark.parametrize("log", TWO_FINGER, ids=lambda p: p.stem)
+def test_every_two_finger_sample_recovers_the_truth(log: Path) -> None:
+    shape = shape_of(log)
+    result = run("localize", str(log), "--shape", str(shape))
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    jsonschema.validate(doc, SCHEMA)
+    assert doc["fingers"] == 2
+    assert doc["object_free"] is True
+    data = read_log(log)
+    p = doc["perimeter"]
+    truths = [true_s(data, i, doc["t_ref_ns"], doc["t_end"], p) for i in range(2)]
+    best = doc["candidates"][0]
+    twins = [c for c in doc["candidates"] if c["feasible"] and c["chi2"] <= best["chi2"] * 1.01 + 1e-9]
+    def worst(c: dict) -> float:  # type: ignore[type-arg]
+        return max(arc_distance(k["s_end"], t, p) - max(0.5e-3, 3 * k["sigma_s"])
+                   for k, t in zip(c["contacts"], truths, strict=True))
+    assert min(worst(c) for c in twins) < 0
+    assert len(best["covariance"]) == 2
+    assert abs(best["object_angular_velocity"] - 0.25) < 0.15
+
+
+def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
+    from tests.localize.reference2 import brute_force_pairs
+
+    log = SAMPLE_LOGS / "two-finger-ellipse-clean.mcap"
+    result = run("localize", str(log), "--shape", str(SHAPES / "ellipse.yaml"), "--at", "0.1,1.2,2.5",
+                 "--no-calibrated")
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    data = read_log(log)
+    prof = Profile(load_shape(SHAPES / "ellipse.yaml").curve)
+    t = np.array([0.1, 1.2, 2.5]) + doc["t_ref_ns"] / 1e9
+    vals = []
+    for i, f in enumerate(data.fingers):
+        u = np.interp(t, f.u.t_ns / 1e9, f.u.value)
+        a = np.interp(t, f.angle.t_ns / 1e9, f.angle.value)
+        vals.append((-data.setup.radii[i] * (u - u[0]), (a - a[0]) + (u - u[0])))
+    d = vals[0][1] - vals[1][1]
+    ref = brute_force_pairs(prof, vals[0][0][1:], vals[1][0][1:], d[1:])
+    got = np.array([[c["contacts"][0]["s_start"], c["contacts"][1]["s_start"]] for c in doc["candidates"]])
+    p = prof.perimeter
+    assert len(ref) >= 2
+    assert len(got) == len(ref)
+    for x in ref:
+        assert np.any(np.all(np.abs((got - x + p / 2) % p - p / 2) < 1e-7, axis=1))
+
+
+def test_lm_baseline_from_the_cli() -> None:
+    log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
+    result = run("localize", str(log), "--shape", str(SHAPES / "kidney.yaml"), "--method", "lm",
+                 "--starts", "20", "--seed", "3")
+    assert result.returncode in (0, 3), result.stderr
+    if result.returncode == 0:
+        assert json.loads(result.stdout)["method"] == "lm"
+
+
+def test_method_that_does_not_apply_is_refused() -> None:
+    result = run("localize", str(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"), "--shape",
+                 str(SHAPES / "kidney.yaml"), "--method", "marching")
     assert result.returncode == 1
-    assert "two-finger localization is not available in this version" in result.stderr
+    assert "--method marching does not apply to two fingers on a free object; valid here: search, global, lm" in result.stderr

@@ -77,13 +77,14 @@ def _recall(found: np.ndarray, ref: np.ndarray, p: float) -> float:
 def two_finger_records(curve: Any, sizes: list[int], quick: bool) -> list[dict[str, Any]]:
     """Global all-pairs search vs the LM multi-start baseline on three-instant readings."""
     sys.path.insert(0, str(ROOT))
+    from tests.localize.reference2 import brute_force_pairs
+
     from tactloc.kinematics.rolling import PiecewiseLinear
     from tactloc.localize.candidates import localize_two_fingers
     from tactloc.localize.fit import Noise
     from tactloc.localize.readings import readings_at
     from tactloc.localize.two_finger import global_pairs, search_pairs
     from tactloc.simulate import FingerMotion, Scenario, simulate
-    from tests.localize.reference2 import brute_force_pairs
 
     out: list[dict[str, Any]] = []
     for n in sizes:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,6 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from tactloc.api import simulate_log
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
@@ -147,7 +147,11 @@ def test_marching_method_from_the_cli() -> None:
         (["--at", "0.1,99"], 1, "instant 99 s is outside the span of /finger0/contact, \\[0"),
         (["--at", "x,y"], 2, "is not a comma-separated list of numbers"),
         (["--noise-u", "-1"], 1, "--noise-u = -1.0 must be a finite number >= 0"),
-        (["--method", "lm"], 1, "--method lm does not apply to one finger \\(or a stationary object\\); valid here: search, marching"),
+        (
+            ["--method", "lm"],
+            1,
+            "--method lm does not apply to one finger \\(or a stationary object\\); valid here: search, marching",
+        ),
         (["--method", "newton"], 2, "Invalid value for '--method'"),
     ],
 )
@@ -197,10 +201,16 @@ def test_every_two_finger_sample_recovers_the_truth(log: Path) -> None:
     p = doc["perimeter"]
     truths = [true_s(data, i, doc["t_ref_ns"], doc["t_end"], p) for i in range(2)]
     best = doc["candidates"][0]
-    twins = [c for c in doc["candidates"] if c["feasible"] and c["chi2"] <= best["chi2"] * 1.01 + 1e-9]
+    twins = [
+        c for c in doc["candidates"] if c["feasible"] and c["chi2"] <= best["chi2"] * 1.01 + 1e-9
+    ]
+
     def worst(c: dict) -> float:  # type: ignore[type-arg]
-        return max(arc_distance(k["s_end"], t, p) - max(0.5e-3, 3 * k["sigma_s"])
-                   for k, t in zip(c["contacts"], truths, strict=True))
+        return max(
+            arc_distance(k["s_end"], t, p) - max(0.5e-3, 3 * k["sigma_s"])
+            for k, t in zip(c["contacts"], truths, strict=True)
+        )
+
     assert min(worst(c) for c in twins) < 0
     assert len(best["covariance"]) == 2
     assert abs(best["object_angular_velocity"] - 0.25) < 0.15
@@ -210,8 +220,15 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
     from tests.localize.reference2 import brute_force_pairs
 
     log = SAMPLE_LOGS / "two-finger-ellipse-clean.mcap"
-    result = run("localize", str(log), "--shape", str(SHAPES / "ellipse.yaml"), "--at", "0.1,1.2,2.5",
-                 "--no-calibrated")
+    result = run(
+        "localize",
+        str(log),
+        "--shape",
+        str(SHAPES / "ellipse.yaml"),
+        "--at",
+        "0.1,1.2,2.5",
+        "--no-calibrated",
+    )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)
     data = read_log(log)
@@ -224,7 +241,9 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
         vals.append((-data.setup.radii[i] * (u - u[0]), (a - a[0]) + (u - u[0])))
     d = vals[0][1] - vals[1][1]
     ref = brute_force_pairs(prof, vals[0][0][1:], vals[1][0][1:], d[1:])
-    got = np.array([[c["contacts"][0]["s_start"], c["contacts"][1]["s_start"]] for c in doc["candidates"]])
+    got = np.array(
+        [[c["contacts"][0]["s_start"], c["contacts"][1]["s_start"]] for c in doc["candidates"]]
+    )
     p = prof.perimeter
     assert len(ref) >= 2
     assert len(got) == len(ref)
@@ -234,15 +253,59 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
 
 def test_lm_baseline_from_the_cli() -> None:
     log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
-    result = run("localize", str(log), "--shape", str(SHAPES / "kidney.yaml"), "--method", "lm",
-                 "--starts", "20", "--seed", "3")
+    result = run(
+        "localize",
+        str(log),
+        "--shape",
+        str(SHAPES / "kidney.yaml"),
+        "--method",
+        "lm",
+        "--starts",
+        "20",
+        "--seed",
+        "3",
+    )
     assert result.returncode in (0, 3), result.stderr
     if result.returncode == 0:
         assert json.loads(result.stdout)["method"] == "lm"
 
 
 def test_method_that_does_not_apply_is_refused() -> None:
-    result = run("localize", str(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"), "--shape",
-                 str(SHAPES / "kidney.yaml"), "--method", "marching")
+    result = run(
+        "localize",
+        str(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"),
+        "--shape",
+        str(SHAPES / "kidney.yaml"),
+        "--method",
+        "marching",
+    )
     assert result.returncode == 1
-    assert "--method marching does not apply to two fingers on a free object; valid here: search, global, lm" in result.stderr
+    assert (
+        "--method marching does not apply to two fingers on a free object; valid here: search, global, lm"
+        in result.stderr
+    )
+
+
+def test_impossible_pairs_stay_listed_after_the_feasible_ones() -> None:
+    log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
+    result = run(
+        "localize",
+        str(log),
+        "--shape",
+        str(SHAPES / "kidney.yaml"),
+        "--at",
+        "0.1,1.2,2.5",
+        "--no-calibrated",
+    )
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(result.stdout)
+    flags = [c["feasible"] for c in doc["candidates"]]
+    assert False in flags
+    assert flags == sorted(flags, reverse=True)  # feasible first
+    for c in doc["candidates"]:
+        if not c["feasible"]:
+            assert re.search(
+                r"the two (contacts would meet or cross|disks would overlap) at t = ", c["reason"]
+            )
+    feasible = [c for c in doc["candidates"] if c["feasible"]]
+    assert doc["ambiguous"] == (len(feasible) > 1)

@@ -141,14 +141,10 @@ def two_finger_records(curve: Any, sizes: list[int], quick: bool) -> list[dict[s
         if n != sizes[-1] and not quick:
             continue
         for starts in (10, 100, 1000):
-
-            def lm(starts: int = starts) -> Any:
-                return localize_two_fingers(
-                    prof, rd, Noise(0.0, 0.0), method="lm", starts=starts, seed=0
-                )
-
             t0 = time.perf_counter()
-            loc = lm()
+            loc = localize_two_fingers(
+                prof, rd, Noise(0.0, 0.0), method="lm", starts=starts, seed=0
+            )
             sec = time.perf_counter() - t0
             found = np.array(
                 [[c.contacts[0].s_start, c.contacts[1].s_start] for c in loc.candidates]

@@ -1,0 +1,1 @@
+"""Grasp analysis and planning (numerical core; no files)."""

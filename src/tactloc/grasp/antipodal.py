@@ -1,0 +1,262 @@
+r"""Antipodal pairs of an outline and the quality of two-finger grasps.
+
+A pair (a, b), a != b, is antipodal when the inward normals are opposite and
+each points at the other point: :math:`n_{in}(a) = (\alpha(b) - \alpha(a)) /
+|\alpha(b) - \alpha(a)| = -n_{in}(b)`. In terms of the profile:
+
+.. math::
+
+    E_1(a, b) = \psi(b) - \psi(a) - \pi - 2\pi m = 0, \qquad
+    E_2(a, b) = (\alpha(b) - \alpha(a)) \cdot T(a) = 0,
+
+with b on the inner side of a. :func:`antipodal_pairs` solves E_1 on every
+monotonic piece of psi (between inflections; several points share a tangent
+direction on non-convex outlines), follows b(a) over the whole grid of a in one
+vectorized pass per piece, brackets the sign changes of E_2 and polishes each
+pair by Newton's method on the exact curve. Continua (a circle, parallel flat
+edges) are reported as ranges.
+
+Grasp quality (``docs/grasp.md``), for a pair with width w = |b - a| and
+friction coefficient mu:
+
+* ``margin`` = atan(mu) - max(angle between the chord and n_in(a), angle
+  between the reversed chord and n_in(b)); > 0 means force closure;
+* ``tolerance_s``: the largest placement error t (metres along the outline)
+  allowed at both contacts at once that keeps force closure, to first order:
+  shifts delta, epsilon turn the chord angles by (kappa_a - 1/w) delta -
+  epsilon/w and (kappa_b - 1/w) epsilon - delta/w, so
+  t = min_i (atan(mu) - angle_i) / (|kappa_i - 1/w| + 1/w);
+* ``stability`` = 1/kappa_a + 1/kappa_b - w: > 0 resists rotation of the object
+  between the fingers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tactloc.geometry.profile import Profile
+from tactloc.localize.one_finger import runs
+
+__all__ = [
+    "AntipodalPair",
+    "GraspQuality",
+    "antipodal_pairs",
+    "chord_angles",
+    "grasp_quality",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Pairs solve the equations to this (rad for E_1, metres * 1e-9 P for E_2).
+PAIR_TOL = 1e-10
+NEWTON_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class GraspQuality:
+    """Quality of a two-finger grasp at (a, b) (see the module docstring)."""
+
+    margin: float
+    tolerance_s: float
+    stability: float
+    width: float
+    angles: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class AntipodalPair:
+    """An antipodal pair, or a continuum of them.
+
+    Attributes
+    ----------
+    s : (float, float)
+        Arc lengths a < b in [0, P).
+    points : ((x, y), (x, y))
+    quality : GraspQuality
+    s_range : ((a0, a1), (b0, b1)) or None
+        For a continuum: the ranges of a and of b.
+    """
+
+    s: tuple[float, float]
+    points: tuple[tuple[float, float], tuple[float, float]]
+    quality: GraspQuality
+    s_range: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+
+def chord_angles(
+    profile: Profile, a: FloatArray, b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Angles between the chord and the inward normals at a and b (rad), and the width (m)."""
+    ea, eb = profile.evaluate(a), profile.evaluate(b)
+    d = eb.point - ea.point
+    w = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = d / w[:, None]
+    na = np.column_stack([-np.sin(ea.psi), np.cos(ea.psi)])
+    nb = np.column_stack([-np.sin(eb.psi), np.cos(eb.psi)])
+    ang_a = np.arccos(np.clip(np.sum(c * na, axis=1), -1.0, 1.0))
+    ang_b = np.arccos(np.clip(-np.sum(c * nb, axis=1), -1.0, 1.0))
+    return ang_a, ang_b, w
+
+
+def grasp_quality(profile: Profile, a: float, b: float, friction: float) -> GraspQuality:
+    """Margin, tolerance, stability and width of the grasp at (a, b)."""
+    ang_a, ang_b, w = chord_angles(profile, np.array([a]), np.array([b]))
+    ka, kb = profile.curvature(np.array([a, b]))
+    half = math.atan(friction)
+    width = float(w[0])
+    margin = half - max(float(ang_a[0]), float(ang_b[0]))
+    tol = min(
+        (half - float(ang_a[0])) / (abs(ka - 1 / width) + 1 / width),
+        (half - float(ang_b[0])) / (abs(kb - 1 / width) + 1 / width),
+    )
+    with np.errstate(divide="ignore"):
+        stab = float(1 / ka + 1 / kb - width) if ka != 0 and kb != 0 else math.inf
+    return GraspQuality(
+        margin,
+        max(tol, 0.0) if margin > 0 else 0.0,
+        stab,
+        width,
+        (float(ang_a[0]), float(ang_b[0])),
+    )
+
+
+def antipodal_pairs(profile: Profile, friction: float = 0.5) -> list[AntipodalPair]:
+    """Every antipodal pair of the outline, each once, with its grasp quality."""
+    n = profile.resolution
+    h = profile.h
+    p = profile.perimeter
+    psi = np.asarray(profile.psi)
+    pts = np.asarray(profile.points)
+    tang = np.column_stack([np.cos(psi), np.sin(psi)])
+    two_pi = 2 * math.pi
+    starts_a: list[FloatArray] = []
+    starts_b: list[FloatArray] = []
+    cont: list[tuple[float, float]] = []
+    kappa = np.asarray(profile.kappa)
+    for lo, hi in _kappa_pieces(kappa):  # a few pieces; each pass is vectorized over a
+        k = np.arange(lo, hi + 1)
+        vals = psi[k % n] + two_pi * (k // n)
+        sp = k * h
+        rising = vals[-1] >= vals[0]
+        xs, ss = (vals, sp) if rising else (vals[::-1], sp[::-1])
+        xs = np.maximum.accumulate(xs)
+        vmin, vmax = xs[0], xs[-1]
+        # shift each target by whole turns into the piece's range; a convex piece of a
+        # non-convex outline turns by more than 2 pi, so a target may fit twice
+        base = psi + math.pi
+        base = base - two_pi * np.floor((base - vmin) / two_pi)
+        for extra in range(int((vmax - vmin) // two_pi) + 1):  # once or twice
+            target = base + two_pi * extra
+            inside = target <= vmax
+            b = np.interp(target, xs, ss)
+            pb = np.column_stack([np.interp(b, sp, pts[k % n, 0]), np.interp(b, sp, pts[k % n, 1])])
+            e2 = np.sum((pb - pts) * tang, axis=1)
+            e2n = np.roll(e2, -1)
+            ok = inside & np.roll(inside, -1)
+            cross = ok & (np.signbit(e2) != np.signbit(e2n))
+            j = np.flatnonzero(cross)
+            if j.size:
+                w = e2[j] / (e2[j] - e2n[j])
+                starts_a.append(j * h + w * h)
+                starts_b.append(b[j] + w * (np.roll(b, -1)[j] - b[j]))
+            # continua: E_2 flat at zero over a run of samples
+            flat = ok & (np.abs(e2) <= 1e-9 * p)
+            cont += [(r0 * h, r1 * h) for r0, r1 in runs(flat, 8)]
+    pairs: list[AntipodalPair] = []
+    if starts_a:
+        a0 = np.concatenate(starts_a)
+        b0 = np.concatenate(starts_b)
+        a, b = _newton(profile, a0, b0)
+        # keep b on the inner side of a (the chord along the inward normal), a != b
+        ev = profile.evaluate(a)
+        eb = profile.evaluate(b)
+        d = eb.point - ev.point
+        inward = np.sum(d * np.column_stack([-np.sin(ev.psi), np.cos(ev.psi)]), axis=1) > 0
+        far = np.hypot(d[:, 0], d[:, 1]) > 1e-9 * p
+        a, b = a[inward & far], b[inward & far]
+        for r0, r1 in cont:  # pairs inside a continuum are part of it
+            inside_c = (np.mod(a - r0, p) <= r1 - r0) | (np.mod(b - r0, p) <= r1 - r0)
+            a, b = a[~inside_c], b[~inside_c]
+        a = np.where(a > p * (1 - 1e-12), 0.0, a)  # P itself is the start point
+        b = np.where(b > p * (1 - 1e-12), 0.0, b)
+        lo_s = np.minimum(a, b)
+        hi_s = np.maximum(a, b)
+        seen: list[tuple[float, float]] = []
+        for x, y in sorted(zip(lo_s.tolist(), hi_s.tolist(), strict=True)):  # pairs: a few dozen
+            if any(abs(x - u) < 1e-9 * p and abs(y - v) < 1e-9 * p for u, v in seen):
+                continue
+            seen.append((x, y))
+            q = grasp_quality(profile, x, y, friction)
+            pt = profile.point(np.array([x, y]))
+            pairs.append(
+                AntipodalPair(
+                    (x, y),
+                    ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
+                    q,
+                )
+            )
+    for r0, r1 in cont:
+        mid = 0.5 * (r0 + r1)
+        opp = float(profile.wrap(np.array([mid + p / 2]))[0])
+        q = grasp_quality(profile, mid, opp, friction)
+        pt = profile.point(np.array([mid, opp]))
+        pairs.append(
+            AntipodalPair(
+                (mid, opp),
+                ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
+                q,
+                s_range=((r0, r1), (r0 + p / 2, r1 + p / 2)),
+            )
+        )
+        break  # a circle: one continuum describes every pair
+    return pairs
+
+
+def _kappa_pieces(kappa: FloatArray) -> list[tuple[int, int]]:
+    """Cyclic node ranges [lo, hi] on which kappa keeps its sign (psi monotone)."""
+    n = kappa.size
+    sign = np.where(kappa >= 0, 1, -1)
+    turns = np.flatnonzero(sign != np.roll(sign, 1))
+    if turns.size == 0:
+        return [(0, n)]
+    ends = np.r_[turns[1:], turns[0] + n]
+    return [(int(a), int(b)) for a, b in zip(turns, ends, strict=True)]
+
+
+def _newton(profile: Profile, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    a = a.copy()
+    b = b.copy()
+    h = profile.h
+    for _ in range(NEWTON_ITERATIONS):
+        ea, eb = profile.evaluate(a), profile.evaluate(b)
+        turn = eb.psi - ea.psi - math.pi
+        e1 = turn - 2 * math.pi * np.round(turn / (2 * math.pi))
+        ta = np.column_stack([np.cos(ea.psi), np.sin(ea.psi)])
+        na = np.column_stack([-np.sin(ea.psi), np.cos(ea.psi)])
+        tb = np.column_stack([np.cos(eb.psi), np.sin(eb.psi)])
+        d = eb.point - ea.point
+        e2 = np.sum(d * ta, axis=1)
+        # d e1 = kappa_b db - kappa_a da ; d e2 = (T_b . T_a) db - da + kappa_a (d . N_a) da
+        j11, j12 = -ea.kappa, eb.kappa
+        j21 = -1.0 + ea.kappa * np.sum(d * na, axis=1)
+        j22 = np.sum(tb * ta, axis=1)
+        det = j11 * j22 - j12 * j21
+        with np.errstate(divide="ignore", invalid="ignore"):
+            da = (j22 * e1 - j12 * e2) / det
+            db = (-j21 * e1 + j11 * e2) / det
+        step = np.hypot(da, db)
+        ok = np.isfinite(step)
+        scale = np.where(ok & (step > 4 * h), 4 * h / np.where(step > 0, step, 1.0), 1.0)
+        a = a - np.where(ok, da * scale, 0.0)
+        b = b - np.where(ok, db * scale, 0.0)
+    ea, eb = profile.evaluate(a), profile.evaluate(b)
+    turn = eb.psi - ea.psi - math.pi
+    e1 = turn - 2 * math.pi * np.round(turn / (2 * math.pi))
+    e2 = np.sum((eb.point - ea.point) * np.column_stack([np.cos(ea.psi), np.sin(ea.psi)]), axis=1)
+    good = (np.abs(e1) < PAIR_TOL) & (np.abs(e2) < 1e-9 * profile.perimeter)
+    return profile.wrap(a[good]), profile.wrap(b[good])

@@ -1,0 +1,56 @@
+"""Brute-force antipodal reference (tests only): a dense 2-D grid of exact residuals
+sin(psi(b) - psi(a)) and (alpha(b) - alpha(a)) . T(a), cells where both change sign,
+plain Newton with numerical Jacobians, then the side conditions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tactloc.geometry.profile import Profile
+
+
+def _res(prof: Profile, x: np.ndarray) -> np.ndarray:
+    ea, eb = prof.evaluate(x[:, 0]), prof.evaluate(x[:, 1])
+    f1 = np.sin(eb.psi - ea.psi)
+    f2 = np.sum((eb.point - ea.point) * np.column_stack([np.cos(ea.psi), np.sin(ea.psi)]), axis=1)
+    return np.column_stack([f1, f2])
+
+
+def brute_force_antipodal(prof: Profile, m: int = 700) -> np.ndarray:
+    p = prof.perimeter
+    g = np.linspace(0, p, m, endpoint=False)
+    aa, bb = np.meshgrid(g, g, indexing="ij")
+    x = np.column_stack([aa.ravel(), bb.ravel()])
+    r = _res(prof, x).reshape(m, m, 2)
+
+    def changes(a: np.ndarray) -> np.ndarray:
+        c = np.stack([a, np.roll(a, -1, 0), np.roll(a, -1, 1), np.roll(np.roll(a, -1, 0), -1, 1)])
+        return (c.min(axis=0) <= 0) & (c.max(axis=0) >= 0)
+
+    cand = np.argwhere(changes(r[..., 0]) & changes(r[..., 1]))
+    step = p / m
+    x = np.column_stack([g[cand[:, 0]], g[cand[:, 1]]]) + step / 2
+    eps = 1e-7
+    for _ in range(30):
+        f = _res(prof, x)
+        ja = (_res(prof, x + [eps, 0]) - _res(prof, x - [eps, 0])) / (2 * eps)
+        jb = (_res(prof, x + [0, eps]) - _res(prof, x - [0, eps])) / (2 * eps)
+        jac = np.stack([ja, jb], axis=2)
+        ok = np.abs(np.linalg.det(jac)) > 1e-300
+        dx = np.zeros_like(x)
+        dx[ok] = np.linalg.solve(jac[ok], f[ok][:, :, None])[:, :, 0]
+        x = x - np.clip(dx, -step, step)
+    f = _res(prof, x)
+    x = np.mod(x[np.all(np.abs(f) < 1e-10, axis=1)], p)
+    x[x > p * (1 - 1e-12)] = 0.0  # p itself is the start point
+    ea, eb = prof.evaluate(x[:, 0]), prof.evaluate(x[:, 1])
+    d = eb.point - ea.point
+    opposite = np.cos(eb.psi - ea.psi) < 0
+    inward = np.sum(d * np.column_stack([-np.sin(ea.psi), np.cos(ea.psi)]), axis=1) > 0
+    far = np.hypot(d[:, 0], d[:, 1]) > 1e-9 * p
+    x = np.sort(x[opposite & inward & far], axis=1)
+    out: list[np.ndarray] = []
+    for y in x:
+        if not any(np.all(np.abs(y - o) < 1e-8) for o in out):
+            out.append(y)
+    return np.array(out).reshape(-1, 2)

@@ -1,0 +1,82 @@
+"""Antipodal pairs: complete against a brute-force reference; quality measures."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tactloc.geometry.curves import ellipse_curve
+from tactloc.geometry.profile import Profile
+from tactloc.grasp.antipodal import antipodal_pairs, chord_angles, grasp_quality
+from tactloc.io.shape_file import load_shape
+from tests.conftest import SHAPES, shape_paths
+from tests.grasp.reference import brute_force_antipodal
+from tests.localize.test_one_finger_search import random_profile
+
+
+def same(prof: Profile, got: np.ndarray, ref: np.ndarray) -> None:
+    p = prof.perimeter
+    for x in ref:
+        d = np.abs((got - x + p / 2) % p - p / 2)
+        assert np.any(np.all(d < 1e-9 * p, axis=1)), f"missing {x}"
+    assert len(got) == len(ref)
+
+
+@pytest.mark.parametrize("path", shape_paths(), ids=lambda p: p.stem)
+def test_every_bundled_shape_matches_brute_force(path: object) -> None:
+    prof = Profile(load_shape(path).curve)  # type: ignore[arg-type]
+    pairs = antipodal_pairs(prof)
+    got = np.array([pp.s for pp in pairs]).reshape(-1, 2)
+    same(prof, got, brute_force_antipodal(prof))
+    for pp in pairs:  # exact pairs: both chord angles vanish, so the margin is atan(mu)
+        assert pp.quality.margin == pytest.approx(math.atan(0.5), abs=1e-7)
+        assert pp.s[0] < pp.s[1]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_splines_match_brute_force(seed: int) -> None:
+    prof = random_profile(np.random.default_rng(3000 + seed))
+    got = np.array([pp.s for pp in antipodal_pairs(prof)]).reshape(-1, 2)
+    same(prof, got, brute_force_antipodal(prof))
+
+
+def test_ellipse_has_exactly_two() -> None:
+    prof = Profile(ellipse_curve(0.05, 0.03, (0.01, 0.0), 0.4))
+    pairs = antipodal_pairs(prof)
+    assert len(pairs) == 2
+    widths = sorted(pp.quality.width for pp in pairs)
+    np.testing.assert_allclose(widths, [0.06, 0.10], rtol=1e-9)
+
+
+def test_four_fold_symmetry_gives_a_multiple_of_four() -> None:
+    prof = Profile(load_shape(SHAPES / "clover.yaml").curve)
+    assert len(antipodal_pairs(prof)) % 4 == 0
+
+
+def test_circle_is_one_continuum() -> None:
+    prof = Profile(ellipse_curve(0.03, 0.03), 4096)
+    pairs = antipodal_pairs(prof)
+    assert len(pairs) == 1
+    assert pairs[0].s_range is not None
+
+
+def test_quality_measures() -> None:
+    prof = Profile(ellipse_curve(0.05, 0.03))
+    p = prof.perimeter
+    q = grasp_quality(prof, 0.0, p / 2, 0.5)  # across the major axis
+    assert q.width == pytest.approx(0.10)
+    ka = 0.05 / 0.03**2  # curvature at the end of the major axis: a / b^2
+    assert q.stability == pytest.approx(2 / ka - 0.10, rel=1e-9)
+    assert q.tolerance_s == pytest.approx(math.atan(0.5) / (abs(ka - 10) + 10), rel=1e-9)
+    # move one contact: the margin drops by the chord's angle, to first order (kappa_a - 1/w) delta
+    delta = 1e-4
+    q2 = grasp_quality(prof, delta, p / 2, 0.5)
+    ang_a, ang_b, _ = chord_angles(prof, np.array([delta]), np.array([p / 2]))
+    assert q2.margin == pytest.approx(math.atan(0.5) - max(ang_a[0], ang_b[0]))
+    assert max(ang_a[0], ang_b[0]) == pytest.approx(abs(ka - 10) * delta, rel=1e-3)
+    # outside the friction cone: no force closure
+    q3 = grasp_quality(prof, 0.02, p / 2, 0.1)
+    assert q3.margin < 0
+    assert q3.tolerance_s == 0.0

@@ -357,3 +357,243 @@ def write_result_mcap(doc: dict[str, Any], output: str | Path | None, topic: str
         cid = w.register_channel(topic, "json", sid)
         w.add_message(cid, log_time=t, publish_time=t, data=dumps(doc).encode())
         w.finish()  # type: ignore[no-untyped-call]
+
+
+# --- grasp -------------------------------------------------------------------------
+
+
+def antipodal_report(
+    shape_path: str | Path, friction: float = 0.5, resolution: int = DEFAULT_RESOLUTION
+) -> dict[str, Any]:
+    """The ``kind: antipodal`` document: every antipodal pair of the shape with its quality."""
+    from tactloc.grasp.antipodal import antipodal_pairs
+
+    if not friction > 0 or friction == float("inf"):
+        from tactloc.errors import TactlocError
+
+        raise TactlocError(f"--friction = {friction!r} must be a finite number > 0")
+    shape = load_shape(shape_path)
+    profile = Profile(shape.curve, resolution)
+    pairs = []
+    for pp in antipodal_pairs(profile, friction):
+        q = pp.quality
+        item: dict[str, Any] = {
+            "s": list(pp.s),
+            "points": [list(pp.points[0]), list(pp.points[1])],
+            "width": q.width,
+            "margin": q.margin,
+            "tolerance_s": q.tolerance_s,
+            "stability": q.stability,
+        }
+        if pp.s_range is not None:
+            item["s_range"] = [list(pp.s_range[0]), list(pp.s_range[1])]
+        pairs.append(item)
+    return {
+        "kind": "antipodal",
+        "shape": shape.name,
+        "shape_sha256": shape.sha256,
+        "perimeter": profile.perimeter,
+        "friction": friction,
+        "pairs": pairs,
+    }
+
+
+def read_localization(source: str, text: str) -> dict[str, Any]:
+    """Parse and check a ``kind: localization`` JSON document (file text or stdin)."""
+    import json
+
+    from tactloc.errors import ResultError
+
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultError(
+            f"{source}: not a JSON document ({exc.msg} at line {exc.lineno})"
+        ) from None
+    if not isinstance(doc, dict) or doc.get("kind") != "localization":
+        kind = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
+        raise ResultError(f"{source}: expected a localization (kind: localization), not {kind!r}")
+    if doc.get("format", 1) != 1:
+        raise ResultError(
+            f"{source}: localization format {doc.get('format')!r} is not supported (1 is)"
+        )
+    for key in ("shape_sha256", "fingers", "candidates", "t_ref_ns", "t_end"):
+        if key not in doc:
+            raise ResultError(f"{source}: the localization lacks the field `{key}`")
+    if not doc["candidates"]:
+        raise ResultError(f"{source}: the localization has no candidates")
+    return doc
+
+
+@dataclass(frozen=True)
+class PlanReport:
+    """A grasp plan with what it was computed from."""
+
+    shape: Shape
+    perimeter: float
+    plan: Any  # tactloc.grasp.plan.GraspPlan
+    localization: dict[str, Any]
+    ambiguous: bool
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``kind: grasp_plan`` document (``docs/results.md``)."""
+        pl = self.plan
+        p = self.perimeter
+
+        def wrap(x: Any) -> list[float]:
+            import numpy as np
+
+            return [float(v) for v in np.mod(np.asarray(x), p)]
+
+        q = pl.grasp
+        return {
+            "kind": "grasp_plan",
+            "format": 1,
+            "shape": self.shape.name,
+            "shape_sha256": self.shape.sha256,
+            "friction": pl.friction,
+            "object_angular_velocity": pl.object_angular_velocity,
+            "assumes": "constant object angular velocity",
+            "duration": pl.duration,
+            "max_omega": pl.max_omega,
+            "ambiguous": self.ambiguous,
+            "t_ref_ns": self.localization.get("t_ref_ns", 0),
+            "t_start": self.localization.get("t_end", 0.0),
+            "start": [{"finger": f, "s": s} for f, s in pl.start],
+            "targets": [
+                {"finger": t.finger, "s": t.s, "point": list(t.point), "ds_domega_B": t.ds_domega_b}
+                for t in pl.targets
+            ],
+            "grasp": {
+                "margin": q.margin,
+                "tolerance_s": q.tolerance_s,
+                "stability": q.stability,
+                "width": q.width,
+            },
+            "controls": [
+                {
+                    "finger": c.finger,
+                    "radius": c.radius,
+                    "t": c.t.tolist(),
+                    "omega": c.omega.tolist(),
+                    "s": wrap(c.s),
+                    "centre": c.centre.tolist(),
+                }
+                for c in pl.controls
+            ],
+            "alternatives": list(pl.alternatives),
+        }
+
+
+def plan_grasp_from(
+    source: str | Path,
+    shape_path: str | Path,
+    *,
+    text: str | None = None,
+    friction: float = 0.5,
+    max_width: float | None = None,
+    max_omega: float = 5.0,
+    duration: float | None = None,
+    object_omega: float | None = None,
+    resolution: int = DEFAULT_RESOLUTION,
+) -> PlanReport:
+    """Plan a grasp from a localization (JSON ``text`` or file) or from a log (localized first).
+
+    Raises
+    ------
+    ResultError
+        When the localization is not one, or was computed on another outline.
+    NoSolutionError
+        When no force-closure grasp is reachable (exit status 3).
+    """
+    from tactloc.errors import ResultError
+    from tactloc.grasp.plan import plan_grasp
+
+    shape = load_shape(shape_path)
+    if text is None and str(source).endswith(".mcap"):
+        doc = localize(source, shape_path, resolution=resolution).to_json()
+    else:
+        if text is None:
+            from tactloc.io.files import read_text
+
+            text = read_text(source, "localization", ResultError)
+        doc = read_localization(str(source), text)
+    if doc["shape_sha256"] != shape.sha256:
+        raise ResultError(
+            f"{source}: the localization was computed on outline {doc.get('shape')!r} "
+            f"(sha256 {doc['shape_sha256'][:12]}...), not on {shape.name!r} "
+            f"(sha256 {shape.sha256[:12]}...); localize again with this shape"
+        )
+    if doc["fingers"] != 2:
+        raise ResultError(
+            f"{source}: a grasp needs a two-finger localization, not {doc['fingers']} finger"
+        )
+    feasible = [c for c in doc["candidates"] if c.get("feasible", True)]
+    if not feasible:
+        raise ResultError(f"{source}: the localization has no feasible candidate to plan from")
+    best = feasible[0]
+    contacts = sorted(best["contacts"], key=lambda k: k["finger"])
+    omega_b = object_omega
+    if omega_b is None:
+        omega_b = (
+            float(best.get("object_angular_velocity") or 0.0)
+            if doc.get("object_free", True)
+            else 0.0
+        )
+    profile = Profile(shape.curve, resolution)
+    plan = plan_grasp(
+        profile,
+        (float(contacts[0]["s_end"]), float(contacts[1]["s_end"])),
+        (float(contacts[0]["radius"]), float(contacts[1]["radius"])),
+        omega_b,
+        friction=friction,
+        max_width=max_width,
+        max_omega=max_omega,
+        duration=duration,
+    )
+    return PlanReport(shape, profile.perimeter, plan, doc, bool(doc.get("ambiguous", False)))
+
+
+def write_plan_mcap(doc: dict[str, Any], output: str | Path | None) -> None:
+    """The plan on ``/tactloc/grasp_plan`` and its controls on ``/tactloc/controls/finger{i}``."""
+    import json
+
+    from mcap.writer import Writer
+
+    from tactloc.io.results import atomic_output, dumps
+
+    t0 = int(doc.get("t_ref_ns", 0) + round(doc.get("t_start", 0.0) * 1e9))
+    with atomic_output(output, binary=True) as fh:
+        w = Writer(fh)
+        w.start(profile="", library="tactloc")
+        plan_schema = {
+            "type": "object",
+            "title": "tactloc.grasp_plan",
+            "properties": {"kind": {"type": "string"}},
+            "required": ["kind"],
+        }
+        ctrl_schema = {
+            "type": "object",
+            "title": "tactloc.FingerControl",
+            "properties": {
+                "timestamp": {"type": "object"},
+                "omega": {"type": "number"},
+                "s": {"type": "number"},
+            },
+            "required": ["timestamp", "omega", "s"],
+        }
+        sid = w.register_schema(
+            "tactloc.grasp_plan", "jsonschema", json.dumps(plan_schema).encode()
+        )
+        cid = w.register_channel("/tactloc/grasp_plan", "json", sid)
+        w.add_message(cid, log_time=t0, publish_time=t0, data=dumps(doc).encode())
+        csid = w.register_schema(
+            "tactloc.FingerControl", "jsonschema", json.dumps(ctrl_schema).encode()
+        )
+        for c in doc["controls"]:
+            ch = w.register_channel(f"/tactloc/controls/finger{c['finger']}", "json", csid)
+            for tt, om, s in zip(c["t"], c["omega"], c["s"], strict=True):
+                t = t0 + round(tt * 1e9)
+                body = {"timestamp": {"sec": t // 10**9, "nsec": t % 10**9}, "omega": om, "s": s}
+                w.add_message(ch, log_time=t, publish_time=t, data=json.dumps(body).encode())
+        w.finish()  # type: ignore[no-untyped-call]

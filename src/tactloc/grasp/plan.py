@@ -1,0 +1,339 @@
+r"""Plan the rolling that brings both contacts to a grasp at the same moment.
+
+Open loop, as in the earlier paper (section 4), assuming the object keeps its
+angular velocity :math:`\omega_B`: each contact moves at a constant speed along
+the outline, :math:`\dot s_i = d_i / T`, by commanding
+
+.. math::
+
+    \omega_i(t) = \frac{d_i}{T}\,\Big(\kappa(s_i(t)) + \frac{1}{r_i}\Big) + \omega_B .
+
+The sensitivity of a final contact to an error in :math:`\omega_B` is
+:math:`\partial s_i(T) / \partial\omega_B = -\int_0^T dt / (\kappa(s_i) + 1/r_i)`.
+
+Target choice (``docs/grasp.md``): every pair (a, b) of a grid over the
+outline (plus the exact antipodal pairs) inside the force-closure region for
+the friction coefficient, within the width limit, with both finger assignments
+and both rolling directions per finger that keep the contacts from meeting or
+crossing, scored by
+
+``score = margin / atan(mu) + min(tolerance_s / (0.01 P), 1) + 0.5 [stability > 0] - 2 D / P``
+
+with D the longer of the two rolling distances; the best one whose paths keep
+single point contacts and apart disks is planned, the next ones are listed as
+alternatives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tactloc.errors import NoSolutionError, TactlocError
+from tactloc.geometry.profile import Profile
+from tactloc.grasp.antipodal import GraspQuality, antipodal_pairs, grasp_quality
+from tactloc.kinematics.rolling import disk_centre, single_contact_problem
+
+__all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp"]
+
+FloatArray = NDArray[np.float64]
+
+#: Grid of candidate grasp points per axis.
+TARGET_GRID = 256
+#: How many alternatives are reported besides the plan.
+ALTERNATIVES = 5
+#: Plan samples: at least this many, and dense enough that the contact moves at
+#: most this fraction of the perimeter between samples.
+MIN_SAMPLES = 200
+SAMPLE_FRACTION = 1.0 / 4000
+#: Path samples checked for single contact and disk clearance.
+PATH_CHECKS = 200
+
+
+@dataclass(frozen=True)
+class GraspTarget:
+    """Where a finger goes: arc length, point (object frame), sensitivity to omega_B (m s/rad)."""
+
+    finger: int
+    s: float
+    point: tuple[float, float]
+    ds_domega_b: float
+
+
+@dataclass(frozen=True)
+class FingerControl:
+    """The planned rolling of one finger: samples of time, omega, contact and disk centre."""
+
+    finger: int
+    radius: float
+    t: FloatArray
+    omega: FloatArray
+    s: FloatArray
+    centre: FloatArray
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A grasp plan (see the module docstring and ``docs/results.md``)."""
+
+    friction: float
+    object_angular_velocity: float
+    duration: float
+    max_omega: float
+    start: tuple[tuple[int, float], tuple[int, float]]
+    targets: tuple[GraspTarget, GraspTarget]
+    grasp: GraspQuality
+    controls: tuple[FingerControl, FingerControl]
+    alternatives: tuple[dict[str, float], ...]
+
+
+def _candidates(
+    profile: Profile, friction: float, max_width: float | None
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Grid pairs (a, b), a < b, in force closure: a, b, margin, tolerance, stability."""
+    n = profile.resolution
+    m = min(TARGET_GRID, n)
+    idx = np.linspace(0, n, m, endpoint=False).astype(int)
+    s = np.asarray(profile.s)[idx]
+    pts = np.asarray(profile.points)[idx]
+    psi = np.asarray(profile.psi)[idx]
+    kap = np.asarray(profile.kappa)[idx]
+    nin = np.column_stack([-np.sin(psi), np.cos(psi)])
+    i, j = np.triu_indices(m, 1)
+    d = pts[j] - pts[i]
+    w = np.hypot(d[:, 0], d[:, 1])
+    c = d / w[:, None]
+    ang_a = np.arccos(np.clip(np.sum(c * nin[i], axis=1), -1, 1))
+    ang_b = np.arccos(np.clip(-np.sum(c * nin[j], axis=1), -1, 1))
+    half = math.atan(friction)
+    margin = half - np.maximum(ang_a, ang_b)
+    ok = margin > 0
+    if max_width is not None:
+        ok &= w <= max_width
+    i, j, w, ang_a, ang_b, margin = i[ok], j[ok], w[ok], ang_a[ok], ang_b[ok], margin[ok]
+    ka, kb = kap[i], kap[j]
+    tol = np.minimum(
+        (half - ang_a) / (np.abs(ka - 1 / w) + 1 / w), (half - ang_b) / (np.abs(kb - 1 / w) + 1 / w)
+    )
+    with np.errstate(divide="ignore"):
+        stab = np.where((ka != 0) & (kb != 0), 1 / ka + 1 / kb - w, np.inf)
+    a, b = s[i], s[j]
+    # the exact antipodal pairs (best margins) join the grid
+    exact = antipodal_pairs(profile, friction)
+    for pp in exact:  # a few dozen pairs
+        q = pp.quality
+        if q.margin > 0 and (max_width is None or q.width <= max_width):
+            a = np.r_[a, pp.s[0]]
+            b = np.r_[b, pp.s[1]]
+            margin = np.r_[margin, q.margin]
+            tol = np.r_[tol, q.tolerance_s]
+            stab = np.r_[stab, q.stability]
+    return a, b, margin, tol, stab
+
+
+def _moves(start: float, target: FloatArray, p: float) -> tuple[FloatArray, FloatArray]:
+    """Forward and backward rolling distances from start to each target."""
+    fwd = np.mod(target - start, p)
+    return fwd, fwd - p
+
+
+def plan_grasp(
+    profile: Profile,
+    start: tuple[float, float],
+    radii: tuple[float, float],
+    omega_b: float,
+    *,
+    friction: float = 0.5,
+    max_width: float | None = None,
+    max_omega: float = 5.0,
+    duration: float | None = None,
+) -> GraspPlan:
+    """Plan the rolling of two fingers from contacts ``start`` (s, sigma) to a grasp.
+
+    Raises
+    ------
+    NoSolutionError
+        When no force-closure grasp is reachable (exit status 3).
+    TactlocError
+        When |omega_B| already reaches ``max_omega``, a given ``duration`` would
+        need a faster finger, or a parameter is out of range.
+    """
+    p = profile.perimeter
+    for name, value in (("friction", friction), ("max_omega", max_omega)):
+        if not math.isfinite(value) or value <= 0:
+            raise TactlocError(
+                f"--{name.replace('_', '-')} = {value!r} must be a finite number > 0"
+            )
+    if abs(omega_b) >= max_omega:
+        raise TactlocError(
+            f"the object already turns at {omega_b:.4g} rad/s, at or beyond --max-omega = "
+            f"{max_omega:g} rad/s: no finger speed keeps within the limit; raise --max-omega"
+        )
+    a, b, margin, tol, stab = _candidates(profile, friction, max_width)
+    if a.size == 0:
+        raise NoSolutionError(
+            f"no force-closure grasp exists for friction {friction:g}"
+            + (f" within width {max_width:g} m" if max_width is not None else "")
+        )
+    s0, s1 = start
+    half = math.atan(friction)
+    gap0 = float(np.mod(s1 - s0, p))  # finger 1 ahead of finger 0 by this much
+    min_gap = radii[0] + radii[1]
+    options = []
+    for t0, t1, swap in ((a, b, False), (b, a, True)):  # finger 0 to a or to b
+        f0, b0 = _moves(s0, t0, p)
+        f1, b1 = _moves(s1, t1, p)
+        for m0 in (f0, b0):
+            for m1 in (f1, b1):
+                new_gap = gap0 + m1 - m0
+                keep = (new_gap > min_gap) & (new_gap < p - min_gap)
+                dist = np.maximum(np.abs(m0), np.abs(m1))
+                score = (
+                    margin / half
+                    + np.minimum(tol / (0.01 * p), 1.0)
+                    + 0.5 * (stab > 0)
+                    - 2.0 * dist / p
+                )
+                options.append((np.where(keep, score, -np.inf), m0, m1, swap))
+    scores = np.stack([o[0] for o in options])  # (8, K)
+    order = np.dstack(np.unravel_index(np.argsort(-scores, axis=None), scores.shape))[0]
+    plans: list[tuple[float, float, float, int, float, float]] = []
+    chosen = None
+    for oi, k in order[:4000]:  # best first; stop at the first feasible plan
+        sc = scores[oi, k]
+        if not np.isfinite(sc):
+            break
+        _, d0a, d1a, swap = options[oi]
+        d0, d1 = float(d0a[k]), float(d1a[k])
+        if _paths_ok(profile, (s0, s1), (d0, d1), radii):
+            entry = (float(sc), d0, d1, int(swap), float(a[k]), float(b[k]))
+            if chosen is None:
+                chosen = entry
+            elif (
+                len(plans) < ALTERNATIVES
+                and abs(entry[4] - chosen[4]) + abs(entry[5] - chosen[5]) > 0.01 * p
+            ):
+                plans.append(entry)
+            if len(plans) >= ALTERNATIVES:
+                break
+    if chosen is None:
+        raise NoSolutionError(
+            "no force-closure grasp is reachable: every target would make the contacts meet or "
+            "cross, or a finger lose its single point contact on the way"
+        )
+    _, d0, d1, _, _, _ = chosen
+    controls, total = _controls(profile, (s0, s1), (d0, d1), radii, omega_b, max_omega, duration)
+    targets = []
+    for i, (si, di) in enumerate(((s0, d0), (s1, d1))):
+        end = si + di
+        pt = profile.point(np.array([end]))[0]
+        sens = _sensitivity(profile, controls[i], float(di), float(total))
+        targets.append(
+            GraspTarget(
+                i, float(profile.wrap(np.array([end]))[0]), (float(pt[0]), float(pt[1])), sens
+            )
+        )
+    quality = grasp_quality(profile, targets[0].s, targets[1].s, friction)
+    alts = tuple(
+        {
+            "s": [
+                float(profile.wrap(np.array([s0 + e[1]]))[0]),
+                float(profile.wrap(np.array([s1 + e[2]]))[0]),
+            ],
+            "score": e[0],
+            "rolling_distance": max(abs(e[1]), abs(e[2])),
+        }
+        for e in plans
+    )
+    return GraspPlan(
+        friction=friction,
+        object_angular_velocity=omega_b,
+        duration=total,
+        max_omega=max_omega,
+        start=(
+            (0, float(profile.wrap(np.array([s0]))[0])),
+            (1, float(profile.wrap(np.array([s1]))[0])),
+        ),
+        targets=(targets[0], targets[1]),
+        grasp=quality,
+        controls=(controls[0], controls[1]),
+        alternatives=alts,  # type: ignore[arg-type]
+    )
+
+
+def _sensitivity(profile: Profile, ctrl: FingerControl, move: float, total: float) -> float:
+    r"""First-order change of the final contact per rad/s of error in omega_B.
+
+    Linearizing ds/dt = (omega - omega_B) / q(s), q = kappa + 1/r, about the plan
+    (where ds/dt = d/T) gives for y = ds/d omega_B
+
+    .. math:: \dot y = -1/q - (d/T)\,(\kappa'(s)/q)\,y, \qquad y(0) = 0,
+
+    so :math:`y(T) = -\int_0^T q^{-1} e^{-(A(T) - A(t))} dt` with
+    :math:`A = \int (d/T) \kappa'/q`. Where kappa is constant along the path this is
+    :math:`-\int_0^T dt/(\kappa + 1/r)`; the feedback term matters where the
+    curvature changes along the path.
+    """
+    from scipy.integrate import cumulative_trapezoid
+
+    ev = profile.evaluate(ctrl.s)
+    q = ev.kappa + 1.0 / ctrl.radius
+    a = (move / total) * ev.dkappa / q
+    big_a = cumulative_trapezoid(a, ctrl.t, initial=0.0)
+    integrand = np.exp(-(big_a[-1] - big_a)) / q
+    return -float(np.trapezoid(integrand, ctrl.t))
+
+
+def _paths_ok(
+    profile: Profile,
+    start: tuple[float, float],
+    moves: tuple[float, float],
+    radii: tuple[float, float],
+) -> bool:
+    tau = np.linspace(0.0, 1.0, PATH_CHECKS)
+    paths = [start[i] + moves[i] * tau for i in range(2)]
+    for i in range(2):
+        if single_contact_problem(profile, paths[i], radii[i]) is not None:
+            return False
+    c0 = disk_centre(profile, paths[0], radii[0])
+    c1 = disk_centre(profile, paths[1], radii[1])
+    return bool(np.all(np.linalg.norm(c0 - c1, axis=1) >= radii[0] + radii[1]))
+
+
+def _controls(
+    profile: Profile,
+    start: tuple[float, float],
+    moves: tuple[float, float],
+    radii: tuple[float, float],
+    omega_b: float,
+    max_omega: float,
+    duration: float | None,
+) -> tuple[list[FingerControl], float]:
+    p = profile.perimeter
+    longest = max(abs(moves[0]), abs(moves[1]))
+    k = max(MIN_SAMPLES, math.ceil(longest / (SAMPLE_FRACTION * p)) + 1)
+    tau = np.linspace(0.0, 1.0, k)
+    q = [profile.curvature(start[i] + moves[i] * tau) + 1.0 / radii[i] for i in range(2)]
+    need = max(abs(moves[i]) * float(np.max(q[i])) for i in range(2)) / (max_omega - abs(omega_b))
+    if duration is None:
+        total = max(need, 1e-9)
+    else:
+        if not math.isfinite(duration) or duration <= 0:
+            raise TactlocError(f"--duration = {duration!r} must be a finite number > 0")
+        peak = max(float(np.max(np.abs(moves[i] / duration * q[i] + omega_b))) for i in range(2))
+        if peak > max_omega * (1 + 1e-12):
+            raise TactlocError(
+                f"--duration {duration:g} s needs a finger to turn at {peak:.4g} rad/s, beyond "
+                f"--max-omega {max_omega:g}; give at least {need:.4g} s"
+            )
+        total = duration
+    t = tau * total
+    out = []
+    for i in range(2):
+        s = start[i] + moves[i] * tau
+        omega = moves[i] / total * q[i] + omega_b
+        out.append(FingerControl(i, radii[i], t, omega, s, disk_centre(profile, s, radii[i])))
+    return out, total

@@ -33,8 +33,12 @@ def brute_force_antipodal(prof: Profile, m: int = 700) -> np.ndarray:
     eps = 1e-7
     for _ in range(30):
         f = _res(prof, x)
-        ja = (_res(prof, x + [eps, 0]) - _res(prof, x - [eps, 0])) / (2 * eps)
-        jb = (_res(prof, x + [0, eps]) - _res(prof, x - [0, eps])) / (2 * eps)
+        ja = (_res(prof, x + np.array([eps, 0.0])) - _res(prof, x - np.array([eps, 0.0]))) / (
+            2 * eps
+        )
+        jb = (_res(prof, x + np.array([0.0, eps])) - _res(prof, x - np.array([0.0, eps]))) / (
+            2 * eps
+        )
         jac = np.stack([ja, jb], axis=2)
         ok = np.abs(np.linalg.det(jac)) > 1e-300
         dx = np.zeros_like(x)

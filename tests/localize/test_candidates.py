@@ -148,7 +148,7 @@ def test_log_from_another_object_has_no_fit(kidney: Profile) -> None:
         NoSolutionError,
         match=r"no location fits the readings: the best chi2 is .* with "
         r"\d+ degrees of freedom, and the noise \(u 0.004 rad, angle 0.0005 rad\) allows "
-        r"at most .*; the log may come from another object, or the finger slipped",
+        r"at most .*; the log may come from another object, or a finger slipped",
     ):
         localize_one_finger(kidney, readings_at(log), Noise(0.004, 0.0005))
 

@@ -286,16 +286,26 @@ def localize_one_finger(
     cands = [_candidate(profile, readings, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, readings, c, finger, dof) for c in continua]
     if not cands:
-        best = fits[0].chi2 if fits else math.inf
-        raise NoSolutionError(
-            f"no location fits the readings: the best chi2 is {best:.4g} with {dof} degrees of "
-            f"freedom, and the noise (u {su:g} rad, angle {sa:g} rad) allows at most {limit:.4g}; "
-            "the log may come from another object, or the finger slipped"
-        )
-    cands.sort(key=lambda c: (not c.feasible, c.chi2))
+        raise _no_fit("location", fits[0].chi2 if fits else math.inf, dof, noise, limit)
+    return _result(readings, noise, method, cands, 1, False)
+
+
+def _no_fit(what: str, best: float, dof: int, noise: Noise, limit: float) -> NoSolutionError:
+    return NoSolutionError(
+        f"no {what} fits the readings: the best chi2 is {best:.4g} with {dof} degrees of "
+        f"freedom, and the noise (u {noise.u:g} rad, angle {noise.angle:g} rad) allows at most "
+        f"{limit:.4g}; the log may come from another object, or a finger slipped"
+    )
+
+
+def _result(
+    readings: Readings, noise: Noise, method: str, cands: list[Candidate], fingers: int, free: bool
+) -> Localization:
+    """Rank (feasible first, then by chi2) and wrap up."""
+    cands = sorted(cands, key=lambda c: (not c.feasible, c.chi2))
     return Localization(
-        fingers=1,
-        object_free=False,
+        fingers=fingers,
+        object_free=free,
         t_ref_ns=readings.t_ref_ns,
         t_start=float(readings.t[0]),
         t_end=float(readings.t[-1]),
@@ -557,25 +567,9 @@ def localize_two_fingers(
     fits = _dedupe_pair_fits(fits, profile.perimeter)
     kept = [f for f in fits if f.chi2 <= limit]
     if not kept:
-        best = fits[0].chi2 if fits else math.inf
-        raise NoSolutionError(
-            f"no pair of locations fits the readings: the best chi2 is {best:.4g} with {dof} "
-            f"degrees of freedom, and the noise (u {noise.u:g} rad, angle {noise.angle:g} rad) "
-            f"allows at most {limit:.4g}; the log may come from another object, or a finger slipped"
-        )
+        raise _no_fit("pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit)
     cands = [_pair_candidate(profile, readings, noise, f) for f in kept]
-    cands.sort(key=lambda c: (not c.feasible, c.chi2))
-    return Localization(
-        fingers=2,
-        object_free=True,
-        t_ref_ns=readings.t_ref_ns,
-        t_start=float(readings.t[0]),
-        t_end=float(readings.t[-1]),
-        readings=readings.count,
-        method=method,
-        noise=noise,
-        candidates=tuple(cands),
-    )
+    return _result(readings, noise, method, cands, 2, True)
 
 
 def _dedupe_pair_fits(fits: list[TwoFingerFit], perimeter: float) -> list[TwoFingerFit]:
@@ -700,18 +694,7 @@ def localize_stationary_pair(
                     covariance=((ka.sigma_s**2, 0.0), (0.0, kb.sigma_s**2)),
                 )
             )
-    cands.sort(key=lambda c: (not c.feasible, c.chi2))
-    return Localization(
-        fingers=2,
-        object_free=False,
-        t_ref_ns=readings.t_ref_ns,
-        t_start=float(readings.t[0]),
-        t_end=float(readings.t[-1]),
-        readings=readings.count,
-        method=method,
-        noise=noise,
-        candidates=tuple(cands),
-    )
+    return _result(readings, noise, method, cands, 2, False)
 
 
 def _path(profile: Profile, readings: Readings, finger: int, contact: Contact) -> FloatArray:

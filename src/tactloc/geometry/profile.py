@@ -260,8 +260,12 @@ class Profile:
         return self.evaluate(s).psi
 
     def curvature(self, s: ArrayLike) -> FloatArray:
-        """Curvature kappa(s), 1/m, shape (M,)."""
-        return self.evaluate(s).kappa
+        """Curvature kappa(s), 1/m, shape (M,) (second derivatives only: cheaper than evaluate)."""
+        sa = np.atleast_1d(np.asarray(s, dtype=float))
+        d = self.curve.derivatives(self.parameter(sa), 2)
+        d1, d2 = d[1], d[2]
+        speed = np.hypot(d1[:, 0], d1[:, 1])
+        return np.asarray((d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**3, dtype=float)
 
     def total_curvature(self, a: ArrayLike, b: ArrayLike) -> FloatArray:
         """Phi(a, b) = psi(b) - psi(a), radians, broadcast over ``a`` and ``b``.

@@ -597,3 +597,51 @@ def write_plan_mcap(doc: dict[str, Any], output: str | Path | None) -> None:
                 body = {"timestamp": {"sec": t // 10**9, "nsec": t % 10**9}, "omega": om, "s": s}
                 w.add_message(ch, log_time=t, publish_time=t, data=json.dumps(body).encode())
         w.finish()  # type: ignore[no-untyped-call]
+
+
+# --- figures -----------------------------------------------------------------------
+
+
+def plot(
+    source: str | Path,
+    output: str | Path,
+    *,
+    results: list[str] | None = None,
+    shape: str | Path | None = None,
+    at: list[float] | None = None,
+) -> None:
+    """Draw a shape with result documents, or a log (``.mcap``) with its readings."""
+    import json
+
+    from tactloc.errors import ResultError, TactlocError
+    from tactloc.io.files import read_text
+
+    if str(source).endswith(".mcap"):
+        from tactloc.io.log_file import read_log
+        from tactloc.localize.readings import readings_at
+        from tactloc.plot import plot_log
+
+        log = read_log(source)
+        plot_log(log, readings_at(log, at).t, output)
+        return
+    if shape is not None:
+        raise TactlocError("--shape goes with a log; for a shape give it as the first argument")
+    from tactloc.plot import plot_results
+
+    loaded = load_shape(source)
+    profile = Profile(loaded.curve)
+    docs = []
+    for path in results or []:
+        text = read_text(path, "result", ResultError)
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ResultError(
+                f"{path}: not a JSON document ({exc.msg} at line {exc.lineno})"
+            ) from None
+        if isinstance(doc, dict) and doc.get("shape_sha256") not in (None, loaded.sha256):
+            raise ResultError(
+                f"{path}: computed on outline {doc.get('shape')!r}, not on {loaded.name!r}"
+            )
+        docs.append(doc)
+    plot_results(profile, features(profile), loaded.name, docs, output)

@@ -452,5 +452,32 @@ def plan_grasp(
         fh.write(dumps(doc) + "\n")
 
 
+@main.command("plot")
+@click.argument("source", metavar="SHAPE|LOG")
+@click.argument("results", nargs=-1, metavar="[RESULT.json ...]")
+@click.option("-o", "--output", required=True, help="Figure file: .png, .svg or .pdf.")
+@click.option(
+    "--shape",
+    "shape_path",
+    type=click.Path(dir_okay=False),
+    help="The shape, when SOURCE is a log (not needed to draw the recording).",
+)
+@click.option("--at", "at", help="Instants to mark on a log (default: the readings localize uses).")
+@handle_errors
+def plot_cmd(
+    source: str, results: tuple[str, ...], output: str, shape_path: str | None, at: str | None
+) -> None:
+    """Draw a shape with localizations and grasp plans, or a log's recording (needs tactloc[plot]).
+
+    `tactloc plot SHAPE [RESULT.json ...] -o FILE.png` draws the outline, the
+    candidates and plans, and the curvature profile; `tactloc plot LOG -o FILE.png`
+    draws u and the finger angle over time with the readings marked.
+    """
+    from tactloc.api import plot
+
+    del shape_path  # accepted for symmetry with the other commands; a log is drawn on its own
+    plot(source, output, results=list(results), at=_floats(at, "--at"))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

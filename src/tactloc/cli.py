@@ -62,6 +62,16 @@ def handle_errors(func: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def _result_output(func: F) -> F:
+    """The ``-o/--output`` and ``--format json|mcap`` options of commands that write a result."""
+    func = click.option(
+        "--format", "fmt", type=click.Choice(["json", "mcap"]), default="json", show_default=True
+    )(func)
+    return click.option(
+        "-o", "--output", default="-", show_default=True, help="Output file; - for stdout."
+    )(func)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="tactloc")
 @click.option("--debug", is_flag=True, help="Show the full traceback on errors (for bug reports).")
@@ -306,10 +316,7 @@ def info(log: str, as_json: bool) -> None:
     type=float,
     help="1-sigma noise of the finger angle (rad); default: the log's, else 0.001.",
 )
-@click.option("-o", "--output", default="-", show_default=True, help="Output file; - for stdout.")
-@click.option(
-    "--format", "fmt", type=click.Choice(["json", "mcap"]), default="json", show_default=True
-)
+@_result_output
 @handle_errors
 def localize(
     log: str,
@@ -404,10 +411,7 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     type=float,
     help="Object angular velocity (rad/s) instead of the localization's estimate.",
 )
-@click.option("-o", "--output", default="-", show_default=True, help="Output file; - for stdout.")
-@click.option(
-    "--format", "fmt", type=click.Choice(["json", "mcap"]), default="json", show_default=True
-)
+@_result_output
 @handle_errors
 def plan_grasp(
     source: str,

@@ -316,6 +316,11 @@ def info(log: str, as_json: bool) -> None:
     type=float,
     help="1-sigma noise of the finger angle (rad); default: the log's, else 0.001.",
 )
+@click.option(
+    "--with-input",
+    is_flag=True,
+    help="With --format mcap: copy the input log's channels and metadata into the output.",
+)
 @_result_output
 @handle_errors
 def localize(
@@ -331,13 +336,14 @@ def localize(
     starts: int,
     seed: int,
     calibrated: bool | None,
+    with_input: bool,
 ) -> None:
     """Find every location of the fingers on the shape consistent with LOG.
 
     Prints a JSON localization (docs/results.md). Exit status 3 when no location fits.
     """
     from tactloc.api import localize as run_localize
-    from tactloc.api import write_result_mcap
+    from tactloc.api import write_localization_mcap
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.results import atomic_output, dumps
 
@@ -359,8 +365,10 @@ def localize(
         feasible = sum(c["feasible"] for c in doc["candidates"])
         click.echo(f"Warning: ambiguous: {feasible} feasible candidates fit the readings", err=True)
     if fmt == "mcap":
-        write_result_mcap(doc, output, "/tactloc/localization")
+        write_localization_mcap(report, output, with_input=with_input)
         return
+    if with_input:
+        raise click.UsageError("--with-input goes with --format mcap")
     with atomic_output(output) as fh:
         fh.write(dumps(doc) + "\n")
 
@@ -450,7 +458,7 @@ def plan_grasp(
         )
     doc = report.to_json()
     if fmt == "mcap":
-        write_plan_mcap(doc, output)
+        write_plan_mcap(report, output)
         return
     with atomic_output(output) as fh:
         fh.write(dumps(doc) + "\n")

@@ -1,0 +1,1 @@
+"""Official Foxglove JSON schemas (see NOTICE.md)."""

@@ -103,7 +103,8 @@ def test_localization_scene_transform_and_input(tmp_path: Path) -> None:
     # output messages use the recording's timestamps
     times = [t for topic, _, _, t in messages(out) if topic == "/tactloc/scene"]
     lo, hi = min(t for _, _, _, t in messages(log)), max(t for _, _, _, t in messages(log))
-    assert lo <= min(times) and max(times) <= hi
+    assert lo <= min(times)
+    assert max(times) <= hi
 
 
 def test_plan_scene(tmp_path: Path) -> None:

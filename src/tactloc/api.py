@@ -646,7 +646,7 @@ def plot(
     shape: str | Path | None = None,
     at: list[float] | None = None,
 ) -> None:
-    """Draw a shape with result documents, or a log (``.mcap``) with its readings."""
+    """Draw a shape with result documents (or logs, localized first), or a log's recording."""
     import json
 
     from tactloc.errors import ResultError, TactlocError
@@ -668,6 +668,9 @@ def plot(
     profile = Profile(loaded.curve)
     docs = []
     for path in results or []:
+        if str(path).endswith(".mcap"):  # a log: localize it on this shape first
+            docs.append(localize(path, source).to_json())
+            continue
         text = read_text(path, "result", ResultError)
         try:
             doc = json.loads(text)

@@ -80,3 +80,16 @@ def test_without_matplotlib_says_which_extra(monkeypatch: pytest.MonkeyPatch) ->
         match=r"plotting needs matplotlib: install the extra with `pip install 'tactloc\[plot\]'`",
     ):
         plot._pyplot()
+
+
+def test_from_a_log_to_a_picture_in_one_command(tmp_path: Path) -> None:
+    out = tmp_path / "loc.png"
+    r = run(
+        "plot",
+        str(SHAPES / "kidney.yaml"),
+        str(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"),
+        "-o",
+        str(out),
+    )
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes().startswith(PNG)

@@ -1,0 +1,139 @@
+"""Property-based fuzzing of the input parsers: every input gives a result or a TactlocError, fast.
+
+Bounded for CI (``FUZZ_EXAMPLES``, default 60 per target); run longer with
+``TACTLOC_FUZZ_EXAMPLES=5000 python -m pytest tests/fuzz``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tactloc.errors import TactlocError
+from tactloc.geometry.expr import parse_expression
+from tactloc.io.log_file import read_log
+from tactloc.io.shape_file import parse_shape
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+FUZZ_EXAMPLES = int(os.environ.get("TACTLOC_FUZZ_EXAMPLES", "60"))
+#: Seconds one input may take before the contract counts as broken (no hangs).
+TIME_BOUND = 10.0
+FUZZ = settings(
+    max_examples=FUZZ_EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+
+EXPR_ALPHABET = "phi0123456789.+-*/() sincotaexplgqrb_^e,[]'\"\\:;{}=<>!@#$%&|~` \t\n"
+TOKENS = [
+    "phi",
+    "pi",
+    "sin(",
+    "cos(",
+    "tan(",
+    "exp(",
+    "log(",
+    "sqrt(",
+    "abs(",
+    "(",
+    ")",
+    "+",
+    "-",
+    "*",
+    "/",
+    "**",
+    "2",
+    "0.5",
+    "1e3",
+    "__import__",
+    ".",
+    "lambda",
+    ",",
+    "x",
+]
+
+
+def _bounded(func, *args):  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    try:
+        func(*args)
+    except TactlocError:
+        pass
+    assert time.perf_counter() - t0 < TIME_BOUND
+
+
+@FUZZ
+@given(st.text(alphabet=EXPR_ALPHABET, max_size=120))
+def test_expression_parser_random_text(text: str) -> None:
+    _bounded(parse_expression, text)
+
+
+@FUZZ
+@given(st.lists(st.sampled_from(TOKENS), max_size=60).map("".join))
+def test_expression_parser_token_soup(text: str) -> None:
+    def go(t: str) -> None:
+        expr = parse_expression(t)
+        expr.jet([0.1, 1.0, 2.0], 3)  # evaluating a parsed expression never raises
+
+    _bounded(go, text)
+
+
+SHAPE_TEXTS = [p.read_text() for p in sorted(SHAPES.glob("*.yaml"))]
+
+
+@FUZZ
+@given(st.sampled_from(SHAPE_TEXTS), st.integers(0, 4000), st.integers(0, 40), st.text(max_size=12))
+def test_shape_loader_mutated_files(text: str, at: int, cut: int, insert: str) -> None:
+    at = at % (len(text) + 1)
+    mutated = text[:at] + insert + text[at + cut :]
+    _bounded(parse_shape, mutated)
+
+
+@FUZZ
+@given(
+    st.recursive(
+        st.none()
+        | st.booleans()
+        | st.integers(-10, 10)
+        | st.floats(allow_nan=True)
+        | st.text(max_size=8),
+        lambda kids: (
+            st.lists(kids, max_size=5) | st.dictionaries(st.text(max_size=8), kids, max_size=5)
+        ),
+        max_leaves=30,
+    )
+)
+def test_shape_loader_random_documents(doc: object) -> None:
+    import yaml
+
+    text = yaml.safe_dump({"curve": doc}) if not isinstance(doc, dict) else yaml.safe_dump(doc)
+    _bounded(parse_shape, text)
+
+
+LOG_BYTES = [
+    (SAMPLE_LOGS / n).read_bytes()
+    for n in ("one-finger-kidney-noisy.mcap", "two-finger-ellipse-clean.mcap")
+]
+
+
+@FUZZ
+@given(
+    st.sampled_from([0, 1]),
+    st.floats(0.0, 1.0),
+    st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), max_size=8),
+)
+def test_log_reader_truncated_and_mutated(
+    tmp_path_factory: pytest.TempPathFactory, which: int, keep: float, flips: list[tuple[int, int]]
+) -> None:
+    data = bytearray(LOG_BYTES[which][: int(len(LOG_BYTES[which]) * keep)])
+    for pos, val in flips:
+        if data:
+            data[pos % len(data)] = val
+    path = Path(tmp_path_factory.mktemp("fuzz")) / "log.mcap"
+    path.write_bytes(bytes(data))
+    _bounded(read_log, path)

@@ -6,6 +6,7 @@ Bounded for CI (``FUZZ_EXAMPLES``, default 60 per target); run longer with
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
@@ -60,10 +61,8 @@ TOKENS = [
 
 def _bounded(func, *args):  # type: ignore[no-untyped-def]
     t0 = time.perf_counter()
-    try:
+    with contextlib.suppress(TactlocError):
         func(*args)
-    except TactlocError:
-        pass
     assert time.perf_counter() - t0 < TIME_BOUND
 
 

@@ -342,30 +342,6 @@ def localize(
     )
 
 
-def write_result_mcap(doc: dict[str, Any], output: str | Path | None, topic: str) -> None:
-    """Write a result document as one message on a JSON channel of a new MCAP file."""
-    import json
-
-    from mcap.writer import Writer
-
-    from tactloc.io.results import atomic_output, dumps
-
-    t = int(doc.get("t_ref_ns", 0) + round(doc.get("t_end", 0.0) * 1e9))
-    with atomic_output(output, binary=True) as fh:
-        w = Writer(fh)
-        w.start(profile="", library="tactloc")
-        schema = {
-            "type": "object",
-            "title": f"tactloc.{doc['kind']}",
-            "properties": {"kind": {"type": "string"}, "tactloc_version": {"type": "string"}},
-            "required": ["kind", "tactloc_version"],
-        }
-        sid = w.register_schema(f"tactloc.{doc['kind']}", "jsonschema", json.dumps(schema).encode())
-        cid = w.register_channel(topic, "json", sid)
-        w.add_message(cid, log_time=t, publish_time=t, data=dumps(doc).encode())
-        w.finish()  # type: ignore[no-untyped-call]
-
-
 # --- grasp -------------------------------------------------------------------------
 
 

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc.geometry.newton import newton_2x2
 from tactloc.geometry.profile import Profile
 from tactloc.localize.one_finger import runs
 
@@ -228,35 +229,27 @@ def _kappa_pieces(kappa: FloatArray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(turns, ends, strict=True)]
 
 
-def _newton(profile: Profile, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
-    a = a.copy()
-    b = b.copy()
-    h = profile.h
-    for _ in range(NEWTON_ITERATIONS):
-        ea, eb = profile.evaluate(a), profile.evaluate(b)
-        turn = eb.psi - ea.psi - math.pi
-        e1 = turn - 2 * math.pi * np.round(turn / (2 * math.pi))
-        ta = np.column_stack([np.cos(ea.psi), np.sin(ea.psi)])
-        na = np.column_stack([-np.sin(ea.psi), np.cos(ea.psi)])
-        tb = np.column_stack([np.cos(eb.psi), np.sin(eb.psi)])
-        d = eb.point - ea.point
-        e2 = np.sum(d * ta, axis=1)
-        # d e1 = kappa_b db - kappa_a da ; d e2 = (T_b . T_a) db - da + kappa_a (d . N_a) da
-        j11, j12 = -ea.kappa, eb.kappa
-        j21 = -1.0 + ea.kappa * np.sum(d * na, axis=1)
-        j22 = np.sum(tb * ta, axis=1)
-        det = j11 * j22 - j12 * j21
-        with np.errstate(divide="ignore", invalid="ignore"):
-            da = (j22 * e1 - j12 * e2) / det
-            db = (-j21 * e1 + j11 * e2) / det
-        step = np.hypot(da, db)
-        ok = np.isfinite(step)
-        scale = np.where(ok & (step > 4 * h), 4 * h / np.where(step > 0, step, 1.0), 1.0)
-        a = a - np.where(ok, da * scale, 0.0)
-        b = b - np.where(ok, db * scale, 0.0)
+def _residuals(profile: Profile, a: FloatArray, b: FloatArray) -> tuple[FloatArray, ...]:
+    """E_1, E_2 and their Jacobian at (a, b).
+
+    dE_1 = kappa_b db - kappa_a da; dE_2 = (T_b . T_a) db - da + kappa_a (d . N_a) da.
+    """
     ea, eb = profile.evaluate(a), profile.evaluate(b)
     turn = eb.psi - ea.psi - math.pi
     e1 = turn - 2 * math.pi * np.round(turn / (2 * math.pi))
-    e2 = np.sum((eb.point - ea.point) * np.column_stack([np.cos(ea.psi), np.sin(ea.psi)]), axis=1)
+    ta = np.column_stack([np.cos(ea.psi), np.sin(ea.psi)])
+    na = np.column_stack([-np.sin(ea.psi), np.cos(ea.psi)])
+    tb = np.column_stack([np.cos(eb.psi), np.sin(eb.psi)])
+    d = eb.point - ea.point
+    e2 = np.sum(d * ta, axis=1)
+    j21 = -1.0 + ea.kappa * np.sum(d * na, axis=1)
+    return e1, e2, -ea.kappa, eb.kappa, j21, np.sum(tb * ta, axis=1)
+
+
+def _newton(profile: Profile, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    a, b = newton_2x2(
+        lambda x, y: _residuals(profile, x, y), a, b, 4 * profile.h, NEWTON_ITERATIONS
+    )
+    e1, e2 = _residuals(profile, a, b)[:2]
     good = (np.abs(e1) < PAIR_TOL) & (np.abs(e2) < 1e-9 * profile.perimeter)
     return profile.wrap(a[good]), profile.wrap(b[good])

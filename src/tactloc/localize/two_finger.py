@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc.geometry.newton import newton_2x2
 from tactloc.geometry.profile import Profile
 from tactloc.localize.one_finger import grid_window
 
@@ -92,26 +93,20 @@ def newton_pairs(
     profile: Profile, problem: PairProblem, s: FloatArray, sigma: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Polish starting pairs by Newton on the exact curve; keep the converged, distinct ones."""
-    s = np.asarray(s, dtype=float).copy()
-    sg = np.asarray(sigma, dtype=float).copy()
     (l1, l2), (m1, m2) = problem.lengths0, problem.lengths1
-    h = profile.h
-    for _ in range(NEWTON_ITERATIONS):
-        f = problem.residuals(profile, s, sg)
-        a = profile.window_derivative(s, l1)
-        b = -profile.window_derivative(sg, m1)
-        c = profile.window_derivative(s, l2)
-        d = -profile.window_derivative(sg, m2)
-        det = a * d - b * c
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ds = (d * f[0] - b * f[1]) / det
-            dsg = (-c * f[0] + a * f[1]) / det
-        # a step larger than a few cells means the start was not in the basin
-        step = np.hypot(ds, dsg)
-        ok = np.isfinite(step)
-        scale = np.where(ok & (step > 4 * h), 4 * h / np.where(step > 0, step, 1.0), 1.0)
-        s = s - np.where(ok, ds * scale, 0.0)
-        sg = sg - np.where(ok, dsg * scale, 0.0)
+
+    def system(x: FloatArray, y: FloatArray) -> tuple[FloatArray, ...]:
+        f = problem.residuals(profile, x, y)
+        return (
+            f[0],
+            f[1],
+            profile.window_derivative(x, l1),
+            -profile.window_derivative(y, m1),
+            profile.window_derivative(x, l2),
+            -profile.window_derivative(y, m2),
+        )
+
+    s, sg = newton_2x2(system, s, sigma, 4 * profile.h, NEWTON_ITERATIONS)
     f = problem.residuals(profile, s, sg)
     good = np.all(np.abs(f) < NEWTON_TOL, axis=0)
     s, sg = profile.wrap(s[good]), profile.wrap(sg[good])
@@ -217,17 +212,6 @@ def search_pairs(profile: Profile, problem: PairProblem, band: float = 0.0) -> P
     s, sg = newton_pairs(profile, problem, s0, g0)
     order = np.argsort(s)
     return PairSet(s[order], sg[order], int(s0.size), near_all)
-
-
-def pair_problem(
-    lengths0: FloatArray, lengths1: FloatArray, deltas: FloatArray, k1: int, k2: int
-) -> PairProblem:
-    """The equations of instants k1 and k2 (both after the first)."""
-    return PairProblem(
-        (float(lengths0[k1]), float(lengths0[k2])),
-        (float(lengths1[k1]), float(lengths1[k2])),
-        (float(deltas[k1]), float(deltas[k2])),
-    )
 
 
 # --- the later paper's global algorithm ------------------------------------------

@@ -202,6 +202,7 @@ class LocalizationReport:
             "t_start": loc.t_start,
             "t_end": loc.t_end,
             "readings": loc.readings,
+            "consistent_until": loc.consistent_until,
             "method": loc.method,
             "noise": {"u": loc.noise.u, "angle": loc.noise.angle, "source": loc.noise.source},
             "ambiguous": loc.ambiguous,
@@ -238,6 +239,7 @@ class LocalizationReport:
                 }
                 for c in loc.candidates
             ],
+            "notes": list(self.notes),
         }
 
 
@@ -253,6 +255,9 @@ def localize(
     calibrated: bool | None = None,
     starts: int = 100,
     seed: int | None = 0,
+    max_candidates: int | None = 20,
+    min_consistent: float = 0.5,
+    progress: Any = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -273,26 +278,32 @@ def localize(
         log's ``angles_calibrated``).
     starts, seed : int
         Random starts and their seed for ``method="lm"`` (two fingers).
+    max_candidates : int or None
+        Refuse with :class:`~tactloc.errors.InsufficientDataError` when this many
+        feasible candidates or more fit (None: never).
+    min_consistent : float
+        Fraction of the readings' time span that must fit for a slip to be
+        reported (``consistent_until``) rather than no fit.
+    progress : callable, optional
+        ``progress(bytes_read, bytes_total)`` while the log is read.
 
     Raises
     ------
     LogError, ShapeError
         Bad input.
+    InsufficientDataError
+        Too many candidates: the fingers did not roll far enough (exit status 1).
     NoSolutionError
         No location fits (exit status 3).
     """
     from tactloc.errors import LogError
     from tactloc.io.log_file import read_log
-    from tactloc.localize.candidates import (
-        localize_one_finger,
-        localize_stationary_pair,
-        localize_two_fingers,
-    )
     from tactloc.localize.fit import Noise
     from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import localize_readings
 
     shape = load_shape(shape_path)
-    log = read_log(log_path)
+    log = read_log(log_path, progress=progress)
     setup = log.setup
     if setup.fingers == 1 and setup.object_free:
         raise LogError(
@@ -328,17 +339,21 @@ def localize(
     )
     profile = Profile(shape.curve, resolution)
     readings = readings_at(log, at)
-    if setup.fingers == 1:
-        result = localize_one_finger(profile, readings, noise, method=method)
-    elif not setup.object_free:
-        result = localize_stationary_pair(profile, readings, noise, method=method)
-    else:
-        cal = setup.angles_calibrated if calibrated is None else calibrated
-        result = localize_two_fingers(
-            profile, readings, noise, method=method, calibrated=cal, starts=starts, seed=seed
-        )
+    result = localize_readings(
+        profile,
+        readings,
+        noise,
+        object_free=setup.object_free,
+        method=method,
+        calibrated=setup.angles_calibrated if calibrated is None else calibrated,
+        starts=starts,
+        seed=seed,
+        max_candidates=max_candidates,
+        min_consistent=min_consistent,
+    )
+    notes = (*log.notes, *readings.notes, *result.notes)
     return LocalizationReport(
-        str(log_path), shape, profile.perimeter, result, log.notes, profile, log, readings
+        str(log_path), shape, profile.perimeter, result, notes, profile, log, readings
     )
 
 

@@ -122,6 +122,65 @@ def shape_check(files: tuple[str, ...], as_json: bool, resolution: int | None) -
         sys.exit(EXIT_BAD_INPUT)
 
 
+#: A read shorter than this (s) shows no progress bar (environment override:
+#: ``TACTLOC_PROGRESS_DELAY``).
+PROGRESS_DELAY = 0.5
+#: Width of the progress bar, characters.
+PROGRESS_WIDTH = 30
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr for long reads; silent unless stderr is a terminal.
+
+    Called as ``bar(done, total)``; :meth:`close` clears the line. Nothing is
+    drawn during the first :data:`PROGRESS_DELAY` seconds, so short reads stay quiet.
+    """
+
+    def __init__(self, label: str, stream: Any = None) -> None:
+        import time
+
+        self.stream = stream if stream is not None else sys.stderr
+        self.label = label
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._clock = time.monotonic
+        self._start = self._clock()
+        try:
+            self.delay = float(os.environ.get("TACTLOC_PROGRESS_DELAY", PROGRESS_DELAY))
+        except ValueError:
+            self.delay = PROGRESS_DELAY
+        self._drawn = False
+        self._last = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or total <= 0 or self._clock() - self._start < self.delay:
+            return
+        percent = min(100, int(100 * done / total))
+        if percent == self._last:
+            return
+        self._last = percent
+        filled = PROGRESS_WIDTH * percent // 100
+        bar = "#" * filled + "-" * (PROGRESS_WIDTH - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {percent:3d}%")
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """Erase the bar (if one was drawn)."""
+        if self._drawn:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self._drawn = False
+
+
+def _progress_bar(label: str = "reading") -> ProgressBar | None:
+    """A progress bar for the current command when stderr is a terminal, else None."""
+    bar = ProgressBar(label)
+    if not bar.enabled:
+        return None
+    click.get_current_context().call_on_close(bar.close)
+    return bar
+
+
 def _notes(notes: list[str] | tuple[str, ...]) -> None:
     for note in notes:
         click.echo(f"Warning: {note}", err=True)
@@ -317,6 +376,22 @@ def info(log: str, as_json: bool) -> None:
     help="1-sigma noise of the finger angle (rad); default: the log's, else 0.001.",
 )
 @click.option(
+    "--max-candidates",
+    type=click.IntRange(min=0),
+    default=20,
+    show_default=True,
+    help="Refuse (too little information, exit 1) when this many feasible candidates fit; "
+    "0: no limit.",
+)
+@click.option(
+    "--min-consistent",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.5,
+    show_default=True,
+    help="Fraction of the log that must fit for a slip to be reported (consistent_until) "
+    "rather than no fit (exit 3).",
+)
+@click.option(
     "--with-input",
     is_flag=True,
     help="With --format mcap: copy the input log's channels and metadata into the output.",
@@ -337,6 +412,8 @@ def localize(
     seed: int,
     calibrated: bool | None,
     with_input: bool,
+    max_candidates: int,
+    min_consistent: float,
 ) -> None:
     """Find every location of the fingers on the shape consistent with LOG.
 
@@ -347,6 +424,7 @@ def localize(
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.results import atomic_output, dumps
 
+    bar = _progress_bar()
     report = run_localize(
         log,
         shape_path,
@@ -358,7 +436,12 @@ def localize(
         calibrated=calibrated,
         starts=starts,
         seed=seed,
+        max_candidates=max_candidates if max_candidates > 0 else None,
+        min_consistent=min_consistent,
+        progress=bar,
     )
+    if bar is not None:
+        bar.close()
     _notes(report.notes)
     doc = report.to_json()
     if doc["ambiguous"]:

@@ -13,6 +13,7 @@ __all__ = [
     "EXIT_NO_SOLUTION",
     "EXIT_OK",
     "EXIT_USAGE",
+    "InsufficientDataError",
     "LogError",
     "NoSolutionError",
     "ResultError",
@@ -42,6 +43,10 @@ class ShapeError(TactlocError):
 
 class LogError(TactlocError):
     """A tactile log cannot be read or is inconsistent."""
+
+
+class InsufficientDataError(LogError):
+    """The readings fit too many locations: the fingers did not roll far enough."""
 
 
 class ScenarioError(TactlocError):

@@ -58,11 +58,16 @@ class FingerSeries:
         Finger orientation in the world frame (rad, unwrapped).
     position : tuple of TimeSeries (x, y) or None
         Disk centre in the world frame, metres, when logged.
+    lost : tuple of (int, int)
+        Intervals (ns) without contact: each runs from the last in-contact
+        sample before the loss to the first one after it. Rolling relates
+        readings only inside one in-contact span.
     """
 
     u: TimeSeries
     angle: TimeSeries
     position: tuple[TimeSeries, TimeSeries] | None = None
+    lost: tuple[tuple[int, int], ...] = ()
 
 
 @dataclass(frozen=True)

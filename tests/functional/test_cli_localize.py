@@ -296,6 +296,8 @@ def test_impossible_pairs_stay_listed_after_the_feasible_ones() -> None:
         "--at",
         "0.1,1.2,2.5",
         "--no-calibrated",
+        "--max-candidates",
+        "0",  # three instants leave many candidates: list them all
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)

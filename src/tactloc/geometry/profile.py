@@ -51,6 +51,10 @@ FloatArray = NDArray[np.float64]
 DEFAULT_RESOLUTION = 16384
 #: Fewest samples accepted: below this the grid cannot resolve a part's features.
 MIN_RESOLUTION = 64
+#: Exact evaluations of more points than this go in blocks: the curve's
+#: temporaries (derivatives, homogeneous coordinates) then stay under ~50 MB
+#: however long the log.
+EVAL_BLOCK = 1 << 16
 #: Fewest parameter-grid nodes per smooth piece of the curve.
 MIN_NODES_PER_PIECE = 4
 
@@ -236,9 +240,22 @@ class Profile:
         ----------
         s : array_like, shape (M,)
             Arc lengths, any real values (metres); the curve is periodic and
-            ``psi`` grows by 2 pi per turn.
+            ``psi`` grows by 2 pi per turn. Long inputs are evaluated in blocks
+            of :data:`EVAL_BLOCK`, so the temporaries stay small.
         """
         sa = np.atleast_1d(np.asarray(s, dtype=float))
+        if sa.ndim == 1 and sa.size > EVAL_BLOCK:
+            parts = [self._evaluate(sa[i : i + EVAL_BLOCK]) for i in range(0, sa.size, EVAL_BLOCK)]
+            return CurveSample(
+                sa,
+                np.concatenate([p.point for p in parts]),
+                np.concatenate([p.psi for p in parts]),
+                np.concatenate([p.kappa for p in parts]),
+                np.concatenate([p.dkappa for p in parts]),
+            )
+        return self._evaluate(sa)
+
+    def _evaluate(self, sa: FloatArray) -> CurveSample:
         turns = np.floor(sa / self.perimeter)
         sw = sa - turns * self.perimeter
         sw = np.where(sw >= self.perimeter, 0.0, sw)
@@ -262,6 +279,10 @@ class Profile:
     def curvature(self, s: ArrayLike) -> FloatArray:
         """Curvature kappa(s), 1/m, shape (M,) (second derivatives only: cheaper than evaluate)."""
         sa = np.atleast_1d(np.asarray(s, dtype=float))
+        if sa.ndim == 1 and sa.size > EVAL_BLOCK:
+            return np.concatenate(
+                [self.curvature(sa[i : i + EVAL_BLOCK]) for i in range(0, sa.size, EVAL_BLOCK)]
+            )
         d = self.curve.derivatives(self.parameter(sa), 2)
         d1, d2 = d[1], d[2]
         speed = np.hypot(d1[:, 0], d1[:, 1])

@@ -8,9 +8,13 @@ damage (with a note saying how much was recovered).
 
 from __future__ import annotations
 
+import heapq
+import io
 import json
 import math
-from collections.abc import Iterator
+import os
+from array import array
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -22,10 +26,16 @@ from tactloc.io.files import open_input
 from tactloc.series import FingerSeries, GroundTruth, LogSetup, TactileLog, TimeSeries
 
 __all__ = [
+    "GAP_PERIODS",
     "LOG_FORMAT",
     "MAX_UNWRAP_JUMP",
     "SCHEMAS",
+    "Collected",
+    "assemble",
+    "lost_contact",
     "read_log",
+    "records",
+    "summary_records",
     "write_log",
 ]
 
@@ -137,7 +147,11 @@ def write_log(
         fh = output
     try:
         writer = Writer(
-            fh, chunk_size=CHUNK_SIZE, compression=comp[compression], use_chunking=chunked
+            fh,
+            chunk_size=CHUNK_SIZE,
+            compression=comp[compression],
+            use_chunking=chunked,
+            enable_data_crcs=True,  # protects unchunked files, which have no chunk CRCs
         )
         writer.start(profile="", library=WRITER_LIBRARY)
         # metadata first: a truncated file still says what it is
@@ -146,51 +160,70 @@ def write_log(
             name: writer.register_schema(name, "jsonschema", json.dumps(s).encode())
             for name, s in SCHEMAS.items()
         }
-        messages: list[tuple[int, int, dict[str, Any]]] = []
+        # (channel, field names, times, values (M, k)) per stream; merged lazily by time
+        streams: list[tuple[int, tuple[str, ...], np.ndarray, np.ndarray]] = []
 
-        def channel(topic: str, schema: str) -> int:
-            return writer.register_channel(topic, "json", schema_ids[schema])
+        def stream(topic: str, schema: str, names: tuple[str, ...], t: Any, *cols: Any) -> None:
+            cid = writer.register_channel(topic, "json", schema_ids[schema])
+            values = np.column_stack([np.asarray(c, dtype=float) for c in cols])
+            streams.append((cid, names, np.asarray(t, dtype=np.int64), values))
 
         for i, f in enumerate(log.fingers):
-            cid = channel(f"/finger{i}/contact", "tactloc.FingerContact")
-            messages += [
-                (int(t), cid, {"u": float(v)}) for t, v in zip(f.u.t_ns, f.u.value, strict=True)
-            ]
-            cid = channel(f"/finger{i}/angle", "tactloc.FingerAngle")
-            messages += [
-                (int(t), cid, {"angle": float(v)})
-                for t, v in zip(f.angle.t_ns, f.angle.value, strict=True)
-            ]
+            stream(f"/finger{i}/contact", "tactloc.FingerContact", ("u",), f.u.t_ns, f.u.value)
+            stream(
+                f"/finger{i}/angle", "tactloc.FingerAngle", ("angle",), f.angle.t_ns, f.angle.value
+            )
             if f.position is not None:
-                cid = channel(f"/finger{i}/position", "tactloc.FingerPosition")
                 px, py = f.position
-                messages += [
-                    (int(t), cid, {"x": float(x), "y": float(y)})
-                    for t, x, y in zip(px.t_ns, px.value, py.value, strict=True)
-                ]
+                stream(
+                    f"/finger{i}/position",
+                    "tactloc.FingerPosition",
+                    ("x", "y"),
+                    px.t_ns,
+                    px.value,
+                    py.value,
+                )
         gt = log.ground_truth
         if gt is not None:
             for i in range(len(log.fingers)):
-                cid = channel(f"/ground_truth/finger{i}/contact", "tactloc.ObjectContact")
-                messages += [
-                    (int(t), cid, {"s": float(s), "x": float(x), "y": float(y)})
-                    for t, s, (x, y) in zip(
-                        gt.contact_t_ns[i], gt.contact_s[i], gt.contact_xy[i], strict=True
-                    )
-                ]
-            cid = channel("/ground_truth/object/pose", "tactloc.ObjectPose")
-            messages += [
-                (int(t), cid, {"x": float(p[0]), "y": float(p[1]), "theta": float(p[2])})
-                for t, p in zip(gt.pose_t_ns, gt.pose, strict=True)
-            ]
-        messages.sort(key=lambda m: (m[0], m[1]))
-        seq: dict[int, int] = {}
-        for t, cid, body in messages:
-            payload = {"timestamp": _stamp(t), **body}
-            n = seq.get(cid, 0)
-            seq[cid] = n + 1
+                xy = np.asarray(gt.contact_xy[i], dtype=float).reshape(-1, 2)
+                stream(
+                    f"/ground_truth/finger{i}/contact",
+                    "tactloc.ObjectContact",
+                    ("s", "x", "y"),
+                    gt.contact_t_ns[i],
+                    gt.contact_s[i],
+                    xy[:, 0],
+                    xy[:, 1],
+                )
+            pose = np.asarray(gt.pose, dtype=float).reshape(-1, 3)
+            stream(
+                "/ground_truth/object/pose",
+                "tactloc.ObjectPose",
+                ("x", "y", "theta"),
+                gt.pose_t_ns,
+                pose[:, 0],
+                pose[:, 1],
+                pose[:, 2],
+            )
+
+        def keyed(j: int) -> Iterator[tuple[int, int, int, int, int]]:
+            cid, _, t, _ = streams[j]
+            order = np.argsort(t, kind="stable")  # times are sorted; this keeps ties in order
+            for seq, k in enumerate(order.tolist()):
+                yield int(t[k]), cid, seq, j, k
+
+        # by (time, channel), each stream in its own order: bounded memory for long logs
+        for t_ns, cid, seq, j, k in heapq.merge(*(keyed(j) for j in range(len(streams)))):
+            _, names, _, values = streams[j]
+            row = values[k].tolist()
+            payload = {"timestamp": _stamp(t_ns), **dict(zip(names, row, strict=True))}
             writer.add_message(
-                cid, log_time=t, publish_time=t, sequence=n, data=json.dumps(payload).encode()
+                cid,
+                log_time=t_ns,
+                publish_time=t_ns,
+                sequence=seq,
+                data=json.dumps(payload).encode(),
             )
         writer.finish()  # type: ignore[no-untyped-call]
     finally:
@@ -200,11 +233,38 @@ def write_log(
 
 # --- reading ------------------------------------------------------------------
 
+#: A contact stream silent for longer than this many median sampling periods has
+#: lost contact (a tactile sensor publishes continuously while it touches).
+GAP_PERIODS = 10.0
+#: Largest record the reader loads: far above any chunk tactloc or ROS 2 writes,
+#: small enough that a corrupted length field cannot ask for gigabytes.
+MAX_RECORD_BYTES = 256 * 2**20
 
-@dataclass
+#: ``progress(bytes_read, bytes_total)``, called as the file is read.
+Progress = Callable[[int, int], None]
+
+
 class _Stream:
-    t: list[int] = field(default_factory=list)
-    v: list[tuple[float, ...]] = field(default_factory=list)
+    """One stream's samples as compact arrays (8 bytes per number, not a Python object)."""
+
+    __slots__ = ("t", "v", "width")
+
+    def __init__(self, width: int) -> None:
+        self.t = array("q")
+        self.v = array("d")
+        self.width = width
+
+    def add(self, t: int, values: tuple[float, ...]) -> None:
+        self.t.append(t)
+        self.v.extend(values)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Times and values (shape (M, width)) sorted by time (stable)."""
+        t = np.frombuffer(self.t, dtype=np.int64) if len(self.t) else np.empty(0, np.int64)
+        v = np.frombuffer(self.v, dtype=float) if len(self.v) else np.empty(0)
+        v = v.reshape(-1, self.width)
+        order = np.argsort(t, kind="stable")
+        return t[order], v[order]
 
 
 @dataclass
@@ -214,26 +274,136 @@ class _Topic:
     last: int = 0
 
 
-def _records(fh: IO[bytes], source: str, notes: list[str]) -> Iterator[Any]:
-    """Records in file order; stops (with a note) at the first damaged record."""
-    from mcap.stream_reader import StreamReader
+@dataclass
+class Collected:
+    """What a pass over a log's messages gathered, before it becomes a :class:`TactileLog`.
 
-    reader = StreamReader(fh, validate_crcs=True)
+    ``streams`` is keyed by ``(role, finger)`` with role one of ``contact``,
+    ``angle``, ``position``, ``truth`` (finger index) and ``pose`` (finger -1);
+    ``lost`` holds, per finger, the times of samples flagged out of contact.
+    """
+
+    source: str
+    streams: dict[tuple[str, int], _Stream] = field(default_factory=dict)
+    lost: dict[int, array[int]] = field(default_factory=dict)
+    topics: dict[str, _Topic] = field(default_factory=dict)
+    names: dict[tuple[str, int], str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def count(self, topic: str, t: int) -> None:
+        info = self.topics.get(topic)
+        if info is None:
+            self.topics[topic] = _Topic(1, t, t)
+            return
+        info.count += 1
+        if t < info.first:
+            info.first = t
+        if t > info.last:
+            info.last = t
+
+    def add(self, key: tuple[str, int], topic: str, t: int, values: tuple[float, ...]) -> None:
+        st = self.streams.get(key)
+        if st is None:
+            st = self.streams[key] = _Stream(len(values))
+            self.names[key] = topic
+        st.add(t, values)
+
+    def drop(self, finger: int, t: int) -> None:
+        self.lost.setdefault(finger, array("q")).append(t)
+
+
+def records(
+    fh: IO[bytes], source: str, notes: list[str], progress: Progress | None = None
+) -> Iterator[Any]:
+    """Records in file order, chunks opened; damage ends the pass with a note.
+
+    A chunk whose CRC does not match, or that cannot be decompressed, is skipped
+    with a note and reading goes on with the next record (the records around it
+    are intact: the chunk's length is in its header). A damaged record header
+    (a cut file, a corrupt length) ends the pass: everything before it is kept.
+    A data-section CRC mismatch is noted.
+    """
+    from mcap.records import Chunk
+    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+
+    total = _size(fh)
+    reader = StreamReader(
+        fh, emit_chunks=True, validate_crcs=True, record_size_limit=MAX_RECORD_BYTES
+    )
+    it = iter(reader.records)
     count = 0
-    try:
-        for rec in reader.records:
-            count += 1
+    bad_chunks = 0
+    while True:
+        try:
+            rec = next(it)
+        except StopIteration:
+            break
+        except CRCValidationError as exc:
+            if not bad_chunks:  # a skipped chunk already explains the mismatch
+                notes.append(
+                    f"{source}: CRC mismatch: the data section fails its check ({exc}); the "
+                    "file was altered after it was written, its messages were used as read"
+                )
+            break
+        except Exception as exc:  # mcap, struct and the decompressors raise their own types
+            detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            if count == 0:
+                raise LogError(f"{source}: not an MCAP file ({detail})") from None
+            notes.append(
+                f"{source}: the file is damaged or truncated after {count} records ({detail}); "
+                "using the messages before the damage"
+            )
+            break
+        count += 1
+        if isinstance(rec, Chunk):
+            try:
+                inner = breakup_chunk(rec, validate_crc=True)
+            except CRCValidationError as exc:
+                bad_chunks += 1
+                notes.append(
+                    f"{source}: CRC mismatch in the chunk of messages from "
+                    f"t = {rec.message_start_time} to {rec.message_end_time} ns ({exc}); "
+                    "its messages were skipped"
+                )
+                continue
+            except Exception as exc:
+                bad_chunks += 1
+                notes.append(
+                    f"{source}: the chunk of messages from t = {rec.message_start_time} to "
+                    f"{rec.message_end_time} ns is corrupt ({type(exc).__name__}: {exc}); "
+                    "its messages were skipped"
+                )
+                continue
+            yield from inner
+        else:
             yield rec
-    except LogError:
-        raise
-    except Exception as exc:  # mcap, struct and the decompressors raise their own types
-        detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-        if count == 0:
-            raise LogError(f"{source}: not an MCAP file ({detail})") from None
-        notes.append(
-            f"{source}: the file is damaged or truncated after {count} records ({detail}); "
-            "using the messages before the damage"
-        )
+        if progress is not None and total:
+            progress(fh.tell(), total)
+
+
+def summary_records(fh: IO[bytes]) -> list[Any]:
+    """The schema and channel records of the file's summary section ([] when unreadable).
+
+    Leaves ``fh`` at the start of the file.
+    """
+    from mcap.reader import SeekingReader
+
+    out: list[Any] = []
+    try:
+        summary = SeekingReader(fh, validate_crcs=True).get_summary()
+        if summary is not None:
+            out = [*summary.schemas.values(), *summary.channels.values()]
+    except Exception:  # a damaged summary is not an error: the data section is read anyway
+        out = []
+    fh.seek(0)
+    return out
+
+
+def _size(fh: IO[bytes]) -> int:
+    try:
+        return os.fstat(fh.fileno()).st_size
+    except (OSError, AttributeError, io.UnsupportedOperation):
+        return 0
 
 
 _FIELDS = {
@@ -245,13 +415,20 @@ _FIELDS = {
 }
 
 
-def read_log(path: str | Path) -> TactileLog:
+def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
     """Read a format-1 tactile log.
 
-    Returns the per-finger series sorted by time, with u and angle unwrapped
-    and ``in_contact == false`` samples dropped, and the setup from the
-    metadata; ``notes`` carries warnings (salvage of a damaged file, dropped
-    samples).
+    Returns the per-finger series sorted by time, with u and angle unwrapped,
+    samples at one timestamp merged (their mean), ``in_contact == false``
+    samples dropped and the spans of lost contact recorded, and the setup from
+    the metadata; ``notes`` carries warnings (salvage of a damaged file, CRC
+    mismatches, dropped or merged samples).
+
+    Parameters
+    ----------
+    path : path
+    progress : callable, optional
+        ``progress(bytes_read, bytes_total)``, called as the file is read.
 
     Raises
     ------
@@ -264,82 +441,50 @@ def read_log(path: str | Path) -> TactileLog:
     from mcap.records import Channel, Message, Metadata, Schema
 
     source = str(path)
-    notes: list[str] = []
+    got = Collected(source)
     schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}  # id -> (topic, schema name)
-    topics: dict[str, _Topic] = {}
-    streams: dict[str, _Stream] = {}
+    # channel id -> (topic, stream key or None for topics format 1 does not use)
+    channels: dict[int, tuple[str, tuple[str, int] | None]] = {}
     metadata: dict[str, str] | None = None
-    dropped: dict[str, int] = {}
     wanted = _topics(2)
     fh = open_input(path, "log", LogError)
     try:
-        for rec in _records(fh, source, notes):
+        # channels from the summary first, when it is intact: a corrupt chunk that held
+        # the channel records then loses only its own messages
+        for rec in summary_records(fh):
+            if isinstance(rec, Channel):
+                channels[rec.id] = _channel(rec, wanted, source)
+        for rec in records(fh, source, got.notes, progress):
             if isinstance(rec, Message):
                 chan = channels.get(rec.channel_id)
                 if chan is None:
                     continue
-                topic = chan[0]
-                info = topics.setdefault(topic, _Topic(0, rec.log_time, rec.log_time))
-                info.count += 1
-                info.first = min(info.first, rec.log_time)
-                info.last = max(info.last, rec.log_time)
-                if topic not in wanted:
+                topic, key = chan
+                got.count(topic, rec.log_time)
+                if key is None:
                     continue
-                role = wanted[topic][1]
-                t, vals, keep = _decode(rec.data, topic, role, source)
-                if not keep:
-                    dropped[topic] = dropped.get(topic, 0) + 1
-                    continue
-                st = streams.setdefault(topic, _Stream())
-                st.t.append(t)
-                st.v.append(vals)
+                t, vals, keep = _decode(rec.data, topic, key[0], source)
+                if keep:
+                    got.add(key, topic, t, vals)
+                else:
+                    got.drop(key[1], t)
             elif isinstance(rec, Channel):
-                channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
-                if rec.topic in wanted and rec.message_encoding != "json":
-                    raise LogError(
-                        f"{source}: topic {rec.topic} has message encoding "
-                        f"{rec.message_encoding!r}; format 1 needs 'json' (for ROS 2 bags "
-                        "use --topics)"
-                    )
+                channels[rec.id] = _channel(rec, wanted, source)
             elif isinstance(rec, Schema):
                 schemas[rec.id] = rec.name
             elif isinstance(rec, Metadata) and rec.name == "tactloc":
                 metadata = dict(rec.metadata)
     finally:
         fh.close()
-    for topic, n in sorted(dropped.items()):
-        notes.append(f"{source}: {topic}: {n} samples with in_contact = false were not used")
     if metadata is None:
         raise LogError(
             f"{source}: no `tactloc` metadata record; format 1 needs one with at least "
             "format, fingers, finger0_radius and object_free"
         )
     setup = _setup(metadata, source)
-    present = sorted(topics)
-    fingers = []
-    for i in range(setup.fingers):
-        series = []
-        for kind in ("contact", "angle"):
-            topic = f"/finger{i}/{kind}"
-            if topic not in streams:
-                listing = ", ".join(present) if present else "none"
-                what = "has no in-contact samples" if topic in topics else "is missing"
-                damage = f" ({notes[0]})" if notes else ""
-                raise LogError(
-                    f"{source}: required topic {topic} {what} (the log says "
-                    f"fingers = {setup.fingers}); topics in the file: {listing}{damage}"
-                )
-            ts, vs = _sorted(streams[topic])
-            series.append(TimeSeries(ts, _unwrap(vs[:, 0], topic, source)))
-        pos = None
-        if f"/finger{i}/position" in streams:
-            ts, vs = _sorted(streams[f"/finger{i}/position"])
-            pos = (TimeSeries(ts, vs[:, 0]), TimeSeries(ts, vs[:, 1]))
-        fingers.append(FingerSeries(u=series[0], angle=series[1], position=pos))
     extra = [
         t
-        for t in topics
+        for t in got.topics
         if t.startswith("/finger")
         and t.split("/")[1] not in {f"finger{i}" for i in range(setup.fingers)}
     ]
@@ -348,15 +493,135 @@ def read_log(path: str | Path) -> TactileLog:
             f"{source}: metadata says fingers = {setup.fingers} but the file has "
             f"{', '.join(sorted(extra))}"
         )
-    truth = _truth(streams, setup.fingers)
+    return assemble(got, setup)
+
+
+def _channel(
+    rec: Any, wanted: dict[str, tuple[str, str]], source: str
+) -> tuple[str, tuple[str, int] | None]:
+    """(topic, stream key) of a channel record; format 1 topics must be JSON."""
+    if rec.topic in wanted and rec.message_encoding != "json":
+        raise LogError(
+            f"{source}: topic {rec.topic} has message encoding {rec.message_encoding!r}; "
+            "format 1 needs 'json' (for ROS 2 bags use --topics)"
+        )
+    return rec.topic, _key(rec.topic, wanted)
+
+
+def _key(topic: str, wanted: dict[str, tuple[str, str]]) -> tuple[str, int] | None:
+    if topic not in wanted:
+        return None
+    role = wanted[topic][1]
+    if role == "pose":
+        return ("pose", -1)
+    finger = int(topic.split("/finger")[1].split("/")[0])
+    return (role, finger)
+
+
+def assemble(got: Collected, setup: LogSetup) -> TactileLog:
+    """Turn collected streams into a :class:`TactileLog` (sorting, unwrapping, merging).
+
+    Raises
+    ------
+    LogError
+        When a finger's contact or angle stream is missing or has no in-contact
+        samples, or a stream is too sparse to unwrap.
+    """
+    source = got.source
+    present = sorted(got.topics)
+    fingers = []
+    for i in range(setup.fingers):
+        series = []
+        lost: tuple[tuple[int, int], ...] = ()
+        for kind in ("contact", "angle"):
+            key = (kind, i)
+            if key not in got.streams:
+                topic = got.names.get(key, f"/finger{i}/{kind}")
+                listing = ", ".join(present) if present else "none"
+                flagged = kind == "contact" and i in got.lost
+                what = "has no in-contact samples" if flagged else "is missing"
+                damage = f" ({got.notes[0]})" if got.notes else ""
+                raise LogError(
+                    f"{source}: required topic {topic} {what} (the log says "
+                    f"fingers = {setup.fingers}); topics in the file: {listing}{damage}"
+                )
+            topic = got.names[key]
+            ts, vs = got.streams[key].arrays()
+            values = vs[:, 0]
+            if kind == "contact":
+                dropped = got.lost.get(i)
+                if dropped is not None:
+                    got.notes.append(
+                        f"{source}: {topic}: {len(dropped)} samples with in_contact = false "
+                        "were not used"
+                    )
+                lost = lost_contact(ts, np.frombuffer(dropped, np.int64) if dropped else None)
+            values = _unwrap(values, topic, source, ts, lost)
+            ts, merged, repeated = _by_time(ts, values[:, None])
+            if repeated:
+                got.notes.append(
+                    f"{source}: {topic}: {repeated} samples repeat a timestamp; each group of "
+                    "samples at one timestamp was replaced by its mean"
+                )
+            series.append(TimeSeries(ts, merged[:, 0]))
+        pos = None
+        if ("position", i) in got.streams:
+            ts, vs = got.streams[("position", i)].arrays()
+            ts, vs, _ = _by_time(ts, vs)
+            pos = (TimeSeries(ts, vs[:, 0]), TimeSeries(ts, vs[:, 1]))
+        fingers.append(FingerSeries(u=series[0], angle=series[1], position=pos, lost=lost))
+    truth = _truth(got.streams, setup.fingers)
     return TactileLog(
         setup=setup,
         fingers=tuple(fingers),
         ground_truth=truth,
         source=source,
-        notes=tuple(notes),
-        topics=tuple((k, v.count, v.first, v.last) for k, v in sorted(topics.items())),
+        notes=tuple(got.notes),
+        topics=tuple((k, v.count, v.first, v.last) for k, v in sorted(got.topics.items())),
     )
+
+
+def _by_time(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Merge samples sharing a timestamp (sorted ``t``) into their mean; and how many repeated."""
+    if t.size < 2 or np.all(np.diff(t) > 0):
+        return t, v, 0
+    first = np.r_[True, np.diff(t) > 0]
+    starts = np.flatnonzero(first)
+    sizes = np.diff(np.r_[starts, t.size])
+    mean = np.add.reduceat(v, starts, axis=0) / sizes[:, None]
+    return t[starts], mean, int(t.size - starts.size)
+
+
+def lost_contact(t: np.ndarray, dropped: np.ndarray | None) -> tuple[tuple[int, int], ...]:
+    """Intervals (ns) without contact, between two in-contact samples of a contact stream.
+
+    Contact is lost between the in-contact samples around a sample flagged
+    ``in_contact = false``, and wherever the stream falls silent for more than
+    :data:`GAP_PERIODS` median sampling periods.
+
+    Parameters
+    ----------
+    t : int64 array, shape (M,)
+        Sorted times of the in-contact samples.
+    dropped : int64 array or None
+        Times of the samples flagged out of contact.
+    """
+    if t.size < 2:
+        return ()
+    lo: list[np.ndarray] = []
+    if dropped is not None and dropped.size:
+        k = np.searchsorted(t, dropped, side="right")  # first kept sample after each
+        inside = (k > 0) & (k < t.size)
+        lo.append(k[inside] - 1)
+    dt = np.diff(t)
+    positive = dt[dt > 0]
+    if positive.size:
+        period = float(np.median(positive))
+        lo.append(np.flatnonzero(dt > GAP_PERIODS * period))
+    if not lo:
+        return ()
+    idx = np.unique(np.concatenate(lo))
+    return tuple((int(t[j]), int(t[j + 1])) for j in idx)
 
 
 def _decode(data: bytes, topic: str, role: str, source: str) -> tuple[int, tuple[float, ...], bool]:
@@ -399,19 +664,23 @@ def _decode(data: bytes, topic: str, role: str, source: str) -> tuple[int, tuple
     return t, tuple(vals), keep
 
 
-def _sorted(st: _Stream) -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(st.t, dtype=np.int64)
-    v = np.asarray(st.v, dtype=float)
-    order = np.argsort(t, kind="stable")
-    return t[order], v[order]
-
-
-def _unwrap(x: np.ndarray, topic: str, source: str) -> np.ndarray:
+def _unwrap(
+    x: np.ndarray,
+    topic: str,
+    source: str,
+    t: np.ndarray | None = None,
+    lost: tuple[tuple[int, int], ...] = (),
+) -> np.ndarray:
+    """Unwrap an angle stream; jumps across lost contact (``lost``, at times ``t``) are allowed."""
     if x.size < 2:
         return x
     step = np.diff(x)
     wrapped = np.mod(step + math.pi, 2 * math.pi) - math.pi
     big = np.abs(wrapped) > MAX_UNWRAP_JUMP
+    if lost and t is not None:
+        # the fingertip may touch down anywhere after contact was lost
+        starts = np.array([a for a, _ in lost], dtype=np.int64)
+        big[np.searchsorted(t, starts)] = False
     if np.any(big):
         k = int(np.flatnonzero(big)[0])
         raise LogError(
@@ -475,15 +744,15 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
     )
 
 
-def _truth(streams: dict[str, _Stream], fingers: int) -> GroundTruth | None:
-    keys = [f"/ground_truth/finger{i}/contact" for i in range(fingers)]
-    if not all(k in streams for k in keys) or "/ground_truth/object/pose" not in streams:
+def _truth(streams: dict[tuple[str, int], _Stream], fingers: int) -> GroundTruth | None:
+    keys = [("truth", i) for i in range(fingers)]
+    if not all(k in streams for k in keys) or ("pose", -1) not in streams:
         return None
     ct, cs, cxy = [], [], []
     for k in keys:
-        t, v = _sorted(streams[k])
+        t, v, _ = _by_time(*streams[k].arrays())
         ct.append(t)
         cs.append(v[:, 0])
         cxy.append(v[:, 1:3])
-    t, v = _sorted(streams["/ground_truth/object/pose"])
+    t, v, _ = _by_time(*streams[("pose", -1)].arrays())
     return GroundTruth(tuple(ct), tuple(cs), tuple(cxy), t, v)

@@ -31,7 +31,7 @@ from tactloc.localize.fit import (
     fit_two_fingers,
 )
 from tactloc.localize.one_finger import grid_window, runs, search_segments
-from tactloc.localize.readings import Readings
+from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.two_finger import PairProblem, search_pairs
 
 __all__ = [
@@ -58,6 +58,9 @@ PAIR_MIN_FITS = 24
 CHI2_QUANTILE = 0.999
 #: Most seeds refined (the closest to theta first); far more than any outline needs.
 MAX_SEEDS = 400
+#: When no start comes near, this many of the closest are still refined, so that
+#: "no fit" can report the best residual.
+FALLBACK_SEEDS = 5
 #: A run of at least this many grid samples inside the noise band ...
 CONTINUUM_MIN_RUN = 8
 #: ... over which the window varies by less than this fraction of the band is a
@@ -65,6 +68,10 @@ CONTINUUM_MIN_RUN = 8
 FLAT_FRACTION = 0.01
 #: Path samples per candidate for the feasibility check.
 FEASIBILITY_SAMPLES = 64
+#: Seeding, screening and the many-candidate fits use at most this many readings
+#: (evenly spread); the candidates that fit are then refined on all of them. A
+#: 10-minute log at 1 kHz has 600 000: the seeds x readings arrays stay small.
+MAX_FIT_READINGS = 4000
 
 
 @dataclass(frozen=True)
@@ -115,6 +122,11 @@ class Localization:
     method: str
     noise: Noise
     candidates: tuple[Candidate, ...]
+    #: the last instant (s after t_ref) of the readings localized on, when the
+    #: later readings stop fitting (a slip); None when all fit
+    consistent_until: float | None = None
+    #: what the user should know about how the result was obtained
+    notes: tuple[str, ...] = ()
 
     @property
     def ambiguous(self) -> bool:
@@ -146,8 +158,12 @@ def _seeds(
             covered[idx] = True
     seeds = [exact.starts[~covered[np.floor(exact.starts / profile.h).astype(int) % g.size]]]
     ag = np.abs(g)
-    lm = (ag <= np.roll(ag, 1)) & (ag <= np.roll(ag, -1)) & inband & ~covered
-    idx = np.flatnonzero(lm)
+    minima = (ag <= np.roll(ag, 1)) & (ag <= np.roll(ag, -1)) & ~covered
+    idx = np.flatnonzero(minima & inband)
+    if idx.size == 0 and exact.starts.size == 0 and not flat and not len(exact.intervals):
+        # nothing near: refine the closest few anyway, to report the best residual
+        idx = np.flatnonzero(minima)
+        idx = idx[np.argsort(ag[idx])[:FALLBACK_SEEDS]]
     if idx.size > MAX_SEEDS:
         idx = idx[np.argsort(ag[idx])[:MAX_SEEDS]]
     seeds.append(np.asarray(idx * profile.h, dtype=float))
@@ -239,6 +255,16 @@ def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFi
     return kept
 
 
+def theta_sigma(profile: Profile, noise: Noise, radius: float) -> float:
+    """1-sigma noise (rad) of one finger's total curvature between two readings.
+
+    theta = d(angle) + d(u) carries two readings' noise each; the end of the
+    window moves by r du, which changes phi_L by up to kappa r du.
+    """
+    kmax = float(np.max(np.abs(profile.kappa)))
+    return math.sqrt(2 * noise.angle**2 + 2 * noise.u**2 * (1 + (radius * kmax) ** 2))
+
+
 def localize_one_finger(
     profile: Profile,
     readings: Readings,
@@ -259,15 +285,11 @@ def localize_one_finger(
 
     if method not in ("search", "marching"):
         raise TactlocError(f"unknown method {method!r}; valid: search, marching")
+    full, readings = readings, thinned(readings, MAX_FIT_READINGS)
     r = readings.radii[finger]
     lengths, thetas = readings.rolled(finger)
     length, theta = float(lengths[-1]), float(thetas[-1])
-    su, sa = noise.u, noise.angle
-    kmax = float(np.max(np.abs(profile.kappa)))
-    # theta = d(angle) + d(u) carries two readings' noise each; the end of the window
-    # moves by r * du, which changes phi_L by up to kappa * r * du
-    sigma_theta = math.sqrt(2 * sa**2 + 2 * su**2 * (1 + (r * kmax) ** 2))
-    band = BAND_SIGMAS * max(sigma_theta, 1e-9)
+    band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
     dof = readings.count - 2
     # with as many unknowns as readings, only exact fits
     limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
@@ -283,11 +305,20 @@ def localize_one_finger(
         for f in fits
         if f.chi2 <= limit and not _inside(profile, np.array([f.sigma_ref - r * u0]), continua)[0]
     ]
-    cands = [_candidate(profile, readings, noise, f, finger) for f in kept]
-    cands += [_continuum_candidate(profile, readings, c, finger, dof) for c in continua]
+    if full is not readings and kept:
+        # refine what fits the thinned readings on all of them
+        dof = full.count - 2
+        limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE))
+        fits = _dedupe_fits(
+            [fit_one_finger(profile, full, noise, f.sigma_ref, finger) for f in kept],
+            profile.perimeter,
+        )
+        kept = [f for f in fits if f.chi2 <= limit]
+    cands = [_candidate(profile, full, noise, f, finger) for f in kept]
+    cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
         raise _no_fit("location", fits[0].chi2 if fits else math.inf, dof, noise, limit)
-    return _result(readings, noise, method, cands, 1, False)
+    return _result(full, noise, method, cands, 1, False)
 
 
 def _no_fit(what: str, best: float, dof: int, noise: Noise, limit: float) -> NoSolutionError:
@@ -519,6 +550,7 @@ def localize_two_fingers(
 
     if method not in ("search", "global", "lm"):
         raise TactlocError(f"unknown method {method!r}; valid: search, global, lm")
+    full, readings = readings, thinned(readings, MAX_FIT_READINGS)
     r0, r1 = readings.radii[0], readings.radii[1]
     unknowns = 2 if calibrated else 3
     dof = readings.count - unknowns
@@ -551,6 +583,10 @@ def localize_two_fingers(
             seeds.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
             seeds.append(near + u_first)
         seeds_ref = np.concatenate(seeds) if seeds else np.empty((0, 2))
+        if seeds_ref.shape[0] == 0:
+            # nothing near: a few random starts, to report the best residual
+            rng = np.random.default_rng(0)
+            seeds_ref = rng.uniform(0.0, profile.perimeter, (FALLBACK_SEEDS, 2)) + u_first
         if seeds_ref.shape[0]:
             # the chi2 valley of two fingers can be long and narrow (the contacts are
             # correlated): keep the seeds inside the screen and always the best few
@@ -566,10 +602,19 @@ def localize_two_fingers(
     ]
     fits = _dedupe_pair_fits(fits, profile.perimeter)
     kept = [f for f in fits if f.chi2 <= limit]
+    if full is not readings and kept:
+        # refine what fits the thinned readings on all of them
+        dof = full.count - unknowns
+        limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE))
+        fits = _dedupe_pair_fits(
+            [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated) for f in kept],
+            profile.perimeter,
+        )
+        kept = [f for f in fits if f.chi2 <= limit]
     if not kept:
         raise _no_fit("pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit)
-    cands = [_pair_candidate(profile, readings, noise, f) for f in kept]
-    return _result(readings, noise, method, cands, 2, True)
+    cands = [_pair_candidate(profile, full, noise, f) for f in kept]
+    return _result(full, noise, method, cands, 2, True)
 
 
 def _dedupe_pair_fits(fits: list[TwoFingerFit], perimeter: float) -> list[TwoFingerFit]:

@@ -7,6 +7,7 @@ seconds after ``t_ref``, the smallest timestamp on the ``/finger*/contact`` and
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 from tactloc.errors import LogError
 from tactloc.series import TactileLog, TimeSeries
 
-__all__ = ["Readings", "default_instants", "readings_at"]
+__all__ = ["Readings", "contact_spans", "default_instants", "readings_at", "thinned"]
 
 FloatArray = NDArray[np.float64]
 
@@ -38,6 +39,11 @@ class Readings:
     radii : tuple of float
     explicit : bool
         True when the instants were given (``--at``), False when tactloc chose them.
+    spans : tuple of (float, float)
+        The in-contact spans of the log (seconds after ``t_ref_ns``) where every
+        finger touched; the instants lie in one of them.
+    notes : tuple of str
+        What the user should know about the choice (lost contact).
     """
 
     t_ref_ns: int
@@ -46,6 +52,8 @@ class Readings:
     angle: FloatArray
     radii: tuple[float, ...]
     explicit: bool
+    spans: tuple[tuple[float, float], ...] = ()
+    notes: tuple[str, ...] = ()
 
     @property
     def count(self) -> int:
@@ -62,6 +70,19 @@ class Readings:
         return -self.radii[finger] * du, da + du
 
 
+def thinned(readings: Readings, max_count: int) -> Readings:
+    """At most ``max_count`` of the readings, evenly spread, always with the first and last.
+
+    Returns ``readings`` itself when it has no more than ``max_count``.
+    """
+    if readings.count <= max_count:
+        return readings
+    idx = np.unique(np.round(np.linspace(0, readings.count - 1, max_count)).astype(np.int64))
+    return dataclasses.replace(
+        readings, t=readings.t[idx], u=readings.u[:, idx], angle=readings.angle[:, idx]
+    )
+
+
 def _seconds(series: TimeSeries, t_ref_ns: int) -> FloatArray:
     return np.asarray((series.t_ns - t_ref_ns) / 1e9, dtype=float)
 
@@ -74,20 +95,72 @@ def _span_error(log: TactileLog, name: str, series: TimeSeries, t: float) -> Log
     )
 
 
-def default_instants(log: TactileLog) -> FloatArray:
-    """The default instants: every finger-0 contact sample inside every stream's span."""
-    ref = log.t_ref_ns
+def contact_spans(log: TactileLog) -> list[tuple[int, int]]:
+    """The spans (ns, inclusive) where every finger stream has data and no finger lost contact.
+
+    Raises
+    ------
+    LogError
+        When the finger streams do not overlap in time.
+    """
     lo = max(max(f.u.span_ns[0], f.angle.span_ns[0]) for f in log.fingers)
     hi = min(min(f.u.span_ns[1], f.angle.span_ns[1]) for f in log.fingers)
-    t = log.fingers[0].u.t_ns
-    t = t[(t >= lo) & (t <= hi)]
+    if hi <= lo:
+        raise LogError(
+            f"{log.source}: the finger streams do not overlap in time; nothing to localize from"
+        )
+    cuts = sorted((a, b) for f in log.fingers for a, b in f.lost if b > lo and a < hi)
+    spans = []
+    start = lo
+    for a, b in cuts:
+        if a > start:
+            spans.append((start, a))
+        start = max(start, b)
+    if start < hi:
+        spans.append((start, hi))
+    return spans
+
+
+def _span_list(spans: list[tuple[int, int]], ref: int) -> str:
+    return ", ".join(f"[{(a - ref) / 1e9:.6g}, {(b - ref) / 1e9:.6g}]" for a, b in spans)
+
+
+def default_instants(log: TactileLog) -> tuple[FloatArray, str | None]:
+    """The default instants and, when contact was lost, a note saying which span they use.
+
+    The instants are every finger-0 contact sample inside the in-contact span
+    (:func:`contact_spans`) over which finger 0 rolled farthest.
+    """
+    ref = log.t_ref_ns
+    spans = contact_spans(log)
+    f0 = log.fingers[0].u
+    best: tuple[float, int] | None = None
+    chosen = spans[0] if spans else (0, -1)
+    for a, b in spans:
+        inside = f0.value[(f0.t_ns >= a) & (f0.t_ns <= b)]
+        if inside.size < 2:
+            continue
+        key = (float(np.ptp(inside)) * log.setup.radii[0], b)
+        if best is None or key > best:
+            best, chosen = key, (a, b)
+    t = f0.t_ns[(f0.t_ns >= chosen[0]) & (f0.t_ns <= chosen[1])]
     t = np.unique(t)
     if t.size < 2:
         raise LogError(
-            f"{log.source}: fewer than 2 contact samples lie where every finger stream has data; "
-            "nothing to localize from"
+            f"{log.source}: fewer than 2 contact samples lie where every finger stream has data "
+            "and touches; nothing to localize from"
         )
-    return np.asarray((t - ref) / 1e9, dtype=float)
+    note = None
+    if len(spans) > 1 or any(f.lost for f in log.fingers):
+        lost = sorted({c for f in log.fingers for c in f.lost})
+        note = (
+            f"{log.source}: contact was lost {len(lost)} times ({_span_list(lost, ref)} s); "
+            f"rolling relates readings only within one in-contact span, so tactloc localized "
+            f"on [{(chosen[0] - ref) / 1e9:.6g}, {(chosen[1] - ref) / 1e9:.6g}] s, the one with "
+            f"the most rolling of the {len(spans)} spans ({_span_list(spans, ref)} s); "
+            "choose another with --at"
+        )
+    return np.asarray((t - ref) / 1e9, dtype=float), note
 
 
 def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
@@ -96,20 +169,24 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
     Raises
     ------
     LogError
-        When fewer than 2 instants are given, they do not increase, or one lies
-        outside a stream's span (the message names the stream and its span).
+        When fewer than 2 instants are given, they do not increase, one lies
+        outside a stream's span (the message names the stream and its span), or
+        they straddle a loss of contact.
     """
     explicit = at is not None
-    t = np.asarray(at, dtype=float) if at is not None else default_instants(log)
-    if explicit:
+    ref = log.t_ref_ns
+    notes: list[str] = []
+    if at is not None:
+        t = np.asarray(at, dtype=float)
         if t.size < 2:
             raise LogError(f"{log.source}: --at needs at least 2 instants, not {t.size}")
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
             raise LogError(
                 f"{log.source}: --at instants must be finite and increasing, not {list(t)}"
             )
-    ref = log.t_ref_ns
-    us, angles = [], []
+    else:
+        t, note = default_instants(log)
+        notes += [note] if note else []
     for i, f in enumerate(log.fingers):
         for name, series in ((f"/finger{i}/contact", f.u), (f"/finger{i}/angle", f.angle)):
             ts = _seconds(series, ref)
@@ -117,6 +194,17 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
             bad = (t < ts[0] - tol) | (t > ts[-1] + tol)
             if np.any(bad):
                 raise _span_error(log, name, series, float(t[np.flatnonzero(bad)[0]]))
+        for a, b in f.lost:
+            a_s, b_s = (a - ref) / 1e9, (b - ref) / 1e9
+            if t[0] < b_s and t[-1] > a_s:
+                spans = _span_list(contact_spans(log), ref)
+                raise LogError(
+                    f"{log.source}: the instants from {t[0]:g} to {t[-1]:g} s reach into the "
+                    f"loss of contact of finger {i} between {a_s:.6g} and {b_s:.6g} s; rolling "
+                    f"relates readings only within one in-contact span: {spans} s"
+                )
+    us, angles = [], []
+    for f in log.fingers:
         us.append(np.interp(t, _seconds(f.u, ref), f.u.value))
         angles.append(np.interp(t, _seconds(f.angle, ref), f.angle.value))
     return Readings(
@@ -126,4 +214,6 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
         angle=np.array(angles),
         radii=log.setup.radii,
         explicit=explicit,
+        spans=tuple(((a - ref) / 1e9, (b - ref) / 1e9) for a, b in contact_spans(log)),
+        notes=tuple(notes),
     )

@@ -1,0 +1,275 @@
+"""Localizing readings end to end: the right method, slip detection, and information checks.
+
+:func:`localize_readings` dispatches to one finger, two fingers on a free
+object or two on a stationary one (:mod:`tactloc.localize.candidates`), then:
+
+* **slip or unflagged loss of contact** - when no location fits all the
+  readings, the longest prefix that does fit is found by bisection over the
+  number of readings. When it covers at least ``min_consistent`` of the time
+  span, the result is that prefix's localization with ``consistent_until``
+  set; otherwise the log is taken to come from another object and
+  :class:`~tactloc.errors.NoSolutionError` is raised (exit status 3) with the
+  best residual and how far the readings did fit.
+* **too little information** - when ``max_candidates`` or more feasible
+  candidates remain, :class:`~tactloc.errors.InsufficientDataError` says so and
+  estimates how much farther finger 0 must roll.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
+from tactloc.geometry.profile import Profile
+from tactloc.localize.candidates import (
+    BAND_SIGMAS,
+    Localization,
+    localize_one_finger,
+    localize_stationary_pair,
+    localize_two_fingers,
+    theta_sigma,
+)
+from tactloc.localize.fit import Noise
+from tactloc.localize.one_finger import grid_window, runs
+from tactloc.localize.readings import Readings
+
+__all__ = [
+    "MAX_CANDIDATES",
+    "MIN_CONSISTENT",
+    "MIN_PREFIX_READINGS",
+    "localize_readings",
+    "prefix",
+    "roll_needed",
+]
+
+#: With this many feasible candidates or more the readings say too little (the issue's 20).
+MAX_CANDIDATES = 20
+#: A consistent prefix shorter than this fraction of the time span is not taken
+#: for a slip: more likely the log comes from another object.
+MIN_CONSISTENT = 0.5
+#: Shortest prefix tried when looking for where the readings stop fitting.
+MIN_PREFIX_READINGS = 4
+#: Locations closer than this fraction of the perimeter count as one candidate; a
+#: candidate whose +-3 sigma interval is wider counts as as many as fit in it
+#: (two readings leave a few exact roots, each uncertain by centimetres).
+DISTINCT_FRACTION = 0.01
+
+
+def equivalent_candidates(widths: np.ndarray, perimeter: float) -> float:
+    """How many distinguishable locations candidates of these widths (m) stand for.
+
+    Each counts ``max(1, width / (DISTINCT_FRACTION * perimeter))``.
+    """
+    unit = DISTINCT_FRACTION * perimeter
+    return float(np.sum(np.maximum(1.0, np.asarray(widths, dtype=float) / unit)))
+
+
+def prefix(readings: Readings, count: int) -> Readings:
+    """The first ``count`` readings."""
+    return dataclasses.replace(
+        readings,
+        t=readings.t[:count],
+        u=readings.u[:, :count],
+        angle=readings.angle[:, :count],
+    )
+
+
+def _solve(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    object_free: bool,
+    method: str,
+    calibrated: bool,
+    starts: int,
+    seed: int | None,
+) -> Localization:
+    if readings.u.shape[0] == 1:
+        return localize_one_finger(profile, readings, noise, method=method)
+    if not object_free:
+        return localize_stationary_pair(profile, readings, noise, method=method)
+    return localize_two_fingers(
+        profile, readings, noise, method=method, calibrated=calibrated, starts=starts, seed=seed
+    )
+
+
+def localize_readings(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    object_free: bool = False,
+    method: str = "search",
+    calibrated: bool = False,
+    starts: int = 100,
+    seed: int | None = 0,
+    max_candidates: int | None = MAX_CANDIDATES,
+    min_consistent: float = MIN_CONSISTENT,
+) -> Localization:
+    """Every location consistent with ``readings``, with slip detection.
+
+    Parameters
+    ----------
+    profile : Profile
+    readings : Readings
+        One finger (stationary object) or two (``object_free`` says which case).
+    noise : Noise
+    object_free : bool
+        Two fingers on a free object (the object's rotation is unknown).
+    method, calibrated, starts, seed
+        As in :func:`~tactloc.localize.candidates.localize_two_fingers`.
+    max_candidates : int or None
+        Refuse when this many feasible candidates or more remain (None: never).
+    min_consistent : float in [0, 1]
+        Smallest fraction of the time span the readings must fit for a slip to
+        be reported instead of "no location fits".
+
+    Returns
+    -------
+    Localization
+        ``consistent_until`` is the last instant (s) of the prefix localized on
+        when the later readings do not fit, else None.
+
+    Raises
+    ------
+    NoSolutionError
+        No location fits enough of the readings (exit status 3).
+    InsufficientDataError
+        ``max_candidates`` or more feasible candidates (exit status 1).
+    """
+    if not 0.0 <= min_consistent <= 1.0:
+        raise TactlocError(f"min_consistent = {min_consistent!r} must lie in [0, 1]")
+    if max_candidates is not None and max_candidates < 2:
+        raise TactlocError(f"max_candidates = {max_candidates!r} must be at least 2 (or None)")
+    kw = {
+        "object_free": object_free,
+        "method": method,
+        "calibrated": calibrated,
+        "starts": starts,
+        "seed": seed,
+    }
+    try:
+        loc = _solve(profile, readings, noise, **kw)  # type: ignore[arg-type]
+    except NoSolutionError as exc:
+        loc = _consistent_prefix(profile, readings, noise, exc, min_consistent, kw)
+    if max_candidates is not None:
+        # continua (circular arcs) are ambiguous by nature: rolling farther does not help
+        widths = [
+            max(6.0 * k.sigma_s for k in c.contacts)
+            for c in loc.candidates
+            if c.feasible and all(k.s_start_range is None for k in c.contacts)
+        ]
+        count = equivalent_candidates(np.array(widths), profile.perimeter)
+        if count >= max_candidates:
+            raise _too_little(profile, readings, noise, loc, len(widths), count, max_candidates)
+    return loc
+
+
+def _consistent_prefix(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    failure: NoSolutionError,
+    min_consistent: float,
+    kw: dict[str, object],
+) -> Localization:
+    """The localization of the longest prefix that fits, or ``failure`` made more precise."""
+    n = readings.count
+    lo, hi = MIN_PREFIX_READINGS - 1, n  # prefix of `lo` fits (assumed), of `hi` does not
+    best: Localization | None = None
+    if n <= MIN_PREFIX_READINGS:
+        raise failure
+    while hi - lo > 1:  # log2(n) localizations
+        mid = (lo + hi) // 2
+        try:
+            best_mid = _solve(profile, prefix(readings, mid), noise, **kw)  # type: ignore[arg-type]
+        except NoSolutionError:
+            hi = mid
+        else:
+            lo, best = mid, best_mid
+    span = float(readings.t[-1] - readings.t[0])
+    if best is None:
+        raise failure
+    until = float(readings.t[lo - 1])
+    stop = float(readings.t[lo])
+    covered = (until - float(readings.t[0])) / span if span > 0 else 0.0
+    if covered < min_consistent:
+        raise NoSolutionError(
+            f"{failure}; only the readings up to t = {until:.6g} s ({100 * covered:.0f}% of "
+            f"[{readings.t[0]:.6g}, {readings.t[-1]:.6g}] s) fit, less than the "
+            f"{100 * min_consistent:.0f}% taken for a slip"
+        ) from None
+    return dataclasses.replace(
+        best,
+        consistent_until=until,
+        notes=(
+            *best.notes,
+            (
+                f"the readings stop fitting from t = {stop:.6g} s on (a finger slipped or lost "
+                f"contact); localized on [{readings.t[0]:.6g}, {until:.6g}] s, {lo} of {n} "
+                "readings"
+            ),
+        ),
+    )
+
+
+def roll_needed(
+    profile: Profile, starts: np.ndarray, length: float, band: float, max_candidates: int
+) -> float | None:
+    r"""How far (arc, m) a finger must roll to leave fewer than ``max_candidates`` candidates.
+
+    For a finger starting at s*, the grid starts s whose total curvature over
+    a window of length L', :math:`\phi_{L'}(s)`, lies within ``band`` of
+    :math:`\phi_{L'}(s^*)` are the locations the first and last readings alone
+    leave; their runs are counted as :func:`equivalent_candidates`. L' runs
+    over ``length`` x 2, 4, ... up to the perimeter and must do for every s*
+    in ``starts`` (any of the current candidates may be the truth). Returns the
+    first such L', or None when even the whole perimeter does not.
+    """
+    p = profile.perimeter
+    h = profile.h
+    idx = np.round(np.mod(np.asarray(starts, dtype=float), p) / h).astype(int) % profile.resolution
+    total = max(length, 8 * h)
+    while total < p:
+        total = min(2 * total, p)
+        phi = grid_window(profile, total)
+        worst = 0.0
+        for j in idx:  # the current candidates: a handful
+            close = np.abs(phi - phi[j]) <= band
+            widths = np.array([((b - a) % profile.resolution + 1) * h for a, b in runs(close, 1)])
+            worst = max(worst, equivalent_candidates(widths, p))
+        if worst < max_candidates:
+            return total
+    return None
+
+
+def _too_little(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    loc: Localization,
+    count: int,
+    equivalent: float,
+    max_candidates: int,
+) -> InsufficientDataError:
+    lengths, _ = readings.rolled(0)
+    length = float(abs(lengths[-1]))
+    starts = np.array([c.contacts[0].s_start for c in loc.candidates if c.feasible])
+    band = BAND_SIGMAS * max(theta_sigma(profile, noise, readings.radii[0]), 1e-9)
+    need = roll_needed(profile, starts, length, band, max_candidates)
+    how = (
+        f"roll finger 0 at least {1000 * (need - length):.3g} mm farther "
+        f"({1000 * need:.3g} mm in all)"
+        if need is not None
+        else "roll farther, or reduce the sensor noise"
+    )
+    return InsufficientDataError(
+        f"the readings carry too little information: finger 0 rolled "
+        f"{1000 * length:.3g} mm of the {1000 * profile.perimeter:.4g} mm perimeter, and the "
+        f"{count} feasible candidates that fit are as ambiguous as {equivalent:.0f} distinct "
+        f"ones (at least {max_candidates} is too many); {how} (or pass --max-candidates 0 to "
+        "list them all)"
+    )

@@ -1,0 +1,183 @@
+"""End-to-end localization checks: slip (consistent_until), another object, too little information."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.api import localize
+from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
+from tactloc.geometry.profile import Profile
+from tactloc.io.log_file import read_log, write_log
+from tactloc.io.shape_file import load_shape
+from tactloc.localize.run import equivalent_candidates, roll_needed
+from tactloc.series import TimeSeries
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+KIDNEY = SHAPES / "kidney.yaml"
+
+
+def _slipped(
+    tmp_path: Path, name: str, finger: int, at_fraction: float, jump: float
+) -> tuple[Path, float]:
+    """A sample log whose finger's contact jumps by ``jump`` rad at a fraction of its span."""
+    log = read_log(SAMPLE_LOGS / f"{name}.mcap")
+    f = log.fingers[finger]
+    t = (f.u.t_ns - log.t_ref_ns) / 1e9
+    t_slip = float(at_fraction * t[-1])
+    u = TimeSeries(f.u.t_ns, f.u.value + np.where(t > t_slip, jump, 0.0))
+    fingers = list(log.fingers)
+    fingers[finger] = dataclasses.replace(f, u=u)
+    out = tmp_path / f"{name}-slipped.mcap"
+    write_log(dataclasses.replace(log, fingers=tuple(fingers)), out)
+    return out, t_slip
+
+
+@pytest.mark.parametrize("fraction", [0.6, 0.8])
+def test_a_slip_is_found_and_the_consistent_part_localized(tmp_path: Path, fraction: float) -> None:
+    path, t_slip = _slipped(tmp_path, "one-finger-kidney-noisy", 0, fraction, 0.3)
+    rep = localize(path, KIDNEY)
+    until = rep.result.consistent_until
+    assert until is not None
+    # the last consistent reading is the last one before the slip, give or take a sample
+    assert t_slip - 0.03 <= until <= t_slip + 1e-9
+    doc = rep.to_json()
+    assert doc["consistent_until"] == until
+    assert any(
+        "the readings stop fitting from t = " in n and "(a finger slipped or lost contact)" in n
+        for n in doc["notes"]
+    )
+    best = rep.result.candidates[0].contacts[0]
+    truth = rep.log_data.ground_truth.contact_s[0][0]
+    assert abs(best.s_start - truth) < 5 * best.sigma_s + 1e-4
+
+
+def test_a_slip_of_one_of_two_fingers_is_found(tmp_path: Path) -> None:
+    path, t_slip = _slipped(tmp_path, "two-finger-kidney-noisy", 1, 0.7, -0.25)
+    rep = localize(path, KIDNEY)
+    until = rep.result.consistent_until
+    assert until is not None
+    assert t_slip - 0.05 <= until <= t_slip + 1e-9
+    truth = rep.log_data.ground_truth
+    k0, k1 = rep.result.candidates[0].contacts
+    assert abs(k0.s_start - truth.contact_s[0][0]) < 1e-3
+    assert abs(k1.s_start - truth.contact_s[1][0]) < 1e-3
+
+
+def test_a_consistent_log_has_no_consistent_until() -> None:
+    rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY)
+    assert rep.result.consistent_until is None
+    assert rep.to_json()["consistent_until"] is None
+
+
+@pytest.mark.parametrize(
+    ("log", "shape", "what"),
+    [
+        ("two-finger-kidney-noisy", "ellipse", "pair of locations"),
+        ("two-finger-ellipse-clean", "clover", "pair of locations"),
+        ("one-finger-ellipse-clean", "clover", "location"),
+    ],
+)
+def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str) -> None:
+    with pytest.raises(NoSolutionError) as info:
+        localize(SAMPLE_LOGS / f"{log}.mcap", SHAPES / f"{shape}.yaml")
+    assert info.value.exit_status == 3
+    msg = str(info.value)
+    assert msg.startswith(f"no {what} fits the readings: the best chi2 is ")
+    assert "inf" not in msg.split("best chi2 is ")[1].split()[0]  # a finite best residual
+    assert (
+        "the log may come from another object, or a finger slipped; only the readings up to" in msg
+    )
+    assert "less than the 50% taken for a slip" in msg
+
+
+def test_min_consistent_zero_accepts_any_consistent_prefix() -> None:
+    rep = localize(
+        SAMPLE_LOGS / "two-finger-kidney-noisy.mcap",
+        SHAPES / "ellipse.yaml",
+        min_consistent=0.0,
+        max_candidates=None,
+    )
+    assert rep.result.consistent_until is not None
+
+
+@pytest.mark.parametrize(
+    ("log", "at"),
+    [
+        ("one-finger-kidney-noisy", [0.02, 0.04]),
+        ("one-finger-kidney-noisy", [0.02, 0.03, 0.05, 0.07, 0.1]),
+        ("two-finger-kidney-noisy", [0.02, 0.04, 0.06, 0.08]),
+    ],
+)
+def test_barely_rolling_carries_too_little_information(log: str, at: list[float]) -> None:
+    with pytest.raises(
+        InsufficientDataError,
+        match=(
+            r"^the readings carry too little information: finger 0 rolled [0-9.]+ mm of the "
+            r"303.7 mm perimeter, and the \d+ feasible candidates that fit are as ambiguous as \d+ "
+            r"distinct ones \(at least 20 is too many\); roll finger 0 at least [0-9.]+ mm farther "
+            r"\([0-9.]+ mm in all\) \(or pass --max-candidates 0 to list them all\)$"
+        ),
+    ) as info:
+        localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY, at=at)
+    assert info.value.exit_status == 1
+    # the limit can be lifted
+    rep = localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY, at=at, max_candidates=None)
+    assert len(rep.result.candidates) >= 1
+
+
+def test_rolling_as_far_as_advised_is_enough() -> None:
+    """Localizing over the advised length leaves fewer equivalent candidates than the limit."""
+    import re
+
+    with pytest.raises(InsufficientDataError) as info:
+        localize(
+            SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.03, 0.05, 0.07, 0.1]
+        )
+    total = float(re.search(r"\(([0-9.]+) mm in all\)", str(info.value)).group(1)) / 1000
+    # the finger rolls r * omega = 0.006 * 2.2 m/s
+    t_end = 0.02 + total / (0.006 * 2.2)
+    assert t_end < 2.9
+    rep = localize(
+        SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=list(np.linspace(0.02, t_end, 12))
+    )
+    assert len(rep.result.candidates) < 20
+
+
+def test_equivalent_candidates_and_roll_needed() -> None:
+    assert equivalent_candidates(np.array([0.0, 0.001, 0.05]), 1.0) == pytest.approx(1 + 1 + 5)
+    assert equivalent_candidates(np.array([]), 1.0) == 0.0
+    prof = Profile(load_shape(KIDNEY).curve, 4096)
+    band = 0.01
+    need = roll_needed(prof, np.array([0.1]), 0.001, band, 20)
+    assert need is not None
+    assert 0.001 < need <= prof.perimeter
+    # a tighter limit needs at least as much rolling
+    tighter = roll_needed(prof, np.array([0.1]), 0.001, band, 3)
+    assert tighter is None or tighter >= need
+
+
+def test_circle_continua_are_not_counted_as_too_little_information(tmp_path: Path) -> None:
+    """On a circle every location fits any roll: a continuum, reported, not refused."""
+    from tactloc.api import simulate_log
+
+    circle = tmp_path / "circle.yaml"
+    circle.write_text("format: 1\nname: circle\ncurve:\n  type: ellipse\n  a: 0.03\n  b: 0.03\n")
+    scenario = {
+        "duration": 1.0,
+        "fingers": [{"radius": 0.006, "start": 0.02, "omega": 2.0}],
+        "noise": {"u": 0.002, "angle": 0.0005},
+    }
+    simulate_log(scenario, tmp_path / "c.mcap", shape=circle)
+    rep = localize(tmp_path / "c.mcap", circle)
+    assert rep.result.candidates[0].contacts[0].s_start_range is not None
+
+
+def test_bad_limits_are_refused() -> None:
+    with pytest.raises(TactlocError, match=r"min_consistent = 1.5 must lie in \[0, 1\]"):
+        localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, min_consistent=1.5)
+    with pytest.raises(TactlocError, match=r"max_candidates = 1 must be at least 2 \(or None\)"):
+        localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, max_candidates=1)

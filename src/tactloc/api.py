@@ -140,16 +140,19 @@ def simulate_log(
     return sim
 
 
-def log_info(path: str | Path) -> dict[str, Any]:
-    """What ``tactloc info`` reports on a log, as the ``kind: log_info`` document."""
-    from tactloc.io.log_file import read_log
+def log_info(path: str | Path, topics: str | Path | None = None) -> dict[str, Any]:
+    """What ``tactloc info`` reports on a log, as the ``kind: log_info`` document.
 
-    log = read_log(path)
-    topics = []
+    ``topics`` is a topic map for ROS 2 bags and other MCAP files (``docs/ros2.md``).
+    """
+    from tactloc.io.topic_map import read_recording
+
+    log = read_recording(path, topics)
+    listing = []
     for topic, count, first, last in log.topics:
         span = (last - first) / 1e9
         rate = (count - 1) / span if count > 1 and span > 0 else None
-        topics.append({"topic": topic, "messages": count, "rate_hz": rate})
+        listing.append({"topic": topic, "messages": count, "rate_hz": rate})
     return {
         "kind": "log_info",
         "log": log.source,
@@ -159,7 +162,7 @@ def log_info(path: str | Path) -> dict[str, Any]:
         "shape": log.setup.shape,
         "t_ref_ns": log.t_ref_ns,
         "duration": (log.t_end_ns - log.t_ref_ns) / 1e9,
-        "topics": topics,
+        "topics": listing,
         "metadata": dict(log.setup.metadata),
         "ground_truth": log.ground_truth is not None,
         "notes": list(log.notes),
@@ -258,6 +261,8 @@ def localize(
     max_candidates: int | None = 20,
     min_consistent: float = 0.5,
     progress: Any = None,
+    topics: Any = None,
+    profile: Profile | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -286,6 +291,11 @@ def localize(
         reported (``consistent_until``) rather than no fit.
     progress : callable, optional
         ``progress(bytes_read, bytes_total)`` while the log is read.
+    topics : path or TopicMap, optional
+        Where the readings are in a ROS 2 bag or any MCAP file (``docs/ros2.md``).
+    profile : Profile, optional
+        The shape's profile at ``resolution``, when already computed (batch runs
+        share one); must belong to ``shape_path``.
 
     Raises
     ------
@@ -297,13 +307,13 @@ def localize(
         No location fits (exit status 3).
     """
     from tactloc.errors import LogError
-    from tactloc.io.log_file import read_log
+    from tactloc.io.topic_map import read_recording
     from tactloc.localize.fit import Noise
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
 
     shape = load_shape(shape_path)
-    log = read_log(log_path, progress=progress)
+    log = read_recording(log_path, topics, progress)
     setup = log.setup
     if setup.fingers == 1 and setup.object_free:
         raise LogError(
@@ -337,7 +347,8 @@ def localize(
         else (setup.noise_angle if setup.noise_angle is not None else DEFAULT_NOISE_ANGLE),
         source=source,
     )
-    profile = Profile(shape.curve, resolution)
+    if profile is None or profile.resolution != resolution:
+        profile = Profile(shape.curve, resolution)
     readings = readings_at(log, at)
     result = localize_readings(
         profile,
@@ -494,8 +505,12 @@ def plan_grasp_from(
     duration: float | None = None,
     object_omega: float | None = None,
     resolution: int = DEFAULT_RESOLUTION,
+    topics: Any = None,
 ) -> PlanReport:
     """Plan a grasp from a localization (JSON ``text`` or file) or from a log (localized first).
+
+    A log is any MCAP file or ROS 2 bag directory; with ``topics`` (a topic map)
+    ROS 2 recordings are read (``docs/ros2.md``).
 
     Raises
     ------
@@ -508,8 +523,10 @@ def plan_grasp_from(
     from tactloc.grasp.plan import plan_grasp
 
     shape = load_shape(shape_path)
-    if text is None and str(source).endswith(".mcap"):
-        doc = localize(source, shape_path, resolution=resolution).to_json()
+    from tactloc.io.topic_map import is_bag
+
+    if text is None and (str(source).endswith(".mcap") or is_bag(source) or topics is not None):
+        doc = localize(source, shape_path, resolution=resolution, topics=topics).to_json()
     else:
         if text is None:
             from tactloc.io.files import read_text

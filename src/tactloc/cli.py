@@ -62,6 +62,17 @@ def handle_errors(func: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def _topics_option(func: F) -> F:
+    """The ``--topics MAP.yaml`` option: where the readings are in a ROS 2 bag or any MCAP file."""
+    return click.option(
+        "--topics",
+        "topics",
+        type=click.Path(dir_okay=False),
+        help="Topic map (YAML) saying where the finger readings are in a ROS 2 bag or any "
+        "MCAP file (docs/ros2.md).",
+    )(func)
+
+
 def _result_output(func: F) -> F:
     """The ``-o/--output`` and ``--format json|mcap`` options of commands that write a result."""
     func = click.option(
@@ -285,15 +296,19 @@ def simulate(
 
 
 @main.command()
-@click.argument("log", type=click.Path(dir_okay=False))
+@click.argument("log", type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_topics_option
 @handle_errors
-def info(log: str, as_json: bool) -> None:
-    """Summarize a tactile log: fingers, radii, duration, topics and rates, metadata."""
+def info(log: str, as_json: bool, topics: str | None) -> None:
+    """Summarize a tactile log: fingers, radii, duration, topics and rates, metadata.
+
+    LOG is a format-1 log, or with --topics any MCAP file or ROS 2 bag directory.
+    """
     from tactloc.api import log_info
     from tactloc.io.results import dumps
 
-    doc = log_info(log)
+    doc = log_info(log, topics)
     _notes(doc["notes"])
     if as_json:
         click.echo(dumps(doc))
@@ -318,7 +333,7 @@ def info(log: str, as_json: bool) -> None:
 
 
 @main.command()
-@click.argument("log", type=click.Path(dir_okay=False))
+@click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path())
 @click.option(
     "--shape",
     "shape_path",
@@ -396,10 +411,18 @@ def info(log: str, as_json: bool) -> None:
     is_flag=True,
     help="With --format mcap: copy the input log's channels and metadata into the output.",
 )
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Worker processes for many logs (default: the number of CPUs).",
+)
+@_topics_option
 @_result_output
 @handle_errors
 def localize(
-    log: str,
+    logs: tuple[str, ...],
     shape_path: str,
     at: str | None,
     method: str,
@@ -414,32 +437,43 @@ def localize(
     with_input: bool,
     max_candidates: int,
     min_consistent: float,
+    jobs: int | None,
+    topics: str | None,
 ) -> None:
-    """Find every location of the fingers on the shape consistent with LOG.
+    """Find every location of the fingers on the shape consistent with each LOG.
 
-    Prints a JSON localization (docs/results.md). Exit status 3 when no location fits.
+    A LOG is a format-1 log, or with --topics any MCAP file or ROS 2 bag (a
+    directory holding metadata.yaml). One log: prints a JSON localization
+    (docs/results.md); exit status 3 when no location fits. Several logs, or a
+    folder of them: JSON Lines, one result (or error) per log in order, exit
+    status the highest of the logs'.
     """
     from tactloc.api import localize as run_localize
     from tactloc.api import write_localization_mcap
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.results import atomic_output, dumps
+    from tactloc.io.topic_map import is_bag
 
+    options: dict[str, Any] = {
+        "at": _floats(at, "--at"),
+        "method": method,
+        "resolution": resolution or DEFAULT_RESOLUTION,
+        "noise_u": noise_u,
+        "noise_angle": noise_angle,
+        "calibrated": calibrated,
+        "starts": starts,
+        "seed": seed,
+        "max_candidates": max_candidates if max_candidates > 0 else None,
+        "min_consistent": min_consistent,
+        "topics": topics,
+    }
+    if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
+        if fmt == "mcap" or with_input:
+            raise click.UsageError("--format mcap and --with-input take one log, not many")
+        _localize_many(logs, shape_path, jobs, output, options)
+        return
     bar = _progress_bar()
-    report = run_localize(
-        log,
-        shape_path,
-        at=_floats(at, "--at"),
-        method=method,
-        resolution=resolution or DEFAULT_RESOLUTION,
-        noise_u=noise_u,
-        noise_angle=noise_angle,
-        calibrated=calibrated,
-        starts=starts,
-        seed=seed,
-        max_candidates=max_candidates if max_candidates > 0 else None,
-        min_consistent=min_consistent,
-        progress=bar,
-    )
+    report = run_localize(logs[0], shape_path, progress=bar, **options)
     if bar is not None:
         bar.close()
     _notes(report.notes)
@@ -454,6 +488,31 @@ def localize(
         raise click.UsageError("--with-input goes with --format mcap")
     with atomic_output(output) as fh:
         fh.write(dumps(doc) + "\n")
+
+
+def _localize_many(
+    logs: tuple[str, ...],
+    shape_path: str,
+    jobs: int | None,
+    output: str,
+    options: dict[str, Any],
+) -> None:
+    """JSON Lines, one document per log; exits with the highest status of the logs."""
+    from tactloc.batch import expand_logs, localize_many
+    from tactloc.io.results import atomic_output, dumps
+
+    paths = expand_logs(logs)
+    bar = _progress_bar("logs")
+    worst = 0
+    with atomic_output(output) as fh:
+        for item in localize_many(paths, shape_path, jobs=jobs, progress=bar, **options):
+            fh.write(dumps(item.doc) + "\n")
+            fh.flush()
+            worst = max(worst, item.exit_status)
+    if bar is not None:
+        bar.close()
+    if worst:
+        sys.exit(worst)
 
 
 @main.command()
@@ -502,6 +561,7 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     type=float,
     help="Object angular velocity (rad/s) instead of the localization's estimate.",
 )
+@_topics_option
 @_result_output
 @handle_errors
 def plan_grasp(
@@ -514,12 +574,14 @@ def plan_grasp(
     object_omega: float | None,
     output: str,
     fmt: str,
+    topics: str | None,
 ) -> None:
     """Plan the rolling of both fingers to a force-closure grasp.
 
     SOURCE is a localization JSON file, - for one on stdin (so that `tactloc
     localize LOG --shape S | tactloc plan-grasp --shape S -` works), or a log
-    (.mcap), localized first. Exit status 3 when no grasp is reachable.
+    (.mcap, or with --topics a ROS 2 bag), localized first. Exit status 3 when
+    no grasp is reachable.
     """
     from tactloc.api import plan_grasp_from, write_plan_mcap
     from tactloc.io.results import atomic_output, dumps
@@ -534,6 +596,7 @@ def plan_grasp(
         max_omega=max_omega,
         duration=duration,
         object_omega=object_omega,
+        topics=topics,
     )
     if report.ambiguous:
         click.echo(

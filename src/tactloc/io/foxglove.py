@@ -189,7 +189,16 @@ class McapOutput:
         self._w.add_message(cid, log_time=t, publish_time=t, data=data.encode())
 
     def copy_input(self, path: str | Path) -> None:
-        """Copy every schema, channel, message and metadata record of an MCAP file, unchanged."""
+        """Copy every schema, channel, message and metadata record of an MCAP file, unchanged.
+
+        A ROS 2 bag directory has each of its files copied.
+        """
+        from tactloc.io.topic_map import bag_files, is_bag
+
+        for file in bag_files(path) if is_bag(path) else [Path(path)]:
+            self._copy_file(file)
+
+    def _copy_file(self, path: Path) -> None:
         from mcap.exceptions import McapError
         from mcap.reader import make_reader
 

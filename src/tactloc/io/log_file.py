@@ -446,6 +446,7 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
     # channel id -> (topic, stream key or None for topics format 1 does not use)
     channels: dict[int, tuple[str, tuple[str, int] | None]] = {}
     metadata: dict[str, str] | None = None
+    encodings: set[str] = set()
     wanted = _topics(2)
     fh = open_input(path, "log", LogError)
     try:
@@ -454,6 +455,7 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
         for rec in summary_records(fh):
             if isinstance(rec, Channel):
                 channels[rec.id] = _channel(rec, wanted, source)
+                encodings.add(rec.message_encoding)
         for rec in records(fh, source, got.notes, progress):
             if isinstance(rec, Message):
                 chan = channels.get(rec.channel_id)
@@ -470,6 +472,7 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
                     got.drop(key[1], t)
             elif isinstance(rec, Channel):
                 channels[rec.id] = _channel(rec, wanted, source)
+                encodings.add(rec.message_encoding)
             elif isinstance(rec, Schema):
                 schemas[rec.id] = rec.name
             elif isinstance(rec, Metadata) and rec.name == "tactloc":
@@ -477,6 +480,12 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
     finally:
         fh.close()
     if metadata is None:
+        if "cdr" in encodings:
+            raise LogError(
+                f"{source}: no `tactloc` metadata record, and the messages are CDR: a ROS 2 "
+                "recording; say where the finger readings are with --topics MAP.yaml "
+                "(see docs/ros2.md)"
+            )
         raise LogError(
             f"{source}: no `tactloc` metadata record; format 1 needs one with at least "
             "format, fingers, finger0_radius and object_free"

@@ -1,0 +1,188 @@
+"""Localizing many logs: expanding folders, parallel workers sharing one profile, one result each.
+
+:func:`expand_logs` turns paths into logs (a directory holding
+``metadata.yaml`` is one ROS 2 bag; another directory contributes the
+``*.mcap`` files and bags beneath it, sorted). :func:`localize_many` localizes
+them in input order, in ``jobs`` worker processes; the shape's profile is
+computed once in the parent and inherited by the workers (``fork``), or, where
+processes cannot fork, computed once per worker. A log that fails yields an
+error document instead of stopping the run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tactloc.errors import EXIT_BAD_INPUT, EXIT_OK, LogError, TactlocError
+
+__all__ = ["BatchItem", "default_jobs", "expand_logs", "localize_many"]
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """The outcome for one log: a result document, or an error document.
+
+    Attributes
+    ----------
+    log : str
+    doc : dict
+        ``kind: localization``, or ``kind: error`` with ``error`` and ``exit_status``.
+    exit_status : int
+        0 for a result, else the error's exit status.
+    notes : tuple of str
+        Warnings (also in a result's ``notes``).
+    """
+
+    log: str
+    doc: dict[str, Any]
+    exit_status: int
+    notes: tuple[str, ...] = ()
+
+
+def default_jobs() -> int:
+    """The number of CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _is_bag(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def expand_logs(paths: Sequence[str | Path]) -> list[str]:
+    """The logs named by ``paths``, in order; directories are searched (sorted, recursively).
+
+    Raises
+    ------
+    LogError
+        When a path does not exist, or a directory holds no log.
+    """
+    out: list[str] = []
+    for raw in paths:
+        p = Path(raw)
+        if not p.exists():
+            raise LogError(f"{p}: no such log file or directory")
+        if not p.is_dir() or _is_bag(p):
+            out.append(str(p))
+            continue
+        found: list[str] = []
+        for root, dirs, files in os.walk(p):
+            here = Path(root)
+            bags = sorted(d for d in dirs if _is_bag(here / d))
+            found += [str(here / d) for d in bags]
+            dirs[:] = sorted(d for d in dirs if d not in bags and not d.startswith("."))
+            found += [str(here / f) for f in sorted(files) if f.endswith(".mcap")]
+        if not found:
+            raise LogError(f"{p}: the directory holds no .mcap log and no ROS 2 bag")
+        out += sorted(found)
+    return out
+
+
+# --- workers ----------------------------------------------------------------------------
+
+#: what each worker localizes with: (shape path, options, profile or None)
+_STATE: dict[str, Any] = {}
+
+
+def _init(shape_path: str, options: dict[str, Any], profile: Any) -> None:
+    _STATE.update(shape_path=shape_path, options=options, profile=profile)
+
+
+def _one(log: str) -> BatchItem:
+    from tactloc.api import localize
+    from tactloc.geometry.profile import Profile
+    from tactloc.io.shape_file import load_shape
+
+    opts = _STATE["options"]
+    try:
+        if _STATE.get("profile") is None:
+            shape = load_shape(_STATE["shape_path"])
+            _STATE["profile"] = Profile(shape.curve, opts["resolution"])
+        report = localize(log, _STATE["shape_path"], profile=_STATE["profile"], **opts)
+        doc = {**report.to_json(), "log": log}
+        return BatchItem(log, doc, EXIT_OK, tuple(report.notes))
+    except TactlocError as exc:
+        return _error(log, str(exc), exc.exit_status)
+    except MemoryError:
+        return _error(log, "out of memory (try a smaller --resolution)", EXIT_BAD_INPUT)
+
+
+def _error(log: str, message: str, status: int) -> BatchItem:
+    doc = {"kind": "error", "log": log, "error": message, "exit_status": status}
+    return BatchItem(log, doc, status)
+
+
+def localize_many(
+    logs: Sequence[str],
+    shape_path: str | Path,
+    *,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> Iterator[BatchItem]:
+    """Localize every log on one shape; yields one :class:`BatchItem` per log, in order.
+
+    Parameters
+    ----------
+    logs : sequence of str
+        Paths (see :func:`expand_logs`).
+    shape_path : path
+    jobs : int, optional
+        Worker processes (default :func:`default_jobs`; 1 runs in this process).
+    progress : callable, optional
+        ``progress(done, total)`` after each log.
+    **options
+        Keyword arguments of :func:`tactloc.api.localize` (``resolution``,
+        ``method``, ``topics``, ...).
+
+    Raises
+    ------
+    ShapeError
+        When the shape itself is invalid (before any log is read).
+    """
+    from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
+    from tactloc.io.shape_file import load_shape
+
+    options.setdefault("resolution", DEFAULT_RESOLUTION)
+    if "topics" in options and options["topics"] is not None:
+        from tactloc.io.topic_map import TopicMap, load_topic_map
+
+        if not isinstance(options["topics"], TopicMap):
+            options["topics"] = load_topic_map(options["topics"])  # once, and errors up front
+    shape = load_shape(shape_path)
+    profile = Profile(shape.curve, options["resolution"])
+    n = len(logs)
+    jobs = default_jobs() if jobs is None else max(1, int(jobs))
+    jobs = min(jobs, n) if n else 1
+    if jobs == 1:
+        _init(str(shape_path), options, profile)
+        for k, log in enumerate(logs):
+            item = _one(log)
+            if progress is not None:
+                progress(k + 1, n)
+            yield item
+        return
+    if "fork" in multiprocessing.get_all_start_methods():
+        # set before the workers start: each inherits the profile, computed once, not pickled
+        _init(str(shape_path), options, profile)
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"))
+    else:  # pragma: no cover - Windows, macOS: each worker computes the profile once
+        pool = ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init,
+            initargs=(str(shape_path), options, None),
+        )
+    with pool:
+        for k, item in enumerate(pool.map(_one, logs)):
+            if progress is not None:
+                progress(k + 1, n)
+            yield item

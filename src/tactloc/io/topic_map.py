@@ -1,0 +1,650 @@
+"""Any MCAP recording (ROS 2 bag, JSON log) -> :class:`~tactloc.series.TactileLog` by a topic map.
+
+A topic map (``docs/ros2.md``) says, per finger, which topic and field hold
+the finger angle and the contact on the fingertip. CDR (ROS 2) messages are
+decoded with ``mcap-ros2-support`` (the ``ros2`` extra), JSON messages with
+the standard library. Values are taken as:
+
+* a number (``std_msgs/msg/Float64``, ``Float32``, a JSON number);
+* an entry of a list picked by ``name`` from the message's ``name`` list
+  (``sensor_msgs/msg/JointState``: ``field: position, name: finger0_joint``);
+* a point (``geometry_msgs/msg/Point``, ``PointStamped.point``, a JSON
+  ``{"x", "y"}``): the contact angle u = atan2(y, x) in the finger frame;
+
+then ``sign * value + offset``. Times come from ``header.stamp`` when the
+message has one (or a format-1 JSON ``timestamp``), else the log time.
+A directory holding ``metadata.yaml`` is one ROS 2 bag: its MCAP files are
+read in order as one recording.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from array import array
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tactloc.errors import LogError, TactlocError
+from tactloc.io.files import open_input, read_text
+from tactloc.io.log_file import Collected, Progress, assemble, records, summary_records
+from tactloc.io.shape_file import safe_yaml_load
+from tactloc.series import LogSetup, TactileLog
+
+__all__ = [
+    "TOPIC_MAP_FORMAT",
+    "FieldSpec",
+    "FingerMap",
+    "TopicMap",
+    "TopicMapError",
+    "bag_files",
+    "is_bag",
+    "load_topic_map",
+    "parse_topic_map",
+    "read_mapped_log",
+    "read_recording",
+]
+
+#: The topic-map format version written in ``docs/ros2.md``.
+TOPIC_MAP_FORMAT = 1
+#: Largest topic-map file read (a map needs well under a kilobyte).
+MAX_MAP_FILE_BYTES = 1024 * 1024
+#: How many similar topic names a "not in the file" error suggests.
+SIMILAR_TOPICS = 3
+
+
+class TopicMapError(TactlocError):
+    """A topic map is invalid, or does not fit the recording it is applied to."""
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """Where one value lives: ``sign * <topic>.<field>[name] + offset``.
+
+    Attributes
+    ----------
+    topic : str
+    field : str
+        Dotted path into the message (``position``, ``point``, ``data``, ``a.b``);
+        empty for the message itself (a bare ``geometry_msgs/msg/Point``).
+    name : str or None
+        The entry of a list field, looked up in the message's ``name`` list.
+    sign, offset : float
+        Applied to the value (radians for offset).
+    where : str
+        The map field this came from (for messages), e.g. ``fingers[0].angle``.
+    in_contact : str or None
+        Contact only: a dotted path to a boolean, false when the finger does not touch.
+    """
+
+    topic: str
+    field: str
+    name: str | None = None
+    sign: float = 1.0
+    offset: float = 0.0
+    where: str = ""
+    in_contact: str | None = None
+
+
+@dataclass(frozen=True)
+class FingerMap:
+    """One finger of a topic map: radius (m) and where its angle and contact are."""
+
+    radius: float
+    angle: FieldSpec
+    contact: FieldSpec
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    """A validated topic map (``docs/ros2.md``)."""
+
+    source: str
+    object_free: bool
+    fingers: tuple[FingerMap, ...]
+    noise_u: float | None = None
+    noise_angle: float | None = None
+    angles_calibrated: bool = False
+    shape: str | None = None
+
+    def setup(self) -> LogSetup:
+        """The log setup these fields describe."""
+        meta = {
+            "format": "1",
+            "fingers": str(len(self.fingers)),
+            "object_free": "true" if self.object_free else "false",
+            "angles_calibrated": "true" if self.angles_calibrated else "false",
+            "topic_map": self.source,
+        }
+        for i, f in enumerate(self.fingers):
+            meta[f"finger{i}_radius"] = repr(f.radius)
+        if self.shape is not None:
+            meta["shape"] = self.shape
+        return LogSetup(
+            fingers=len(self.fingers),
+            radii=tuple(f.radius for f in self.fingers),
+            object_free=self.object_free,
+            shape=self.shape,
+            noise_u=self.noise_u,
+            noise_angle=self.noise_angle,
+            angles_calibrated=self.angles_calibrated,
+            metadata=meta,
+        )
+
+
+# --- the map file -------------------------------------------------------------------
+
+_TOP = {"format", "object_free", "angles_calibrated", "noise", "shape", "fingers"}
+_FINGER = {"radius", "angle", "contact"}
+_SPEC = {"topic", "field", "name", "sign", "offset"}
+_CONTACT = {*_SPEC, "in_contact"}
+
+
+class _Ctx:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def error(self, field: str, value: Any, what: str) -> TopicMapError:
+        shown = repr(value)
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        return TopicMapError(f"{self.source}: field `{field}` = {shown}: {what}")
+
+    def mapping(self, value: Any, field: str, allowed: set[str]) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.error(field, value, "must be a mapping")
+        extra = sorted(set(map(str, value)) - allowed)
+        if extra:
+            prefix = f"{field}." if field else ""
+            raise TopicMapError(
+                f"{self.source}: unknown field `{prefix}{extra[0]}`; allowed here: "
+                f"{', '.join(sorted(allowed))}"
+            )
+        return value
+
+    def number(self, value: Any, field: str, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(field, value, "must be a number")
+        x = float(value)
+        if not math.isfinite(x) or (positive and x <= 0):
+            raise self.error(field, value, "must be a finite number" + (" > 0" if positive else ""))
+        return x
+
+    def text(self, value: Any, field: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(field, value, "must be a non-empty string")
+        return value
+
+    def flag(self, value: Any, field: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.error(field, value, "must be true or false")
+        return value
+
+
+def _spec(ctx: _Ctx, doc: Any, where: str, contact: bool) -> FieldSpec:
+    d = ctx.mapping(doc, where, _CONTACT if contact else _SPEC)
+    if "topic" not in d:
+        raise TopicMapError(f"{ctx.source}: missing field `{where}.topic`")
+    field = d.get("field", "")
+    if not isinstance(field, str):
+        raise ctx.error(f"{where}.field", field, "must be a dotted path (a string)")
+    sign = ctx.number(d.get("sign", 1.0), f"{where}.sign")
+    if sign not in (1.0, -1.0):
+        raise ctx.error(f"{where}.sign", d.get("sign"), "must be 1 or -1")
+    return FieldSpec(
+        topic=ctx.text(d["topic"], f"{where}.topic"),
+        field=field.strip(),
+        name=ctx.text(d["name"], f"{where}.name") if "name" in d else None,
+        sign=sign,
+        offset=ctx.number(d.get("offset", 0.0), f"{where}.offset"),
+        where=where,
+        in_contact=ctx.text(d["in_contact"], f"{where}.in_contact") if "in_contact" in d else None,
+    )
+
+
+def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
+    """Validate a topic-map document (already parsed from YAML).
+
+    Raises
+    ------
+    TopicMapError
+        Naming the field, the bad value and what would be valid.
+    """
+    ctx = _Ctx(source)
+    if not isinstance(doc, dict):
+        raise TopicMapError(f"{source}: a topic map must be a YAML mapping with a `fingers` list")
+    d = ctx.mapping(doc, "", _TOP)
+    if "format" in d and d["format"] != TOPIC_MAP_FORMAT:
+        raise ctx.error("format", d["format"], f"must be {TOPIC_MAP_FORMAT} (the only version)")
+    fingers_doc = d.get("fingers")
+    if not isinstance(fingers_doc, list) or len(fingers_doc) not in (1, 2):
+        raise ctx.error("fingers", fingers_doc, "must be a list of 1 or 2 fingers")
+    fingers = []
+    for i, fd in enumerate(fingers_doc):
+        where = f"fingers[{i}]"
+        f = ctx.mapping(fd, where, _FINGER)
+        for req in ("radius", "angle", "contact"):
+            if req not in f:
+                raise TopicMapError(f"{source}: missing field `{where}.{req}`")
+        fingers.append(
+            FingerMap(
+                radius=ctx.number(f["radius"], f"{where}.radius", positive=True),
+                angle=_spec(ctx, f["angle"], f"{where}.angle", contact=False),
+                contact=_spec(ctx, f["contact"], f"{where}.contact", contact=True),
+            )
+        )
+    free = ctx.flag(d.get("object_free", len(fingers) == 2), "object_free")
+    noise = ctx.mapping(d.get("noise", {}), "noise", {"u", "angle"})
+    nu = ctx.number(noise["u"], "noise.u") if "u" in noise else None
+    na = ctx.number(noise["angle"], "noise.angle") if "angle" in noise else None
+    for key, x in (("noise.u", nu), ("noise.angle", na)):
+        if x is not None and x < 0:
+            raise ctx.error(key, x, "must be >= 0 (radians)")
+    return TopicMap(
+        source=source,
+        object_free=free,
+        fingers=tuple(fingers),
+        noise_u=nu,
+        noise_angle=na,
+        angles_calibrated=ctx.flag(d.get("angles_calibrated", False), "angles_calibrated"),
+        shape=ctx.text(d["shape"], "shape") if "shape" in d else None,
+    )
+
+
+def load_topic_map(path: str | Path) -> TopicMap:
+    """Read and validate a topic-map file.
+
+    Raises
+    ------
+    TopicMapError
+    """
+    text = read_text(path, "topic map", TopicMapError, MAX_MAP_FILE_BYTES)
+    return parse_topic_map(safe_yaml_load(text, str(path), TopicMapError), str(path))
+
+
+# --- bags -----------------------------------------------------------------------------
+
+
+def is_bag(path: str | Path) -> bool:
+    """A directory holding ``metadata.yaml`` (a ROS 2 bag)."""
+    p = Path(path)
+    return p.is_dir() and (p / "metadata.yaml").is_file()
+
+
+def bag_files(path: str | Path) -> list[Path]:
+    """The MCAP files of a ROS 2 bag directory, in recording order.
+
+    The order is ``rosbag2_bagfile_information.relative_file_paths`` of
+    ``metadata.yaml`` when it lists them, else the ``*.mcap`` files by name.
+
+    Raises
+    ------
+    LogError
+        When the directory holds no MCAP file, or one listed is missing.
+    """
+    p = Path(path)
+    listed: list[str] = []
+    try:
+        meta = safe_yaml_load(
+            read_text(p / "metadata.yaml", "bag metadata", LogError, MAX_MAP_FILE_BYTES),
+            str(p / "metadata.yaml"),
+            LogError,
+        )
+        info = meta.get("rosbag2_bagfile_information", {}) if isinstance(meta, dict) else {}
+        paths = info.get("relative_file_paths", []) if isinstance(info, dict) else []
+        listed = [str(x) for x in paths if isinstance(x, str)]
+    except LogError:
+        listed = []
+    if listed:
+        files = [p / x for x in listed]
+        missing = [f for f in files if not f.is_file()]
+        if missing:
+            raise LogError(
+                f"{p}: metadata.yaml lists {missing[0].name}, which is not in the bag directory"
+            )
+        if any(f.suffix != ".mcap" for f in files):
+            raise LogError(
+                f"{p}: the bag's storage is not MCAP ({files[0].name}); tactloc reads MCAP bags "
+                "(record with `ros2 bag record -s mcap`)"
+            )
+        return files
+    files = sorted(p.glob("*.mcap"))
+    if not files:
+        raise LogError(f"{p}: the bag directory holds no .mcap file")
+    return files
+
+
+# --- reading --------------------------------------------------------------------------
+
+Decoder = Callable[[bytes], Any]
+
+
+def _decoder(channel: Any, schema: Any, source: str) -> Decoder:
+    """The message decoder of a channel: JSON, or CDR with a ros2msg schema."""
+    enc = channel.message_encoding
+    if enc == "json":
+        return json.loads
+    if enc != "cdr":
+        raise LogError(
+            f"{source}: topic {channel.topic} has message encoding {enc!r}; tactloc reads "
+            "'cdr' (ROS 2) and 'json' messages"
+        )
+    if schema is None:
+        raise LogError(f"{source}: topic {channel.topic} has no schema; CDR needs one to decode")
+    if schema.encoding == "ros2idl":
+        raise LogError(
+            f"{source}: topic {channel.topic} ({schema.name}) has an 'ros2idl' schema, which "
+            "cannot be decoded (mcap-ros2-support reads 'ros2msg' definitions only); record "
+            "the topic with a .msg definition"
+        )
+    if schema.encoding != "ros2msg":
+        raise LogError(
+            f"{source}: topic {channel.topic} has schema encoding {schema.encoding!r}; CDR "
+            "messages need a 'ros2msg' schema"
+        )
+    try:
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError:
+        raise TactlocError(
+            "reading ROS 2 (CDR) messages needs mcap-ros2-support: install the extra with "
+            "`pip install 'tactloc[ros2]'`"
+        ) from None
+    try:
+        decoder = DecoderFactory().decoder_for("cdr", schema)
+    except Exception as exc:  # the ros2msg parser raises its own types
+        raise LogError(
+            f"{source}: topic {channel.topic}: the {schema.name} definition cannot be parsed "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+    if decoder is None:  # pragma: no cover - excluded by the checks above
+        raise LogError(f"{source}: topic {channel.topic}: no decoder for {schema.name}")
+    return decoder
+
+
+def _fields(obj: Any) -> list[str]:
+    if isinstance(obj, dict):
+        return [str(k) for k in obj]
+    return list(getattr(obj, "__slots__", ()))
+
+
+def _type_name(obj: Any, schema: str) -> str:
+    return str(getattr(obj, "_type", "")) or schema or type(obj).__name__
+
+
+def _get(obj: Any, key: str) -> Any:
+    if isinstance(obj, dict):
+        return obj[key]
+    if key not in _fields(obj):
+        raise KeyError(key)
+    return getattr(obj, key)
+
+
+class _Extractor:
+    """Pulls one value out of decoded messages of one topic, as the map says."""
+
+    def __init__(
+        self,
+        spec: FieldSpec,
+        role: str,
+        finger: int,
+        source: str,
+        schema: str,
+        unnamed: dict[str, set[str]],
+    ) -> None:
+        self.spec = spec
+        self.role = role
+        self.finger = finger
+        self.source = source
+        self.schema = schema
+        self.path = spec.field.split(".") if spec.field else []
+        self.label = f"field `{spec.field}`" if spec.field else "the message"
+        self.index: dict[tuple[str, ...], int | None] = {}
+        #: map field -> the entry names seen in messages that lack the named one
+        self.unnamed = unnamed
+
+    def _fail(self, msg: Any, what: str) -> LogError:
+        return LogError(
+            f"{self.source}: {self.spec.topic} ({_type_name(msg, self.schema)}): {what} "
+            f"(map field `{self.spec.where}`)"
+        )
+
+    def _walk(self, msg: Any, path: Sequence[str]) -> tuple[Any, Any]:
+        parent, obj = None, msg
+        for depth, part in enumerate(path):
+            try:
+                parent, obj = obj, _get(obj, part)
+            except (KeyError, TypeError, AttributeError):
+                here = ".".join(path[:depth]) or "the message"
+                have = ", ".join(_fields(obj)) or "none"
+                raise self._fail(
+                    msg, f"{here} has no field `{part}`; its fields: {have}"
+                ) from None
+        return parent, obj
+
+    def value(self, msg: Any) -> float | None:
+        """The value, or None when a list message lacks the named entry (another publisher's)."""
+        parent, obj = self._walk(msg, self.path)
+        spec = self.spec
+        if not isinstance(obj, (str, bytes, dict)) and isinstance(obj, (Sequence, array)):
+            if spec.name is None:
+                raise self._fail(
+                    msg,
+                    f"{self.label} is a list of {len(obj)} values: give `name:` "
+                    "(the entry of the message's `name` list) in the map",
+                )
+            try:
+                names = tuple(str(n) for n in _get(parent, "name"))
+            except (KeyError, TypeError, AttributeError):
+                raise self._fail(
+                    msg, f"`name: {spec.name}` needs a `name` list beside `{spec.field}`"
+                ) from None
+            if names not in self.index:
+                self.index[names] = names.index(spec.name) if spec.name in names else None
+            k = self.index[names]
+            if k is None:
+                # /joint_states often has several publishers, each with its own joints
+                self.unnamed.setdefault(spec.where, set()).update(names)
+                return None
+            if k >= len(obj):
+                raise self._fail(
+                    msg, f"`{spec.field}` has {len(obj)} values, fewer than its {len(names)} names"
+                )
+            obj = obj[k]
+        elif spec.name is not None:
+            raise self._fail(msg, f"{self.label} is not a list, so `name:` does not apply")
+        if isinstance(obj, bool):
+            raise self._fail(msg, f"{self.label} is a boolean, not a number")
+        if isinstance(obj, (int, float)) or hasattr(obj, "__float__"):
+            x = float(obj)
+        elif {"x", "y"} <= set(_fields(obj)):
+            if self.role != "contact":
+                raise self._fail(
+                    msg, f"{self.label} is a point; a finger angle must be a number"
+                )
+            x = math.atan2(float(_get(obj, "y")), float(_get(obj, "x")))
+        else:
+            kind = _type_name(obj, "") if not isinstance(obj, (str, dict)) else type(obj).__name__
+            raise self._fail(
+                msg,
+                f"{self.label} is a {kind}, not a number, a point or a list with names",
+            )
+        if not math.isfinite(x):
+            raise self._fail(msg, f"{self.label} = {x!r} is not finite")
+        return spec.sign * x + spec.offset
+
+    def touching(self, msg: Any) -> bool:
+        if self.spec.in_contact is None:
+            return True
+        _, flag = self._walk(msg, self.spec.in_contact.split("."))
+        if not isinstance(flag, bool):
+            raise self._fail(msg, f"`{self.spec.in_contact}` = {flag!r} must be true or false")
+        return flag
+
+
+def _stamp(msg: Any, log_time: int) -> int:
+    """header.stamp (ROS 2), a format-1 ``timestamp``, else the log time (ns)."""
+    try:
+        header = _get(msg, "header")
+        stamp = _get(header, "stamp")
+        sec, nsec = _get(stamp, "sec"), _get(stamp, "nanosec")
+        return int(sec) * 1_000_000_000 + int(nsec)
+    except (KeyError, TypeError, AttributeError, ValueError):
+        pass
+    if isinstance(msg, dict) and isinstance(msg.get("timestamp"), dict):
+        ts = msg["timestamp"]
+        if isinstance(ts.get("sec"), int) and isinstance(ts.get("nsec"), int):
+            return int(ts["sec"]) * 1_000_000_000 + int(ts["nsec"])
+    return log_time
+
+
+def _similar(topic: str, topics: Sequence[str]) -> str:
+    near = difflib.get_close_matches(topic, topics, n=SIMILAR_TOPICS, cutoff=0.5)
+    if near:
+        return f"similar: {', '.join(near)}"
+    return f"topics in the file: {', '.join(sorted(topics)) or 'none'}"
+
+
+def read_mapped_log(
+    path: str | Path, topic_map: TopicMap, progress: Progress | None = None
+) -> TactileLog:
+    """Read the finger streams of any MCAP file (or ROS 2 bag directory) through a topic map.
+
+    Parameters
+    ----------
+    path : path
+        An MCAP file, or a directory holding ``metadata.yaml`` (a ROS 2 bag).
+    topic_map : TopicMap
+    progress : callable, optional
+        ``progress(bytes_read, bytes_total)`` per file.
+
+    Raises
+    ------
+    LogError
+        When a mapped topic is not in the recording (similar ones are named), a
+        message does not hold the field the map names, a JointState lacks the
+        named entry, a schema cannot be decoded, or the streams are unusable.
+    """
+    from mcap.records import Channel, Message, Schema
+
+    source = str(path)
+    files = bag_files(path) if is_bag(path) else [Path(path)]
+    got = Collected(source)
+    # topic -> [(finger, role, spec)]
+    wanted: dict[str, list[tuple[int, str, FieldSpec]]] = {}
+    for i, f in enumerate(topic_map.fingers):
+        wanted.setdefault(f.angle.topic, []).append((i, "angle", f.angle))
+        wanted.setdefault(f.contact.topic, []).append((i, "contact", f.contact))
+    unnamed: dict[str, set[str]] = {}
+    for file in files:
+        fsrc = str(file)
+        schemas: dict[int, Any] = {}
+        channels: dict[int, Any] = {}
+        plans: dict[int, tuple[Decoder, list[_Extractor]] | None] = {}
+        fh = open_input(file, "log", LogError)
+        try:
+            for rec in summary_records(fh):
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+            for rec in records(fh, fsrc, got.notes, progress):
+                if isinstance(rec, Message):
+                    chan = channels.get(rec.channel_id)
+                    if chan is None:
+                        continue
+                    got.count(chan.topic, rec.log_time)
+                    if rec.channel_id not in plans:
+                        plans[rec.channel_id] = _plan(chan, schemas, wanted, fsrc, unnamed)
+                    plan = plans[rec.channel_id]
+                    if plan is None:
+                        continue
+                    decode, extractors = plan
+                    try:
+                        msg = decode(rec.data)
+                    except Exception as exc:  # CDR and JSON decoders raise their own types
+                        raise LogError(
+                            f"{fsrc}: {chan.topic}: a message cannot be decoded "
+                            f"({type(exc).__name__}: {exc})"
+                        ) from None
+                    t = _stamp(msg, rec.log_time)
+                    for ex in extractors:
+                        if ex.role == "contact" and not ex.touching(msg):
+                            got.drop(ex.finger, t)
+                            continue
+                        value = ex.value(msg)
+                        if value is not None:
+                            got.add((ex.role, ex.finger), ex.spec.topic, t, (value,))
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+        finally:
+            fh.close()
+    present = list(got.topics)
+    for topic, uses in wanted.items():
+        if topic not in got.topics:
+            spec = uses[0][2]
+            raise LogError(
+                f"{source}: topic {topic} (map field `{spec.where}.topic` of "
+                f"{topic_map.source}) is not in the recording; {_similar(topic, present)}"
+            )
+    for i, f in enumerate(topic_map.fingers):
+        for role, spec in (("angle", f.angle), ("contact", f.contact)):
+            if (role, i) not in got.streams and spec.where in unnamed:
+                listing = ", ".join(sorted(unnamed[spec.where]))
+                raise LogError(
+                    f"{source}: {spec.topic}: no message has an entry named {spec.name!r} "
+                    f"(map field `{spec.where}.name`); the entries are: {listing}"
+                )
+    return assemble(got, topic_map.setup())
+
+
+def _plan(
+    chan: Any,
+    schemas: dict[int, Any],
+    wanted: dict[str, list[tuple[int, str, FieldSpec]]],
+    source: str,
+    unnamed: dict[str, set[str]],
+) -> tuple[Decoder, list[_Extractor]] | None:
+    uses = wanted.get(chan.topic)
+    if not uses:
+        return None
+    schema = schemas.get(chan.schema_id)
+    decode = _decoder(chan, schema, source)
+    name = schema.name if schema is not None else ""
+    return decode, [_Extractor(spec, role, i, source, name, unnamed) for i, role, spec in uses]
+
+
+def read_recording(
+    path: str | Path,
+    topics: str | Path | TopicMap | None = None,
+    progress: Progress | None = None,
+) -> TactileLog:
+    """Read a log: format 1 without a topic map, else any MCAP file or ROS 2 bag through it.
+
+    Parameters
+    ----------
+    path : path
+        A format-1 log, any MCAP file, or a ROS 2 bag directory (with ``topics``).
+    topics : path or TopicMap, optional
+        The topic map (``docs/ros2.md``).
+    progress : callable, optional
+
+    Raises
+    ------
+    LogError, TopicMapError
+    """
+    from tactloc.io.log_file import read_log
+
+    if topics is None:
+        if is_bag(path):
+            raise LogError(
+                f"{path}: a ROS 2 bag directory; say where the finger readings are with "
+                "--topics MAP.yaml (see docs/ros2.md)"
+            )
+        return read_log(path, progress=progress)
+    topic_map = topics if isinstance(topics, TopicMap) else load_topic_map(topics)
+    return read_mapped_log(path, topic_map, progress)

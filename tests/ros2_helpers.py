@@ -57,7 +57,9 @@ def stamp(t: int) -> dict[str, Any]:
     return {"sec": t // 1_000_000_000, "nanosec": t % 1_000_000_000}
 
 
-def ros2_messages(log: TactileLog, variant: str = "default") -> list[tuple[int, str, str, dict[str, Any]]]:
+def ros2_messages(
+    log: TactileLog, variant: str = "default"
+) -> list[tuple[int, str, str, dict[str, Any]]]:
     """(t_ns, topic, type, message) for a simulated log, sorted by time.
 
     ``default``: JointState per finger (one publisher each, finger 0 stored as
@@ -72,30 +74,54 @@ def ros2_messages(log: TactileLog, variant: str = "default") -> list[tuple[int, 
         t = f0.angle.t_ns
         a1 = np.interp(t, f1.angle.t_ns, f1.angle.value)
         for k, tk in enumerate(t.tolist()):
-            out.append((tk, "/joint_states", "sensor_msgs/msg/JointState", {
-                "header": {"stamp": stamp(tk), "frame_id": ""},
-                "name": ["finger1_joint", "finger0_joint"],
-                "position": [float(a1[k]), 0.3 - float(f0.angle.value[k])],
-                "velocity": [], "effort": [],
-            }))
+            out.append(
+                (
+                    tk,
+                    "/joint_states",
+                    "sensor_msgs/msg/JointState",
+                    {
+                        "header": {"stamp": stamp(tk), "frame_id": ""},
+                        "name": ["finger1_joint", "finger0_joint"],
+                        "position": [float(a1[k]), 0.3 - float(f0.angle.value[k])],
+                        "velocity": [],
+                        "effort": [],
+                    },
+                )
+            )
     else:
         for i, f in enumerate(log.fingers):
             for tk, a in zip(f.angle.t_ns.tolist(), f.angle.value.tolist(), strict=True):
-                out.append((tk, "/joint_states", "sensor_msgs/msg/JointState", {
-                    "header": {"stamp": stamp(tk), "frame_id": f"finger{i}"},
-                    "name": [f"finger{i}_joint"],
-                    "position": [0.3 - a if i == 0 else a],
-                    "velocity": [], "effort": [],
-                }))
+                out.append(
+                    (
+                        tk,
+                        "/joint_states",
+                        "sensor_msgs/msg/JointState",
+                        {
+                            "header": {"stamp": stamp(tk), "frame_id": f"finger{i}"},
+                            "name": [f"finger{i}_joint"],
+                            "position": [0.3 - a if i == 0 else a],
+                            "velocity": [],
+                            "effort": [],
+                        },
+                    )
+                )
     r0 = log.setup.radii[0]
     for tk, u in zip(f0.u.t_ns.tolist(), f0.u.value.tolist(), strict=True):
         point = {"x": r0 * math.cos(u), "y": r0 * math.sin(u), "z": 0.0}
         if variant == "plain":
             out.append((tk, "/finger0/contact_point", "geometry_msgs/msg/Point", point))
         else:
-            out.append((tk, "/finger0/contact_point", "geometry_msgs/msg/PointStamped", {
-                "header": {"stamp": stamp(tk), "frame_id": "finger0_tip"}, "point": point,
-            }))
+            out.append(
+                (
+                    tk,
+                    "/finger0/contact_point",
+                    "geometry_msgs/msg/PointStamped",
+                    {
+                        "header": {"stamp": stamp(tk), "frame_id": "finger0_tip"},
+                        "point": point,
+                    },
+                )
+            )
     kind = "std_msgs/msg/Float32" if variant == "plain" else "std_msgs/msg/Float64"
     for tk, u in zip(f1.u.t_ns.tolist(), f1.u.value.tolist(), strict=True):
         out.append((tk, "/finger1/contact_angle", kind, {"data": u}))

@@ -22,6 +22,7 @@ ERRORS = {
     "ResultError",
     "NoSolutionError",
     "InsufficientDataError",
+    "TopicMapError",
     "YAMLError",
 }
 #: pieces too generic to identify a message on their own

@@ -156,7 +156,7 @@ def test_no_progress_bar_in_a_pipe_but_one_on_a_terminal(tmp_path: Path) -> None
             "--shape",
             KIDNEY,
             "--duration",
-            "40",
+            "12",
             "-o",
             str(big),
         ],

@@ -66,7 +66,9 @@ def _best(doc: dict[str, object]) -> list[float]:
 
 
 @pytest.mark.parametrize("form", ["bag", "ros2-file"])
-def test_a_ros2_recording_localizes_like_its_format1_log(trials: dict[str, Path], form: str) -> None:
+def test_a_ros2_recording_localizes_like_its_format1_log(
+    trials: dict[str, Path], form: str
+) -> None:
     ref = run("localize", str(trials["trial1"]), "--shape", KIDNEY)
     assert ref.returncode == 0, ref.stderr
     src = trials["bags"] / "trial1" if form == "bag" else trials["root"] / "trial1-ros2.mcap"
@@ -106,13 +108,17 @@ def test_ros2_errors_are_one_line(trials: dict[str, Path], tmp_path: Path) -> No
         "--topics MAP.yaml (see docs/ros2.md)"
     )
     bad = tmp_path / "map.yaml"
-    bad.write_text(trials["map"].read_text().replace("/finger1/contact_angle", "/finger1/contact_angel"))
+    bad.write_text(
+        trials["map"].read_text().replace("/finger1/contact_angle", "/finger1/contact_angel")
+    )
     r = run("localize", bag, "--shape", KIDNEY, "--topics", str(bad))
     assert r.returncode == 1
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1
     assert lines[0].startswith(f"Error: {bag}: topic /finger1/contact_angel (map field ")
-    assert lines[0].endswith("is not in the recording; similar: /finger1/contact_angle, /finger0/contact_point")
+    assert lines[0].endswith(
+        "is not in the recording; similar: /finger1/contact_angle, /finger0/contact_point"
+    )
 
 
 def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
@@ -166,6 +172,15 @@ def test_a_folder_of_logs_is_searched(tmp_path: Path) -> None:
     r = run("localize", str(empty), "--shape", KIDNEY)
     assert r.returncode == 1
     assert r.stderr.strip() == f"Error: {empty}: the directory holds no .mcap log and no ROS 2 bag"
-    r = run("localize", str(folder), "--shape", KIDNEY, "--format", "mcap", "-o", str(tmp_path / "x.mcap"))
+    r = run(
+        "localize",
+        str(folder),
+        "--shape",
+        KIDNEY,
+        "--format",
+        "mcap",
+        "-o",
+        str(tmp_path / "x.mcap"),
+    )
     assert r.returncode == 2
     assert "--format mcap and --with-input take one log, not many" in r.stderr

@@ -136,3 +136,80 @@ def test_log_reader_truncated_and_mutated(
     path = Path(tmp_path_factory.mktemp("fuzz")) / "log.mcap"
     path.write_bytes(bytes(data))
     _bounded(read_log, path)
+
+
+@FUZZ
+@given(
+    st.recursive(
+        st.none()
+        | st.booleans()
+        | st.integers(-10, 10)
+        | st.floats(allow_nan=True)
+        | st.sampled_from(["/joint_states", "position", "data", "point", "finger0_joint"])
+        | st.text(max_size=8),
+        lambda kids: (
+            st.lists(kids, max_size=3)
+            | st.dictionaries(
+                st.sampled_from(
+                    [
+                        "fingers",
+                        "radius",
+                        "angle",
+                        "contact",
+                        "topic",
+                        "field",
+                        "name",
+                        "sign",
+                        "offset",
+                        "in_contact",
+                        "object_free",
+                        "noise",
+                        "u",
+                        "format",
+                    ]
+                ),
+                kids,
+                max_size=5,
+            )
+        ),
+        max_leaves=30,
+    )
+)
+def test_topic_map_loader_random_documents(doc: object) -> None:
+    from tactloc.io.topic_map import parse_topic_map
+
+    _bounded(parse_topic_map, doc, "fuzz.yaml")
+
+
+@pytest.fixture(scope="module")
+def ros2_bytes(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, Path]:
+    from tests.ros2_helpers import map_text, write_ros2
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    folder = Path(tmp_path_factory.mktemp("ros2fuzz"))
+    write_ros2(log, folder / "r.mcap")
+    (folder / "map.yaml").write_text(map_text(log))
+    return (folder / "r.mcap").read_bytes(), folder / "map.yaml"
+
+
+@FUZZ
+@given(
+    st.floats(0.0, 1.0),
+    st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), max_size=8),
+)
+def test_ros2_reader_truncated_and_mutated(
+    tmp_path_factory: pytest.TempPathFactory,
+    ros2_bytes: tuple[bytes, Path],
+    keep: float,
+    flips: list[tuple[int, int]],
+) -> None:
+    from tactloc.io.topic_map import read_recording
+
+    raw, map_path = ros2_bytes
+    data = bytearray(raw[: int(len(raw) * keep)])
+    for pos, val in flips:
+        if data:
+            data[pos % len(data)] = val
+    path = Path(tmp_path_factory.mktemp("fuzz")) / "r.mcap"
+    path.write_bytes(bytes(data))
+    _bounded(read_recording, path, map_path)

@@ -42,13 +42,18 @@ def map_file(tmp_path: Path, two) -> Path:  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize("variant", ["default", "joint", "plain"])
-def test_ros2_streams_equal_the_format1_streams(tmp_path: Path, two, map_file: Path, variant: str) -> None:  # type: ignore[no-untyped-def]
+def test_ros2_streams_equal_the_format1_streams(
+    tmp_path: Path, two, map_file: Path, variant: str
+) -> None:  # type: ignore[no-untyped-def]
     bag = tmp_path / "trial.mcap"
     write_ros2(two, bag, variant)
     if variant == "plain":  # a bare Point: the message itself is the point
-        map_file.write_text(map_file.read_text().replace("contact_point, field: point", "contact_point"))
+        map_file.write_text(
+            map_file.read_text().replace("contact_point, field: point", "contact_point")
+        )
     got = read_recording(bag, map_file)
-    assert got.setup.fingers == 2 and got.setup.object_free
+    assert got.setup.fingers == 2
+    assert got.setup.object_free
     assert got.setup.radii == two.setup.radii
     assert got.setup.angles_calibrated == two.setup.angles_calibrated
     tol = 1e-6 if variant == "plain" else 1e-12  # Float32 holds u to ~1e-7
@@ -129,9 +134,15 @@ def test_a_bag_split_into_files_reads_them_in_order(tmp_path: Path, two, map_fil
 
 def test_a_bag_without_a_map_is_refused(tmp_path: Path, two) -> None:  # type: ignore[no-untyped-def]
     bag = write_bag(two, tmp_path / "bag")
-    with pytest.raises(LogError, match=r"bag: a ROS 2 bag directory; say where the finger readings are with --topics MAP.yaml"):
+    with pytest.raises(
+        LogError,
+        match=r"bag: a ROS 2 bag directory; say where the finger readings are with --topics MAP.yaml",
+    ):
         read_recording(bag)
-    with pytest.raises(LogError, match=r"bag.mcap: no `tactloc` metadata record, and the messages are CDR: a ROS 2 recording; say where the finger readings are with --topics MAP.yaml"):
+    with pytest.raises(
+        LogError,
+        match=r"bag.mcap: no `tactloc` metadata record, and the messages are CDR: a ROS 2 recording; say where the finger readings are with --topics MAP.yaml",
+    ):
         read_log(bag / "bag.mcap")
 
 
@@ -141,20 +152,40 @@ def test_a_missing_topic_names_similar_ones(tmp_path: Path, two, map_file: Path)
     m = parse_topic_map(
         {
             "fingers": [
-                {"radius": 0.006, "angle": {"topic": "/joint_states", "field": "position", "name": "finger0_joint"},
-                 "contact": {"topic": "/finger0/contact_pt", "field": "point"}},
-                {"radius": 0.006, "angle": {"topic": "/joint_states", "field": "position", "name": "finger1_joint"},
-                 "contact": {"topic": "/finger1/contact_angle", "field": "data"}},
+                {
+                    "radius": 0.006,
+                    "angle": {
+                        "topic": "/joint_states",
+                        "field": "position",
+                        "name": "finger0_joint",
+                    },
+                    "contact": {"topic": "/finger0/contact_pt", "field": "point"},
+                },
+                {
+                    "radius": 0.006,
+                    "angle": {
+                        "topic": "/joint_states",
+                        "field": "position",
+                        "name": "finger1_joint",
+                    },
+                    "contact": {"topic": "/finger1/contact_angle", "field": "data"},
+                },
             ]
         },
         "m.yaml",
     )
-    with pytest.raises(LogError, match=r"trial.mcap: topic /finger0/contact_pt \(map field `fingers\[0\].contact.topic` of m.yaml\) is not in the recording; similar: /finger0/contact_point"):
+    with pytest.raises(
+        LogError,
+        match=r"trial.mcap: topic /finger0/contact_pt \(map field `fingers\[0\].contact.topic` of m.yaml\) is not in the recording; similar: /finger0/contact_point",
+    ):
         read_mapped_log(path, m)
 
 
 def _one_finger_map(angle: dict[str, object], contact: dict[str, object]) -> object:
-    return parse_topic_map({"object_free": False, "fingers": [{"radius": 0.006, "angle": angle, "contact": contact}]}, "m.yaml")
+    return parse_topic_map(
+        {"object_free": False, "fingers": [{"radius": 0.006, "angle": angle, "contact": contact}]},
+        "m.yaml",
+    )
 
 
 def _write(path: Path, messages: list[tuple[str, str, int, dict[str, object]]]) -> None:
@@ -167,8 +198,18 @@ def _write(path: Path, messages: list[tuple[str, str, int, dict[str, object]]]) 
 
 
 def _joint(t: int, names: list[str], pos: list[float]) -> tuple[str, str, int, dict[str, object]]:
-    return ("/joint_states", "sensor_msgs/msg/JointState", t, {
-        "header": {"stamp": stamp(t), "frame_id": ""}, "name": names, "position": pos, "velocity": [], "effort": []})
+    return (
+        "/joint_states",
+        "sensor_msgs/msg/JointState",
+        t,
+        {
+            "header": {"stamp": stamp(t), "frame_id": ""},
+            "name": names,
+            "position": pos,
+            "velocity": [],
+            "effort": [],
+        },
+    )
 
 
 def _floats(topic: str, t: int, x: float) -> tuple[str, str, int, dict[str, object]]:
@@ -181,8 +222,14 @@ def test_a_joint_state_without_the_named_entry_is_refused(tmp_path: Path) -> Non
         t = k * 10_000_000
         msgs += [_joint(t, ["wrist", "elbow"], [0.1 * k, 0.2]), _floats("/c", t, -0.01 * k)]
     _write(tmp_path / "j.mcap", msgs)
-    m = _one_finger_map({"topic": "/joint_states", "field": "position", "name": "finger0_joint"}, {"topic": "/c", "field": "data"})
-    with pytest.raises(LogError, match=r"j.mcap: /joint_states: no message has an entry named 'finger0_joint' \(map field `fingers\[0\].angle.name`\); the entries are: elbow, wrist"):
+    m = _one_finger_map(
+        {"topic": "/joint_states", "field": "position", "name": "finger0_joint"},
+        {"topic": "/c", "field": "data"},
+    )
+    with pytest.raises(
+        LogError,
+        match=r"j.mcap: /joint_states: no message has an entry named 'finger0_joint' \(map field `fingers\[0\].angle.name`\); the entries are: elbow, wrist",
+    ):
         read_mapped_log(tmp_path / "j.mcap", m)
 
 
@@ -190,9 +237,16 @@ def test_joint_states_of_other_publishers_are_skipped(tmp_path: Path) -> None:
     msgs = []
     for k in range(20):
         t = k * 10_000_000
-        msgs += [_joint(t, ["wrist"], [9.0]), _joint(t + 1, ["finger0_joint"], [0.1 * k]), _floats("/c", t, -0.01 * k)]
+        msgs += [
+            _joint(t, ["wrist"], [9.0]),
+            _joint(t + 1, ["finger0_joint"], [0.1 * k]),
+            _floats("/c", t, -0.01 * k),
+        ]
     _write(tmp_path / "j.mcap", msgs)
-    m = _one_finger_map({"topic": "/joint_states", "field": "position", "name": "finger0_joint"}, {"topic": "/c", "field": "data"})
+    m = _one_finger_map(
+        {"topic": "/joint_states", "field": "position", "name": "finger0_joint"},
+        {"topic": "/c", "field": "data"},
+    )
     log = read_mapped_log(tmp_path / "j.mcap", m)
     np.testing.assert_allclose(log.fingers[0].angle.value, 0.1 * np.arange(20))
 
@@ -200,32 +254,67 @@ def test_joint_states_of_other_publishers_are_skipped(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("angle", "contact", "message"),
     [
-        ({"topic": "/joint_states", "field": "positon", "name": "a"}, {"topic": "/c", "field": "data"},
-         r"/joint_states \(sensor_msgs/JointState\): the message has no field `positon`; its fields: header, name, position, velocity, effort \(map field `fingers\[0\].angle`\)"),
-        ({"topic": "/joint_states", "field": "position"}, {"topic": "/c", "field": "data"},
-         r"field `position` is a list of 1 values: give `name:` \(the entry of the message's `name` list\) in the map"),
-        ({"topic": "/joint_states", "field": "header", "name": "a"}, {"topic": "/c", "field": "data"},
-         r"field `header` is not a list, so `name:` does not apply"),
-        ({"topic": "/joint_states", "field": "header.frame_id"}, {"topic": "/c", "field": "data"},
-         r"field `header.frame_id` is a str, not a number, a point or a list with names"),
-        ({"topic": "/p", "field": "point"}, {"topic": "/c", "field": "data"},
-         r"/p \(geometry_msgs/PointStamped\): field `point` is a point; a finger angle must be a number"),
-        ({"topic": "/joint_states", "field": "position", "name": "a"}, {"topic": "/c", "field": "data.x"},
-         r"/c \(std_msgs/Float64\): data has no field `x`; its fields: none"),
+        (
+            {"topic": "/joint_states", "field": "positon", "name": "a"},
+            {"topic": "/c", "field": "data"},
+            r"/joint_states \(sensor_msgs/JointState\): the message has no field `positon`; its fields: header, name, position, velocity, effort \(map field `fingers\[0\].angle`\)",
+        ),
+        (
+            {"topic": "/joint_states", "field": "position"},
+            {"topic": "/c", "field": "data"},
+            r"field `position` is a list of 1 values: give `name:` \(the entry of the message's `name` list\) in the map",
+        ),
+        (
+            {"topic": "/joint_states", "field": "header", "name": "a"},
+            {"topic": "/c", "field": "data"},
+            r"field `header` is not a list, so `name:` does not apply",
+        ),
+        (
+            {"topic": "/joint_states", "field": "header.frame_id"},
+            {"topic": "/c", "field": "data"},
+            r"field `header.frame_id` is a str, not a number, a point or a list with names",
+        ),
+        (
+            {"topic": "/p", "field": "point"},
+            {"topic": "/c", "field": "data"},
+            r"/p \(geometry_msgs/PointStamped\): field `point` is a point; a finger angle must be a number",
+        ),
+        (
+            {"topic": "/joint_states", "field": "position", "name": "a"},
+            {"topic": "/c", "field": "data.x"},
+            r"/c \(std_msgs/Float64\): data has no field `x`; its fields: none",
+        ),
     ],
 )
-def test_a_field_that_does_not_fit_the_message_type(tmp_path: Path, angle: dict[str, object], contact: dict[str, object], message: str) -> None:
+def test_a_field_that_does_not_fit_the_message_type(
+    tmp_path: Path, angle: dict[str, object], contact: dict[str, object], message: str
+) -> None:
     msgs = []
     for k in range(5):
         t = k * 10_000_000
-        msgs += [_joint(t, ["a"], [0.1 * k]), _floats("/c", t, 0.1),
-                 ("/p", "geometry_msgs/msg/PointStamped", t, {"header": {"stamp": stamp(t), "frame_id": ""}, "point": {"x": 1.0, "y": 0.0, "z": 0.0}})]
+        msgs += [
+            _joint(t, ["a"], [0.1 * k]),
+            _floats("/c", t, 0.1),
+            (
+                "/p",
+                "geometry_msgs/msg/PointStamped",
+                t,
+                {
+                    "header": {"stamp": stamp(t), "frame_id": ""},
+                    "point": {"x": 1.0, "y": 0.0, "z": 0.0},
+                },
+            ),
+        ]
     _write(tmp_path / "f.mcap", msgs)
     with pytest.raises(LogError, match=message):
         read_mapped_log(tmp_path / "f.mcap", _one_finger_map(angle, contact))
 
 
-def _raw_file(path: Path, channels: list[tuple[str, str, str, str, bytes]], messages: list[tuple[str, int, bytes]]) -> None:
+def _raw_file(
+    path: Path,
+    channels: list[tuple[str, str, str, str, bytes]],
+    messages: list[tuple[str, int, bytes]],
+) -> None:
     """A plain MCAP file: channels (topic, encoding, schema name, schema encoding, schema data)."""
     with open(path, "wb") as fh:
         w = McapWriter(fh)
@@ -240,27 +329,46 @@ def _raw_file(path: Path, channels: list[tuple[str, str, str, str, bytes]], mess
 
 
 def test_an_idl_schema_is_refused_as_not_decodable(tmp_path: Path) -> None:
-    _raw_file(tmp_path / "idl.mcap", [("/c", "cdr", "std_msgs/msg/Float64", "ros2idl", b"module std_msgs { };"),
-                                      ("/a", "json", "", "", b"")],
-              [("/c", 1, b"\x00\x01\x00\x00" + b"\x00" * 8), ("/a", 1, b'{"v": 1.0}')])
+    _raw_file(
+        tmp_path / "idl.mcap",
+        [
+            ("/c", "cdr", "std_msgs/msg/Float64", "ros2idl", b"module std_msgs { };"),
+            ("/a", "json", "", "", b""),
+        ],
+        [("/c", 1, b"\x00\x01\x00\x00" + b"\x00" * 8), ("/a", 1, b'{"v": 1.0}')],
+    )
     m = _one_finger_map({"topic": "/a", "field": "v"}, {"topic": "/c", "field": "data"})
-    with pytest.raises(LogError, match=r"idl.mcap: topic /c \(std_msgs/msg/Float64\) has an 'ros2idl' schema, which cannot be decoded \(mcap-ros2-support reads 'ros2msg' definitions only\)"):
+    with pytest.raises(
+        LogError,
+        match=r"idl.mcap: topic /c \(std_msgs/msg/Float64\) has an 'ros2idl' schema, which cannot be decoded \(mcap-ros2-support reads 'ros2msg' definitions only\)",
+    ):
         read_mapped_log(tmp_path / "idl.mcap", m)
 
 
 def test_other_encodings_are_refused(tmp_path: Path) -> None:
-    _raw_file(tmp_path / "pb.mcap", [("/c", "protobuf", "x.Y", "protobuf", b"\x00"), ("/a", "json", "", "", b"")],
-              [("/c", 1, b"\x00"), ("/a", 1, b'{"v": 1.0}')])
+    _raw_file(
+        tmp_path / "pb.mcap",
+        [("/c", "protobuf", "x.Y", "protobuf", b"\x00"), ("/a", "json", "", "", b"")],
+        [("/c", 1, b"\x00"), ("/a", 1, b'{"v": 1.0}')],
+    )
     m = _one_finger_map({"topic": "/a", "field": "v"}, {"topic": "/c", "field": "data"})
-    with pytest.raises(LogError, match=r"pb.mcap: topic /c has message encoding 'protobuf'; tactloc reads 'cdr' \(ROS 2\) and 'json' messages"):
+    with pytest.raises(
+        LogError,
+        match=r"pb.mcap: topic /c has message encoding 'protobuf'; tactloc reads 'cdr' \(ROS 2\) and 'json' messages",
+    ):
         read_mapped_log(tmp_path / "pb.mcap", m)
 
 
-def test_without_mcap_ros2_support_the_message_says_what_to_install(tmp_path: Path, two, map_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+def test_without_mcap_ros2_support_the_message_says_what_to_install(
+    tmp_path: Path, two, map_file: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
     path = tmp_path / "trial.mcap"
     write_ros2(two, path)
     monkeypatch.setitem(sys.modules, "mcap_ros2.decoder", None)  # import fails
-    with pytest.raises(TactlocError, match=r"^reading ROS 2 \(CDR\) messages needs mcap-ros2-support: install the extra with `pip install 'tactloc\[ros2\]'`$"):
+    with pytest.raises(
+        TactlocError,
+        match=r"^reading ROS 2 \(CDR\) messages needs mcap-ros2-support: install the extra with `pip install 'tactloc\[ros2\]'`$",
+    ):
         read_recording(path, map_file)
 
 
@@ -270,12 +378,45 @@ def test_json_channels_by_field_path_with_their_own_times(tmp_path: Path) -> Non
     for k in range(30):
         t = 1_000_000_000 + k * 10_000_000
         sec, nsec = divmod(t + 5, 10**9)
-        msgs.append(("/enc", t + 777, json.dumps({"header": {"stamp": {"sec": sec, "nanosec": nsec}}, "joint": {"angle": 0.1 * k}}).encode()))
-        msgs.append(("/tip", t + 999, json.dumps({"timestamp": {"sec": sec, "nsec": nsec}, "contact": {"x": math.cos(-0.01 * k), "y": math.sin(-0.01 * k)}, "touch": True}).encode()))
+        msgs.append(
+            (
+                "/enc",
+                t + 777,
+                json.dumps(
+                    {
+                        "header": {"stamp": {"sec": sec, "nanosec": nsec}},
+                        "joint": {"angle": 0.1 * k},
+                    }
+                ).encode(),
+            )
+        )
+        msgs.append(
+            (
+                "/tip",
+                t + 999,
+                json.dumps(
+                    {
+                        "timestamp": {"sec": sec, "nsec": nsec},
+                        "contact": {"x": math.cos(-0.01 * k), "y": math.sin(-0.01 * k)},
+                        "touch": True,
+                    }
+                ).encode(),
+            )
+        )
         msgs.append(("/raw", t, json.dumps({"u": -0.01 * k}).encode()))
-    _raw_file(tmp_path / "j.mcap", [("/enc", "json", "", "", b""), ("/tip", "json", "", "", b""), ("/raw", "json", "", "", b"")], msgs)
-    m = _one_finger_map({"topic": "/enc", "field": "joint.angle", "sign": -1, "offset": 1.0},
-                        {"topic": "/tip", "field": "contact", "in_contact": "touch"})
+    _raw_file(
+        tmp_path / "j.mcap",
+        [
+            ("/enc", "json", "", "", b""),
+            ("/tip", "json", "", "", b""),
+            ("/raw", "json", "", "", b""),
+        ],
+        msgs,
+    )
+    m = _one_finger_map(
+        {"topic": "/enc", "field": "joint.angle", "sign": -1, "offset": 1.0},
+        {"topic": "/tip", "field": "contact", "in_contact": "touch"},
+    )
     log = read_mapped_log(tmp_path / "j.mcap", m)
     f = log.fingers[0]
     expect_t = 1_000_000_005 + 10_000_000 * np.arange(30)
@@ -294,8 +435,12 @@ def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
         t = k * 10_000_000
         msgs.append(("/enc", t, json.dumps({"a": 0.1 * k}).encode()))
         msgs.append(("/tip", t, json.dumps({"u": -0.01 * k, "ok": not (10 <= k < 15)}).encode()))
-    _raw_file(tmp_path / "c.mcap", [("/enc", "json", "", "", b""), ("/tip", "json", "", "", b"")], msgs)
-    m = _one_finger_map({"topic": "/enc", "field": "a"}, {"topic": "/tip", "field": "u", "in_contact": "ok"})
+    _raw_file(
+        tmp_path / "c.mcap", [("/enc", "json", "", "", b""), ("/tip", "json", "", "", b"")], msgs
+    )
+    m = _one_finger_map(
+        {"topic": "/enc", "field": "a"}, {"topic": "/tip", "field": "u", "in_contact": "ok"}
+    )
     log = read_mapped_log(tmp_path / "c.mcap", m)
     assert len(log.fingers[0].u) == 35
     assert log.fingers[0].lost == ((90_000_000, 150_000_000),)
@@ -307,21 +452,85 @@ def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
         ([], r"m.yaml: a topic map must be a YAML mapping with a `fingers` list"),
         ({"fingers": []}, r"m.yaml: field `fingers` = \[\]: must be a list of 1 or 2 fingers"),
         ({"fingers": [{}]}, r"m.yaml: missing field `fingers\[0\].radius`"),
-        ({"fingers": [{"radius": -1, "angle": {}, "contact": {}}]}, r"field `fingers\[0\].radius` = -1: must be a finite number > 0"),
-        ({"fingers": [{"radius": 0.01, "angle": {"field": "x"}, "contact": {}}]}, r"m.yaml: missing field `fingers\[0\].angle.topic`"),
-        ({"fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": 3}, "contact": {}}]}, r"field `fingers\[0\].angle.field` = 3: must be a dotted path \(a string\)"),
-        ({"fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": "x", "sign": 2}, "contact": {"topic": "/b", "field": "y"}}]},
-         r"field `fingers\[0\].angle.sign` = 2: must be 1 or -1"),
-        ({"fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": "x", "in_contact": "t"}, "contact": {"topic": "/b", "field": "y"}}]},
-         r"unknown field `fingers\[0\].angle.in_contact`; allowed here: field, name, offset, sign, topic"),
-        ({"fingers": [{"radius": 0.01, "angle": {"topic": "", "field": "x"}, "contact": {"topic": "/b", "field": "y"}}]},
-         r"field `fingers\[0\].angle.topic` = '': must be a non-empty string"),
+        (
+            {"fingers": [{"radius": -1, "angle": {}, "contact": {}}]},
+            r"field `fingers\[0\].radius` = -1: must be a finite number > 0",
+        ),
+        (
+            {"fingers": [{"radius": 0.01, "angle": {"field": "x"}, "contact": {}}]},
+            r"m.yaml: missing field `fingers\[0\].angle.topic`",
+        ),
+        (
+            {"fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": 3}, "contact": {}}]},
+            r"field `fingers\[0\].angle.field` = 3: must be a dotted path \(a string\)",
+        ),
+        (
+            {
+                "fingers": [
+                    {
+                        "radius": 0.01,
+                        "angle": {"topic": "/a", "field": "x", "sign": 2},
+                        "contact": {"topic": "/b", "field": "y"},
+                    }
+                ]
+            },
+            r"field `fingers\[0\].angle.sign` = 2: must be 1 or -1",
+        ),
+        (
+            {
+                "fingers": [
+                    {
+                        "radius": 0.01,
+                        "angle": {"topic": "/a", "field": "x", "in_contact": "t"},
+                        "contact": {"topic": "/b", "field": "y"},
+                    }
+                ]
+            },
+            r"unknown field `fingers\[0\].angle.in_contact`; allowed here: field, name, offset, sign, topic",
+        ),
+        (
+            {
+                "fingers": [
+                    {
+                        "radius": 0.01,
+                        "angle": {"topic": "", "field": "x"},
+                        "contact": {"topic": "/b", "field": "y"},
+                    }
+                ]
+            },
+            r"field `fingers\[0\].angle.topic` = '': must be a non-empty string",
+        ),
         ({"format": 2, "fingers": []}, r"field `format` = 2: must be 1 \(the only version\)"),
-        ({"fingers": [], "topic": 1}, r"unknown field `topic`; allowed here: angles_calibrated, fingers, format, noise, object_free, shape"),
-        ({"object_free": "yes", "fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": "x"}, "contact": {"topic": "/b", "field": "y"}}]},
-         r"field `object_free` = 'yes': must be true or false"),
-        ({"noise": {"u": -1}, "fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": "x"}, "contact": {"topic": "/b", "field": "y"}}]},
-         r"field `noise.u` = -1.0: must be >= 0 \(radians\)"),
+        (
+            {"fingers": [], "topic": 1},
+            r"unknown field `topic`; allowed here: angles_calibrated, fingers, format, noise, object_free, shape",
+        ),
+        (
+            {
+                "object_free": "yes",
+                "fingers": [
+                    {
+                        "radius": 0.01,
+                        "angle": {"topic": "/a", "field": "x"},
+                        "contact": {"topic": "/b", "field": "y"},
+                    }
+                ],
+            },
+            r"field `object_free` = 'yes': must be true or false",
+        ),
+        (
+            {
+                "noise": {"u": -1},
+                "fingers": [
+                    {
+                        "radius": 0.01,
+                        "angle": {"topic": "/a", "field": "x"},
+                        "contact": {"topic": "/b", "field": "y"},
+                    }
+                ],
+            },
+            r"field `noise.u` = -1.0: must be >= 0 \(radians\)",
+        ),
     ],
 )
 def test_bad_maps_are_refused(doc: object, message: str) -> None:
@@ -343,5 +552,16 @@ def test_map_files_errors(tmp_path: Path) -> None:
 def test_one_finger_map_defaults_to_a_stationary_object() -> None:
     m = _one_finger_map({"topic": "/a", "field": "x"}, {"topic": "/b", "field": "y"})
     assert m.object_free is False
-    two_fingers = parse_topic_map({"fingers": [{"radius": 0.01, "angle": {"topic": "/a", "field": "x"}, "contact": {"topic": "/b", "field": "y"}}] * 2})
+    two_fingers = parse_topic_map(
+        {
+            "fingers": [
+                {
+                    "radius": 0.01,
+                    "angle": {"topic": "/a", "field": "x"},
+                    "contact": {"topic": "/b", "field": "y"},
+                }
+            ]
+            * 2
+        }
+    )
     assert two_fingers.object_free is True

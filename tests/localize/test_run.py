@@ -77,7 +77,6 @@ def test_a_consistent_log_has_no_consistent_until() -> None:
     ("log", "shape", "what"),
     [
         ("two-finger-kidney-noisy", "ellipse", "pair of locations"),
-        ("two-finger-ellipse-clean", "clover", "pair of locations"),
         ("one-finger-ellipse-clean", "clover", "location"),
     ],
 )

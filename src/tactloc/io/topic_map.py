@@ -419,9 +419,7 @@ class _Extractor:
             except (KeyError, TypeError, AttributeError):
                 here = ".".join(path[:depth]) or "the message"
                 have = ", ".join(_fields(obj)) or "none"
-                raise self._fail(
-                    msg, f"{here} has no field `{part}`; its fields: {have}"
-                ) from None
+                raise self._fail(msg, f"{here} has no field `{part}`; its fields: {have}") from None
         return parent, obj
 
     def value(self, msg: Any) -> float | None:
@@ -461,9 +459,7 @@ class _Extractor:
             x = float(obj)
         elif {"x", "y"} <= set(_fields(obj)):
             if self.role != "contact":
-                raise self._fail(
-                    msg, f"{self.label} is a point; a finger angle must be a number"
-                )
+                raise self._fail(msg, f"{self.label} is a point; a finger angle must be a number")
             x = math.atan2(float(_get(obj, "y")), float(_get(obj, "x")))
         else:
             kind = _type_name(obj, "") if not isinstance(obj, (str, dict)) else type(obj).__name__

@@ -69,11 +69,11 @@ def test_library_covers_the_required_types() -> None:
             "curve: {type: ellipse, a: .inf, b: 2}\n",
             r"field `curve.a` = inf: must be a finite number",
         ),
-        ("curve: {type: ellipse, a: -1, b: 2}\n", r"field `curve.a` = -1: must be greater than 0"),
+        ("curve: {type: ellipse, a: -1, b: 2}\n", r"field `curve.a` = -1: must be > 0"),
         ("curve: {type: ellipse, a: '1', b: 2}\n", r"field `curve.a` = '1': must be a number"),
         (
             "curve: {type: ellipse, a: 1, b: 2, scale: 0}\n",
-            r"`curve.scale` = 0: must be greater than 0",
+            r"`curve.scale` = 0: must be > 0",
         ),
         (
             spline_doc("[[0, 0], [1, 0], [1, 1]]"),
@@ -137,7 +137,7 @@ def test_library_covers_the_required_types() -> None:
         ),
         (
             "curve: {type: bspline, control_points: [[0,0],[1,0],[1,1],[0,1]], weights: [1,1,0,1]}\n",
-            r"`curve.weights\[2\]` = 0: must be greater than 0",
+            r"`curve.weights\[2\]` = 0: must be > 0",
         ),
         (
             "curve: {type: bspline, control_points: [[0,0],[1,0],[1,1],[0,1]], knots: [0,1,1,2,3]}\n",

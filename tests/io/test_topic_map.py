@@ -454,7 +454,7 @@ def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
         ({"fingers": [{}]}, r"m.yaml: missing field `fingers\[0\].radius`"),
         (
             {"fingers": [{"radius": -1, "angle": {}, "contact": {}}]},
-            r"field `fingers\[0\].radius` = -1: must be a finite number > 0",
+            r"field `fingers\[0\].radius` = -1: must be > 0",
         ),
         (
             {"fingers": [{"radius": 0.01, "angle": {"field": "x"}, "contact": {}}]},
@@ -529,7 +529,7 @@ def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
                     }
                 ],
             },
-            r"field `noise.u` = -1.0: must be >= 0 \(radians\)",
+            r"field `noise.u` = -1: must be >= 0",
         ),
     ],
 )

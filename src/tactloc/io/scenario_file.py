@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tactloc.errors import ScenarioError
+from tactloc.errors import ScenarioError, TactlocError
+from tactloc.io.fields import Fields
 from tactloc.io.files import read_text
 from tactloc.io.shape_file import safe_yaml_load
 from tactloc.kinematics.rolling import PiecewiseLinear
@@ -36,6 +36,7 @@ class ScenarioSpec:
     def __init__(self, doc: dict[str, Any], source: str) -> None:
         self.doc = doc
         self.source = source
+        self.fields = Fields(source, ScenarioError)
 
     @property
     def shape(self) -> str | None:
@@ -48,20 +49,13 @@ class ScenarioSpec:
         base = Path(self.source).parent if self.source != "<options>" else Path(".")
         return str(base / shape)
 
-    def error(self, field: str, value: Any, what: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: field `{field}` = {value!r}: {what}")
+    def error(self, field: str, value: Any, what: str) -> TactlocError:
+        return self.fields.error(field, value, what)
 
     def _number(
         self, field: str, value: Any, minimum: float | None = None, strict: bool = False
     ) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(field, value, "must be a number")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.error(field, value, "must be a finite number")
-        if minimum is not None and (x < minimum or (strict and x == minimum)):
-            raise self.error(field, value, f"must be {'>' if strict else '>='} {minimum:g}")
-        return x
+        return self.fields.number(field, value, minimum, strict)
 
     def _profile(self, field: str, value: Any) -> PiecewiseLinear:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -81,32 +75,17 @@ class ScenarioSpec:
         return PiecewiseLinear(t, np.array([p[1] for p in pts]))
 
     def _mapping(self, field: str, value: Any, allowed: set[str]) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.error(field, value, "must be a mapping")
-        extra = sorted(str(k) for k in value if k not in allowed)
-        if extra:
-            raise ScenarioError(
-                f"{self.source}: unknown field `{field}.{extra[0]}`; allowed here: "
-                f"{', '.join(sorted(allowed))}"
-            )
-        return value
+        return self.fields.mapping(field, value, allowed)
 
     def build(self, perimeter: float, shape_name: str | None = None) -> Scenario:
         """The :class:`~tactloc.simulate.Scenario` on an outline of this perimeter."""
         d = self.doc
-        extra = sorted(str(k) for k in d if k not in _TOP)
-        if extra:
-            raise ScenarioError(
-                f"{self.source}: unknown field `{extra[0]}`; "
-                f"allowed here: {', '.join(sorted(_TOP))}"
-            )
+        self.fields.unknown(d, _TOP)
         if "duration" not in d:
             raise ScenarioError(f"{self.source}: missing field `duration` (seconds)")
         duration = self._number("duration", d["duration"], 0.0, strict=True)
         obj = self._mapping("object", d.get("object", {}), _OBJECT)
-        free = obj.get("free", False)
-        if not isinstance(free, bool):
-            raise self.error("object.free", free, "must be true or false")
+        free = self.fields.flag("object.free", obj.get("free", False))
         object_omega = self._profile("object.omega", obj.get("omega", 0.0))
         fingers_doc = d.get("fingers")
         if not isinstance(fingers_doc, list) or not 1 <= len(fingers_doc) <= 2:

@@ -23,6 +23,7 @@ from tactloc.geometry.curves import (
     polar_curve,
     spline_curve,
 )
+from tactloc.io.fields import Fields
 from tactloc.io.files import read_text
 
 __all__ = [
@@ -148,33 +149,9 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
     return Shape(name=name, description=desc, curve=curve, source=source)
 
 
-class _Context:
+class _Context(Fields):
     def __init__(self, source: str) -> None:
-        self.source = source
-
-    def error(self, field: str, value: Any, what: str) -> ShapeError:
-        shown = repr(value)
-        if len(shown) > 80:
-            shown = shown[:77] + "..."
-        return ShapeError(f"{self.source}: field `{field}` = {shown}: {what}")
-
-    def unknown(self, mapping: dict[str, Any], allowed: set[str], prefix: str) -> None:
-        extra = sorted(str(k) for k in mapping if k not in allowed)
-        if extra:
-            raise ShapeError(
-                f"{self.source}: unknown field `{prefix}{extra[0]}`; "
-                f"allowed here: {', '.join(sorted(allowed))}"
-            )
-
-    def number(self, field: str, value: Any, positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(field, value, "must be a number")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.error(field, value, "must be a finite number")
-        if positive and x <= 0:
-            raise self.error(field, value, "must be greater than 0")
-        return x
+        super().__init__(source, ShapeError)
 
     def points(self, field: str, value: Any) -> list[list[float]]:
         if not isinstance(value, list) or not value:
@@ -202,7 +179,7 @@ def _curve(ctx: _Context, spec: Any) -> Curve:
     for f in sorted(required):
         if f not in spec:
             raise ShapeError(f"{ctx.source}: missing field `curve.{f}` (required by type {kind})")
-    scale = ctx.number("curve.scale", spec.get("scale", 1.0), positive=True)
+    scale = ctx.number("curve.scale", spec.get("scale", 1.0), 0.0, strict=True)
     return _BUILDERS[kind](ctx, spec, scale)
 
 
@@ -254,7 +231,7 @@ def _build_bspline(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
                 "curve.weights", weights, f"must be a list of {n} numbers (one per control point)"
             )
         weights = [
-            ctx.number(f"curve.weights[{i}]", w, positive=True) for i, w in enumerate(weights)
+            ctx.number(f"curve.weights[{i}]", w, 0.0, strict=True) for i, w in enumerate(weights)
         ]
     knots = spec.get("knots")
     if knots is not None:
@@ -273,8 +250,8 @@ def _build_bspline(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
 
 
 def _build_ellipse(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
-    a = ctx.number("curve.a", spec["a"], positive=True)
-    b = ctx.number("curve.b", spec["b"], positive=True)
+    a = ctx.number("curve.a", spec["a"], 0.0, strict=True)
+    b = ctx.number("curve.b", spec["b"], 0.0, strict=True)
     center = spec.get("center", [0.0, 0.0])
     if not isinstance(center, list) or len(center) != 2:
         raise ctx.error("curve.center", center, "must be a pair [x, y]")
@@ -284,8 +261,8 @@ def _build_ellipse(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
 
 
 def _build_limacon(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
-    a = ctx.number("curve.a", spec["a"], positive=True)
-    b = ctx.number("curve.b", spec["b"], positive=True)
+    a = ctx.number("curve.a", spec["a"], 0.0, strict=True)
+    b = ctx.number("curve.b", spec["b"], 0.0, strict=True)
     if b <= a:
         raise ctx.error(
             "curve.b", spec["b"], f"must be greater than `a` = {a!r} (else the limacon has a loop)"

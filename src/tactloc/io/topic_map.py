@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from tactloc.errors import LogError, TactlocError
+from tactloc.io.fields import Fields
 from tactloc.io.files import open_input, read_text
 from tactloc.io.log_file import Collected, Progress, assemble, records, summary_records
 from tactloc.io.shape_file import safe_yaml_load
@@ -143,65 +144,29 @@ _SPEC = {"topic", "field", "name", "sign", "offset"}
 _CONTACT = {*_SPEC, "in_contact"}
 
 
-class _Ctx:
+class _Ctx(Fields):
     def __init__(self, source: str) -> None:
-        self.source = source
-
-    def error(self, field: str, value: Any, what: str) -> TopicMapError:
-        shown = repr(value)
-        if len(shown) > 80:
-            shown = shown[:77] + "..."
-        return TopicMapError(f"{self.source}: field `{field}` = {shown}: {what}")
-
-    def mapping(self, value: Any, field: str, allowed: set[str]) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.error(field, value, "must be a mapping")
-        extra = sorted(set(map(str, value)) - allowed)
-        if extra:
-            prefix = f"{field}." if field else ""
-            raise TopicMapError(
-                f"{self.source}: unknown field `{prefix}{extra[0]}`; allowed here: "
-                f"{', '.join(sorted(allowed))}"
-            )
-        return value
-
-    def number(self, value: Any, field: str, positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(field, value, "must be a number")
-        x = float(value)
-        if not math.isfinite(x) or (positive and x <= 0):
-            raise self.error(field, value, "must be a finite number" + (" > 0" if positive else ""))
-        return x
-
-    def text(self, value: Any, field: str) -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.error(field, value, "must be a non-empty string")
-        return value
-
-    def flag(self, value: Any, field: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.error(field, value, "must be true or false")
-        return value
+        super().__init__(source, TopicMapError)
 
 
 def _spec(ctx: _Ctx, doc: Any, where: str, contact: bool) -> FieldSpec:
-    d = ctx.mapping(doc, where, _CONTACT if contact else _SPEC)
+    d = ctx.mapping(where, doc, _CONTACT if contact else _SPEC)
     if "topic" not in d:
         raise TopicMapError(f"{ctx.source}: missing field `{where}.topic`")
     field = d.get("field", "")
     if not isinstance(field, str):
         raise ctx.error(f"{where}.field", field, "must be a dotted path (a string)")
-    sign = ctx.number(d.get("sign", 1.0), f"{where}.sign")
+    sign = ctx.number(f"{where}.sign", d.get("sign", 1.0))
     if sign not in (1.0, -1.0):
         raise ctx.error(f"{where}.sign", d.get("sign"), "must be 1 or -1")
     return FieldSpec(
-        topic=ctx.text(d["topic"], f"{where}.topic"),
+        topic=ctx.text(f"{where}.topic", d["topic"]),
         field=field.strip(),
-        name=ctx.text(d["name"], f"{where}.name") if "name" in d else None,
+        name=ctx.text(f"{where}.name", d["name"]) if "name" in d else None,
         sign=sign,
-        offset=ctx.number(d.get("offset", 0.0), f"{where}.offset"),
+        offset=ctx.number(f"{where}.offset", d.get("offset", 0.0)),
         where=where,
-        in_contact=ctx.text(d["in_contact"], f"{where}.in_contact") if "in_contact" in d else None,
+        in_contact=ctx.text(f"{where}.in_contact", d["in_contact"]) if "in_contact" in d else None,
     )
 
 
@@ -216,7 +181,7 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
     ctx = _Ctx(source)
     if not isinstance(doc, dict):
         raise TopicMapError(f"{source}: a topic map must be a YAML mapping with a `fingers` list")
-    d = ctx.mapping(doc, "", _TOP)
+    d = ctx.mapping("", doc, _TOP)
     if "format" in d and d["format"] != TOPIC_MAP_FORMAT:
         raise ctx.error("format", d["format"], f"must be {TOPIC_MAP_FORMAT} (the only version)")
     fingers_doc = d.get("fingers")
@@ -225,32 +190,29 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
     fingers = []
     for i, fd in enumerate(fingers_doc):
         where = f"fingers[{i}]"
-        f = ctx.mapping(fd, where, _FINGER)
+        f = ctx.mapping(where, fd, _FINGER)
         for req in ("radius", "angle", "contact"):
             if req not in f:
                 raise TopicMapError(f"{source}: missing field `{where}.{req}`")
         fingers.append(
             FingerMap(
-                radius=ctx.number(f["radius"], f"{where}.radius", positive=True),
+                radius=ctx.number(f"{where}.radius", f["radius"], 0.0, strict=True),
                 angle=_spec(ctx, f["angle"], f"{where}.angle", contact=False),
                 contact=_spec(ctx, f["contact"], f"{where}.contact", contact=True),
             )
         )
-    free = ctx.flag(d.get("object_free", len(fingers) == 2), "object_free")
-    noise = ctx.mapping(d.get("noise", {}), "noise", {"u", "angle"})
-    nu = ctx.number(noise["u"], "noise.u") if "u" in noise else None
-    na = ctx.number(noise["angle"], "noise.angle") if "angle" in noise else None
-    for key, x in (("noise.u", nu), ("noise.angle", na)):
-        if x is not None and x < 0:
-            raise ctx.error(key, x, "must be >= 0 (radians)")
+    free = ctx.flag("object_free", d.get("object_free", len(fingers) == 2))
+    noise = ctx.mapping("noise", d.get("noise", {}), {"u", "angle"})
+    nu = ctx.number("noise.u", noise["u"], 0.0) if "u" in noise else None
+    na = ctx.number("noise.angle", noise["angle"], 0.0) if "angle" in noise else None
     return TopicMap(
         source=source,
         object_free=free,
         fingers=tuple(fingers),
         noise_u=nu,
         noise_angle=na,
-        angles_calibrated=ctx.flag(d.get("angles_calibrated", False), "angles_calibrated"),
-        shape=ctx.text(d["shape"], "shape") if "shape" in d else None,
+        angles_calibrated=ctx.flag("angles_calibrated", d.get("angles_calibrated", False)),
+        shape=ctx.text("shape", d["shape"]) if "shape" in d else None,
     )
 
 

@@ -140,14 +140,17 @@ def simulate_log(
     return sim
 
 
-def log_info(path: str | Path, topics: str | Path | None = None) -> dict[str, Any]:
+def log_info(
+    path: str | Path, topics: str | Path | None = None, progress: Any = None
+) -> dict[str, Any]:
     """What ``tactloc info`` reports on a log, as the ``kind: log_info`` document.
 
-    ``topics`` is a topic map for ROS 2 bags and other MCAP files (``docs/ros2.md``).
+    ``topics`` is a topic map for ROS 2 bags and other MCAP files (``docs/ros2.md``);
+    ``progress(bytes_read, bytes_total)`` is called while reading.
     """
     from tactloc.io.topic_map import read_recording
 
-    log = read_recording(path, topics)
+    log = read_recording(path, topics, progress)
     listing = []
     for topic, count, first, last in log.topics:
         span = (last - first) / 1e9
@@ -259,7 +262,7 @@ def localize(
     starts: int = 100,
     seed: int | None = 0,
     max_candidates: int | None = 20,
-    min_consistent: float = 0.5,
+    min_consistent: float = 0.2,
     progress: Any = None,
     topics: Any = None,
     profile: Profile | None = None,

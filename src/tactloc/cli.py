@@ -308,7 +308,10 @@ def info(log: str, as_json: bool, topics: str | None) -> None:
     from tactloc.api import log_info
     from tactloc.io.results import dumps
 
-    doc = log_info(log, topics)
+    bar = _progress_bar()
+    doc = log_info(log, topics, bar)
+    if bar is not None:
+        bar.close()
     _notes(doc["notes"])
     if as_json:
         click.echo(dumps(doc))
@@ -401,7 +404,7 @@ def info(log: str, as_json: bool, topics: str | None) -> None:
 @click.option(
     "--min-consistent",
     type=click.FloatRange(0.0, 1.0),
-    default=0.5,
+    default=0.2,
     show_default=True,
     help="Fraction of the log that must fit for a slip to be reported (consistent_until) "
     "rather than no fit (exit 3).",

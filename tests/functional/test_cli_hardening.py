@@ -44,7 +44,7 @@ def test_another_object_two_fingers_exits_3_with_the_best_residual() -> None:
     r = run("localize", str(TWO), "--shape", str(SHAPES / "ellipse.yaml"))
     line = _one_line_error(r, 3, "no pair of locations fits the readings: the best chi2 is ")
     assert "with 296 degrees of freedom" in line
-    assert "less than the 50% taken for a slip" in line
+    assert "less than the 20% taken for a slip" in line
 
 
 def test_too_little_information_exits_1_and_says_how_far_to_roll() -> None:

@@ -184,3 +184,35 @@ def test_a_folder_of_logs_is_searched(tmp_path: Path) -> None:
     )
     assert r.returncode == 2
     assert "--format mcap and --with-input take one log, not many" in r.stderr
+
+
+def test_a_bag_result_as_foxglove_mcap_with_the_input(
+    trials: dict[str, Path], tmp_path: Path
+) -> None:
+    from mcap.reader import make_reader
+
+    out = tmp_path / "view.mcap"
+    bag = str(trials["bags"] / "trial1")
+    r = run(
+        "localize",
+        bag,
+        "--shape",
+        KIDNEY,
+        "--topics",
+        str(trials["map"]),
+        "--format",
+        "mcap",
+        "--with-input",
+        "-o",
+        str(out),
+    )
+    assert r.returncode == 0, r.stderr
+    with open(out, "rb") as fh:
+        topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    assert {
+        "/tactloc/localization",
+        "/tactloc/scene",
+        "/joint_states",
+        "/finger0/contact_point",
+        "/finger1/contact_angle",
+    } <= topics

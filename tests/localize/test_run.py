@@ -36,7 +36,7 @@ def _slipped(
     return out, t_slip
 
 
-@pytest.mark.parametrize("fraction", [0.6, 0.8])
+@pytest.mark.parametrize("fraction", [0.3, 0.5, 0.8])
 def test_a_slip_is_found_and_the_consistent_part_localized(tmp_path: Path, fraction: float) -> None:
     path, t_slip = _slipped(tmp_path, "one-finger-kidney-noisy", 0, fraction, 0.3)
     rep = localize(path, KIDNEY)
@@ -74,13 +74,21 @@ def test_a_consistent_log_has_no_consistent_until() -> None:
 
 
 @pytest.mark.parametrize(
-    ("log", "shape", "what"),
+    ("log", "shape", "what", "why"),
     [
-        ("two-finger-kidney-noisy", "ellipse", "pair of locations"),
-        ("one-finger-ellipse-clean", "clover", "location"),
+        (
+            "two-finger-kidney-noisy",
+            "ellipse",
+            "pair of locations",
+            "less than the 20% taken for a slip",
+        ),
+        ("one-finger-ellipse-clean", "clover", "location", "less than the 20% taken for a slip"),
+        # here 47% of the log fits the ellipse, but only barely: not a slip
+        ("one-finger-kidney-noisy", "ellipse", "location", "and only barely (best chi2 "),
+        ("one-finger-kidney-noisy", "cam", "location", "as readings from another object do"),
     ],
 )
-def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str) -> None:
+def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str, why: str) -> None:
     with pytest.raises(NoSolutionError) as info:
         localize(SAMPLE_LOGS / f"{log}.mcap", SHAPES / f"{shape}.yaml")
     assert info.value.exit_status == 3
@@ -90,17 +98,16 @@ def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str) -
     assert (
         "the log may come from another object, or a finger slipped; only the readings up to" in msg
     )
-    assert "less than the 50% taken for a slip" in msg
+    assert why in msg
 
 
-def test_min_consistent_zero_accepts_any_consistent_prefix() -> None:
-    rep = localize(
-        SAMPLE_LOGS / "two-finger-kidney-noisy.mcap",
-        SHAPES / "ellipse.yaml",
-        min_consistent=0.0,
-        max_candidates=None,
-    )
+def test_an_early_slip_needs_a_lower_min_consistent(tmp_path: Path) -> None:
+    path, t_slip = _slipped(tmp_path, "one-finger-kidney-noisy", 0, 0.15, 0.3)
+    with pytest.raises(NoSolutionError, match=r"less than the 20% taken for a slip"):
+        localize(path, KIDNEY)
+    rep = localize(path, KIDNEY, min_consistent=0.1, max_candidates=None)
     assert rep.result.consistent_until is not None
+    assert t_slip - 0.03 <= rep.result.consistent_until <= t_slip + 1e-9
 
 
 @pytest.mark.parametrize(

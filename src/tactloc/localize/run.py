@@ -5,11 +5,14 @@ object or two on a stationary one (:mod:`tactloc.localize.candidates`), then:
 
 * **slip or unflagged loss of contact** - when no location fits all the
   readings, the longest prefix that does fit is found by bisection over the
-  number of readings. When it covers at least ``min_consistent`` of the time
-  span, the result is that prefix's localization with ``consistent_until``
-  set; otherwise the log is taken to come from another object and
-  :class:`~tactloc.errors.NoSolutionError` is raised (exit status 3) with the
-  best residual and how far the readings did fit.
+  number of readings. It is taken for a slip when it covers at least
+  ``min_consistent`` of the time span *and* fits comfortably (best chi2 within
+  the :data:`SLIP_QUANTILE` quantile): before a slip the readings fit as well
+  as noise allows, and the jump then breaks the fit at once, whereas readings
+  from another object fit a prefix only barely, the misfit creeping up. The
+  result is then that prefix's localization with ``consistent_until`` set;
+  otherwise :class:`~tactloc.errors.NoSolutionError` is raised (exit status
+  3) with the best residual and how far the readings did fit.
 * **too little information** - when ``max_candidates`` or more feasible
   candidates remain, :class:`~tactloc.errors.InsufficientDataError` says so and
   estimates how much farther finger 0 must roll.
@@ -18,6 +21,7 @@ object or two on a stationary one (:mod:`tactloc.localize.candidates`), then:
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -39,6 +43,7 @@ __all__ = [
     "MAX_CANDIDATES",
     "MIN_CONSISTENT",
     "MIN_PREFIX_READINGS",
+    "SLIP_QUANTILE",
     "localize_readings",
     "prefix",
     "roll_needed",
@@ -47,8 +52,13 @@ __all__ = [
 #: With this many feasible candidates or more the readings say too little (the issue's 20).
 MAX_CANDIDATES = 20
 #: A consistent prefix shorter than this fraction of the time span is not taken
-#: for a slip: more likely the log comes from another object.
-MIN_CONSISTENT = 0.5
+#: for a slip: too little is left to localize on.
+MIN_CONSISTENT = 0.2
+#: The prefix before a slip must fit this comfortably: its best chi2 within this
+#: quantile of chi2(dof). Prefixes of readings from another object fit only
+#: barely (measured on the bundled shapes: above the 0.95 quantile every time,
+#: true slips below the mean).
+SLIP_QUANTILE = 0.95
 #: Shortest prefix tried when looking for where the readings stop fitting.
 MIN_PREFIX_READINGS = 4
 #: Locations closer than this fraction of the perimeter count as one candidate; a
@@ -193,14 +203,26 @@ def _consistent_prefix(
     span = float(readings.t[-1] - readings.t[0])
     if best is None:
         raise failure
+    from scipy.special import chdtri
+
     until = float(readings.t[lo - 1])
     stop = float(readings.t[lo])
     covered = (until - float(readings.t[0])) / span if span > 0 else 0.0
+    fit = min(best.candidates, key=lambda c: c.chi2)
+    comfortable = float(chdtri(fit.dof, 1.0 - SLIP_QUANTILE)) if fit.dof > 0 else math.inf
+    where = (
+        f"only the readings up to t = {until:.6g} s ({100 * covered:.0f}% of "
+        f"[{readings.t[0]:.6g}, {readings.t[-1]:.6g}] s) fit"
+    )
     if covered < min_consistent:
         raise NoSolutionError(
-            f"{failure}; only the readings up to t = {until:.6g} s ({100 * covered:.0f}% of "
-            f"[{readings.t[0]:.6g}, {readings.t[-1]:.6g}] s) fit, less than the "
-            f"{100 * min_consistent:.0f}% taken for a slip"
+            f"{failure}; {where}, less than the {100 * min_consistent:.0f}% taken for a slip"
+        ) from None
+    if fit.chi2 > comfortable:
+        raise NoSolutionError(
+            f"{failure}; {where}, and only barely (best chi2 {fit.chi2:.4g} above the "
+            f"{SLIP_QUANTILE:g} quantile {comfortable:.4g} of {fit.dof} degrees of freedom), as "
+            "readings from another object do: before a slip the readings fit well"
         ) from None
     return dataclasses.replace(
         best,

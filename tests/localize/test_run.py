@@ -187,3 +187,65 @@ def test_bad_limits_are_refused() -> None:
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, min_consistent=1.5)
     with pytest.raises(TactlocError, match=r"max_candidates = 1 must be at least 2 \(or None\)"):
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, max_candidates=1)
+
+
+def _random_log(rng: np.random.Generator, prof: Profile) -> object:
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.simulate import FingerMotion, Scenario, simulate
+
+    while True:
+        sc = Scenario(
+            fingers=(
+                FingerMotion(
+                    0.004,
+                    float(rng.uniform(0, prof.perimeter)),
+                    PiecewiseLinear.constant(float(rng.choice([-1, 1]) * rng.uniform(2.0, 3.0))),
+                ),
+            ),
+            duration=3.0,
+            noise_u=0.004,
+            noise_angle=0.0005,
+            seed=int(rng.integers(1 << 30)),
+        )
+        try:
+            return simulate(sc, prof).log
+        except TactlocError:  # the finger does not fit a concavity on this path: draw again
+            continue
+
+
+def test_slips_on_random_shapes_are_found_where_they_happen() -> None:
+    """Seeded random outlines and slips (a jump of the contact on the fingertip)."""
+    from tactloc.localize.fit import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import localize_readings
+    from tests.localize.test_one_finger_search import random_profile
+
+    rng = np.random.default_rng(77)
+    for _ in range(8):
+        prof = random_profile(rng)
+        log = _random_log(rng, prof)
+        f = log.fingers[0]
+        t = (f.u.t_ns - log.t_ref_ns) / 1e9
+        t_slip = float(rng.uniform(0.3, 0.8) * t[-1])
+        jump = float(rng.choice([-1, 1]) * rng.uniform(0.2, 0.5))
+        u = TimeSeries(f.u.t_ns, f.u.value + np.where(t > t_slip, jump, 0.0))
+        slipped = dataclasses.replace(log, fingers=(dataclasses.replace(f, u=u),))
+        loc = localize_readings(
+            prof, readings_at(slipped), Noise(0.004, 0.0005), max_candidates=None
+        )
+        assert loc.consistent_until is not None
+        assert t_slip - 0.05 <= loc.consistent_until <= t_slip + 1e-9
+
+
+def test_logs_on_random_shapes_fit_no_other_random_shape() -> None:
+    from tactloc.localize.fit import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import localize_readings
+    from tests.localize.test_one_finger_search import random_profile
+
+    rng = np.random.default_rng(78)
+    for _ in range(8):
+        a, b = random_profile(rng), random_profile(rng)
+        log = _random_log(rng, a)
+        with pytest.raises(NoSolutionError, match=r"no location fits the readings"):
+            localize_readings(b, readings_at(log), Noise(0.004, 0.0005), max_candidates=None)

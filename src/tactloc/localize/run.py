@@ -21,7 +21,9 @@ object or two on a stationary one (:mod:`tactloc.localize.candidates`), then:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -132,7 +134,8 @@ def localize_readings(
     method, calibrated, starts, seed
         As in :func:`~tactloc.localize.candidates.localize_two_fingers`.
     max_candidates : int or None
-        Refuse when this many feasible candidates or more remain (None: never).
+        Refuse when the feasible candidates are as ambiguous as this many
+        distinct ones or more (:func:`equivalent_candidates`; None: never).
     min_consistent : float in [0, 1]
         Smallest fraction of the time span the readings must fit for a slip to
         be reported instead of "no location fits".
@@ -154,17 +157,18 @@ def localize_readings(
         raise TactlocError(f"min_consistent = {min_consistent!r} must lie in [0, 1]")
     if max_candidates is not None and max_candidates < 2:
         raise TactlocError(f"max_candidates = {max_candidates!r} must be at least 2 (or None)")
-    kw = {
-        "object_free": object_free,
-        "method": method,
-        "calibrated": calibrated,
-        "starts": starts,
-        "seed": seed,
-    }
+    solve = functools.partial(
+        _solve,
+        object_free=object_free,
+        method=method,
+        calibrated=calibrated,
+        starts=starts,
+        seed=seed,
+    )
     try:
-        loc = _solve(profile, readings, noise, **kw)  # type: ignore[arg-type]
+        loc = solve(profile, readings, noise)
     except NoSolutionError as exc:
-        loc = _consistent_prefix(profile, readings, noise, exc, min_consistent, kw)
+        loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help
         widths = [
@@ -179,12 +183,12 @@ def localize_readings(
 
 
 def _consistent_prefix(
+    solve: Callable[[Profile, Readings, Noise], Localization],
     profile: Profile,
     readings: Readings,
     noise: Noise,
     failure: NoSolutionError,
     min_consistent: float,
-    kw: dict[str, object],
 ) -> Localization:
     """The localization of the longest prefix that fits, or ``failure`` made more precise."""
     n = readings.count
@@ -195,7 +199,7 @@ def _consistent_prefix(
     while hi - lo > 1:  # log2(n) localizations
         mid = (lo + hi) // 2
         try:
-            best_mid = _solve(profile, prefix(readings, mid), noise, **kw)  # type: ignore[arg-type]
+            best_mid = solve(profile, prefix(readings, mid), noise)
         except NoSolutionError:
             hi = mid
         else:

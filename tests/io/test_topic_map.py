@@ -429,6 +429,36 @@ def test_json_channels_by_field_path_with_their_own_times(tmp_path: Path) -> Non
     np.testing.assert_array_equal(raw.t_ns, 1_000_000_000 + 10_000_000 * np.arange(30))  # log time
 
 
+def test_an_unset_header_stamp_falls_back_to_the_log_time(tmp_path: Path) -> None:
+    msgs = []
+    for k in range(20):
+        t = 5_000_000_000 + k * 10_000_000
+        msgs += [
+            (
+                "/joint_states",
+                "sensor_msgs/msg/JointState",
+                t,
+                {
+                    "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                    "name": ["j"],
+                    "position": [0.1 * k],
+                    "velocity": [],
+                    "effort": [],
+                },
+            ),
+            _floats("/c", t, -0.01 * k),
+        ]
+    _write(tmp_path / "z.mcap", msgs)
+    m = _one_finger_map(
+        {"topic": "/joint_states", "field": "position", "name": "j"},
+        {"topic": "/c", "field": "data"},
+    )
+    log = read_mapped_log(tmp_path / "z.mcap", m)
+    np.testing.assert_array_equal(
+        log.fingers[0].angle.t_ns, 5_000_000_000 + 10_000_000 * np.arange(20)
+    )
+
+
 def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
     msgs = []
     for k in range(40):

@@ -443,12 +443,16 @@ class _Extractor:
 
 
 def _stamp(msg: Any, log_time: int) -> int:
-    """header.stamp (ROS 2), a format-1 ``timestamp``, else the log time (ns)."""
+    """header.stamp (ROS 2), a format-1 ``timestamp``, else the log time (ns).
+
+    A zero ``header.stamp`` (a publisher that never sets it) counts as absent.
+    """
     try:
         header = _get(msg, "header")
         stamp = _get(header, "stamp")
-        sec, nsec = _get(stamp, "sec"), _get(stamp, "nanosec")
-        return int(sec) * 1_000_000_000 + int(nsec)
+        t = int(_get(stamp, "sec")) * 1_000_000_000 + int(_get(stamp, "nanosec"))
+        if t != 0:
+            return t
     except (KeyError, TypeError, AttributeError, ValueError):
         pass
     if isinstance(msg, dict) and isinstance(msg.get("timestamp"), dict):

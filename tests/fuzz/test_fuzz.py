@@ -1,7 +1,8 @@
 """Property-based fuzzing of the input parsers: every input gives a result or a TactlocError, fast.
 
 Bounded for CI (``FUZZ_EXAMPLES``, default 60 per target); run longer with
-``TACTLOC_FUZZ_EXAMPLES=5000 python -m pytest tests/fuzz``.
+``TACTLOC_FUZZ_EXAMPLES=10000 python -m pytest tests/fuzz`` (see docs/errors.md
+for the last long run).
 """
 
 from __future__ import annotations

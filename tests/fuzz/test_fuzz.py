@@ -94,20 +94,24 @@ def test_shape_loader_mutated_files(text: str, at: int, cut: int, insert: str) -
     _bounded(parse_shape, mutated)
 
 
-@FUZZ
-@given(
-    st.recursive(
-        st.none()
-        | st.booleans()
-        | st.integers(-10, 10)
-        | st.floats(allow_nan=True)
-        | st.text(max_size=8),
-        lambda kids: (
-            st.lists(kids, max_size=5) | st.dictionaries(st.text(max_size=8), kids, max_size=5)
-        ),
+def documents(
+    keys: list[str] | None = None, words: list[str] | None = None
+) -> st.SearchStrategy[object]:
+    """Random YAML-like documents; ``keys`` for mapping keys and ``words`` as extra leaves."""
+    leaves = st.none() | st.booleans() | st.integers(-10, 10) | st.floats(allow_nan=True)
+    leaves |= st.text(max_size=8)
+    if words:
+        leaves |= st.sampled_from(words)
+    key = st.sampled_from(keys) if keys else st.text(max_size=8)
+    return st.recursive(
+        leaves,
+        lambda kids: st.lists(kids, max_size=5) | st.dictionaries(key, kids, max_size=5),
         max_leaves=30,
     )
-)
+
+
+@FUZZ
+@given(documents())
 def test_shape_loader_random_documents(doc: object) -> None:
     import yaml
 
@@ -141,39 +145,24 @@ def test_log_reader_truncated_and_mutated(
 
 @FUZZ
 @given(
-    st.recursive(
-        st.none()
-        | st.booleans()
-        | st.integers(-10, 10)
-        | st.floats(allow_nan=True)
-        | st.sampled_from(["/joint_states", "position", "data", "point", "finger0_joint"])
-        | st.text(max_size=8),
-        lambda kids: (
-            st.lists(kids, max_size=3)
-            | st.dictionaries(
-                st.sampled_from(
-                    [
-                        "fingers",
-                        "radius",
-                        "angle",
-                        "contact",
-                        "topic",
-                        "field",
-                        "name",
-                        "sign",
-                        "offset",
-                        "in_contact",
-                        "object_free",
-                        "noise",
-                        "u",
-                        "format",
-                    ]
-                ),
-                kids,
-                max_size=5,
-            )
-        ),
-        max_leaves=30,
+    documents(
+        keys=[
+            "fingers",
+            "radius",
+            "angle",
+            "contact",
+            "topic",
+            "field",
+            "name",
+            "sign",
+            "offset",
+            "in_contact",
+            "object_free",
+            "noise",
+            "u",
+            "format",
+        ],
+        words=["/joint_states", "position", "data", "point", "finger0_joint"],
     )
 )
 def test_topic_map_loader_random_documents(doc: object) -> None:

@@ -656,19 +656,24 @@ def plot(
     results: list[str] | None = None,
     shape: str | Path | None = None,
     at: list[float] | None = None,
+    topics: Any = None,
 ) -> None:
-    """Draw a shape with result documents (or logs, localized first), or a log's recording."""
+    """Draw a shape with result documents (or logs, localized first), or a log's recording.
+
+    ``topics`` (a topic map) reads ROS 2 bags and other MCAP recordings (``docs/ros2.md``).
+    """
     import json
 
     from tactloc.errors import ResultError, TactlocError
     from tactloc.io.files import read_text
+    from tactloc.io.topic_map import is_bag
 
-    if str(source).endswith(".mcap"):
-        from tactloc.io.log_file import read_log
+    if str(source).endswith(".mcap") or is_bag(source):
+        from tactloc.io.topic_map import read_recording
         from tactloc.localize.readings import readings_at
         from tactloc.plot import plot_log
 
-        log = read_log(source)
+        log = read_recording(source, topics)
         plot_log(log, readings_at(log, at).t, output)
         return
     if shape is not None:
@@ -679,8 +684,8 @@ def plot(
     profile = Profile(loaded.curve)
     docs = []
     for path in results or []:
-        if str(path).endswith(".mcap"):  # a log: localize it on this shape first
-            docs.append(localize(path, source).to_json())
+        if str(path).endswith(".mcap") or is_bag(path):  # a log: localize it on this shape
+            docs.append(localize(path, source, topics=topics).to_json())
             continue
         text = read_text(path, "result", ResultError)
         try:

@@ -624,9 +624,15 @@ def plan_grasp(
     help="The shape, when SOURCE is a log (not needed to draw the recording).",
 )
 @click.option("--at", "at", help="Instants to mark on a log (default: the readings localize uses).")
+@_topics_option
 @handle_errors
 def plot_cmd(
-    source: str, results: tuple[str, ...], output: str, shape_path: str | None, at: str | None
+    source: str,
+    results: tuple[str, ...],
+    output: str,
+    shape_path: str | None,
+    at: str | None,
+    topics: str | None,
 ) -> None:
     """Draw a shape with localizations and grasp plans, or a log's recording (needs tactloc[plot]).
 
@@ -637,7 +643,7 @@ def plot_cmd(
     from tactloc.api import plot
 
     del shape_path  # accepted for symmetry with the other commands; a log is drawn on its own
-    plot(source, output, results=list(results), at=_floats(at, "--at"))
+    plot(source, output, results=list(results), at=_floats(at, "--at"), topics=topics)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -216,3 +216,16 @@ def test_a_bag_result_as_foxglove_mcap_with_the_input(
         "/finger0/contact_point",
         "/finger1/contact_angle",
     } <= topics
+
+
+def test_plot_draws_a_bag(trials: dict[str, Path], tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    bag = str(trials["bags"] / "trial1")
+    out = tmp_path / "rec.png"
+    r = run("plot", bag, "--topics", str(trials["map"]), "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes().startswith(b"\x89PNG")
+    out2 = tmp_path / "loc.png"
+    r = run("plot", KIDNEY, bag, "--topics", str(trials["map"]), "-o", str(out2))
+    assert r.returncode == 0, r.stderr
+    assert out2.stat().st_size > 1000

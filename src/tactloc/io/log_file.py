@@ -633,7 +633,34 @@ def lost_contact(t: np.ndarray, dropped: np.ndarray | None) -> tuple[tuple[int, 
     return tuple((int(t[j]), int(t[j + 1])) for j in idx)
 
 
+_JSON = json.JSONDecoder()
+
+
 def _decode(data: bytes, topic: str, role: str, source: str) -> tuple[int, tuple[float, ...], bool]:
+    """(t_ns, values, in contact) of one format-1 message.
+
+    The common case (integer timestamp, numeric fields) takes a fast path;
+    anything else goes through :func:`_decode_checked`, which accepts what is
+    valid and names what is not.
+    """
+    try:
+        msg = _JSON.decode(data.decode("utf-8"))
+        stamp = msg["timestamp"]
+        sec, nsec = stamp["sec"], stamp["nsec"]
+        if type(sec) is int and type(nsec) is int and nsec >= 0:  # bool is excluded
+            vals = tuple(msg[name] for name in _FIELDS[role])
+            if all((type(x) is float or type(x) is int) and math.isfinite(x) for x in vals):
+                keep = msg.get("in_contact", True) if role == "contact" else True
+                if keep is True or keep is False:
+                    return sec * 1_000_000_000 + nsec, tuple(map(float, vals)), keep
+    except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError):
+        pass
+    return _decode_checked(data, topic, role, source)
+
+
+def _decode_checked(
+    data: bytes, topic: str, role: str, source: str
+) -> tuple[int, tuple[float, ...], bool]:
     try:
         msg = json.loads(data)
     except (ValueError, UnicodeDecodeError):

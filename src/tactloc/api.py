@@ -287,8 +287,9 @@ def localize(
     starts, seed : int
         Random starts and their seed for ``method="lm"`` (two fingers).
     max_candidates : int or None
-        Refuse with :class:`~tactloc.errors.InsufficientDataError` when this many
-        feasible candidates or more fit (None: never).
+        Refuse with :class:`~tactloc.errors.InsufficientDataError` when the
+        feasible candidates are as ambiguous as this many distinct ones or more
+        (:func:`tactloc.localize.run.equivalent_candidates`; None: never).
     min_consistent : float
         Fraction of the readings' time span that must fit for a slip to be
         reported (``consistent_until``) rather than no fit.

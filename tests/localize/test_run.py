@@ -249,3 +249,24 @@ def test_logs_on_random_shapes_fit_no_other_random_shape() -> None:
         log = _random_log(rng, a)
         with pytest.raises(NoSolutionError, match=r"no location fits the readings"):
             localize_readings(b, readings_at(log), Noise(0.004, 0.0005), max_candidates=None)
+
+
+@pytest.mark.parametrize("log", ["one-finger-kidney-noisy", "two-finger-kidney-noisy"])
+def test_thinned_seeding_then_all_readings_gives_the_same_answer(
+    log: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Long logs seed on a thinned set and refit on all readings: same candidates as without."""
+    from tactloc.localize import candidates
+
+    whole = localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY)
+    monkeypatch.setattr(candidates, "MAX_FIT_READINGS", 40)
+    thin = localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY)
+    a, b = whole.result, thin.result
+    assert b.readings == a.readings  # every reading in the final fit
+    assert len(b.candidates) == len(a.candidates)
+    for ca, cb in zip(a.candidates, b.candidates, strict=True):
+        assert cb.dof == ca.dof
+        assert cb.chi2 == pytest.approx(ca.chi2, rel=1e-6)
+        for ka, kb in zip(ca.contacts, cb.contacts, strict=True):
+            # two least-squares runs from different seeds: the same minimum, to 1% of sigma
+            assert kb.s_start == pytest.approx(ka.s_start, abs=0.01 * ka.sigma_s)

@@ -15,7 +15,9 @@ One finger on a stationary object:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -255,6 +257,20 @@ def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFi
     return kept
 
 
+_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
+
+
+def _refined(
+    refits: list[_Fit], dof: int, dedupe: Callable[[list[_Fit]], list[_Fit]]
+) -> tuple[list[_Fit], list[_Fit], int, float]:
+    """Fits refined on all readings (after seeding on a thinned set): (fits, kept, dof, limit)."""
+    from scipy.special import chdtri
+
+    limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE))
+    fits = dedupe(refits)
+    return fits, [f for f in fits if f.chi2 <= limit], dof, limit
+
+
 def theta_sigma(profile: Profile, noise: Noise, radius: float) -> float:
     """1-sigma noise (rad) of one finger's total curvature between two readings.
 
@@ -306,14 +322,11 @@ def localize_one_finger(
         if f.chi2 <= limit and not _inside(profile, np.array([f.sigma_ref - r * u0]), continua)[0]
     ]
     if full is not readings and kept:
-        # refine what fits the thinned readings on all of them
-        dof = full.count - 2
-        limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE))
-        fits = _dedupe_fits(
+        fits, kept, dof, limit = _refined(
             [fit_one_finger(profile, full, noise, f.sigma_ref, finger) for f in kept],
-            profile.perimeter,
+            full.count - 2,
+            lambda fs: _dedupe_fits(fs, profile.perimeter),
         )
-        kept = [f for f in fits if f.chi2 <= limit]
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
@@ -603,14 +616,11 @@ def localize_two_fingers(
     fits = _dedupe_pair_fits(fits, profile.perimeter)
     kept = [f for f in fits if f.chi2 <= limit]
     if full is not readings and kept:
-        # refine what fits the thinned readings on all of them
-        dof = full.count - unknowns
-        limit = float(chdtri(dof, 1.0 - CHI2_QUANTILE))
-        fits = _dedupe_pair_fits(
+        fits, kept, dof, limit = _refined(
             [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated) for f in kept],
-            profile.perimeter,
+            full.count - unknowns,
+            lambda fs: _dedupe_pair_fits(fs, profile.perimeter),
         )
-        kept = [f for f in fits if f.chi2 <= limit]
     if not kept:
         raise _no_fit("pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit)
     cands = [_pair_candidate(profile, full, noise, f) for f in kept]

@@ -60,6 +60,12 @@ class Readings:
         """K, the number of instants."""
         return int(self.t.shape[0])
 
+    def subset(self, index: slice | NDArray[np.int64]) -> Readings:
+        """The readings at ``index`` (a slice or increasing indices) of the instants."""
+        return dataclasses.replace(
+            self, t=self.t[index], u=self.u[:, index], angle=self.angle[:, index]
+        )
+
     def rolled(self, finger: int = 0) -> tuple[FloatArray, FloatArray]:
         r"""Arc lengths and total curvatures since the first instant.
 
@@ -78,9 +84,7 @@ def thinned(readings: Readings, max_count: int) -> Readings:
     if readings.count <= max_count:
         return readings
     idx = np.unique(np.round(np.linspace(0, readings.count - 1, max_count)).astype(np.int64))
-    return dataclasses.replace(
-        readings, t=readings.t[idx], u=readings.u[:, idx], angle=readings.angle[:, idx]
-    )
+    return readings.subset(idx)
 
 
 def _seconds(series: TimeSeries, t_ref_ns: int) -> FloatArray:

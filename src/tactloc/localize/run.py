@@ -80,12 +80,7 @@ def equivalent_candidates(widths: np.ndarray, perimeter: float) -> float:
 
 def prefix(readings: Readings, count: int) -> Readings:
     """The first ``count`` readings."""
-    return dataclasses.replace(
-        readings,
-        t=readings.t[:count],
-        u=readings.u[:, :count],
-        angle=readings.angle[:, :count],
-    )
+    return readings.subset(slice(0, count))
 
 
 def _solve(

@@ -8,10 +8,11 @@ Heavy modules (numpy, scipy, mcap) are imported inside the commands so that
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 import click
@@ -183,13 +184,17 @@ class ProgressBar:
             self._drawn = False
 
 
-def _progress_bar(label: str = "reading") -> ProgressBar | None:
-    """A progress bar for the current command when stderr is a terminal, else None."""
+@contextlib.contextmanager
+def _progress_bar(label: str = "reading") -> Iterator[ProgressBar | None]:
+    """A progress bar for the block when stderr is a terminal (else None), erased after it."""
     bar = ProgressBar(label)
     if not bar.enabled:
-        return None
-    click.get_current_context().call_on_close(bar.close)
-    return bar
+        yield None
+        return
+    try:
+        yield bar
+    finally:
+        bar.close()
 
 
 def _notes(notes: list[str] | tuple[str, ...]) -> None:
@@ -308,10 +313,8 @@ def info(log: str, as_json: bool, topics: str | None) -> None:
     from tactloc.api import log_info
     from tactloc.io.results import dumps
 
-    bar = _progress_bar()
-    doc = log_info(log, topics, bar)
-    if bar is not None:
-        bar.close()
+    with _progress_bar() as bar:
+        doc = log_info(log, topics, bar)
     _notes(doc["notes"])
     if as_json:
         click.echo(dumps(doc))
@@ -398,8 +401,8 @@ def info(log: str, as_json: bool, topics: str | None) -> None:
     type=click.IntRange(min=0),
     default=20,
     show_default=True,
-    help="Refuse (too little information, exit 1) when this many feasible candidates fit; "
-    "0: no limit.",
+    help="Refuse (too little information, exit 1) when the candidates are as ambiguous as "
+    "this many distinct ones; 0: no limit.",
 )
 @click.option(
     "--min-consistent",
@@ -475,10 +478,8 @@ def localize(
             raise click.UsageError("--format mcap and --with-input take one log, not many")
         _localize_many(logs, shape_path, jobs, output, options)
         return
-    bar = _progress_bar()
-    report = run_localize(logs[0], shape_path, progress=bar, **options)
-    if bar is not None:
-        bar.close()
+    with _progress_bar() as bar:
+        report = run_localize(logs[0], shape_path, progress=bar, **options)
     _notes(report.notes)
     doc = report.to_json()
     if doc["ambiguous"]:
@@ -505,15 +506,12 @@ def _localize_many(
     from tactloc.io.results import atomic_output, dumps
 
     paths = expand_logs(logs)
-    bar = _progress_bar("logs")
     worst = 0
-    with atomic_output(output) as fh:
+    with _progress_bar("logs") as bar, atomic_output(output) as fh:
         for item in localize_many(paths, shape_path, jobs=jobs, progress=bar, **options):
             fh.write(dumps(item.doc) + "\n")
             fh.flush()
             worst = max(worst, item.exit_status)
-    if bar is not None:
-        bar.close()
     if worst:
         sys.exit(worst)
 

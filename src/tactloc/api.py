@@ -411,18 +411,25 @@ def antipodal_report(
     }
 
 
-def read_localization(source: str, text: str) -> dict[str, Any]:
-    """Parse and check a ``kind: localization`` JSON document (file text or stdin)."""
+def _json_document(text: str, source: str | Path) -> Any:
+    """Parse a result document; ResultError naming ``source`` and the place when it is not JSON."""
     import json
 
     from tactloc.errors import ResultError
 
     try:
-        doc = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ResultError(
             f"{source}: not a JSON document ({exc.msg} at line {exc.lineno})"
         ) from None
+
+
+def read_localization(source: str, text: str) -> dict[str, Any]:
+    """Parse and check a ``kind: localization`` JSON document (file text or stdin)."""
+    from tactloc.errors import ResultError
+
+    doc = _json_document(text, source)
     if not isinstance(doc, dict) or doc.get("kind") != "localization":
         kind = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
         raise ResultError(f"{source}: expected a localization (kind: localization), not {kind!r}")
@@ -663,7 +670,6 @@ def plot(
 
     ``topics`` (a topic map) reads ROS 2 bags and other MCAP recordings (``docs/ros2.md``).
     """
-    import json
 
     from tactloc.errors import ResultError, TactlocError
     from tactloc.io.files import read_text
@@ -688,13 +694,7 @@ def plot(
         if str(path).endswith(".mcap") or is_bag(path):  # a log: localize it on this shape
             docs.append(localize(path, source, topics=topics).to_json())
             continue
-        text = read_text(path, "result", ResultError)
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ResultError(
-                f"{path}: not a JSON document ({exc.msg} at line {exc.lineno})"
-            ) from None
+        doc = _json_document(read_text(path, "result", ResultError), path)
         if isinstance(doc, dict) and doc.get("shape_sha256") not in (None, loaded.sha256):
             raise ResultError(
                 f"{path}: computed on outline {doc.get('shape')!r}, not on {loaded.name!r}"

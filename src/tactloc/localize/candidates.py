@@ -185,7 +185,7 @@ def _chi2_at(
     profile: Profile, readings: Readings, noise: Noise, sigmas: FloatArray, finger: int
 ) -> FloatArray:
     """chi2 of each sigma = s + r u with the offset C fitted (one vectorized pass for all)."""
-    from tactloc.localize.fit import NOISE_FLOOR, wrap_angle
+    from tactloc.localize.fit import NOISE_FLOOR
 
     r = readings.radii[finger]
     u = readings.u[finger]
@@ -195,8 +195,20 @@ def _chi2_at(
     ev = profile.evaluate(s.ravel())
     psi = ev.psi.reshape(s.shape)
     w = 1.0 / np.sqrt(sa**2 + su**2 * (1.0 + r * ev.kappa.reshape(s.shape)) ** 2)
-    c = np.angle(np.sum(w**2 * np.exp(1j * (y[None, :] - psi)), axis=1))
-    return np.asarray(np.sum((w * wrap_angle(y[None, :] - psi - c[:, None])) ** 2, axis=1))
+    return _offset_chi2(w, y[None, :] - psi, fit_offset=True)
+
+
+def _offset_chi2(w: FloatArray, res: FloatArray, fit_offset: bool) -> FloatArray:
+    """Per row of residual angles ``res`` (S, K) with weights ``w``: chi2 after the best offset.
+
+    The offset minimizing the weighted sum of wrapped squares is, to first order,
+    the weighted circular mean; without ``fit_offset`` it is 0.
+    """
+    from tactloc.localize.fit import wrap_angle
+
+    if fit_offset:
+        res = res - np.angle(np.sum(w**2 * np.exp(1j * res), axis=1))[:, None]
+    return np.asarray(np.sum((w * wrap_angle(res)) ** 2, axis=1))
 
 
 def _screen(
@@ -515,7 +527,7 @@ def _pair_chi2(
     profile: Profile, readings: Readings, noise: Noise, starts: FloatArray, calibrated: bool
 ) -> FloatArray:
     """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized."""
-    from tactloc.localize.fit import NOISE_FLOOR, wrap_angle
+    from tactloc.localize.fit import NOISE_FLOOR
 
     r0, r1 = readings.radii[0], readings.radii[1]
     u0, u1 = readings.u[0], readings.u[1]
@@ -527,11 +539,7 @@ def _pair_chi2(
     m = (e0.psi - e1.psi).reshape(shape)
     var = 2 * sa**2 + su**2 * ((1 + r0 * e0.kappa) ** 2 + (1 + r1 * e1.kappa) ** 2)
     w = 1.0 / np.sqrt(var.reshape(shape))
-    if calibrated:
-        d = np.zeros(shape[0])
-    else:
-        d = np.angle(np.sum(w**2 * np.exp(1j * (y[None, :] - m)), axis=1))
-    return np.asarray(np.sum((w * wrap_angle(y[None, :] - m - d[:, None])) ** 2, axis=1))
+    return _offset_chi2(w, y[None, :] - m, fit_offset=not calibrated)
 
 
 def localize_two_fingers(

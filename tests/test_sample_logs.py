@@ -1,8 +1,22 @@
-"""The bundled sample logs are current: each equals what its scenario produces today."""
+"""The bundled sample logs are current: each equals what its scenario produces today.
+
+"Equals" is structural and exact (channels, schemas, message counts, log and
+publish times, metadata, every message's fields and their order, integers and
+strings) and numerical to a tolerance per log: the simulator integrates the
+rolling ODE with scipy's DOP853 and evaluates the outline through scipy's
+splines, whose last digits depend on the numpy/scipy versions and the CPU
+(seen: 2.6e-10 relative on 506 of 1803 messages of the clover log between two
+machines). The noise itself is drawn from a seeded generator and is exact.
+Refresh the logs with ``sample_logs/regenerate.sh``.
+"""
 
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 from mcap.reader import make_reader
@@ -13,14 +27,94 @@ from tests.conftest import SAMPLE_LOGS
 SCENARIOS = sorted((SAMPLE_LOGS / "scenarios").glob("*.yaml"))
 
 
-def records(path: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, dict[str, str]]]:
+@dataclass(frozen=True)
+class Tolerance:
+    """How far a regenerated number may be from the bundled one: ``|a - b| <= atol + rtol |b|``."""
+
+    rtol: float
+    atol: float
+    why: str
+
+
+#: The default: 4000x the largest difference seen between machines (2.6e-10
+#: relative), still a million times below the logs' own noise (1e-4 rad and up)
+#: and far below anything a localization could notice; atol is a picometre /
+#: a picoradian, for values that pass through zero.
+DEFAULT_TOLERANCE = Tolerance(
+    1e-6, 1e-12, "integration and spline rounding differ between library versions and CPUs"
+)
+
+#: Per log, where it needs another value (none does today; a log whose
+#: simulation amplifies rounding, e.g. near a tangency, would get one here with
+#: its reason).
+TOLERANCES: dict[str, Tolerance] = {}
+
+
+@dataclass(frozen=True)
+class Records:
+    """A log's content in the order written: structure and message payloads."""
+
+    channels: list[tuple[str, str, str, str]]  # topic, encoding, schema name, schema data
+    messages: list[tuple[str, int, int]]  # topic, log time, publish time
+    payloads: list[Any]
+    metadata: dict[str, dict[str, str]]
+
+
+def records(path: Path) -> Records:
     with open(path, "rb") as fh:
         reader = make_reader(fh)
-        msgs = [
-            (c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)
-        ]
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    return msgs, meta
+        channels: dict[str, tuple[str, str, str, str]] = {}
+        messages, payloads = [], []
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema is not None
+            channels.setdefault(
+                channel.topic,
+                (
+                    channel.topic,
+                    channel.message_encoding,
+                    schema.name,
+                    schema.data.decode(),
+                ),
+            )
+            messages.append((channel.topic, message.log_time, message.publish_time))
+            payloads.append(json.loads(message.data))
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return Records(list(channels.values()), messages, payloads, metadata)
+
+
+def mismatch(a: Any, b: Any, tol: Tolerance, where: str = "") -> str | None:
+    """Where ``a`` (regenerated) differs from ``b`` (bundled) beyond ``tol``, or None.
+
+    Structure (keys and their order, list lengths, types) and integers and strings
+    are compared exactly; floats to the tolerance.
+    """
+    if isinstance(b, bool) or isinstance(a, bool):
+        return None if a is b else f"{where}: {a!r} != {b!r}"
+    if isinstance(b, float) or isinstance(a, float):
+        if not isinstance(a, float) or not isinstance(b, float):
+            return f"{where}: {a!r} and {b!r} differ in type"
+        if math.isnan(a) and math.isnan(b):
+            return None
+        if abs(a - b) <= tol.atol + tol.rtol * abs(b):
+            return None
+        return f"{where}: {a!r} != {b!r} (differ by {abs(a - b):.3g})"
+    if isinstance(b, dict):
+        if not isinstance(a, dict) or list(a) != list(b):
+            return f"{where}: fields {list(a) if isinstance(a, dict) else a!r} != {list(b)}"
+        for key in b:
+            found = mismatch(a[key], b[key], tol, f"{where}.{key}")
+            if found:
+                return found
+        return None
+    if isinstance(b, list):
+        if not isinstance(a, list) or len(a) != len(b):
+            return f"{where}: {a!r} != {b!r}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            found = mismatch(x, y, tol, f"{where}[{i}]")
+            if found:
+                return found
+        return None
+    return None if a == b and type(a) is type(b) else f"{where}: {a!r} != {b!r}"
 
 
 def test_every_scenario_has_its_log_and_back() -> None:
@@ -34,4 +128,35 @@ def test_every_scenario_has_its_log_and_back() -> None:
 def test_sample_log_is_current(tmp_path: Path, scenario: Path) -> None:
     out = tmp_path / f"{scenario.stem}.mcap"
     simulate_log(scenario, out)
-    assert records(out) == records(SAMPLE_LOGS / f"{scenario.stem}.mcap")
+    new, old = records(out), records(SAMPLE_LOGS / f"{scenario.stem}.mcap")
+    assert new.channels == old.channels
+    assert new.metadata == old.metadata
+    assert new.messages == old.messages
+    tol = TOLERANCES.get(scenario.stem, DEFAULT_TOLERANCE)
+    bad = [
+        f"message {i} ({topic}){found}"
+        for i, ((topic, _, _), a, b) in enumerate(zip(new.messages, new.payloads, old.payloads))
+        if (found := mismatch(a, b, tol))
+    ]
+    assert not bad, f"{len(bad)} messages differ beyond {tol}; the first: {bad[0]}"
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "found"),
+    [
+        ({"x": 1.0}, {"x": 1.0 + 1e-9}, None),
+        ({"x": 1.0}, {"x": 1.001}, ".x: 1.0 != 1.001"),
+        ({"x": 1.0, "y": 2.0}, {"y": 2.0, "x": 1.0}, "fields"),
+        ({"t": {"sec": 1}}, {"t": {"sec": 2}}, ".t.sec: 1 != 2"),
+        ({"x": 1}, {"x": 1.0}, "differ in type"),
+        ({"v": [1.0, 2.0]}, {"v": [1.0]}, ".v"),
+        ({"v": [0.0]}, {"v": [1e-13]}, None),
+        ({"k": "a"}, {"k": "b"}, ".k: 'a' != 'b'"),
+    ],
+)
+def test_the_comparison_itself(a: Any, b: Any, found: str | None) -> None:
+    got = mismatch(a, b, DEFAULT_TOLERANCE)
+    if found is None:
+        assert got is None
+    else:
+        assert got is not None and found in got

@@ -13,7 +13,6 @@ Refresh the logs with ``sample_logs/regenerate.sh``.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,18 +21,10 @@ import pytest
 from mcap.reader import make_reader
 
 from tactloc.api import simulate_log
+from tests.compare import Tolerance, mismatch
 from tests.conftest import SAMPLE_LOGS
 
 SCENARIOS = sorted((SAMPLE_LOGS / "scenarios").glob("*.yaml"))
-
-
-@dataclass(frozen=True)
-class Tolerance:
-    """How far a regenerated number may be from the bundled one: ``|a - b| <= atol + rtol |b|``."""
-
-    rtol: float
-    atol: float
-    why: str
 
 
 #: The default: 4000x the largest difference seen between machines (2.6e-10
@@ -82,41 +73,6 @@ def records(path: Path) -> Records:
     return Records(list(channels.values()), messages, payloads, metadata)
 
 
-def mismatch(a: Any, b: Any, tol: Tolerance, where: str = "") -> str | None:
-    """Where ``a`` (regenerated) differs from ``b`` (bundled) beyond ``tol``, or None.
-
-    Structure (keys and their order, list lengths, types) and integers and strings
-    are compared exactly; floats to the tolerance.
-    """
-    if isinstance(b, bool) or isinstance(a, bool):
-        return None if a is b else f"{where}: {a!r} != {b!r}"
-    if isinstance(b, float) or isinstance(a, float):
-        if not isinstance(a, float) or not isinstance(b, float):
-            return f"{where}: {a!r} and {b!r} differ in type"
-        if math.isnan(a) and math.isnan(b):
-            return None
-        if abs(a - b) <= tol.atol + tol.rtol * abs(b):
-            return None
-        return f"{where}: {a!r} != {b!r} (differ by {abs(a - b):.3g})"
-    if isinstance(b, dict):
-        if not isinstance(a, dict) or list(a) != list(b):
-            return f"{where}: fields {list(a) if isinstance(a, dict) else a!r} != {list(b)}"
-        for key in b:
-            found = mismatch(a[key], b[key], tol, f"{where}.{key}")
-            if found:
-                return found
-        return None
-    if isinstance(b, list):
-        if not isinstance(a, list) or len(a) != len(b):
-            return f"{where}: {a!r} != {b!r}"
-        for i, (x, y) in enumerate(zip(a, b)):
-            found = mismatch(x, y, tol, f"{where}[{i}]")
-            if found:
-                return found
-        return None
-    return None if a == b and type(a) is type(b) else f"{where}: {a!r} != {b!r}"
-
-
 def test_every_scenario_has_its_log_and_back() -> None:
     logs = {p.stem for p in SAMPLE_LOGS.glob("*.mcap")}
     assert logs == {p.stem for p in SCENARIOS}
@@ -152,6 +108,9 @@ def test_sample_log_is_current(tmp_path: Path, scenario: Path) -> None:
         ({"v": [1.0, 2.0]}, {"v": [1.0]}, ".v"),
         ({"v": [0.0]}, {"v": [1e-13]}, None),
         ({"k": "a"}, {"k": "b"}, ".k: 'a' != 'b'"),
+        ({"k": "chi2 12.34 of 10"}, {"k": "chi2 12.35 of 10"}, None),
+        ({"k": "chi2 12.34 of 10"}, {"k": "chi2 13.34 of 10"}, "the number 12.34 != 13.34"),
+        ({"k": "chi2 12 of 10"}, {"k": "chi2 of 10"}, ".k"),
     ],
 )
 def test_the_comparison_itself(a: Any, b: Any, found: str | None) -> None:
@@ -159,4 +118,5 @@ def test_the_comparison_itself(a: Any, b: Any, found: str | None) -> None:
     if found is None:
         assert got is None
     else:
-        assert got is not None and found in got
+        assert got is not None
+        assert found in got

@@ -277,14 +277,14 @@ def _sensitivity(profile: Profile, ctrl: FingerControl, move: float, total: floa
     :math:`-\int_0^T dt/(\kappa + 1/r)`; the feedback term matters where the
     curvature changes along the path.
     """
-    from scipy.integrate import cumulative_trapezoid
+    from scipy.integrate import cumulative_trapezoid, trapezoid
 
     ev = profile.evaluate(ctrl.s)
     q = ev.kappa + 1.0 / ctrl.radius
     a = (move / total) * ev.dkappa / q
     big_a = cumulative_trapezoid(a, ctrl.t, initial=0.0)
     integrand = np.exp(-(big_a[-1] - big_a)) / q
-    return -float(np.trapezoid(integrand, ctrl.t))
+    return -float(trapezoid(integrand, ctrl.t))
 
 
 def _paths_ok(

@@ -80,8 +80,8 @@ def two_finger_records(curve: Any, sizes: list[int], quick: bool) -> list[dict[s
     from tests.localize.reference2 import brute_force_pairs
 
     from tactloc.kinematics.rolling import PiecewiseLinear
-    from tactloc.localize.candidates import localize_two_fingers
-    from tactloc.localize.fit import Noise
+    from tactloc.localize.free_object import localize_two_fingers
+    from tactloc.localize.noise import Noise
     from tactloc.localize.readings import readings_at
     from tactloc.localize.two_finger import global_pairs, search_pairs
     from tactloc.simulate import FingerMotion, Scenario, simulate

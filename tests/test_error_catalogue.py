@@ -2,7 +2,8 @@
 
 Each message raised as a TactlocError (or noted as a warning while reading a
 log) is taken from the source; its longest literal piece must appear in the
-catalogue.
+catalogue as the command line prints it: the parameters the raise names
+(``parameters=(...)``, in backticks in the message) written as flags.
 """
 
 from __future__ import annotations
@@ -23,13 +24,27 @@ ERRORS = {
     "NoSolutionError",
     "InsufficientDataError",
     "TopicMapError",
+    "ParameterError",
     "YAMLError",
 }
 #: pieces too generic to identify a message on their own
 MIN_PIECE = 14
 
 
+def _parameters(node: ast.Call) -> tuple[str, ...]:
+    for kw in node.keywords:
+        if kw.arg == "parameters" and isinstance(kw.value, ast.Tuple):
+            return tuple(
+                e.value
+                for e in kw.value.elts
+                if isinstance(e, ast.Constant) and isinstance(e.value, str)
+            )
+    return ()
+
+
 def _messages() -> list[tuple[str, str]]:
+    from tactloc.cli import for_cli
+
     out = []
     for path in sorted((ROOT / "src" / "tactloc").rglob("*.py")):
         text = path.read_text()
@@ -51,7 +66,8 @@ def _messages() -> list[tuple[str, str]]:
                     pieces.append(arg.value)
             if pieces:
                 where = f"{path.relative_to(ROOT)}:{node.lineno}"
-                out.append((where, max(pieces, key=len).strip(" :;,.")))
+                piece = for_cli(max(pieces, key=len), _parameters(node) if not note else None)
+                out.append((where, piece.strip(" :;,.")))
     return out
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tactloc.errors import EXIT_BAD_INPUT, EXIT_OK, LogError, TactlocError
+from tactloc.io.bags import is_bag
 
 __all__ = ["BatchItem", "default_jobs", "expand_logs", "localize_many"]
 
@@ -37,12 +38,15 @@ class BatchItem:
         0 for a result, else the error's exit status.
     notes : tuple of str
         Warnings (also in a result's ``notes``).
+    parameters : tuple of str
+        The parameters an error's message names (:attr:`TactlocError.parameters`).
     """
 
     log: str
     doc: dict[str, Any]
     exit_status: int
     notes: tuple[str, ...] = ()
+    parameters: tuple[str, ...] = ()
 
 
 def default_jobs() -> int:
@@ -51,10 +55,6 @@ def default_jobs() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
-
-
-def _is_bag(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
 def expand_logs(paths: Sequence[str | Path]) -> list[str]:
@@ -70,13 +70,13 @@ def expand_logs(paths: Sequence[str | Path]) -> list[str]:
         p = Path(raw)
         if not p.exists():
             raise LogError(f"{p}: no such log file or directory")
-        if not p.is_dir() or _is_bag(p):
+        if not p.is_dir() or is_bag(p):
             out.append(str(p))
             continue
         found: list[str] = []
         for root, dirs, files in os.walk(p):
             here = Path(root)
-            bags = sorted(d for d in dirs if _is_bag(here / d))
+            bags = sorted(d for d in dirs if is_bag(here / d))
             found += [str(here / d) for d in bags]
             dirs[:] = sorted(d for d in dirs if d not in bags and not d.startswith("."))
             found += [str(here / f) for f in sorted(files) if f.endswith(".mcap")]
@@ -99,6 +99,7 @@ def _init(shape_path: str, options: dict[str, Any], profile: Any) -> None:
 def _one(log: str) -> BatchItem:
     from tactloc.api import localize
     from tactloc.geometry.profile import Profile
+    from tactloc.io.results import localization_to_json
     from tactloc.io.shape_file import load_shape
 
     opts = _STATE["options"]
@@ -107,17 +108,19 @@ def _one(log: str) -> BatchItem:
             shape = load_shape(_STATE["shape_path"])
             _STATE["profile"] = Profile(shape.curve, opts["resolution"])
         report = localize(log, _STATE["shape_path"], profile=_STATE["profile"], **opts)
-        doc = {**report.to_json(), "log": log}
+        doc = {**localization_to_json(report), "log": log}
         return BatchItem(log, doc, EXIT_OK, tuple(report.notes))
     except TactlocError as exc:
-        return _error(log, str(exc), exc.exit_status)
+        return _error(log, str(exc), exc.exit_status, exc.parameters)
     except MemoryError:
-        return _error(log, "out of memory (try a smaller --resolution)", EXIT_BAD_INPUT)
+        return _error(
+            log, "out of memory (try a smaller `resolution`)", EXIT_BAD_INPUT, ("resolution",)
+        )
 
 
-def _error(log: str, message: str, status: int) -> BatchItem:
+def _error(log: str, message: str, status: int, parameters: tuple[str, ...] = ()) -> BatchItem:
     doc = {"kind": "error", "log": log, "error": message, "exit_status": status}
-    return BatchItem(log, doc, status)
+    return BatchItem(log, doc, status, parameters=parameters)
 
 
 def localize_many(

@@ -16,10 +16,13 @@ __all__ = [
     "InsufficientDataError",
     "LogError",
     "NoSolutionError",
+    "ParameterError",
     "ResultError",
     "ScenarioError",
     "ShapeError",
     "TactlocError",
+    "TopicMapError",
+    "check_positive",
 ]
 
 EXIT_OK = 0
@@ -32,9 +35,28 @@ EXIT_NO_SOLUTION = 3
 
 
 class TactlocError(Exception):
-    """Base class of every error tactloc raises on purpose."""
+    """Base class of every error tactloc raises on purpose.
+
+    ``parameters`` names the library parameters that the message mentions,
+    each written in backticks (`` `max_omega` ``): a Python caller reads the
+    parameter's name, and the command line replaces it with its flag
+    (``--max-omega``) when it prints the message.
+    """
 
     exit_status: int = EXIT_BAD_INPUT
+
+    def __init__(self, message: str, *, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.parameters = parameters
+
+
+class ParameterError(TactlocError, ValueError):
+    """A function was given an argument outside what it accepts (a ``ValueError`` too).
+
+    ``parameters`` holds the offending parameter's name first.
+    """
+
+    exit_status = EXIT_USAGE
 
 
 class ShapeError(TactlocError):
@@ -53,6 +75,10 @@ class ScenarioError(TactlocError):
     """A simulation scenario is invalid or physically impossible."""
 
 
+class TopicMapError(TactlocError):
+    """A topic map is invalid, or does not fit the recording it is applied to."""
+
+
 class ResultError(TactlocError):
     """A result document (localization, plan) cannot be read or used."""
 
@@ -61,3 +87,19 @@ class NoSolutionError(TactlocError):
     """The data admit no consistent answer (no location fits, no grasp reachable)."""
 
     exit_status = EXIT_NO_SOLUTION
+
+
+def check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is finite and > 0 (>= 0 with ``allow_zero``).
+
+    ``name`` is the parameter's name; the message reads
+    ``\\`name\\` = value must be a finite number > 0``.
+    """
+    import math
+
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(
+            f"`{name}` = {value!r} must be a finite number {bound}", parameters=(name,)
+        )

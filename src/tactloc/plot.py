@@ -15,6 +15,7 @@ follows the file name (png, svg, pdf).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,9 @@ import numpy as np
 from tactloc.errors import TactlocError
 from tactloc.geometry.features import Features
 from tactloc.geometry.profile import Profile
+from tactloc.grasp.plan import GraspPlan
+from tactloc.localize.result import Localization
+from tactloc.reports import LocalizationReport, PlanReport
 from tactloc.series import TactileLog
 
 __all__ = ["FORMATS", "plot_log", "plot_results"]
@@ -75,7 +79,7 @@ def plot_results(
     profile: Profile,
     features: Features,
     shape_name: str,
-    results: list[dict[str, Any]],
+    results: Sequence[LocalizationReport | PlanReport],
     output: str | Path,
 ) -> None:
     """The outline with localizations and grasp plans, and the curvature profile."""
@@ -98,14 +102,11 @@ def plot_results(
     axk.plot(s, profile.kappa, color="0.2", lw=1)
     axk.axhline(0, color="0.7", lw=0.6)
     colors = ["tab:red", "tab:blue"]
-    for doc in results:
-        kind = doc.get("kind")
-        if kind == "localization":
-            _draw_localization(profile, ax, axk, doc, colors)
-        elif kind == "grasp_plan":
-            _draw_plan(profile, ax, axk, doc, colors)
+    for item in results:
+        if isinstance(item, LocalizationReport):
+            _draw_localization(profile, ax, axk, item.result, colors)
         else:
-            raise TactlocError(f"cannot plot a result of kind {kind!r} (localization, grasp_plan)")
+            _draw_plan(profile, ax, axk, item.plan, colors)
     ax.set_aspect("equal")
     ax.set_title(f"{shape_name}: perimeter {p * 1000:.2f} mm")
     ax.set_xlabel("x (m)")
@@ -129,17 +130,16 @@ def _shade(profile: Profile, axk: Any, a: float, b: float, color: str, alpha: fl
 
 
 def _draw_localization(
-    profile: Profile, ax: Any, axk: Any, doc: dict[str, Any], colors: list[str]
+    profile: Profile, ax: Any, axk: Any, loc: Localization, colors: list[str]
 ) -> None:
     p = profile.perimeter
-    cands = doc.get("candidates", [])
-    for rank, cand in reversed(list(enumerate(cands))):  # best drawn last, on top
+    for rank, cand in reversed(list(enumerate(loc.candidates))):  # best drawn last, on top
         best = rank == 0
         alpha = 1.0 if best else 0.35
-        for k in cand["contacts"]:
-            a = float(k["s_start"])
-            b = _forward(a, float(k["s_end"]), p)
-            col = colors[int(k["finger"]) % 2]
+        for k in cand.contacts:
+            a = k.s_start
+            b = _forward(a, k.s_end, p)
+            col = colors[k.finger % 2]
             seg = _arc(profile, a, b)
             ax.plot(
                 seg[:, 0],
@@ -147,7 +147,7 @@ def _draw_localization(
                 color=col,
                 lw=4 if best else 2,
                 alpha=alpha,
-                label=f"finger {k['finger']} (best)" if best else None,
+                label=f"finger {k.finger} (best)" if best else None,
                 solid_capstyle="round",
             )
             ax.annotate(
@@ -168,44 +168,43 @@ def _draw_localization(
             _shade(profile, axk, a, b, col, 0.35 if best else 0.08)
 
 
-def _draw_plan(profile: Profile, ax: Any, axk: Any, doc: dict[str, Any], colors: list[str]) -> None:
-    mu = float(doc.get("friction", 0.5))
-    half = math.atan(mu)
-    targets = sorted(doc["targets"], key=lambda t: t["finger"])
-    tp = np.array([t["point"] for t in targets])
+def _draw_plan(profile: Profile, ax: Any, axk: Any, plan: GraspPlan, colors: list[str]) -> None:
+    half = math.atan(plan.friction)
+    targets = sorted(plan.targets, key=lambda t: t.finger)
+    tp = np.array([t.point for t in targets])
     ax.plot(tp[:, 0], tp[:, 1], color="tab:green", lw=1.2, ls="--", label="grasp chord")
     width = float(np.linalg.norm(tp[1] - tp[0]))
     for t in targets:
-        ev = profile.evaluate(np.array([t["s"]]))
+        ev = profile.evaluate(np.array([t.s]))
         nin = np.array([-math.sin(ev.psi[0]), math.cos(ev.psi[0])])
         for sgn in (-1, 1):  # the friction cone's two edges
             c, sn = math.cos(sgn * half), math.sin(sgn * half)
             edge = np.array([c * nin[0] - sn * nin[1], sn * nin[0] + c * nin[1]])
             ax.plot(
-                *np.c_[t["point"], np.asarray(t["point"]) + 0.25 * width * edge],
+                *np.c_[t.point, np.asarray(t.point) + 0.25 * width * edge],
                 color="tab:green",
                 lw=0.8,
             )
-        ax.plot(*t["point"], "*", color="tab:green", ms=11)
-    for c in doc["controls"]:
-        col = colors[int(c["finger"]) % 2]
-        centre = np.asarray(c["centre"])
+        ax.plot(*t.point, "*", color="tab:green", ms=11)
+    for ctrl in plan.controls:
+        col = colors[ctrl.finger % 2]
+        centre = np.asarray(ctrl.centre)
         ax.plot(
             centre[:, 0],
             centre[:, 1],
             color=col,
             lw=1,
             ls=":",
-            label=f"finger {c['finger']} centre path",
+            label=f"finger {ctrl.finger} centre path",
         )
-        s = np.unwrap(np.asarray(c["s"]), period=profile.perimeter)
+        s = np.unwrap(np.asarray(ctrl.s), period=profile.perimeter)
         path = profile.point(s)
         ax.plot(path[:, 0], path[:, 1], color=col, lw=3, alpha=0.6)
         for k in (0, -1):
             circ = np.linspace(0, 2 * math.pi, 60)
             ax.plot(
-                centre[k, 0] + c["radius"] * np.cos(circ),
-                centre[k, 1] + c["radius"] * np.sin(circ),
+                centre[k, 0] + ctrl.radius * np.cos(circ),
+                centre[k, 1] + ctrl.radius * np.sin(circ),
                 color=col,
                 lw=0.8,
                 alpha=0.5 if k == 0 else 1.0,

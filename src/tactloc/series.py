@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-from numpy.typing import NDArray
+from tactloc._types import FloatArray, IntArray
 
 __all__ = [
     "FingerSeries",
@@ -18,9 +17,6 @@ __all__ = [
     "TactileLog",
     "TimeSeries",
 ]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -99,6 +95,49 @@ class LogSetup:
     noise_angle: float | None = None
     angles_calibrated: bool = False
     metadata: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def of(
+        cls,
+        radii: tuple[float, ...],
+        object_free: bool,
+        *,
+        shape: str | None = None,
+        noise_u: float | None = None,
+        noise_angle: float | None = None,
+        angles_calibrated: bool = False,
+        extra: dict[str, str] | None = None,
+    ) -> LogSetup:
+        """A setup with its format-1 ``tactloc`` metadata record built from the fields.
+
+        The one place that writes that record (``docs/log-format.md``): keys in a
+        fixed order, numbers as ``repr``, flags as ``true``/``false``, then ``extra``.
+        """
+        meta = {
+            "format": "1",
+            "fingers": str(len(radii)),
+            "object_free": "true" if object_free else "false",
+            "angles_calibrated": "true" if angles_calibrated else "false",
+        }
+        if noise_u is not None:
+            meta["noise_u"] = repr(float(noise_u))
+        if noise_angle is not None:
+            meta["noise_angle"] = repr(float(noise_angle))
+        for i, r in enumerate(radii):
+            meta[f"finger{i}_radius"] = repr(float(r))
+        if shape:
+            meta["shape"] = shape
+        meta.update(extra or {})
+        return cls(
+            fingers=len(radii),
+            radii=tuple(float(r) for r in radii),
+            object_free=object_free,
+            shape=shape,
+            noise_u=noise_u,
+            noise_angle=noise_angle,
+            angles_calibrated=angles_calibrated,
+            metadata=meta,
+        )
 
 
 @dataclass(frozen=True)

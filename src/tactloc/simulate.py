@@ -16,12 +16,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.errors import ScenarioError
+from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import (
     PiecewiseLinear,
     RolledPath,
     disk_centre,
+    disks_conflict,
     roll,
     single_contact_problem,
 )
@@ -34,7 +37,6 @@ __all__ = [
     "simulate",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Time samples per second (at least 400 in all) at which the feasibility of a
 #: scenario (single contact, disks apart) is checked.
@@ -137,7 +139,6 @@ def _check(scenario: Scenario, profile: Profile) -> None:
 def _feasibility(
     scenario: Scenario, profile: Profile, paths: list[RolledPath], times: FloatArray
 ) -> None:
-    centres = []
     for i, (f, path) in enumerate(zip(scenario.fingers, paths, strict=True)):
         s = path(times)
         problem = single_contact_problem(profile, s, f.radius)
@@ -149,22 +150,18 @@ def _feasibility(
                 "(the shape allows at most the `max_finger_radius` of `tactloc shape check`) "
                 "or another path"
             )
-        centres.append(disk_centre(profile, s, f.radius))
     if len(paths) == 2:
-        r0, r1 = scenario.fingers[0].radius, scenario.fingers[1].radius
-        gap = np.linalg.norm(centres[0] - centres[1], axis=1)
-        k = int(np.argmin(gap))
-        if gap[k] < r0 + r1:
+        radii = (scenario.fingers[0].radius, scenario.fingers[1].radius)
+        bad = disks_conflict(profile, paths[0](times), paths[1](times), radii)
+        if bad is not None and bad.kind == "cross":
             raise ScenarioError(
-                f"impossible scenario: the two disks would meet at t = {times[k]:.4g} s "
-                f"(centres {gap[k]:.4g} m apart, radii sum {r0 + r1:.4g} m)"
+                "impossible scenario: the two contacts would meet or cross at "
+                f"t = {times[bad.index]:.4g} s"
             )
-        rel = paths[1](times) - paths[0](times)
-        turns = np.floor(rel / profile.perimeter)
-        if np.any(turns != turns[0]):
-            k = int(np.flatnonzero(turns != turns[0])[0])
+        if bad is not None:
             raise ScenarioError(
-                f"impossible scenario: the two contacts would meet or cross at t = {times[k]:.4g} s"
+                f"impossible scenario: the two disks would meet at t = {times[bad.index]:.4g} s "
+                f"(centres {bad.gap:.4g} m apart, radii sum {sum(radii):.4g} m)"
             )
 
 
@@ -181,10 +178,6 @@ def _sample_times(
 
 def _ns(t: FloatArray) -> NDArray[np.int64]:
     return np.round(t * 1e9).astype(np.int64)
-
-
-def _wrap(x: FloatArray) -> FloatArray:
-    return np.asarray(np.mod(x + math.pi, 2 * math.pi) - math.pi, dtype=float)
 
 
 def simulate(scenario: Scenario, profile: Profile) -> Simulation:
@@ -240,7 +233,7 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
         u = u + rng.normal(0.0, scenario.noise_u, u.size) if scenario.noise_u else u
         ang = ang + rng.normal(0.0, scenario.noise_angle, ang.size) if scenario.noise_angle else ang
         if scenario.wrap_angles:
-            u, ang = _wrap(u), _wrap(ang)
+            u, ang = wrap_angle(u), wrap_angle(ang)
         tp = _sample_times(scenario.position_rate, duration, 0.0, 0.0, rng)
         centre = _world(profile, path(tp), f.radius, theta_b(tp))
         fingers.append(
@@ -257,27 +250,13 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
         truth_xy.append(profile.point(st))
     tpose = _sample_times(scenario.truth_rate, duration, 0.0, 0.0, rng)
     pose = np.column_stack([np.zeros_like(tpose), np.zeros_like(tpose), theta_b(tpose)])
-    metadata = {
-        "format": "1",
-        "fingers": str(len(scenario.fingers)),
-        "object_free": "true" if scenario.object_free else "false",
-        "angles_calibrated": "true",
-        "noise_u": repr(float(scenario.noise_u)),
-        "noise_angle": repr(float(scenario.noise_angle)),
-    }
-    for i, f in enumerate(scenario.fingers):
-        metadata[f"finger{i}_radius"] = repr(float(f.radius))
-    if scenario.shape_name:
-        metadata["shape"] = scenario.shape_name
-    setup = LogSetup(
-        fingers=len(scenario.fingers),
-        radii=tuple(float(f.radius) for f in scenario.fingers),
-        object_free=scenario.object_free,
+    setup = LogSetup.of(
+        tuple(float(f.radius) for f in scenario.fingers),
+        scenario.object_free,
         shape=scenario.shape_name,
         noise_u=float(scenario.noise_u),
         noise_angle=float(scenario.noise_angle),
         angles_calibrated=True,
-        metadata=metadata,
     )
     truth = GroundTruth(tuple(truth_t), tuple(truth_s), tuple(truth_xy), _ns(tpose), pose)
     log = TactileLog(setup=setup, fingers=tuple(fingers), ground_truth=truth, source="<simulated>")

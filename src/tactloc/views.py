@@ -16,15 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import disk_centre
-from tactloc.localize.candidates import Localization
 from tactloc.localize.readings import Readings
+from tactloc.localize.result import Localization
 from tactloc.series import TactileLog
 
 __all__ = ["MotionView", "motion_view", "outline_points", "segment_points"]
 
-FloatArray = NDArray[np.float64]
 
 #: Outline samples drawn.
 OUTLINE_SAMPLES = 720

@@ -3,26 +3,20 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import jsonschema
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from tactloc.io.foxglove import foxglove_schema
 from tactloc.io.log_file import read_log
+from tests.cli import run
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
 SCHEMAS = {f"foxglove.{n}": foxglove_schema(n) for n in ("SceneUpdate", "FrameTransform")}
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 def messages(path: Path) -> list[tuple[str, str, bytes, int]]:
@@ -61,6 +55,7 @@ def test_schemas_are_the_official_ones() -> None:
     ]
 
 
+@pytest.mark.slow
 def test_localization_scene_transform_and_input(tmp_path: Path) -> None:
     log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
     out = tmp_path / "view.mcap"
@@ -107,6 +102,7 @@ def test_localization_scene_transform_and_input(tmp_path: Path) -> None:
     assert max(times) <= hi
 
 
+@pytest.mark.slow
 def test_plan_scene(tmp_path: Path) -> None:
     out = tmp_path / "plan.mcap"
     r = run(

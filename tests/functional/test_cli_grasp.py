@@ -16,25 +16,22 @@ from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.simulate import FingerMotion, Scenario, simulate
+from tests.cli import Result
+from tests.cli import run as run_cli
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
 TWO_FINGER = sorted(SAMPLE_LOGS.glob("two-finger-*.mcap"))
 
 
-def run(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-        input=stdin,
-    )
+def run(*args: str, stdin: str | None = None) -> Result:
+    return run_cli(*args, input=stdin)
 
 
 def shape_of(log: Path) -> Path:
     return SHAPES / f"{read_log(log).setup.shape}.yaml"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("log", TWO_FINGER, ids=lambda p: p.stem)
 def test_pipeline_plan_passes_the_simulator(log: Path) -> None:
     shape = shape_of(log)
@@ -163,7 +160,7 @@ def test_antipodal_json() -> None:
     assert text.returncode == 0
     assert "clover: 16 antipodal pairs" in text.stdout
     bad = run("antipodal", str(SHAPES / "ellipse.yaml"), "--friction", "-1")
-    assert bad.returncode == 1
+    assert bad.returncode == 2
     assert "--friction = -1.0 must be a finite number > 0" in bad.stderr
 
 

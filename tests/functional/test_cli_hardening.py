@@ -17,6 +17,7 @@ import numpy as np
 from tactloc.cli import ProgressBar
 from tactloc.io.log_file import read_log, write_log
 from tactloc.series import TimeSeries
+from tests.cli import Result, run
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
 KIDNEY = str(SHAPES / "kidney.yaml")
@@ -24,13 +25,7 @@ ONE = SAMPLE_LOGS / "one-finger-kidney-noisy.mcap"
 TWO = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
 
 
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
-
-
-def _one_line_error(r: subprocess.CompletedProcess[str], status: int, start: str) -> str:
+def _one_line_error(r: Result, status: int, start: str) -> str:
     assert r.returncode == status, r.stderr
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()

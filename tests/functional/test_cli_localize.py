@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import jsonschema
@@ -16,18 +14,13 @@ from mcap.reader import make_reader
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
+from tests.cli import run
 from tests.conftest import ROOT, SAMPLE_LOGS, SHAPES
 from tests.localize.reference import brute_force_segments
 from tests.localize.truth import arc_distance, true_s
 
 SCHEMA = json.loads((ROOT / "docs" / "schemas" / "localization.schema.json").read_text())
 ONE_FINGER = sorted(SAMPLE_LOGS.glob("one-finger-*.mcap"))
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 def shape_of(log: Path) -> Path:
@@ -146,11 +139,11 @@ def test_marching_method_from_the_cli() -> None:
         (["--at", "0.5,0.2"], 1, "--at instants must be finite and increasing"),
         (["--at", "0.1,99"], 1, "instant 99 s is outside the span of /finger0/contact, \\[0"),
         (["--at", "x,y"], 2, "is not a comma-separated list of numbers"),
-        (["--noise-u", "-1"], 1, "--noise-u = -1.0 must be a finite number >= 0"),
+        (["--noise-u", "-1"], 2, "--noise-u = -1.0 must be a finite number >= 0"),
         (
             ["--method", "lm"],
-            1,
-            "--method lm does not apply to one finger \\(or a stationary object\\); valid here: search, marching",
+            2,
+            "--method = lm does not apply to one finger \\(or a stationary object\\); valid here: search, marching",
         ),
         (["--method", "newton"], 2, "Invalid value for '--method'"),
     ],
@@ -279,9 +272,9 @@ def test_method_that_does_not_apply_is_refused() -> None:
         "--method",
         "marching",
     )
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert (
-        "--method marching does not apply to two fingers on a free object; valid here: search, global, lm"
+        "--method = marching does not apply to two fingers on a free object; valid here: search, global, lm"
         in result.stderr
     )
 

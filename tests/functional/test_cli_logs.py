@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+from tests.cli import run
 from tests.conftest import SAMPLE_LOGS, SHAPES
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 def test_simulate_from_options_then_info(tmp_path: Path) -> None:
@@ -176,3 +172,38 @@ def test_simulate_to_a_pipe(tmp_path: Path) -> None:
     subprocess.run(cmd, shell=True, check=True)
     doc = json.loads(run("info", "--json", str(out)).stdout)
     assert doc["fingers"] == 1
+
+
+def test_simulate_errors_name_the_scenario_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        f"shape: {SHAPES / 'ellipse.yaml'}\nduration: -1\n"
+        "fingers:\n  - {radius: 0.006, start: 0.01, omega: 1.0}\n"
+    )
+    r = run("simulate", str(bad), "-o", str(tmp_path / "x.mcap"))
+    assert r.returncode == 1
+    assert r.stderr == f"Error: {bad}: field `duration` = -1: must be > 0\n"
+    # an option that overrides a field is checked as part of the same scenario
+    r = run(
+        "simulate", str(bad), "--duration", "0.5", "--radius", "-2", "-o", str(tmp_path / "x.mcap")
+    )
+    assert r.returncode == 1
+    assert r.stderr.startswith(f"Error: {bad}: field `fingers[0].radius` = -2.0: must be > 0")
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_a_batch_error_line_carries_the_message_the_cli_prints(tmp_path: Path) -> None:
+    bag = tmp_path / "logs" / "trial"
+    bag.mkdir(parents=True)
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    shutil.copy(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", tmp_path / "logs" / "a.mcap")
+    alone = run("localize", str(bag), "--shape", str(SHAPES / "kidney.yaml"))
+    assert alone.returncode == 1
+    batch = run(
+        "localize", str(tmp_path / "logs"), "--shape", str(SHAPES / "kidney.yaml"), "-j", "1"
+    )
+    assert batch.returncode == 1
+    lines = [json.loads(x) for x in batch.stdout.splitlines()]
+    assert [x["kind"] for x in lines] == ["localization", "error"]
+    assert alone.stderr == f"Error: {lines[1]['error']}\n"
+    assert "--topics" in lines[1]["error"]

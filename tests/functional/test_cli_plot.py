@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
 from tactloc.errors import TactlocError
+from tests.cli import run
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 def test_shape_with_localization_and_plan(tmp_path: Path) -> None:
@@ -93,3 +87,21 @@ def test_from_a_log_to_a_picture_in_one_command(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr
     assert out.read_bytes().startswith(PNG)
+
+
+def test_a_log_with_a_shape_is_localized_and_drawn_on_it(tmp_path: Path) -> None:
+    log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
+    shape = SHAPES / "kidney.yaml"
+    with_shape = tmp_path / "on-shape.png"
+    r = run("plot", str(log), "--shape", str(shape), "-o", str(with_shape))
+    assert r.returncode == 0, r.stderr
+    recording = tmp_path / "recording.png"
+    assert run("plot", str(log), "-o", str(recording)).returncode == 0
+    # two different figures: the outline with the candidates, and the recording
+    assert with_shape.read_bytes().startswith(PNG)
+    assert with_shape.read_bytes() != recording.read_bytes()
+    r = run("plot", str(shape), "--shape", str(shape), "-o", str(tmp_path / "x.png"))
+    assert r.returncode == 1
+    assert r.stderr == (
+        f"Error: {shape}: --shape goes with a log; for a shape give it as the first argument\n"
+    )

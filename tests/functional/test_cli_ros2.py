@@ -4,25 +4,18 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from tactloc.api import simulate_log
 from tactloc.io.log_file import read_log
+from tests.cli import run
 from tests.conftest import SAMPLE_LOGS, SHAPES
 from tests.ros2_helpers import map_text, write_bag, write_ros2
 
 KIDNEY = str(SHAPES / "kidney.yaml")
 ELLIPSE = str(SHAPES / "ellipse.yaml")
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 SCENARIO = {
@@ -105,7 +98,7 @@ def test_ros2_errors_are_one_line(trials: dict[str, Path], tmp_path: Path) -> No
     assert r.returncode == 1
     assert r.stderr.strip() == (
         f"Error: {bag}: a ROS 2 bag directory; say where the finger readings are with "
-        "--topics MAP.yaml (see docs/ros2.md)"
+        "a topic map, --topics (see docs/ros2.md)"
     )
     bad = tmp_path / "map.yaml"
     bad.write_text(
@@ -121,6 +114,7 @@ def test_ros2_errors_are_one_line(trials: dict[str, Path], tmp_path: Path) -> No
     )
 
 
+@pytest.mark.slow
 def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
     """The docs/ros2.md example: every bag of a folder, JSON Lines in order, worst status."""
     r = run("localize", str(trials["bags"]), "--shape", KIDNEY, "--topics", str(trials["map"]))

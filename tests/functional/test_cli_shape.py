@@ -12,13 +12,8 @@ from click.testing import CliRunner
 
 from tactloc import __version__
 from tactloc.cli import main
+from tests.cli import run, run_process
 from tests.conftest import SHAPES, shape_paths
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "tactloc.cli", *args], capture_output=True, text=True, check=False
-    )
 
 
 def test_help_and_version_do_not_import_scipy() -> None:
@@ -89,7 +84,7 @@ def test_shape_check_reports_every_file_then_fails(tmp_path: Path) -> None:
 def test_debug_shows_the_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("curve: {type: ellipse, a: 1}\n")
-    result = run("--debug", "shape", "check", str(bad))
+    result = run_process("--debug", "shape", "check", str(bad))  # the traceback reaches stderr
     assert result.returncode == 1
     assert "Traceback" in result.stderr
     assert "ShapeError" in result.stderr

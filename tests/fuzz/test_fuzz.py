@@ -193,7 +193,7 @@ def test_ros2_reader_truncated_and_mutated(
     keep: float,
     flips: list[tuple[int, int]],
 ) -> None:
-    from tactloc.io.topic_map import read_recording
+    from tactloc.io.recording import read_recording
 
     raw, map_path = ros2_bytes
     data = bytearray(raw[: int(len(raw) * keep)])

@@ -44,6 +44,7 @@ def execute(
         ("nurbs-lobe", (0.02, 0.12), 0.1),
     ],
 )
+@pytest.mark.slow
 def test_executed_plan_reaches_its_targets(
     shape: str, start: tuple[float, float], omega_b: float
 ) -> None:
@@ -92,14 +93,14 @@ def test_duration_and_speed_limits() -> None:
     assert slow.duration == pytest.approx(2 * plan.duration)
     with pytest.raises(
         TactlocError,
-        match=r"--duration .* s needs a finger to turn at .* rad/s, beyond --max-omega 3; give at least",
+        match=r"`duration` = .* s needs a finger to turn at .* rad/s, beyond `max_omega` = 3; give at least",
     ):
         plan_grasp(
             prof, (0.06, 0.21), (0.006, 0.005), 0.25, max_omega=3.0, duration=0.5 * plan.duration
         )
     with pytest.raises(
         TactlocError,
-        match=r"the object already turns at 4 rad/s, at or beyond --max-omega = 3 rad/s",
+        match=r"the object already turns at 4 rad/s, at or beyond `max_omega` = 3 rad/s",
     ):
         plan_grasp(prof, (0.06, 0.21), (0.006, 0.005), 4.0, max_omega=3.0)
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from tactloc.errors import LogError
-from tactloc.io.log_file import lost_contact, read_log, write_log
+from tactloc.io.assemble import lost_contact
+from tactloc.io.log_file import read_log, write_log
 from tactloc.localize.readings import contact_spans, readings_at
 from tests.conftest import SAMPLE_LOGS
 from tests.logs_helpers import stamp, write_raw

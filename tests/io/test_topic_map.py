@@ -12,17 +12,12 @@ import pytest
 from mcap.writer import Writer as McapWriter
 from mcap_ros2.writer import Writer
 
-from tactloc.errors import LogError, TactlocError
+from tactloc.errors import LogError, TactlocError, TopicMapError
+from tactloc.io.bags import is_bag
 from tactloc.io.log_file import read_log
-from tactloc.io.topic_map import (
-    TopicMapError,
-    bag_files,
-    is_bag,
-    load_topic_map,
-    parse_topic_map,
-    read_mapped_log,
-    read_recording,
-)
+from tactloc.io.recording import read_recording
+from tactloc.io.ros2 import bag_files, read_mapped_log
+from tactloc.io.topic_map import load_topic_map, parse_topic_map
 from tests.conftest import SAMPLE_LOGS
 from tests.ros2_helpers import MSGDEFS, map_text, stamp, write_bag, write_ros2
 
@@ -136,12 +131,12 @@ def test_a_bag_without_a_map_is_refused(tmp_path: Path, two) -> None:  # type: i
     bag = write_bag(two, tmp_path / "bag")
     with pytest.raises(
         LogError,
-        match=r"bag: a ROS 2 bag directory; say where the finger readings are with --topics MAP.yaml",
+        match=r"bag: a ROS 2 bag directory; say where the finger readings are with a topic map, `topics`",
     ):
         read_recording(bag)
     with pytest.raises(
         LogError,
-        match=r"bag.mcap: no `tactloc` metadata record, and the messages are CDR: a ROS 2 recording; say where the finger readings are with --topics MAP.yaml",
+        match=r"bag.mcap: no `tactloc` metadata record, and the messages are CDR: a ROS 2 recording; say where the finger readings are with a topic map, `topics`",
     ):
         read_log(bag / "bag.mcap")
 

@@ -12,9 +12,9 @@ from tactloc.geometry.curves import ellipse_curve
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
-from tactloc.localize.candidates import localize_one_finger
-from tactloc.localize.fit import Noise
+from tactloc.localize.noise import Noise
 from tactloc.localize.readings import readings_at
+from tactloc.localize.stationary import localize_one_finger
 from tactloc.simulate import FingerMotion, Scenario, simulate
 from tests.conftest import SHAPES
 from tests.localize.reference import brute_force_segments
@@ -104,6 +104,7 @@ def test_realistic_noise_within_half_a_millimetre(kidney: Profile, seed: int) ->
     assert err < max(0.5e-3, 3 * best.sigma_s)
 
 
+@pytest.mark.slow
 def test_uncertainty_is_honest_over_50_noisy_logs() -> None:
     """RMS of (error / sigma_s) over 50 seeded simulations lies in [0.7, 1.4]."""
     z = []

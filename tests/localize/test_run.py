@@ -12,6 +12,7 @@ from tactloc.api import localize
 from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
+from tactloc.io.results import localization_to_json
 from tactloc.io.shape_file import load_shape
 from tactloc.localize.run import equivalent_candidates, roll_needed
 from tactloc.series import TimeSeries
@@ -44,7 +45,7 @@ def test_a_slip_is_found_and_the_consistent_part_localized(tmp_path: Path, fract
     assert until is not None
     # the last consistent reading is the last one before the slip, give or take a sample
     assert t_slip - 0.03 <= until <= t_slip + 1e-9
-    doc = rep.to_json()
+    doc = localization_to_json(rep)
     assert doc["consistent_until"] == until
     assert any(
         "the readings stop fitting from t = " in n and "(a finger slipped or lost contact)" in n
@@ -55,6 +56,7 @@ def test_a_slip_is_found_and_the_consistent_part_localized(tmp_path: Path, fract
     assert abs(best.s_start - truth) < 5 * best.sigma_s + 1e-4
 
 
+@pytest.mark.slow
 def test_a_slip_of_one_of_two_fingers_is_found(tmp_path: Path) -> None:
     path, t_slip = _slipped(tmp_path, "two-finger-kidney-noisy", 1, 0.7, -0.25)
     rep = localize(path, KIDNEY)
@@ -70,7 +72,7 @@ def test_a_slip_of_one_of_two_fingers_is_found(tmp_path: Path) -> None:
 def test_a_consistent_log_has_no_consistent_until() -> None:
     rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY)
     assert rep.result.consistent_until is None
-    assert rep.to_json()["consistent_until"] is None
+    assert localization_to_json(rep)["consistent_until"] is None
 
 
 @pytest.mark.parametrize(
@@ -125,7 +127,7 @@ def test_barely_rolling_carries_too_little_information(log: str, at: list[float]
             r"^the readings carry too little information: finger 0 rolled [0-9.]+ mm of the "
             r"303.7 mm perimeter, and the \d+ feasible candidates that fit are as ambiguous as \d+ "
             r"distinct ones \(at least 20 is too many\); roll finger 0 at least [0-9.]+ mm farther "
-            r"\([0-9.]+ mm in all\) \(or pass --max-candidates 0 to list them all\)$"
+            r"\([0-9.]+ mm in all\) \(or lift the `max_candidates` limit to list them all\)$"
         ),
     ) as info:
         localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY, at=at)
@@ -183,9 +185,9 @@ def test_circle_continua_are_not_counted_as_too_little_information(tmp_path: Pat
 
 
 def test_bad_limits_are_refused() -> None:
-    with pytest.raises(TactlocError, match=r"min_consistent = 1.5 must lie in \[0, 1\]"):
+    with pytest.raises(ValueError, match=r"`min_consistent` = 1.5 must lie in \[0, 1\]"):
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, min_consistent=1.5)
-    with pytest.raises(TactlocError, match=r"max_candidates = 1 must be at least 2 \(or None\)"):
+    with pytest.raises(ValueError, match=r"`max_candidates` = 1 must be at least 2 \(or None\)"):
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, max_candidates=1)
 
 
@@ -213,9 +215,10 @@ def _random_log(rng: np.random.Generator, prof: Profile) -> object:
             continue
 
 
+@pytest.mark.slow
 def test_slips_on_random_shapes_are_found_where_they_happen() -> None:
     """Seeded random outlines and slips (a jump of the contact on the fingertip)."""
-    from tactloc.localize.fit import Noise
+    from tactloc.localize.noise import Noise
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
     from tests.localize.test_one_finger_search import random_profile
@@ -237,8 +240,9 @@ def test_slips_on_random_shapes_are_found_where_they_happen() -> None:
         assert t_slip - 0.05 <= loc.consistent_until <= t_slip + 1e-9
 
 
+@pytest.mark.slow
 def test_logs_on_random_shapes_fit_no_other_random_shape() -> None:
-    from tactloc.localize.fit import Noise
+    from tactloc.localize.noise import Noise
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
     from tests.localize.test_one_finger_search import random_profile
@@ -256,10 +260,11 @@ def test_thinned_seeding_then_all_readings_gives_the_same_answer(
     log: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Long logs seed on a thinned set and refit on all readings: same candidates as without."""
-    from tactloc.localize import candidates
+    from tactloc.localize import free_object, stationary
 
     whole = localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY)
-    monkeypatch.setattr(candidates, "MAX_FIT_READINGS", 40)
+    monkeypatch.setattr(stationary, "MAX_FIT_READINGS", 40)
+    monkeypatch.setattr(free_object, "MAX_FIT_READINGS", 40)
     thin = localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY)
     a, b = whole.result, thin.result
     assert b.readings == a.readings  # every reading in the final fit

@@ -11,12 +11,10 @@ from tactloc.errors import NoSolutionError
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
-from tactloc.localize.candidates import (
-    localize_stationary_pair,
-    localize_two_fingers,
-)
-from tactloc.localize.fit import Noise
+from tactloc.localize.free_object import localize_two_fingers
+from tactloc.localize.noise import Noise
 from tactloc.localize.readings import readings_at
+from tactloc.localize.stationary import localize_stationary_pair
 from tactloc.simulate import FingerMotion, Scenario, simulate
 from tests.conftest import SHAPES
 from tests.localize.reference2 import brute_force_pairs
@@ -112,6 +110,7 @@ def test_realistic_noise_on_a_non_convex_object(kidney: Profile) -> None:
     assert abs(best.object_angular_velocity - 0.25) < 5 * best.object_angular_velocity_stderr + 1e-3
 
 
+@pytest.mark.slow
 def test_uncertainty_is_honest_over_50_noisy_two_finger_logs() -> None:
     z = []
     rng = np.random.default_rng(77)

@@ -24,7 +24,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from tactloc._types import FloatArray
 
 __all__ = [
     "Curve",
@@ -37,8 +39,6 @@ __all__ = [
     "polar_curve",
     "spline_curve",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 class Curve(ABC):

@@ -18,8 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 
 __all__ = [
@@ -35,7 +35,6 @@ __all__ = [
     "vertices",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Roots (inflections, vertices) are located to this fraction of the perimeter.
 ROOT_XTOL = 1e-12

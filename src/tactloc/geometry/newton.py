@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
+
+from tactloc._types import FloatArray
 
 __all__ = ["System2", "newton_2x2"]
 
-FloatArray = NDArray[np.float64]
 #: residuals (f1, f2) and Jacobian entries (j11, j12, j21, j22) at (x, y), all shape (M,)
 System2 = Callable[[FloatArray, FloatArray], tuple[FloatArray, ...]]
 

@@ -31,8 +31,10 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tactloc import defaults
+from tactloc._types import FloatArray
 from tactloc.errors import ShapeError
 from tactloc.geometry.curves import Curve
 
@@ -43,12 +45,11 @@ __all__ = [
     "hermite_cubic",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Default number of samples over the perimeter. With cubic Hermite inversion
 #: of s(t) and Hermite-corrected quadrature this gives perimeters to ~1e-12
 #: relative and Phi to ~1e-11 rad on centimetre-sized parts.
-DEFAULT_RESOLUTION = 16384
+DEFAULT_RESOLUTION = defaults.RESOLUTION
 #: Fewest samples accepted: below this the grid cannot resolve a part's features.
 MIN_RESOLUTION = 64
 #: Exact evaluations of more points than this go in blocks: the curve's

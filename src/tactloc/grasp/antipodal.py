@@ -36,11 +36,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tactloc import defaults
+from tactloc._types import FloatArray
 from tactloc.geometry.newton import newton_2x2
+from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
-from tactloc.localize.one_finger import runs
 
 __all__ = [
     "AntipodalPair",
@@ -50,7 +51,6 @@ __all__ = [
     "grasp_quality",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Pairs solve the equations to this (rad for E_1, metres * 1e-9 P for E_2).
 PAIR_TOL = 1e-10
@@ -126,7 +126,7 @@ def grasp_quality(profile: Profile, a: float, b: float, friction: float) -> Gras
     )
 
 
-def antipodal_pairs(profile: Profile, friction: float = 0.5) -> list[AntipodalPair]:
+def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> list[AntipodalPair]:
     """Every antipodal pair of the outline, each once, with its grasp quality."""
     n = profile.resolution
     h = profile.h

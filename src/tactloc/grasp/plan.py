@@ -30,16 +30,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from tactloc.errors import NoSolutionError, TactlocError
+from tactloc import defaults
+from tactloc._types import FloatArray
+from tactloc.errors import NoSolutionError, TactlocError, check_positive
 from tactloc.geometry.profile import Profile
 from tactloc.grasp.antipodal import GraspQuality, antipodal_pairs, grasp_quality
-from tactloc.kinematics.rolling import disk_centre, single_contact_problem
+from tactloc.kinematics.rolling import disk_centre, disks_conflict, single_contact_problem
 
 __all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp"]
 
-FloatArray = NDArray[np.float64]
 
 #: Grid of candidate grasp points per axis.
 TARGET_GRID = 256
@@ -146,9 +146,9 @@ def plan_grasp(
     radii: tuple[float, float],
     omega_b: float,
     *,
-    friction: float = 0.5,
+    friction: float = defaults.FRICTION,
     max_width: float | None = None,
-    max_omega: float = 5.0,
+    max_omega: float = defaults.MAX_OMEGA,
     duration: float | None = None,
 ) -> GraspPlan:
     """Plan the rolling of two fingers from contacts ``start`` (s, sigma) to a grasp.
@@ -162,15 +162,13 @@ def plan_grasp(
         need a faster finger, or a parameter is out of range.
     """
     p = profile.perimeter
-    for name, value in (("friction", friction), ("max_omega", max_omega)):
-        if not math.isfinite(value) or value <= 0:
-            raise TactlocError(
-                f"--{name.replace('_', '-')} = {value!r} must be a finite number > 0"
-            )
+    check_positive("friction", friction)
+    check_positive("max_omega", max_omega)
     if abs(omega_b) >= max_omega:
         raise TactlocError(
-            f"the object already turns at {omega_b:.4g} rad/s, at or beyond --max-omega = "
-            f"{max_omega:g} rad/s: no finger speed keeps within the limit; raise --max-omega"
+            f"the object already turns at {omega_b:.4g} rad/s, at or beyond `max_omega` = "
+            f"{max_omega:g} rad/s: no finger speed keeps within the limit; raise `max_omega`",
+            parameters=("max_omega",),
         )
     a, b, margin, tol, stab = _candidates(profile, friction, max_width)
     if a.size == 0:
@@ -298,9 +296,7 @@ def _paths_ok(
     for i in range(2):
         if single_contact_problem(profile, paths[i], radii[i]) is not None:
             return False
-    c0 = disk_centre(profile, paths[0], radii[0])
-    c1 = disk_centre(profile, paths[1], radii[1])
-    return bool(np.all(np.linalg.norm(c0 - c1, axis=1) >= radii[0] + radii[1]))
+    return disks_conflict(profile, paths[0], paths[1], radii) is None
 
 
 def _controls(
@@ -322,12 +318,13 @@ def _controls(
         total = max(need, 1e-9)
     else:
         if not math.isfinite(duration) or duration <= 0:
-            raise TactlocError(f"--duration = {duration!r} must be a finite number > 0")
+            check_positive("duration", duration)
         peak = max(float(np.max(np.abs(moves[i] / duration * q[i] + omega_b))) for i in range(2))
         if peak > max_omega * (1 + 1e-12):
             raise TactlocError(
-                f"--duration {duration:g} s needs a finger to turn at {peak:.4g} rad/s, beyond "
-                f"--max-omega {max_omega:g}; give at least {need:.4g} s"
+                f"`duration` = {duration:g} s needs a finger to turn at {peak:.4g} rad/s, "
+                f"beyond `max_omega` = {max_omega:g}; give at least {need:.4g} s",
+                parameters=("duration", "max_omega"),
             )
         total = duration
     t = tau * total

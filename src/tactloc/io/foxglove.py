@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.errors import LogError
 
 __all__ = [
@@ -34,8 +34,6 @@ SCENE_TOPIC = "/tactloc/scene"
 TRANSFORM_TOPIC = "/tactloc/object"
 OBJECT_FRAME = "object"
 WORLD_FRAME = "world"
-
-FloatArray = NDArray[np.float64]
 
 
 def foxglove_schema(name: str) -> dict[str, Any]:
@@ -193,7 +191,8 @@ class McapOutput:
 
         A ROS 2 bag directory has each of its files copied.
         """
-        from tactloc.io.topic_map import bag_files, is_bag
+        from tactloc.io.bags import is_bag
+        from tactloc.io.ros2 import bag_files
 
         for file in bag_files(path) if is_bag(path) else [Path(path)]:
             self._copy_file(file)

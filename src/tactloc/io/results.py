@@ -15,12 +15,35 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from tactloc import __version__
 from tactloc.errors import TactlocError
 
-__all__ = ["atomic_output", "dumps", "jsonable"]
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from tactloc.geometry.features import Features
+    from tactloc.grasp.antipodal import AntipodalPair
+    from tactloc.io.shape_file import Shape
+    from tactloc.localize.result import Candidate
+    from tactloc.reports import LocalizationReport, PlanReport
+    from tactloc.series import TactileLog
+
+__all__ = [
+    "antipodal_to_json",
+    "atomic_output",
+    "dumps",
+    "json_document",
+    "jsonable",
+    "localization_from_json",
+    "localization_to_json",
+    "log_info_to_json",
+    "plan_from_json",
+    "plan_to_json",
+    "read_localization",
+    "shape_to_json",
+]
 
 
 def jsonable(value: Any) -> Any:
@@ -89,3 +112,446 @@ def atomic_output(path: str | Path | None, binary: bool = False) -> Iterator[IO[
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+# --- typed results <-> JSON ----------------------------------------------------------
+
+#: The result formats this version writes (and reads); see docs/results.md.
+LOCALIZATION_FORMAT = 1
+PLAN_FORMAT = 1
+
+
+def json_document(text: str, source: str | Path) -> Any:
+    """Parse a result document; ResultError naming ``source`` and the place when it is not JSON."""
+    from tactloc.errors import ResultError
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultError(
+            f"{source}: not a JSON document ({exc.msg} at line {exc.lineno})"
+        ) from None
+
+
+def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
+    """The ``kind: localization`` document (``docs/results.md``)."""
+    loc = report.result
+    return {
+        "kind": "localization",
+        "format": LOCALIZATION_FORMAT,
+        "log": report.log,
+        "shape": report.shape,
+        "shape_sha256": report.shape_sha256,
+        "perimeter": report.perimeter,
+        "fingers": loc.fingers,
+        "object_free": loc.object_free,
+        "t_ref_ns": loc.t_ref_ns,
+        "t_start": loc.t_start,
+        "t_end": loc.t_end,
+        "readings": loc.readings,
+        "consistent_until": loc.consistent_until,
+        "method": loc.method,
+        "noise": {"u": loc.noise.u, "angle": loc.noise.angle, "source": loc.noise.source},
+        "ambiguous": loc.ambiguous,
+        "candidates": [_candidate_to_json(c) for c in loc.candidates],
+        "notes": list(report.notes),
+    }
+
+
+def _candidate_to_json(c: Candidate) -> dict[str, Any]:
+    return {
+        "residual": c.residual,
+        "chi2": c.chi2,
+        "dof": c.dof,
+        "feasible": c.feasible,
+        **({"reason": c.reason} if c.reason else {}),
+        **({"covariance": [list(r) for r in c.covariance]} if c.covariance else {}),
+        "object_angular_velocity": c.object_angular_velocity,
+        "object_angular_velocity_stderr": c.object_angular_velocity_stderr,
+        "contacts": [
+            {
+                "finger": k.finger,
+                "radius": k.radius,
+                "s_start": k.s_start,
+                "s_end": k.s_end,
+                "sigma_s": k.sigma_s,
+                "point_start": list(k.point_start),
+                "point_end": list(k.point_end),
+                **(
+                    {
+                        "s_start_range": list(k.s_start_range),
+                        "s_end_range": list(k.s_end_range or ()),
+                    }
+                    if k.s_start_range is not None
+                    else {}
+                ),
+            }
+            for k in c.contacts
+        ],
+    }
+
+
+class _Reader:
+    """Typed field access on a result document, with errors that name the field."""
+
+    def __init__(self, source: str, kind: str) -> None:
+        self.source = source
+        self.kind = kind
+
+    def error(self, what: str) -> Exception:
+        from tactloc.errors import ResultError
+
+        return ResultError(f"{self.source}: {what}")
+
+    def get(self, doc: Any, key: str, where: str = "") -> Any:
+        if not isinstance(doc, dict) or key not in doc:
+            raise self.error(f"the {self.kind} lacks the field `{where}{key}`")
+        return doc[key]
+
+    def number(self, doc: Any, key: str, where: str = "", null: float = math.nan) -> float:
+        value = doc.get(key) if isinstance(doc, dict) else None
+        if isinstance(doc, dict) and key in doc and value is None:
+            return null  # non-finite numbers are written as null
+        value = self.get(doc, key, where)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"field `{where}{key}` = {value!r} must be a number")
+        return float(value)
+
+    def integer(self, doc: Any, key: str, where: str = "") -> int:
+        value = self.get(doc, key, where)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(f"field `{where}{key}` = {value!r} must be an integer")
+        return value
+
+    def pair(self, doc: Any, key: str, where: str = "") -> tuple[float, float]:
+        value = self.get(doc, key, where)
+        if (
+            not isinstance(value, list)
+            or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        ):
+            raise self.error(f"field `{where}{key}` = {value!r} must be a pair of numbers")
+        return float(value[0]), float(value[1])
+
+    def items(self, doc: Any, key: str, where: str = "") -> list[Any]:
+        value = self.get(doc, key, where)
+        if not isinstance(value, list):
+            raise self.error(f"field `{where}{key}` must be a list")
+        return value
+
+
+def _check_kind(doc: Any, source: str, kind: str, supported: int) -> None:
+    from tactloc.errors import ResultError
+
+    if not isinstance(doc, dict) or doc.get("kind") != kind:
+        got = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
+        raise ResultError(
+            f"{source}: expected a {kind.replace('_', ' ')} (kind: {kind}), not {got!r}"
+        )
+    if doc.get("format", 1) != supported:
+        raise ResultError(
+            f"{source}: {kind.replace('_', ' ')} format {doc.get('format')!r} is not supported "
+            f"({supported} is)"
+        )
+
+
+def _covariance(
+    cov: Any, rd: _Reader, where: str
+) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    if cov is None:
+        return None
+    if not isinstance(cov, list) or len(cov) != 2:
+        raise rd.error(f"field `{where}covariance` = {cov!r} must be a 2x2 matrix")
+    return (
+        rd.pair({"covariance": cov[0]}, "covariance", where),
+        rd.pair({"covariance": cov[1]}, "covariance", where),
+    )
+
+
+def localization_from_json(doc: Any, source: str) -> LocalizationReport:
+    """A ``kind: localization`` document as a typed report (without the runtime fields).
+
+    Raises
+    ------
+    ResultError
+        When it is not a localization, has another format, or lacks or
+        mistypes a field (the message names it).
+    """
+    from tactloc.localize.noise import Noise
+    from tactloc.localize.result import Candidate, Contact, Localization
+    from tactloc.reports import LocalizationReport
+
+    _check_kind(doc, source, "localization", LOCALIZATION_FORMAT)
+    rd = _Reader(source, "localization")
+    for key in ("shape_sha256", "fingers", "candidates", "t_ref_ns", "t_end"):
+        rd.get(doc, key)
+    cands = []
+    for i, c in enumerate(rd.items(doc, "candidates")):
+        w = f"candidates[{i}]."
+        contacts = []
+        for j, k in enumerate(rd.items(c, "contacts", w)):
+            wk = f"{w}contacts[{j}]."
+            start_range = k.get("s_start_range") if isinstance(k, dict) else None
+            end_range = k.get("s_end_range") if isinstance(k, dict) else None
+            contacts.append(
+                Contact(
+                    finger=rd.integer(k, "finger", wk),
+                    radius=rd.number(k, "radius", wk),
+                    s_start=rd.number(k, "s_start", wk),
+                    s_end=rd.number(k, "s_end", wk),
+                    sigma_s=rd.number(k, "sigma_s", wk, null=math.inf),
+                    point_start=rd.pair(k, "point_start", wk),
+                    point_end=rd.pair(k, "point_end", wk),
+                    s_start_range=rd.pair(k, "s_start_range", wk) if start_range else None,
+                    s_end_range=rd.pair(k, "s_end_range", wk) if end_range else None,
+                )
+            )
+        cov = c.get("covariance") if isinstance(c, dict) else None
+        cands.append(
+            Candidate(
+                residual=rd.number(c, "residual", w),
+                chi2=rd.number(c, "chi2", w),
+                dof=rd.integer(c, "dof", w),
+                feasible=bool(c.get("feasible", True)),
+                contacts=tuple(contacts),
+                reason=c.get("reason"),
+                covariance=_covariance(cov, rd, w),
+                object_angular_velocity=float(c.get("object_angular_velocity") or 0.0),
+                object_angular_velocity_stderr=float(
+                    c.get("object_angular_velocity_stderr") or 0.0
+                ),
+            )
+        )
+    if not cands:
+        raise rd.error("the localization has no candidates")
+    noise = doc.get("noise") if isinstance(doc.get("noise"), dict) else {}
+    loc = Localization(
+        fingers=rd.integer(doc, "fingers"),
+        object_free=bool(doc.get("object_free", True)),
+        t_ref_ns=rd.integer(doc, "t_ref_ns"),
+        t_start=float(doc.get("t_start") or 0.0),
+        t_end=rd.number(doc, "t_end"),
+        readings=int(doc.get("readings") or 0),
+        method=str(doc.get("method", "search")),
+        noise=Noise(
+            float(noise.get("u") or 0.0),
+            float(noise.get("angle") or 0.0),
+            str(noise.get("source", "default")),
+        ),
+        candidates=tuple(cands),
+        consistent_until=doc.get("consistent_until"),
+    )
+    return LocalizationReport(
+        log=str(doc.get("log", "")),
+        shape=str(doc.get("shape", "")),
+        shape_sha256=str(rd.get(doc, "shape_sha256")),
+        perimeter=float(doc.get("perimeter") or math.nan),
+        result=loc,
+        notes=tuple(str(n) for n in doc.get("notes", ())),
+    )
+
+
+def read_localization(source: str, text: str) -> LocalizationReport:
+    """Parse and check a ``kind: localization`` JSON document (file text or stdin)."""
+    return localization_from_json(json_document(text, source), source)
+
+
+def plan_to_json(report: PlanReport) -> dict[str, Any]:
+    """The ``kind: grasp_plan`` document (``docs/results.md``)."""
+    import numpy as np
+
+    pl = report.plan
+    p = report.perimeter
+
+    def wrap(x: Any) -> list[float]:
+        return [float(v) for v in np.mod(np.asarray(x), p)]
+
+    q = pl.grasp
+    return {
+        "kind": "grasp_plan",
+        "format": PLAN_FORMAT,
+        "shape": report.shape,
+        "shape_sha256": report.shape_sha256,
+        "friction": pl.friction,
+        "object_angular_velocity": pl.object_angular_velocity,
+        "assumes": "constant object angular velocity",
+        "duration": pl.duration,
+        "max_omega": pl.max_omega,
+        "ambiguous": report.ambiguous,
+        "t_ref_ns": report.t_ref_ns,
+        "t_start": report.t_start,
+        "start": [{"finger": f, "s": s} for f, s in pl.start],
+        "targets": [
+            {"finger": t.finger, "s": t.s, "point": list(t.point), "ds_domega_B": t.ds_domega_b}
+            for t in pl.targets
+        ],
+        "grasp": {
+            "margin": q.margin,
+            "tolerance_s": q.tolerance_s,
+            "stability": q.stability,
+            "width": q.width,
+        },
+        "controls": [
+            {
+                "finger": c.finger,
+                "radius": c.radius,
+                "t": c.t.tolist(),
+                "omega": c.omega.tolist(),
+                "s": wrap(c.s),
+                "centre": c.centre.tolist(),
+            }
+            for c in pl.controls
+        ],
+        "alternatives": list(pl.alternatives),
+    }
+
+
+def plan_from_json(doc: Any, source: str) -> PlanReport:
+    """A ``kind: grasp_plan`` document as a typed report.
+
+    The controls' ``s`` come back wrapped to [0, P) (as written), the grasp's
+    ``angles`` as NaN (not written).
+
+    Raises
+    ------
+    ResultError
+        When it is not a plan, has another format, or lacks or mistypes a field.
+    """
+    import numpy as np
+
+    from tactloc.grasp.antipodal import GraspQuality
+    from tactloc.grasp.plan import FingerControl, GraspPlan, GraspTarget
+    from tactloc.reports import PlanReport
+
+    _check_kind(doc, source, "grasp_plan", PLAN_FORMAT)
+    rd = _Reader(source, "grasp plan")
+    targets = []
+    for i, t in enumerate(rd.items(doc, "targets")):
+        w = f"targets[{i}]."
+        targets.append(
+            GraspTarget(
+                rd.integer(t, "finger", w),
+                rd.number(t, "s", w),
+                rd.pair(t, "point", w),
+                rd.number(t, "ds_domega_B", w),
+            )
+        )
+    controls = []
+    for i, c in enumerate(rd.items(doc, "controls")):
+        w = f"controls[{i}]."
+        arrays = []
+        for key in ("t", "omega", "s", "centre"):
+            try:
+                arrays.append(np.asarray(rd.items(c, key, w), dtype=float))
+            except (TypeError, ValueError):
+                raise rd.error(f"field `{w}{key}` must be a list of numbers") from None
+        controls.append(
+            FingerControl(rd.integer(c, "finger", w), rd.number(c, "radius", w), *arrays)
+        )
+    if len(targets) != 2 or len(controls) != 2:
+        raise rd.error("a grasp plan has two targets and two controls")
+    g = rd.get(doc, "grasp")
+    start = rd.items(doc, "start")
+    plan = GraspPlan(
+        friction=rd.number(doc, "friction"),
+        object_angular_velocity=rd.number(doc, "object_angular_velocity"),
+        duration=rd.number(doc, "duration"),
+        max_omega=rd.number(doc, "max_omega"),
+        start=tuple(
+            (rd.integer(x, "finger", f"start[{i}]."), rd.number(x, "s", f"start[{i}]."))
+            for i, x in enumerate(start)
+        ),  # type: ignore[arg-type]
+        targets=(targets[0], targets[1]),
+        grasp=GraspQuality(
+            rd.number(g, "margin", "grasp."),
+            rd.number(g, "tolerance_s", "grasp."),
+            rd.number(g, "stability", "grasp."),
+            rd.number(g, "width", "grasp."),
+            (math.nan, math.nan),
+        ),
+        controls=(controls[0], controls[1]),
+        alternatives=tuple(doc.get("alternatives", ())),
+    )
+    return PlanReport(
+        shape=str(doc.get("shape", "")),
+        shape_sha256=str(rd.get(doc, "shape_sha256")),
+        perimeter=math.nan,
+        plan=plan,
+        t_ref_ns=int(doc.get("t_ref_ns", 0)),
+        t_start=float(doc.get("t_start", 0.0)),
+        ambiguous=bool(doc.get("ambiguous", False)),
+    )
+
+
+def shape_to_json(shape: Shape, features: Features) -> dict[str, Any]:
+    """The ``kind: shape`` document (``tactloc shape check --json``)."""
+    f = features
+    return {
+        "kind": "shape",
+        "name": shape.name,
+        "type": shape.curve.kind,
+        "file": shape.source,
+        "sha256": shape.sha256,
+        "perimeter": f.perimeter,
+        "curvature_min": f.curvature_min,
+        "curvature_max": f.curvature_max,
+        "min_concave_radius": f.min_concave_radius,
+        "max_finger_radius": f.max_finger_radius,
+        "inflections": f.inflections.tolist(),
+        "vertices": f.vertices.tolist(),
+    }
+
+
+def log_info_to_json(log: TactileLog) -> dict[str, Any]:
+    """The ``kind: log_info`` document (``tactloc info --json``)."""
+    listing = []
+    for topic, count, first, last in log.topics:
+        span = (last - first) / 1e9
+        rate = (count - 1) / span if count > 1 and span > 0 else None
+        listing.append({"topic": topic, "messages": count, "rate_hz": rate})
+    return {
+        "kind": "log_info",
+        "log": log.source,
+        "fingers": log.setup.fingers,
+        "finger_radius": list(log.setup.radii),
+        "object_free": log.setup.object_free,
+        "shape": log.setup.shape,
+        "t_ref_ns": log.t_ref_ns,
+        "duration": (log.t_end_ns - log.t_ref_ns) / 1e9,
+        "topics": listing,
+        "metadata": dict(log.setup.metadata),
+        "ground_truth": log.ground_truth is not None,
+        "notes": list(log.notes),
+    }
+
+
+def antipodal_to_json(
+    shape: str,
+    shape_sha256: str,
+    perimeter: float,
+    friction: float,
+    pairs: Sequence[AntipodalPair],
+) -> dict[str, Any]:
+    """The ``kind: antipodal`` document (``tactloc antipodal --json``)."""
+    items = []
+    for pp in pairs:
+        q = pp.quality
+        item: dict[str, Any] = {
+            "s": list(pp.s),
+            "points": [list(pp.points[0]), list(pp.points[1])],
+            "width": q.width,
+            "margin": q.margin,
+            "tolerance_s": q.tolerance_s,
+            "stability": q.stability,
+        }
+        if pp.s_range is not None:
+            item["s_range"] = [list(pp.s_range[0]), list(pp.s_range[1])]
+        items.append(item)
+    return {
+        "kind": "antipodal",
+        "shape": shape,
+        "shape_sha256": shape_sha256,
+        "perimeter": perimeter,
+        "friction": friction,
+        "pairs": items,
+    }

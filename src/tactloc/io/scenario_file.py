@@ -14,7 +14,13 @@ from tactloc.io.shape_file import safe_yaml_load
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.simulate import FingerMotion, Scenario
 
-__all__ = ["ScenarioSpec", "load_scenario", "scenario_from_mapping"]
+__all__ = [
+    "SCENARIO_OPTIONS",
+    "ScenarioSpec",
+    "load_scenario",
+    "scenario_from_mapping",
+    "with_options",
+]
 
 #: Largest scenario file read (a scenario is a few lines; bounds memory).
 MAX_SCENARIO_BYTES = 4 * 1024 * 1024
@@ -151,3 +157,78 @@ def load_scenario(path: str | Path) -> ScenarioSpec:
     p = Path(path)
     text = read_text(p, "scenario", ScenarioError, MAX_SCENARIO_BYTES)
     return scenario_from_mapping(safe_yaml_load(text, str(p), ScenarioError), str(p))
+
+
+#: The simulation options (``tactloc simulate`` flags, :func:`tactloc.api.simulate_log`'s
+#: ``options``) and what each replaces in a scenario document.
+SCENARIO_OPTIONS = (
+    "duration",
+    "seed",
+    "jitter",
+    "noise_u",
+    "noise_angle",
+    "contact_rate",
+    "angle_rate",
+    "object_omega",
+    "radius",
+    "start",
+    "start_fraction",
+    "omega",
+)
+
+
+def with_options(spec: ScenarioSpec, options: dict[str, Any]) -> ScenarioSpec:
+    """The scenario with options applied (``None`` values are not given).
+
+    ``duration``, ``seed``, ``jitter`` replace the top-level fields; ``noise_u``,
+    ``noise_angle``, ``contact_rate``, ``angle_rate`` one key of ``noise`` or
+    ``rates``; ``object_omega`` makes the object free with that constant angular
+    velocity; ``radius``, ``start``, ``start_fraction``, ``omega`` are lists with one
+    value for every finger or one per finger (fingers are added when the
+    scenario has fewer). Errors still name the scenario's source.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown option.
+    """
+    from tactloc.errors import ParameterError
+
+    unknown = sorted(set(options) - set(SCENARIO_OPTIONS))
+    if unknown:
+        raise ParameterError(
+            f"unknown simulation options {unknown}; valid: {', '.join(SCENARIO_OPTIONS)}",
+            parameters=(),
+        )
+    opts = {k: v for k, v in options.items() if v is not None}
+    doc = dict(spec.doc)
+    for key in ("duration", "seed", "jitter"):
+        if key in opts:
+            doc[key] = opts[key]
+    nested = {
+        "noise": (("noise_u", "u"), ("noise_angle", "angle")),
+        "rates": (("contact_rate", "contact"), ("angle_rate", "angle")),
+    }
+    for section, pairs in nested.items():
+        given = {key: opts[opt] for opt, key in pairs if opt in opts}
+        if given:
+            values = doc.get(section)
+            doc[section] = {**(values if isinstance(values, dict) else {}), **given}
+    if "object_omega" in opts:
+        doc["object"] = {"free": True, "omega": opts["object_omega"]}
+    lists = {k: list(opts[k]) for k in ("radius", "start", "start_fraction", "omega") if k in opts}
+    if lists:
+        have = doc.get("fingers")
+        have = have if isinstance(have, list) else []
+        n = len(have) if have else max(len(v) for v in lists.values())
+        fingers = [dict(f) if isinstance(f, dict) else {} for f in have]
+        fingers += [{} for _ in range(n - len(fingers))]
+        for i, f in enumerate(fingers):
+            for key in ("radius", "start", "omega"):
+                if key in lists:
+                    f[key] = lists[key][min(i, len(lists[key]) - 1)]
+            if "start_fraction" in lists:
+                frac = lists["start_fraction"]
+                f["start"] = {"fraction": frac[min(i, len(frac) - 1)]}
+        doc["fingers"] = fingers
+    return ScenarioSpec(doc, spec.source)

@@ -16,20 +16,24 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 
 __all__ = [
     "ODE_RTOL",
+    "DiskConflict",
     "PiecewiseLinear",
     "RolledPath",
     "contact_rate",
     "disk_centre",
+    "disks_conflict",
     "roll",
+    "single_contact_problem",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Relative tolerance of the contact ODE (DOP853): far below any sensor noise.
 ODE_RTOL = 1e-12
@@ -186,7 +190,7 @@ def geometry_residual(
     u: ArrayLike,
     theta_b: ArrayLike,
 ) -> FloatArray:
-    """finger_angle + u - theta_B - psi(s) - pi/2, wrapped to (-pi, pi] (0 when consistent)."""
+    """finger_angle + u - theta_B - psi(s) - pi/2, wrapped to [-pi, pi) (0 when consistent)."""
     r = (
         np.asarray(finger_angle)
         + np.asarray(u)
@@ -194,7 +198,7 @@ def geometry_residual(
         - profile.tangent_angle(s)
         - math.pi / 2
     )
-    return np.asarray(np.angle(np.exp(1j * r)), dtype=float)
+    return wrap_angle(r)
 
 
 #: A disk "touches elsewhere" when it comes closer than this fraction of its
@@ -229,4 +233,49 @@ def single_contact_problem(profile: Profile, s: ArrayLike, radius: float) -> tup
         return k, (
             f"at s = {profile.wrap(ss[k]):.6g} m the disk would touch the outline at a second point"
         )
+    return None
+
+
+@dataclass(frozen=True)
+class DiskConflict:
+    """Why two disks cannot roll along the paths given: at which sample, and how.
+
+    Attributes
+    ----------
+    kind : {"cross", "overlap"}
+        The two contacts meet or cross on the outline; or the two disks overlap.
+    index : int
+        The first sample (crossing) or the closest one (overlap).
+    gap : float
+        Distance of the disk centres at ``index``, metres.
+    """
+
+    kind: str
+    index: int
+    gap: float
+
+
+def disks_conflict(
+    profile: Profile, s0: ArrayLike, s1: ArrayLike, radii: tuple[float, float]
+) -> DiskConflict | None:
+    """The one check that two disks, at contacts ``s0[k]`` and ``s1[k]`` (M,), stay apart.
+
+    The contacts must keep their order around the outline (``floor((s1 - s0) / P)``
+    constant: they never meet or cross) and the disk centres must stay at least
+    ``r0 + r1`` apart. Returns the first sample where either fails (the
+    crossing when both fail there), or None when both hold.
+    """
+    a, b = np.asarray(s0, dtype=float), np.asarray(s1, dtype=float)
+    turns = np.floor((b - a) / profile.perimeter)
+    c0 = disk_centre(profile, a, radii[0])
+    c1 = disk_centre(profile, b, radii[1])
+    gap = np.linalg.norm(c0 - c1, axis=1)
+    crossed = np.flatnonzero(turns != turns[0])
+    overlap = np.flatnonzero(gap < radii[0] + radii[1])
+    if crossed.size and (not overlap.size or crossed[0] <= overlap[0]):
+        k = int(crossed[0])
+        return DiskConflict("cross", k, float(gap[k]))
+    if overlap.size:
+        k = int(overlap[0])
+        return DiskConflict("overlap", k, float(gap[k]))
     return None

@@ -16,42 +16,26 @@ the weighted sum of squares is a chi-square with K - 2 degrees of freedom, and
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
+from tactloc.localize.noise import Noise, pair_variance, reading_weights
 from tactloc.localize.readings import Readings
 
 __all__ = [
-    "NOISE_FLOOR",
-    "Noise",
     "OneFingerFit",
     "TwoFingerFit",
     "fit_one_finger",
     "fit_two_fingers",
-    "wrap_angle",
 ]
 
-FloatArray = NDArray[np.float64]
 
-#: Smallest noise used in the weights (rad): a noise-free log still carries
-#: interpolation error of the angle between its samples (about 1e-5 rad for a
-#: finger accelerating at 10 rad/s^2 sampled at 250 Hz).
-NOISE_FLOOR = 1e-5
 #: Relative tolerances of the Levenberg-Marquardt refinement: sigma_ref to ~1e-12 m.
 FIT_XTOL = 1e-12
-
-
-@dataclass(frozen=True)
-class Noise:
-    """1-sigma sensor noise, radians, and where it came from (``log``, ``options``, ``default``)."""
-
-    u: float
-    angle: float
-    source: str = "default"
 
 
 @dataclass(frozen=True)
@@ -84,11 +68,6 @@ class OneFingerFit:
         return np.asarray(self.sigma_ref - radius * np.asarray(u), dtype=float)
 
 
-def wrap_angle(x: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    return np.asarray(np.mod(np.asarray(x) + math.pi, 2 * math.pi) - math.pi, dtype=float)
-
-
 def fit_one_finger(
     profile: Profile, readings: Readings, noise: Noise, sigma0: float, finger: int = 0
 ) -> OneFingerFit:
@@ -98,12 +77,9 @@ def fit_one_finger(
     r = readings.radii[finger]
     u = readings.u[finger]
     y = readings.angle[finger] + u
-    su = max(noise.u, NOISE_FLOOR)
-    sa = max(noise.angle, NOISE_FLOOR)
 
     def weights(sig: float) -> FloatArray:
-        k = profile.curvature(sig - r * u)
-        return np.asarray(1.0 / np.sqrt(sa**2 + su**2 * (1.0 + r * k) ** 2), dtype=float)
+        return reading_weights(noise, r, profile.curvature(sig - r * u))
 
     psi0 = profile.tangent_angle(sigma0 - r * u)
     c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
@@ -189,14 +165,11 @@ def fit_two_fingers(
     r0, r1 = readings.radii[0], readings.radii[1]
     u0, u1 = readings.u[0], readings.u[1]
     y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
-    su = max(noise.u, NOISE_FLOOR)
-    sa = max(noise.angle, NOISE_FLOOR)
 
     def weights(x: FloatArray) -> FloatArray:
         k0 = profile.curvature(x[0] - r0 * u0)
         k1 = profile.curvature(x[1] - r1 * u1)
-        var = 2 * sa**2 + su**2 * ((1 + r0 * k0) ** 2 + (1 + r1 * k1) ** 2)
-        return np.asarray(1.0 / np.sqrt(var), dtype=float)
+        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r0, r1), k0, k1)))
 
     def model(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         e0 = profile.evaluate(x[0] - r0 * u0)

@@ -45,12 +45,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.localize.one_finger import PHI_TOL, S_XTOL, SegmentSet
 
 __all__ = ["MarchStats", "march", "march_segments", "march_stationary"]
 
-FloatArray = NDArray[np.float64]
 
 #: Alternations allowed without either pointer leaving its grid cell: beyond
 #: that the march is crawling (rate kappa(a)/kappa(b) near 1, i.e. a touching

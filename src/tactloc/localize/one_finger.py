@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
 
 __all__ = [
@@ -43,7 +45,6 @@ __all__ = [
     "search_segments",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: Two totals of curvature closer than this (rad) are equal: roots are polished
 #: until |phi_L - theta| is below it, and a window this flat is a continuum.
@@ -249,26 +250,6 @@ def _examine_extrema(
                 out.append(float(np.asarray(r.x)[0]))
                 touch.append(False)
     return np.array(out), np.array(touch, dtype=bool)
-
-
-def runs(mask: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
-    """Cyclic runs of True of at least ``min_len`` samples, as (first, last) indices."""
-    n = mask.size
-    if mask.all():
-        return [(0, n)]
-    if not mask.any():
-        return []
-    # rotate so that index 0 is False, find runs, rotate back
-    shift = int(np.flatnonzero(~mask)[0])
-    m = np.roll(mask, -shift).astype(np.int8)
-    d = np.diff(np.r_[0, m, 0])
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    out = []
-    for a, b in zip(starts, ends, strict=True):  # runs, not samples
-        if b - a + 1 >= min_len:
-            out.append((int(a + shift), int(b + shift)))
-    return out
 
 
 def _dedupe(

@@ -14,12 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.errors import LogError
 from tactloc.series import TactileLog, TimeSeries
 
 __all__ = ["Readings", "contact_spans", "default_instants", "readings_at", "thinned"]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -38,7 +37,7 @@ class Readings:
         Finger angles (rad, unwrapped).
     radii : tuple of float
     explicit : bool
-        True when the instants were given (``--at``), False when tactloc chose them.
+        True when the instants were given (``at``), False when tactloc chose them.
     spans : tuple of (float, float)
         The in-contact spans of the log (seconds after ``t_ref_ns``) where every
         finger touched; the instants lie in one of them.
@@ -162,7 +161,7 @@ def default_instants(log: TactileLog) -> tuple[FloatArray, str | None]:
             f"rolling relates readings only within one in-contact span, so tactloc localized "
             f"on [{(chosen[0] - ref) / 1e9:.6g}, {(chosen[1] - ref) / 1e9:.6g}] s, the one with "
             f"the most rolling of the {len(spans)} spans ({_span_list(spans, ref)} s); "
-            "choose another with --at"
+            "choose another with `at`"
         )
     return np.asarray((t - ref) / 1e9, dtype=float), note
 
@@ -183,10 +182,13 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
     if at is not None:
         t = np.asarray(at, dtype=float)
         if t.size < 2:
-            raise LogError(f"{log.source}: --at needs at least 2 instants, not {t.size}")
+            raise LogError(
+                f"{log.source}: `at` needs at least 2 instants, not {t.size}", parameters=("at",)
+            )
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
             raise LogError(
-                f"{log.source}: --at instants must be finite and increasing, not {list(t)}"
+                f"{log.source}: `at` instants must be finite and increasing, not {list(t)}",
+                parameters=("at",),
             )
     else:
         t, note = default_instants(log)

@@ -1,7 +1,8 @@
 """Localizing readings end to end: the right method, slip detection, and information checks.
 
 :func:`localize_readings` dispatches to one finger, two fingers on a free
-object or two on a stationary one (:mod:`tactloc.localize.candidates`), then:
+object or two on a stationary one (:mod:`tactloc.localize.stationary`,
+:mod:`tactloc.localize.free_object`), then:
 
 * **slip or unflagged loss of contact** - when no location fits all the
   readings, the longest prefix that does fit is found by bisection over the
@@ -27,19 +28,25 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
+from tactloc import defaults
+from tactloc.errors import InsufficientDataError, NoSolutionError, ParameterError
+from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
-from tactloc.localize.candidates import (
-    BAND_SIGMAS,
+from tactloc.localize.free_object import localize_two_fingers
+from tactloc.localize.noise import Noise, theta_sigma
+from tactloc.localize.one_finger import grid_window
+from tactloc.localize.readings import Readings
+from tactloc.localize.result import (
+    ONE_FINGER_METHODS,
+    TWO_FINGER_METHODS,
     Localization,
+    Method,
+)
+from tactloc.localize.stationary import (
+    BAND_SIGMAS,
     localize_one_finger,
     localize_stationary_pair,
-    localize_two_fingers,
-    theta_sigma,
 )
-from tactloc.localize.fit import Noise
-from tactloc.localize.one_finger import grid_window, runs
-from tactloc.localize.readings import Readings
 
 __all__ = [
     "MAX_CANDIDATES",
@@ -52,10 +59,10 @@ __all__ = [
 ]
 
 #: With this many feasible candidates or more the readings say too little (the issue's 20).
-MAX_CANDIDATES = 20
+MAX_CANDIDATES = defaults.MAX_CANDIDATES
 #: A consistent prefix shorter than this fraction of the time span is not taken
 #: for a slip: too little is left to localize on.
-MIN_CONSISTENT = 0.2
+MIN_CONSISTENT = defaults.MIN_CONSISTENT
 #: The prefix before a slip must fit this comfortably: its best chi2 within this
 #: quantile of chi2(dof). Prefixes of readings from another object fit only
 #: barely (measured on the bundled shapes: above the 0.95 quantile every time,
@@ -111,7 +118,7 @@ def localize_readings(
     object_free: bool = False,
     method: str = "search",
     calibrated: bool = False,
-    starts: int = 100,
+    starts: int = defaults.LM_STARTS,
     seed: int | None = 0,
     max_candidates: int | None = MAX_CANDIDATES,
     min_consistent: float = MIN_CONSISTENT,
@@ -127,7 +134,7 @@ def localize_readings(
     object_free : bool
         Two fingers on a free object (the object's rotation is unknown).
     method, calibrated, starts, seed
-        As in :func:`~tactloc.localize.candidates.localize_two_fingers`.
+        As in :func:`~tactloc.localize.free_object.localize_two_fingers`.
     max_candidates : int or None
         Refuse when the feasible candidates are as ambiguous as this many
         distinct ones or more (:func:`equivalent_candidates`; None: never).
@@ -147,11 +154,25 @@ def localize_readings(
         No location fits enough of the readings (exit status 3).
     InsufficientDataError
         ``max_candidates`` or more feasible candidates (exit status 1).
+    ParameterError
+        A method that does not apply to the case, or a limit out of range.
     """
     if not 0.0 <= min_consistent <= 1.0:
-        raise TactlocError(f"min_consistent = {min_consistent!r} must lie in [0, 1]")
+        raise ParameterError(
+            f"`min_consistent` = {min_consistent!r} must lie in [0, 1]",
+            parameters=("min_consistent",),
+        )
     if max_candidates is not None and max_candidates < 2:
-        raise TactlocError(f"max_candidates = {max_candidates!r} must be at least 2 (or None)")
+        raise ParameterError(
+            f"`max_candidates` = {max_candidates!r} must be at least 2 (or None)",
+            parameters=("max_candidates",),
+        )
+    single = len(readings.radii) == 1 or not object_free
+    method = Method.parse(
+        method,
+        ONE_FINGER_METHODS if single else TWO_FINGER_METHODS,
+        "one finger (or a stationary object)" if single else "two fingers on a free object",
+    )
     solve = functools.partial(
         _solve,
         object_free=object_free,
@@ -291,6 +312,7 @@ def _too_little(
         f"the readings carry too little information: finger 0 rolled "
         f"{1000 * length:.3g} mm of the {1000 * profile.perimeter:.4g} mm perimeter, and the "
         f"{count} feasible candidates that fit are as ambiguous as {equivalent:.0f} distinct "
-        f"ones (at least {max_candidates} is too many); {how} (or pass --max-candidates 0 to "
-        "list them all)"
+        f"ones (at least {max_candidates} is too many); {how} (or lift the `max_candidates` "
+        "limit to list them all)",
+        parameters=("max_candidates",),
     )

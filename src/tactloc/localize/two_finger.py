@@ -33,15 +33,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tactloc._types import FloatArray
 from tactloc.geometry.newton import newton_2x2
 from tactloc.geometry.profile import Profile
 from tactloc.localize.one_finger import grid_window
 
 __all__ = ["NEWTON_TOL", "PairProblem", "PairSet", "newton_pairs", "search_pairs"]
 
-FloatArray = NDArray[np.float64]
 
 #: A pair solves the equations when both residuals are below this (rad).
 NEWTON_TOL = 1e-10

@@ -1,0 +1,5 @@
+"""``python -m tactloc.cli``."""
+
+from tactloc.cli import main
+
+main()

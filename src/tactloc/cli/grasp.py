@@ -1,0 +1,121 @@
+"""tactloc antipodal and tactloc plan-grasp."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from tactloc import defaults
+from tactloc.cli._common import (
+    handle_errors,
+    result_output,
+    topics_option,
+)
+
+
+@click.command()
+@click.argument("shape_path", metavar="SHAPE", type=click.Path(dir_okay=False))
+@click.option(
+    "--friction",
+    type=float,
+    default=defaults.FRICTION,
+    show_default=True,
+    help="Friction coefficient mu.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@handle_errors
+def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
+    """List every antipodal pair of SHAPE with its grasp quality."""
+    from tactloc.api import antipodal_report
+    from tactloc.io.results import dumps
+
+    doc = antipodal_report(shape_path, friction)
+    if as_json:
+        click.echo(dumps(doc))
+        return
+    click.echo(f"{doc['shape']}: {len(doc['pairs'])} antipodal pairs (friction {friction:g})")
+    for pp in doc["pairs"]:
+        click.echo(
+            f"  s = {pp['s'][0]:.6f}, {pp['s'][1]:.6f} m  width {pp['width'] * 1000:.3f} mm  "
+            f"tolerance {pp['tolerance_s'] * 1000:.3f} mm  stability {pp['stability']:.4g} m"
+        )
+
+
+@click.command("plan-grasp")
+@click.argument("source", metavar="LOCALIZATION|LOG")
+@click.option(
+    "--shape", "shape_path", required=True, type=click.Path(dir_okay=False), help="Shape file."
+)
+@click.option(
+    "--friction",
+    type=float,
+    default=defaults.FRICTION,
+    show_default=True,
+    help="Friction coefficient mu.",
+)
+@click.option("--max-width", type=float, help="Widest grasp allowed (m).")
+@click.option(
+    "--max-omega",
+    type=float,
+    default=defaults.MAX_OMEGA,
+    show_default=True,
+    help="Fastest finger turn (rad/s).",
+)
+@click.option(
+    "--duration",
+    type=float,
+    help="Time to reach the grasp (s); default: the shortest within --max-omega.",
+)
+@click.option(
+    "--object-omega",
+    type=float,
+    help="Object angular velocity (rad/s) instead of the localization's estimate.",
+)
+@topics_option
+@result_output
+@handle_errors
+def plan_grasp(
+    source: str,
+    shape_path: str,
+    friction: float,
+    max_width: float | None,
+    max_omega: float,
+    duration: float | None,
+    object_omega: float | None,
+    output: str,
+    fmt: str,
+    topics: str | None,
+) -> None:
+    """Plan the rolling of both fingers to a force-closure grasp.
+
+    SOURCE is a localization JSON file, - for one on stdin (so that `tactloc
+    localize LOG --shape S | tactloc plan-grasp --shape S -` works), or a log
+    (.mcap, or with --topics a ROS 2 bag), localized first. Exit status 3 when
+    no grasp is reachable.
+    """
+    from tactloc.api import plan_grasp_from, write_plan_mcap
+    from tactloc.io.results import atomic_output, dumps, plan_to_json
+
+    text = sys.stdin.read() if source == "-" else None
+    report = plan_grasp_from(
+        "<stdin>" if source == "-" else source,
+        shape_path,
+        text=text,
+        friction=friction,
+        max_width=max_width,
+        max_omega=max_omega,
+        duration=duration,
+        object_omega=object_omega,
+        topics=topics,
+    )
+    if report.ambiguous:
+        click.echo(
+            "Warning: the localization is ambiguous; planning for its best candidate", err=True
+        )
+    doc = plan_to_json(report)
+    if fmt == "mcap":
+        write_plan_mcap(report, output)
+        return
+    with atomic_output(output) as fh:
+        fh.write(dumps(doc) + "\n")

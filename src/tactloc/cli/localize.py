@@ -1,0 +1,203 @@
+"""tactloc localize: every location consistent with each log."""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+import click
+
+from tactloc import defaults
+from tactloc.cli._common import (
+    floats,
+    for_cli,
+    handle_errors,
+    notes,
+    progress_bar,
+    result_output,
+    topics_option,
+)
+from tactloc.localize.methods import Method
+
+
+@click.command()
+@click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path())
+@click.option(
+    "--shape",
+    "shape_path",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Shape file of the object.",
+)
+@click.option(
+    "--at",
+    "at",
+    help="Instants T0,T1,... in seconds after the first finger timestamp (default: the whole log).",
+)
+@click.option(
+    "--method",
+    type=click.Choice([m.value for m in Method]),
+    default="search",
+    show_default=True,
+    help="search (complete, default); marching (one finger, the later paper); global (two "
+    "fingers, the later paper); lm (two fingers, the earlier paper's multi-start baseline).",
+)
+@click.option(
+    "--starts",
+    type=click.IntRange(min=1),
+    default=defaults.LM_STARTS,
+    show_default=True,
+    help="Random starts for --method lm.",
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Seed of the random starts of --method lm.",
+)
+@click.option(
+    "--calibrated/--no-calibrated",
+    default=None,
+    help="Use the absolute relation of the two fingers' angles (default: the log's "
+    "angles_calibrated metadata).",
+)
+@click.option(
+    "--resolution",
+    type=click.IntRange(min=64),
+    default=None,
+    help=f"Grid samples over the perimeter (default {defaults.RESOLUTION}).",
+)
+@click.option(
+    "--noise-u",
+    type=float,
+    help=f"1-sigma noise of u (rad); default: the log's metadata, else {defaults.NOISE_U}.",
+)
+@click.option(
+    "--noise-angle",
+    type=float,
+    help="1-sigma noise of the finger angle (rad); default: the log's, else "
+    f"{defaults.NOISE_ANGLE}.",
+)
+@click.option(
+    "--max-candidates",
+    type=click.IntRange(min=0),
+    default=defaults.MAX_CANDIDATES,
+    show_default=True,
+    help="Refuse (too little information, exit 1) when the candidates are as ambiguous as "
+    "this many distinct ones; 0: no limit.",
+)
+@click.option(
+    "--min-consistent",
+    type=click.FloatRange(0.0, 1.0),
+    default=defaults.MIN_CONSISTENT,
+    show_default=True,
+    help="Fraction of the log that must fit for a slip to be reported (consistent_until) "
+    "rather than no fit (exit 3).",
+)
+@click.option(
+    "--with-input",
+    is_flag=True,
+    help="With --format mcap: copy the input log's channels and metadata into the output.",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Worker processes for many logs (default: the number of CPUs).",
+)
+@topics_option
+@result_output
+@handle_errors
+def localize(
+    logs: tuple[str, ...],
+    shape_path: str,
+    at: str | None,
+    method: str,
+    resolution: int | None,
+    noise_u: float | None,
+    noise_angle: float | None,
+    output: str,
+    fmt: str,
+    starts: int,
+    seed: int,
+    calibrated: bool | None,
+    with_input: bool,
+    max_candidates: int,
+    min_consistent: float,
+    jobs: int | None,
+    topics: str | None,
+) -> None:
+    """Find every location of the fingers on the shape consistent with each LOG.
+
+    A LOG is a format-1 log, or with --topics any MCAP file or ROS 2 bag (a
+    directory holding metadata.yaml). One log: prints a JSON localization
+    (docs/results.md); exit status 3 when no location fits. Several logs, or a
+    folder of them: JSON Lines, one result (or error) per log in order, exit
+    status the highest of the logs'.
+    """
+    from tactloc.api import localize as run_localize
+    from tactloc.api import write_localization_mcap
+    from tactloc.geometry.profile import DEFAULT_RESOLUTION
+    from tactloc.io.bags import is_bag
+    from tactloc.io.results import atomic_output, dumps, localization_to_json
+
+    options: dict[str, Any] = {
+        "at": floats(at, "--at"),
+        "method": method,
+        "resolution": resolution or DEFAULT_RESOLUTION,
+        "noise_u": noise_u,
+        "noise_angle": noise_angle,
+        "calibrated": calibrated,
+        "starts": starts,
+        "seed": seed,
+        "max_candidates": max_candidates if max_candidates > 0 else None,
+        "min_consistent": min_consistent,
+        "topics": topics,
+    }
+    if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
+        if fmt == "mcap" or with_input:
+            raise click.UsageError("--format mcap and --with-input take one log, not many")
+        _localize_many(logs, shape_path, jobs, output, options)
+        return
+    with progress_bar() as bar:
+        report = run_localize(logs[0], shape_path, progress=bar, **options)
+    notes(report.notes)
+    doc = localization_to_json(report)
+    if doc["ambiguous"]:
+        feasible = sum(c["feasible"] for c in doc["candidates"])
+        click.echo(f"Warning: ambiguous: {feasible} feasible candidates fit the readings", err=True)
+    if fmt == "mcap":
+        write_localization_mcap(report, output, with_input=with_input)
+        return
+    if with_input:
+        raise click.UsageError("--with-input goes with --format mcap")
+    with atomic_output(output) as fh:
+        fh.write(dumps(doc) + "\n")
+
+
+def _localize_many(
+    logs: tuple[str, ...],
+    shape_path: str,
+    jobs: int | None,
+    output: str,
+    options: dict[str, Any],
+) -> None:
+    """JSON Lines, one document per log; exits with the highest status of the logs."""
+    from tactloc.batch import expand_logs, localize_many
+    from tactloc.io.results import atomic_output, dumps
+
+    paths = expand_logs(logs)
+    worst = 0
+    with progress_bar("logs") as bar, atomic_output(output) as fh:
+        for item in localize_many(paths, shape_path, jobs=jobs, progress=bar, **options):
+            doc = item.doc
+            if doc["kind"] == "error":  # the message the CLI prints for this log alone
+                doc = {**doc, "error": for_cli(doc["error"], item.parameters)}
+            fh.write(dumps(doc) + "\n")
+            fh.flush()
+            worst = max(worst, item.exit_status)
+    if worst:
+        sys.exit(worst)

@@ -1,0 +1,85 @@
+"""tactloc shape check: validate shape files and summarize them."""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING
+
+import click
+
+from tactloc.cli._common import (
+    debug_mode,
+    for_cli,
+    handle_errors,
+)
+
+if TYPE_CHECKING:
+    from tactloc.api import ShapeReport
+from tactloc import defaults
+from tactloc.errors import EXIT_BAD_INPUT, TactlocError
+
+
+@click.group()
+def shape() -> None:
+    """Work with shape files (object outlines in YAML)."""
+
+
+@click.command("check")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per file (JSON Lines).")
+@click.option(
+    "--resolution",
+    type=click.IntRange(min=64),
+    default=None,
+    help=f"Arc-length samples over the perimeter (default {defaults.RESOLUTION}).",
+)
+@handle_errors
+def shape_check(files: tuple[str, ...], as_json: bool, resolution: int | None) -> None:
+    """Validate shape FILES and summarize each (perimeter, curvature, features).
+
+    Every file is reported; the exit status is 1 if any is invalid.
+    """
+    from tactloc.api import check_shape
+    from tactloc.geometry.profile import DEFAULT_RESOLUTION
+    from tactloc.io.results import dumps, shape_to_json
+
+    failed = False
+    for path in files:
+        try:
+            report = check_shape(path, resolution or DEFAULT_RESOLUTION)
+        except TactlocError as exc:
+            if debug_mode():
+                raise
+            click.echo(f"Error: {for_cli(str(exc), exc.parameters)}", err=True)
+            failed = True
+            continue
+        doc = shape_to_json(report.shape, report.features)
+        click.echo(dumps(doc) if as_json else _summary(report))
+    if failed:
+        sys.exit(EXIT_BAD_INPUT)
+
+
+shape.add_command(shape_check)
+
+
+def _summary(report: ShapeReport) -> str:
+    """A short human summary of a ShapeReport (several lines)."""
+    f = report.features
+    concave = (
+        "convex"
+        if f.min_concave_radius is None
+        else f"smallest concave radius {f.min_concave_radius * 1000:.3f} mm"
+    )
+    finger = (
+        "any finger radius"
+        if f.max_finger_radius is None
+        else f"finger radius up to {f.max_finger_radius * 1000:.3f} mm"
+    )
+    return (
+        f"{report.shape.source}: {report.shape.name} ({report.shape.curve.kind})\n"
+        f"  perimeter {f.perimeter * 1000:.6f} mm, curvature {f.curvature_min:.4g} .. "
+        f"{f.curvature_max:.4g} 1/m\n"
+        f"  {concave}; {finger}\n"
+        f"  {f.inflections.size} inflections, {f.vertices.size} vertices\n"
+        f"  sha256 {report.shape.sha256}"
+    )

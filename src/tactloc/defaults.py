@@ -1,0 +1,34 @@
+"""Every default a user can change, in one place (light: the command line imports it).
+
+The library's keyword arguments and the CLI's options both take their defaults
+from here, so the two never disagree.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "FRICTION",
+    "LM_STARTS",
+    "MAX_CANDIDATES",
+    "MAX_OMEGA",
+    "MIN_CONSISTENT",
+    "NOISE_ANGLE",
+    "NOISE_U",
+    "RESOLUTION",
+]
+
+#: Grid samples over the perimeter: a cell of ~20 um on a 30 cm outline.
+RESOLUTION = 16384
+#: Sensor noise assumed when neither the log nor the caller gives it (rad, 1 sigma).
+NOISE_U = 0.005
+NOISE_ANGLE = 0.001
+#: Refuse (too little information) when the candidates are as ambiguous as this many.
+MAX_CANDIDATES = 20
+#: Fraction of the readings' span that must fit for a slip to be reported.
+MIN_CONSISTENT = 0.2
+#: Random starts of the Levenberg-Marquardt baseline (``method="lm"``).
+LM_STARTS = 100
+#: Coulomb friction coefficient of the fingertips.
+FRICTION = 0.5
+#: Fastest finger turn a plan may command, rad/s.
+MAX_OMEGA = 5.0

@@ -1,0 +1,301 @@
+"""Two fingers on a free object: every pair of contact locations consistent with the readings.
+
+The object's rotation cancels in the difference of the two fingers' readings.
+Seeds come from the complete pair search on the equations of a few instant
+triples; each is refined by least squares over all readings
+(:func:`tactloc.localize.fit.fit_two_fingers`); ``method="lm"`` is the earlier
+paper's multi-start baseline instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tactloc import defaults
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import cyclic_difference
+from tactloc.geometry.profile import Profile
+from tactloc.kinematics.rolling import single_contact_problem
+from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
+from tactloc.localize.noise import Noise, offset_chi2, pair_theta_sigma, pair_variance
+from tactloc.localize.readings import Readings, thinned
+from tactloc.localize.result import (
+    TWO_FINGER_METHODS,
+    Candidate,
+    Contact,
+    Localization,
+    Method,
+    acceptance_limit,
+    no_fit_error,
+    ranked,
+)
+from tactloc.localize.stationary import (
+    FALLBACK_SEEDS,
+    FEASIBILITY_SAMPLES,
+    MAX_FIT_READINGS,
+    SCREEN_FACTOR,
+    pair_conflict,
+    refined,
+)
+from tactloc.localize.two_finger import PairProblem, search_pairs
+
+__all__ = ["localize_two_fingers"]
+
+#: The same for the second equation along the branches of the first (two
+#: fingers): wider, since the first equation is itself off by the noise.
+PAIR_BAND_SIGMAS = 12.0
+
+
+#: Two-finger seeds always refined, the best by their screening chi2.
+PAIR_MIN_FITS = 24
+
+
+#: Seconds at the end of the readings over which the object's angular velocity is estimated.
+OMEGA_WINDOW = 1.0
+
+
+def _instant_pairs(count: int) -> list[tuple[int, int]]:
+    """The (k1, k2) instants (after the first) whose equations seed the two-finger search."""
+    k = count - 1
+    if k < 2:
+        return []
+    cands = [(k // 2, k), (k // 3, (2 * k) // 3), (k // 4, k), ((3 * k) // 4, k)]
+    out = []
+    for a, b in cands:  # at most four
+        if 0 < a < b <= k and (a, b) not in out:
+            out.append((a, b))
+    return out
+
+
+def _object_omega(
+    profile: Profile, readings: Readings, s_path: FloatArray, finger: int
+) -> tuple[float, float]:
+    """Slope of theta_B = angle + u - psi(s) - pi/2 over the last second, and its standard error."""
+    t = readings.t
+    sel = t >= t[-1] - OMEGA_WINDOW
+    if np.count_nonzero(sel) < 3:
+        sel = np.ones_like(t, dtype=bool)
+    if np.count_nonzero(sel) < 3:
+        return math.nan, math.inf
+    theta = readings.angle[finger] + readings.u[finger] - profile.tangent_angle(s_path)
+    tt, yy = t[sel], np.unwrap(theta[sel])
+    a = np.column_stack([tt - tt.mean(), np.ones_like(tt)])
+    coef, *_ = np.linalg.lstsq(a, yy, rcond=None)
+    res = yy - a @ coef
+    dof = max(tt.size - 2, 1)
+    var = float(res @ res) / dof
+    se = math.sqrt(var / float(np.sum((tt - tt.mean()) ** 2)))
+    return float(coef[0]), se
+
+
+#: Readings on each side of an instant averaged (by a local straight-line fit) when
+#: the seeding equations are formed: noise shrinks by about sqrt(2 W + 1).
+SMOOTH_FRACTION = 0.05
+
+
+def _smoothed(readings: Readings, k: int, width: int) -> tuple[FloatArray, FloatArray]:
+    """u and angle of every finger at instant k from a straight-line fit over nearby readings."""
+    lo = max(0, min(k - width, readings.count - 2 * width - 1))
+    hi = min(readings.count, lo + 2 * width + 1)
+    t = readings.t[lo:hi]
+    tk = readings.t[k]
+    a = np.column_stack([t - tk, np.ones_like(t)])
+    out = []
+    for arr in (readings.u, readings.angle):
+        coef, *_ = np.linalg.lstsq(a, arr[:, lo:hi].T, rcond=None)
+        out.append(np.asarray(coef[1], dtype=float))
+    return out[0], out[1]
+
+
+def _pair_problem_at(readings: Readings, k1: int, k2: int, width: int = 0) -> PairProblem:
+    """The seeding equations of instants (0, k1, k2), each reading smoothed over +-width."""
+    if width > 0:
+        vals = [_smoothed(readings, k, width) for k in (0, k1, k2)]
+        u = np.array([v[0] for v in vals]).T
+        ang = np.array([v[1] for v in vals]).T
+    else:
+        u = readings.u[:, [0, k1, k2]]
+        ang = readings.angle[:, [0, k1, k2]]
+    du = u - u[:, :1]
+    da = ang - ang[:, :1]
+    lengths = -np.array(readings.radii)[:, None] * du
+    turn = da + du
+    d = turn[0] - turn[1]
+    return PairProblem(
+        (float(lengths[0, 1]), float(lengths[0, 2])),
+        (float(lengths[1, 1]), float(lengths[1, 2])),
+        (float(d[1]), float(d[2])),
+    )
+
+
+def _pair_chi2(
+    profile: Profile, readings: Readings, noise: Noise, starts: FloatArray, calibrated: bool
+) -> FloatArray:
+    """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized."""
+    r0, r1 = readings.radii[0], readings.radii[1]
+    u0, u1 = readings.u[0], readings.u[1]
+    y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
+    e0 = profile.evaluate((starts[:, :1] - r0 * u0[None, :]).ravel())
+    e1 = profile.evaluate((starts[:, 1:2] - r1 * u1[None, :]).ravel())
+    shape = (starts.shape[0], u0.size)
+    m = (e0.psi - e1.psi).reshape(shape)
+    var = pair_variance(noise, (r0, r1), e0.kappa, e1.kappa)
+    w = 1.0 / np.sqrt(var.reshape(shape))
+    return offset_chi2(w, y[None, :] - m, fit_offset=not calibrated)
+
+
+def localize_two_fingers(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    method: str = "search",
+    calibrated: bool = False,
+    starts: int = defaults.LM_STARTS,
+    seed: int | None = 0,
+) -> Localization:
+    """Every pair of locations of two fingers on a free object consistent with ``readings``.
+
+    Seeds come from the complete pair search on the equations of a few instant
+    triples (first instant plus two later ones); each is refined over all
+    readings by :func:`tactloc.localize.fit.fit_two_fingers`. ``method="lm"`` is
+    the earlier paper's baseline instead: Levenberg-Marquardt from ``starts``
+    random pairs (seeded), keeping the distinct minima. With calibrated
+    angles the absolute relation psi(s_k) - psi(sigma_k) = (angle_0 + u_0)_k -
+    (angle_1 + u_1)_k is used at every reading (one unknown fewer).
+
+    Raises
+    ------
+    NoSolutionError
+        When no pair fits within the noise.
+    """
+    method = Method.parse(method, TWO_FINGER_METHODS, "two fingers on a free object")
+    full, readings = readings, thinned(readings, MAX_FIT_READINGS)
+    r0, r1 = readings.radii[0], readings.radii[1]
+    unknowns = 2 if calibrated else 3
+    dof = readings.count - unknowns
+    limit = acceptance_limit(dof)
+    u_first = np.array([r0 * readings.u[0, 0], r1 * readings.u[1, 0]])
+    # each equation carries two readings of each finger's angle and u (cf. one finger)
+    width = int(SMOOTH_FRACTION * readings.count) if not readings.explicit else 0
+    band = PAIR_BAND_SIGMAS * max(
+        pair_theta_sigma(profile, noise, (r0, r1)) / math.sqrt(2 * width + 1), 1e-9
+    )
+    if method == "lm":
+        rng = np.random.default_rng(seed)
+        seeds_ref = rng.uniform(0.0, profile.perimeter, (int(starts), 2)) + u_first
+    else:
+        seeds: list[FloatArray] = []
+        for k1, k2 in _instant_pairs(readings.count):  # up to four triples
+            problem = _pair_problem_at(readings, k1, k2, width)
+            if method == "global":
+                from tactloc.localize.two_finger import global_pairs
+
+                pairs = global_pairs(profile, problem)
+                near = search_pairs(profile, problem, band).near
+            else:
+                pairs = search_pairs(profile, problem, band)
+                near = pairs.near
+            seeds.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
+            seeds.append(near + u_first)
+        seeds_ref = np.concatenate(seeds) if seeds else np.empty((0, 2))
+        if seeds_ref.shape[0] == 0:
+            # nothing near: a few random starts, to report the best residual
+            rng = np.random.default_rng(seed)
+            seeds_ref = rng.uniform(0.0, profile.perimeter, (FALLBACK_SEEDS, 2)) + u_first
+        if seeds_ref.shape[0]:
+            # the chi2 valley of two fingers can be long and narrow (the contacts are
+            # correlated): keep the seeds inside the screen and always the best few
+            chi2 = _pair_chi2(profile, readings, noise, seeds_ref, calibrated)
+            keep = np.union1d(
+                np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0)),
+                np.argsort(chi2)[:PAIR_MIN_FITS],
+            )
+            seeds_ref = seeds_ref[keep]
+    fits = [
+        fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated)
+        for a, b in seeds_ref
+    ]
+    fits = _dedupe_pair_fits(fits, profile.perimeter)
+    kept = [f for f in fits if f.chi2 <= limit]
+    if full is not readings and kept:
+        fits, kept, dof, limit = refined(
+            [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated) for f in kept],
+            full.count - unknowns,
+            lambda fs: _dedupe_pair_fits(fs, profile.perimeter),
+        )
+    if not kept:
+        raise no_fit_error(
+            "pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit
+        )
+    cands = [_pair_candidate(profile, full, noise, f) for f in kept]
+    return ranked(full, noise, method, cands, 2, True)
+
+
+def _dedupe_pair_fits(fits: list[TwoFingerFit], perimeter: float) -> list[TwoFingerFit]:
+    fits = sorted(fits, key=lambda f: f.chi2)
+    kept: list[TwoFingerFit] = []
+
+    def close(a: float, b: float, eps: float) -> bool:
+        return abs(float(cyclic_difference(a, b, perimeter))) <= eps
+
+    for f in fits:  # a few dozen fits at most
+        sd = np.sqrt(np.clip(np.diag(f.covariance), 0, None))
+        sd = np.where(np.isfinite(sd), sd, 0.0)
+        eps = [max(3 * float(x), 1e-9 * perimeter) for x in sd]
+        if all(
+            not (
+                close(f.sigma_ref[0], k.sigma_ref[0], eps[0])
+                and close(f.sigma_ref[1], k.sigma_ref[1], eps[1])
+            )
+            for k in kept
+        ):
+            kept.append(f)
+    return kept
+
+
+def _pair_candidate(
+    profile: Profile, readings: Readings, noise: Noise, fit: TwoFingerFit
+) -> Candidate:
+    contacts = []
+    paths = []
+    problems = []
+    for i in range(2):
+        r = readings.radii[i]
+        s_path = fit.sigma_ref[i] - r * readings.u[i]
+        paths.append(s_path)
+        var = float(fit.covariance[i, i]) if np.isfinite(fit.covariance[i, i]) else math.inf
+        ends = profile.point(np.array([s_path[0], s_path[-1]]))
+        contacts.append(
+            Contact(
+                finger=i,
+                radius=r,
+                s_start=float(profile.wrap(s_path[0])),
+                s_end=float(profile.wrap(s_path[-1])),
+                sigma_s=math.sqrt(max(var, 0.0) + (r * noise.u) ** 2),
+                point_start=(float(ends[0, 0]), float(ends[0, 1])),
+                point_end=(float(ends[1, 0]), float(ends[1, 1])),
+            )
+        )
+        lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
+        problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
+        if problem is not None:
+            problems.append(f"finger {i}: {problem[1]}")
+    reason = pair_conflict(profile, readings, paths)
+    if reason:
+        problems.append(reason)
+    omega, se = _object_omega(profile, readings, paths[0], 0)
+    cov = fit.covariance
+    return Candidate(
+        residual=fit.residual,
+        chi2=fit.chi2,
+        dof=fit.dof,
+        feasible=not problems,
+        contacts=tuple(contacts),
+        reason="; ".join(problems) if problems else None,
+        covariance=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
+        object_angular_velocity=omega,
+        object_angular_velocity_stderr=se,
+    )

@@ -1,0 +1,158 @@
+r"""The noise model: one place for the reading variance and everything derived from it.
+
+A reading k of one finger gives :math:`y_k = angle_k + u_k` and the model
+:math:`y_k = \psi(\sigma - r u_k) + C`. With measured
+:math:`u_k + e^u_k` and :math:`angle_k + e^a_k` (independent, zero-mean,
+standard deviations :math:`\sigma_u`, :math:`\sigma_a`) the contact argument
+:math:`\sigma - r u_k` moves by :math:`-r e^u_k`, which changes :math:`\psi` by
+:math:`-r\kappa e^u_k`, while :math:`y_k` moves by :math:`e^a_k + e^u_k`. The
+residual's noise is :math:`e^a_k + (1 + r\kappa_k) e^u_k`: u enters both sides
+with the same sign, so
+
+.. math::
+
+    \operatorname{var}_k = \sigma_a^2 + \sigma_u^2 (1 + r\kappa(s_k))^2 .
+
+A total curvature :math:`\theta` between two readings (the searches' right-hand
+side) is a difference of two such residuals, so its variance is the sum of
+theirs, at most :math:`2\sigma_a^2 + 2\sigma_u^2 (1 + r|\kappa|_{max})^2`
+(:func:`theta_sigma`); the two-finger equation is a difference of two fingers'
+thetas: :math:`4\sigma_a^2 + 2\sigma_u^2 \sum_i (1 + r_i|\kappa|_{max})^2`
+(:func:`pair_theta_sigma`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from tactloc import defaults
+from tactloc._types import FloatArray
+from tactloc.errors import check_positive
+from tactloc.geometry.periodic import wrap_angle
+from tactloc.geometry.profile import Profile
+
+__all__ = [
+    "DEFAULT_NOISE_ANGLE",
+    "DEFAULT_NOISE_U",
+    "NOISE_FLOOR",
+    "Noise",
+    "offset_chi2",
+    "pair_theta_sigma",
+    "reading_weights",
+    "resolve_noise",
+    "theta_sigma",
+]
+
+#: Sensor noise assumed when neither the log nor the caller gives it (rad, 1 sigma).
+DEFAULT_NOISE_U = defaults.NOISE_U
+DEFAULT_NOISE_ANGLE = defaults.NOISE_ANGLE
+
+#: Smallest noise used in the weights (rad): a noise-free log still carries
+#: interpolation error of the angle between its samples (about 1e-5 rad for a
+#: finger accelerating at 10 rad/s^2 sampled at 250 Hz).
+NOISE_FLOOR = 1e-5
+
+
+@dataclass(frozen=True)
+class Noise:
+    """1-sigma sensor noise, radians, and where it came from (``log``, ``options``, ``default``)."""
+
+    u: float
+    angle: float
+    source: str = "default"
+
+    @property
+    def floored(self) -> tuple[float, float]:
+        """(sigma_u, sigma_a) as used in weights: at least :data:`NOISE_FLOOR`."""
+        return max(self.u, NOISE_FLOOR), max(self.angle, NOISE_FLOOR)
+
+
+def resolve_noise(
+    noise_u: float | None,
+    noise_angle: float | None,
+    log_u: float | None,
+    log_angle: float | None,
+) -> Noise:
+    """The noise to localize with: the caller's values, else the log's, else the defaults.
+
+    Raises
+    ------
+    ParameterError
+        When a given value is negative, infinite or not a number (a ``ValueError``).
+    """
+    for name, value in (("noise_u", noise_u), ("noise_angle", noise_angle)):
+        if value is not None:
+            check_positive(name, value, allow_zero=True)
+    if noise_u is not None or noise_angle is not None:
+        source = "options"
+    elif log_u is not None or log_angle is not None:
+        source = "log"
+    else:
+        source = "default"
+
+    def pick(given: float | None, logged: float | None, default: float) -> float:
+        return given if given is not None else (logged if logged is not None else default)
+
+    return Noise(
+        u=pick(noise_u, log_u, DEFAULT_NOISE_U),
+        angle=pick(noise_angle, log_angle, DEFAULT_NOISE_ANGLE),
+        source=source,
+    )
+
+
+def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:
+    """Variance of one reading's residual (rad^2): ``sigma_a^2 + sigma_u^2 (1 + r kappa)^2``.
+
+    ``kappa`` is the curvature at the contact (1/m), any shape; the result has its shape.
+    """
+    su, sa = noise.floored
+    return np.asarray(sa**2 + su**2 * (1.0 + radius * np.asarray(kappa, dtype=float)) ** 2)
+
+
+def reading_weights(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:
+    """``1 / sqrt(var)`` of :func:`reading_variance` (1/rad), the least-squares weights."""
+    return np.asarray(1.0 / np.sqrt(reading_variance(noise, radius, kappa)))
+
+
+def pair_variance(
+    noise: Noise, radii: tuple[float, float], kappa0: ArrayLike, kappa1: ArrayLike
+) -> FloatArray:
+    """Variance of a two-finger reading (finger 0's minus finger 1's), rad^2."""
+    su, sa = noise.floored
+    r0, r1 = radii
+    k0, k1 = np.asarray(kappa0, dtype=float), np.asarray(kappa1, dtype=float)
+    return np.asarray(2 * sa**2 + su**2 * ((1 + r0 * k0) ** 2 + (1 + r1 * k1) ** 2))
+
+
+def _kmax(profile: Profile) -> float:
+    return float(np.max(np.abs(profile.kappa)))
+
+
+def theta_sigma(profile: Profile, noise: Noise, radius: float) -> float:
+    """Bound on the 1-sigma noise (rad) of one finger's total curvature between two readings.
+
+    ``sqrt(2 sigma_a^2 + 2 sigma_u^2 (1 + r |kappa|_max)^2)`` (module docstring);
+    exact where both readings are at the largest curvature.
+    """
+    return math.sqrt(2 * noise.angle**2 + 2 * noise.u**2 * (1 + radius * _kmax(profile)) ** 2)
+
+
+def pair_theta_sigma(profile: Profile, noise: Noise, radii: tuple[float, float]) -> float:
+    """The same for the two-finger equation (finger 0's theta minus finger 1's), rad."""
+    k = _kmax(profile)
+    return math.sqrt(4 * noise.angle**2 + 2 * noise.u**2 * sum((1 + r * k) ** 2 for r in radii))
+
+
+def offset_chi2(w: FloatArray, res: FloatArray, fit_offset: bool) -> FloatArray:
+    """Per row of residual angles ``res`` (S, K) with weights ``w``: chi2 after the best offset.
+
+    The offset minimizing the weighted sum of wrapped squares is, to first order,
+    the weighted circular mean; without ``fit_offset`` it is 0. Returns shape (S,).
+    """
+    if fit_offset:
+        res = res - np.angle(np.sum(w**2 * np.exp(1j * res), axis=1))[:, None]
+    return np.asarray(np.sum((w * wrap_angle(res)) ** 2, axis=1))

@@ -1,0 +1,383 @@
+"""A stationary object: every location of one finger, and of two fingers each on its own.
+
+1. the first and last readings give (L, theta); every start whose window
+   value comes within a few sigma of theta is a seed (all exact roots from the
+   complete segment search, plus every local minimum of |phi_L - theta| on the
+   grid inside the noise band: with noise, roots near tangencies move or vanish);
+2. each seed is refined by least squares over all readings
+   (:func:`tactloc.localize.fit.fit_one_finger`);
+3. distinct fits with chi2 inside the acceptance quantile are kept, ranked by
+   chi2, with the 1-sigma uncertainty of each contact and a feasibility check.
+
+Two fingers on a stationary object are two such localizations, combined.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import cyclic_difference, runs
+from tactloc.geometry.profile import Profile
+from tactloc.kinematics.rolling import disks_conflict, single_contact_problem
+from tactloc.localize.fit import OneFingerFit, TwoFingerFit, fit_one_finger
+from tactloc.localize.noise import Noise, offset_chi2, reading_weights, theta_sigma
+from tactloc.localize.one_finger import grid_window, search_segments
+from tactloc.localize.readings import Readings, thinned
+from tactloc.localize.result import (
+    ONE_FINGER_METHODS,
+    Candidate,
+    Contact,
+    Localization,
+    Method,
+    acceptance_limit,
+    no_fit_error,
+    ranked,
+)
+
+__all__ = [
+    "BAND_SIGMAS",
+    "localize_one_finger",
+    "localize_stationary_pair",
+]
+
+#: Seeds are taken where |phi_L - theta| is within this many sigma of the noise.
+BAND_SIGMAS = 6.0
+
+
+#: Most seeds refined (the closest to theta first); far more than any outline needs.
+MAX_SEEDS = 400
+
+
+#: When no start comes near, this many of the closest are still refined, so that
+#: "no fit" can report the best residual.
+FALLBACK_SEEDS = 5
+
+
+#: A run of at least this many grid samples inside the noise band ...
+CONTINUUM_MIN_RUN = 8
+
+
+#: ... over which the window varies by less than this fraction of the band is a
+#: continuum (a circular arc longer than the segment), not a string of roots.
+FLAT_FRACTION = 0.01
+
+
+#: Path samples per candidate for the feasibility check.
+FEASIBILITY_SAMPLES = 64
+
+
+#: Seeding, screening and the many-candidate fits use at most this many readings
+#: (evenly spread); the candidates that fit are then refined on all of them. A
+#: 10-minute log at 1 kHz has 600 000: the seeds x readings arrays stay small.
+MAX_FIT_READINGS = 4000
+
+
+def _seeds(
+    profile: Profile, length: float, theta: float, band: float, method: str
+) -> tuple[FloatArray, FloatArray]:
+    """Seeds for the fit, and the continua (intervals of starts) of the exact search."""
+    if method == "marching":
+        from tactloc.localize.marching import march_segments
+
+        exact = march_segments(profile, length, theta)
+    else:
+        exact = search_segments(profile, length, theta)
+    g = grid_window(profile, length) - theta
+    # continua under noise: long runs inside the band over which the window is flat
+    inband = np.abs(g) <= band
+    flat: list[tuple[float, float]] = []
+    covered = np.zeros(g.size, dtype=bool)
+    for a, b in runs(inband, CONTINUUM_MIN_RUN):  # a handful of runs
+        idx = np.arange(a, b + 1) % g.size
+        if np.ptp(g[idx]) <= FLAT_FRACTION * band:
+            flat.append((a * profile.h, b * profile.h))
+            covered[idx] = True
+    seeds = [exact.starts[~covered[np.floor(exact.starts / profile.h).astype(int) % g.size]]]
+    ag = np.abs(g)
+    minima = (ag <= np.roll(ag, 1)) & (ag <= np.roll(ag, -1)) & ~covered
+    idx = np.flatnonzero(minima & inband)
+    if idx.size == 0 and exact.starts.size == 0 and not flat and not len(exact.intervals):
+        # nothing near: refine the closest few anyway, to report the best residual
+        idx = np.flatnonzero(minima)
+        idx = idx[np.argsort(ag[idx])[:FALLBACK_SEEDS]]
+    if idx.size > MAX_SEEDS:
+        idx = idx[np.argsort(ag[idx])[:MAX_SEEDS]]
+    seeds.append(np.asarray(idx * profile.h, dtype=float))
+    intervals = np.r_[
+        np.asarray(exact.intervals, dtype=float).reshape(-1, 2),
+        np.asarray(flat, dtype=float).reshape(-1, 2),
+    ]
+    return np.concatenate(seeds), intervals
+
+
+#: Seeds whose chi2 (offset fitted, position as seeded) exceeds this multiple
+#: of the acceptance limit are not refined: one grid cell of error costs far less.
+SCREEN_FACTOR = 50.0
+
+
+def _chi2_at(
+    profile: Profile, readings: Readings, noise: Noise, sigmas: FloatArray, finger: int
+) -> FloatArray:
+    """chi2 of each sigma = s + r u with the offset C fitted (one vectorized pass for all)."""
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    y = readings.angle[finger] + u
+    s = sigmas[:, None] - r * u[None, :]
+    ev = profile.evaluate(s.ravel())
+    psi = ev.psi.reshape(s.shape)
+    w = reading_weights(noise, r, ev.kappa.reshape(s.shape))
+    return offset_chi2(w, y[None, :] - psi, fit_offset=True)
+
+
+def _screen(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    sigmas: FloatArray,
+    finger: int,
+    limit: float,
+) -> FloatArray:
+    """The seeds worth refining: cheap chi2 within :data:`SCREEN_FACTOR` of the limit."""
+    if sigmas.size == 0:
+        return sigmas
+    chi2 = _chi2_at(profile, readings, noise, sigmas, finger)
+    keep = np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0))
+    if keep.size == 0:  # nothing close: refine the best few, to report the best chi2
+        keep = np.argsort(chi2)[:3]
+    return np.asarray(sigmas[keep], dtype=float)
+
+
+#: Samples along a continuum of starts at which the readings are checked.
+CONTINUUM_SAMPLES = 65
+
+
+def _continua(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    intervals: FloatArray,
+    finger: int,
+    limit: float,
+) -> list[tuple[float, float, float]]:
+    """The parts (a, b, best chi2) of each continuum of starts where every reading fits."""
+    out = []
+    r = readings.radii[finger]
+    u0 = float(readings.u[finger, 0])
+    for a, b in intervals:  # a handful of intervals
+        s = np.linspace(a, b, CONTINUUM_SAMPLES)
+        chi2 = _chi2_at(profile, readings, noise, s + r * u0, finger)
+        ok = chi2 <= limit
+        if np.count_nonzero(ok) >= 2:
+            idx = np.flatnonzero(ok)
+            out.append((float(s[idx[0]]), float(s[idx[-1]]), float(chi2[ok].min())))
+    return out
+
+
+def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFit]:
+    fits = sorted(fits, key=lambda f: f.chi2)
+    kept: list[OneFingerFit] = []
+    for f in fits:  # a few dozen fits at most
+        sd = math.sqrt(max(f.covariance[0, 0], 0.0)) if np.isfinite(f.covariance[0, 0]) else 0.0
+        eps = max(3 * sd, 1e-9 * perimeter)
+        if all(
+            abs(float(cyclic_difference(f.sigma_ref, k.sigma_ref, perimeter))) > eps for k in kept
+        ):
+            kept.append(f)
+    return kept
+
+
+_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
+
+
+def refined(
+    refits: list[_Fit], dof: int, dedupe: Callable[[list[_Fit]], list[_Fit]]
+) -> tuple[list[_Fit], list[_Fit], int, float]:
+    """Fits refined on all readings (after seeding on a thinned set): (fits, kept, dof, limit)."""
+    limit = acceptance_limit(dof)
+    fits = dedupe(refits)
+    return fits, [f for f in fits if f.chi2 <= limit], dof, limit
+
+
+def localize_one_finger(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    method: str = "search",
+    finger: int = 0,
+) -> Localization:
+    """Every location of one finger on a stationary object consistent with ``readings``.
+
+    Raises
+    ------
+    NoSolutionError
+        When no location fits within the noise (the message gives the best chi2
+        and what the noise allows).
+    """
+    method = Method.parse(method, ONE_FINGER_METHODS, "one finger on a stationary object")
+    full, readings = readings, thinned(readings, MAX_FIT_READINGS)
+    r = readings.radii[finger]
+    lengths, thetas = readings.rolled(finger)
+    length, theta = float(lengths[-1]), float(thetas[-1])
+    band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
+    dof = readings.count - 2
+    limit = acceptance_limit(dof)
+    seeds, intervals = _seeds(profile, length, theta, band, method)
+    continua = _continua(profile, readings, noise, intervals, finger, limit)
+    seeds = seeds[~_inside(profile, seeds, continua)]
+    u0 = float(readings.u[finger, 0])
+    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit)
+    fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
+    fits = _dedupe_fits(fits, profile.perimeter)
+    kept = [
+        f
+        for f in fits
+        if f.chi2 <= limit and not _inside(profile, np.array([f.sigma_ref - r * u0]), continua)[0]
+    ]
+    if full is not readings and kept:
+        fits, kept, dof, limit = refined(
+            [fit_one_finger(profile, full, noise, f.sigma_ref, finger) for f in kept],
+            full.count - 2,
+            lambda fs: _dedupe_fits(fs, profile.perimeter),
+        )
+    cands = [_candidate(profile, full, noise, f, finger) for f in kept]
+    cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
+    if not cands:
+        raise no_fit_error("location", fits[0].chi2 if fits else math.inf, dof, noise, limit)
+    return ranked(full, noise, method, cands, 1, False)
+
+
+def _inside(
+    profile: Profile, s: FloatArray, continua: list[tuple[float, float, float]]
+) -> NDArray[np.bool_]:
+    """Which starts lie on one of the continua (allowing for wrapping)."""
+    out = np.zeros(s.shape, dtype=bool)
+    for a, b, _ in continua:  # a handful
+        d = np.mod(s - a, profile.perimeter)
+        out |= d <= (b - a) + 1e-9 * profile.perimeter
+    return out
+
+
+def _continuum_candidate(
+    profile: Profile, readings: Readings, cont: tuple[float, float, float], finger: int, dof: int
+) -> Candidate:
+    """A candidate standing for a whole interval of equally good starts."""
+    a, b, chi2 = cont
+    r = readings.radii[finger]
+    du = float(readings.u[finger, -1] - readings.u[finger, 0])
+    ends = profile.point(np.array([a, a - r * du]))
+    span = min(b - a, profile.perimeter)
+    contact = Contact(
+        finger=finger,
+        radius=r,
+        s_start=float(profile.wrap(a)),
+        s_end=float(profile.wrap(a - r * du)),
+        sigma_s=math.inf,
+        point_start=(float(ends[0, 0]), float(ends[0, 1])),
+        point_end=(float(ends[1, 0]), float(ends[1, 1])),
+        s_start_range=(float(profile.wrap(a)), float(profile.wrap(a)) + span),
+        s_end_range=(float(profile.wrap(a - r * du)), float(profile.wrap(a - r * du)) + span),
+    )
+    return Candidate(
+        residual=math.nan,
+        chi2=chi2,
+        dof=dof,
+        feasible=True,
+        contacts=(contact,),
+        reason=None,
+    )
+
+
+def _candidate(
+    profile: Profile, readings: Readings, noise: Noise, fit: OneFingerFit, finger: int
+) -> Candidate:
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    s_path = fit.s_at(u, r)
+    var_ref = float(fit.covariance[0, 0]) if np.isfinite(fit.covariance[0, 0]) else math.inf
+    sigma_s = math.sqrt(max(var_ref, 0.0) + (r * noise.u) ** 2)
+    ends = profile.point(np.array([s_path[0], s_path[-1]]))
+    lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
+    problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
+    contact = Contact(
+        finger=finger,
+        radius=r,
+        s_start=float(profile.wrap(s_path[0])),
+        s_end=float(profile.wrap(s_path[-1])),
+        sigma_s=sigma_s,
+        point_start=(float(ends[0, 0]), float(ends[0, 1])),
+        point_end=(float(ends[1, 0]), float(ends[1, 1])),
+    )
+    return Candidate(
+        residual=fit.residual,
+        chi2=fit.chi2,
+        dof=fit.dof,
+        feasible=problem is None,
+        contacts=(contact,),
+        reason=None if problem is None else f"finger {finger}: {problem[1]}",
+    )
+
+
+def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray]) -> str | None:
+    """Why the two contacts (or disks) cannot be where a candidate puts them, if they cannot."""
+    idx = np.unique(np.linspace(0, readings.count - 1, min(readings.count, 64)).astype(int))
+    radii = (readings.radii[0], readings.radii[1])
+    bad = disks_conflict(profile, paths[0][idx], paths[1][idx], radii)
+    if bad is None:
+        return None
+    t = readings.t[idx[bad.index]]
+    if bad.kind == "cross":
+        return f"the two contacts would meet or cross at t = {t:.4g} s"
+    return f"the two disks would overlap at t = {t:.4g} s"
+
+
+def localize_stationary_pair(
+    profile: Profile, readings: Readings, noise: Noise, *, method: str = "search"
+) -> Localization:
+    """Two fingers on a stationary object: each finger on its own, then every combination."""
+    per = []
+    for i in range(2):
+        one = Readings(
+            readings.t_ref_ns,
+            readings.t,
+            readings.u[i : i + 1],
+            readings.angle[i : i + 1],
+            (readings.radii[i],),
+            readings.explicit,
+        )
+        per.append(localize_one_finger(profile, one, noise, method=method).candidates)
+    cands = []
+    for a in per[0]:  # products of a few candidates each
+        for b in per[1]:
+            ka = a.contacts[0]
+            kb = Contact(**{**b.contacts[0].__dict__, "finger": 1})
+            paths = [
+                _path(profile, readings, 0, ka),
+                _path(profile, readings, 1, kb),
+            ]
+            conflict = pair_conflict(profile, readings, paths)
+            reasons = [x for x in (a.reason, b.reason, conflict) if x]
+            cands.append(
+                Candidate(
+                    residual=math.sqrt((a.residual**2 + b.residual**2) / 2),
+                    chi2=a.chi2 + b.chi2,
+                    dof=a.dof + b.dof,
+                    feasible=a.feasible and b.feasible and conflict is None,
+                    contacts=(ka, kb),
+                    reason="; ".join(reasons) if reasons else None,
+                    covariance=((ka.sigma_s**2, 0.0), (0.0, kb.sigma_s**2)),
+                )
+            )
+    return ranked(readings, noise, method, cands, 2, False)
+
+
+def _path(profile: Profile, readings: Readings, finger: int, contact: Contact) -> FloatArray:
+    r = readings.radii[finger]
+    u = readings.u[finger]
+    return np.asarray(contact.s_start + r * u[0] - r * u, dtype=float)

@@ -1,0 +1,116 @@
+"""The typed reports the library returns: a result with what it was computed from.
+
+A :class:`LocalizationReport` is what ``localize`` returns and what
+:func:`tactloc.io.results.read_localization` reads back from JSON (then without
+the runtime fields); a :class:`PlanReport` likewise for grasp plans. Every layer
+above the core (plan-grasp, plot, the Foxglove writers) takes these, never a
+JSON dict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tactloc import defaults
+from tactloc.geometry.profile import Profile
+from tactloc.grasp.plan import GraspPlan
+from tactloc.localize.readings import Readings
+from tactloc.localize.result import Candidate, Localization
+from tactloc.series import TactileLog
+
+__all__ = ["LocalizationReport", "PlanReport"]
+
+
+@dataclass(frozen=True)
+class LocalizationReport:
+    """A localization of one log on one outline (the ``kind: localization`` document).
+
+    Attributes
+    ----------
+    log : str
+        The log's path as given.
+    shape, shape_sha256 : str
+        The outline's name and the sha256 of its definition.
+    perimeter : float
+        Metres.
+    result : Localization
+    notes : tuple of str
+        What the user should know (also printed as warnings).
+    profile, log_data, readings
+        What it was computed from, in the process that computed it (None when
+        read back from JSON).
+    """
+
+    log: str
+    shape: str
+    shape_sha256: str
+    perimeter: float
+    result: Localization
+    notes: tuple[str, ...] = ()
+    profile: Profile | None = None
+    log_data: TactileLog | None = None
+    readings: Readings | None = None
+
+    @property
+    def feasible(self) -> tuple[Candidate, ...]:
+        """The feasible candidates, best first."""
+        return tuple(c for c in self.result.candidates if c.feasible)
+
+    def grasp_start(self, shape: str, shape_sha256: str, where: str) -> Candidate:
+        """The candidate a grasp on outline ``shape`` is planned from: the best feasible one.
+
+        Raises
+        ------
+        ResultError
+            When the localization was computed on another outline, is not a
+            two-finger localization, or has no feasible candidate (``where``
+            names the document in the message).
+        """
+        from tactloc.errors import ResultError
+
+        if self.shape_sha256 != shape_sha256:
+            raise ResultError(
+                f"{where}: the localization was computed on outline {self.shape!r} "
+                f"(sha256 {self.shape_sha256[:12]}...), not on {shape!r} "
+                f"(sha256 {shape_sha256[:12]}...); localize again with this shape"
+            )
+        if self.result.fingers != 2:
+            raise ResultError(
+                f"{where}: a grasp needs a two-finger localization, not {self.result.fingers} "
+                "finger"
+            )
+        if not self.feasible:
+            raise ResultError(f"{where}: the localization has no feasible candidate to plan from")
+        return self.feasible[0]
+
+
+@dataclass(frozen=True)
+class PlanReport:
+    """A grasp plan on one outline (the ``kind: grasp_plan`` document).
+
+    Attributes
+    ----------
+    shape, shape_sha256 : str
+    perimeter : float
+    plan : GraspPlan
+    t_ref_ns : int
+        The recording's time reference (ns); the plan starts ``t_start`` s after it.
+    t_start : float
+    ambiguous : bool
+        The localization planned from had more than one feasible candidate.
+    resolution : int
+        Grid samples over the perimeter the plan was computed at.
+    profile : Profile or None
+        The outline's profile at that resolution, in the process that planned
+        (None when read back from JSON).
+    """
+
+    shape: str
+    shape_sha256: str
+    perimeter: float
+    plan: GraspPlan
+    t_ref_ns: int = 0
+    t_start: float = 0.0
+    ambiguous: bool = False
+    resolution: int = defaults.RESOLUTION
+    profile: Profile | None = None

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tactloc import defaults
+from tactloc._types import Progress
 from tactloc.geometry.features import Features, features
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
 from tactloc.io.results import read_localization
@@ -18,6 +19,10 @@ from tactloc.io.scene import write_localization_mcap, write_plan_mcap
 from tactloc.io.shape_file import Shape, load_shape
 from tactloc.localize.run import MAX_CANDIDATES, MIN_CONSISTENT
 from tactloc.reports import LocalizationReport, PlanReport
+
+if TYPE_CHECKING:
+    from tactloc.io.topic_map import TopicMap
+    from tactloc.simulate import Simulation
 
 __all__ = [
     "LocalizationReport",
@@ -74,7 +79,7 @@ def simulate_log(
     options: dict[str, Any] | None = None,
     resolution: int = DEFAULT_RESOLUTION,
     compression: str = "zstd",
-) -> Any:
+) -> Simulation:
     """Simulate a scenario and write the log (``output`` None or ``-``: stdout).
 
     Parameters
@@ -95,7 +100,7 @@ def simulate_log(
     """
     from tactloc.errors import ScenarioError
     from tactloc.io.log_file import write_log
-    from tactloc.io.results import atomic_output
+    from tactloc.io.output import atomic_output
     from tactloc.io.scenario_file import load_scenario, scenario_from_mapping, with_options
     from tactloc.simulate import simulate
 
@@ -121,7 +126,7 @@ def simulate_log(
 
 
 def log_info(
-    path: str | Path, topics: str | Path | None = None, progress: Any = None
+    path: str | Path, topics: str | Path | TopicMap | None = None, progress: Progress | None = None
 ) -> dict[str, Any]:
     """What ``tactloc info`` reports on a log, as the ``kind: log_info`` document.
 
@@ -151,8 +156,8 @@ def localize(
     seed: int | None = 0,
     max_candidates: int | None = MAX_CANDIDATES,
     min_consistent: float = MIN_CONSISTENT,
-    progress: Any = None,
-    topics: Any = None,
+    progress: Progress | None = None,
+    topics: str | Path | TopicMap | None = None,
     profile: Profile | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
@@ -275,7 +280,7 @@ def plan_grasp_from(
     duration: float | None = None,
     object_omega: float | None = None,
     resolution: int = DEFAULT_RESOLUTION,
-    topics: Any = None,
+    topics: str | Path | TopicMap | None = None,
 ) -> PlanReport:
     """Plan a grasp from a localization (a report, JSON ``text`` or a file) or from a log.
 

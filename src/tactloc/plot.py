@@ -58,7 +58,7 @@ def _format(output: str | Path) -> str:
 
 
 def _save(fig: Any, output: str | Path) -> None:
-    from tactloc.io.results import atomic_output
+    from tactloc.io.output import atomic_output
 
     fmt = _format(output)
     with atomic_output(output, binary=True) as fh:

@@ -10,8 +10,8 @@ import pytest
 
 from tactloc.api import localize, plan_grasp_from
 from tactloc.errors import ResultError
+from tactloc.io.output import dumps
 from tactloc.io.results import (
-    dumps,
     localization_from_json,
     localization_to_json,
     plan_from_json,

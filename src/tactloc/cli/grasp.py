@@ -3,32 +3,37 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import click
 
 from tactloc import defaults
-from tactloc.cli._common import (
-    handle_errors,
-    result_output,
-    topics_option,
-)
+from tactloc.cli._common import handle_errors, result_output, topics_option
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def friction_option(func: F) -> F:
+    """The ``--friction`` option of the grasp commands."""
+    return click.option(
+        "--friction",
+        type=float,
+        default=defaults.FRICTION,
+        show_default=True,
+        help="Friction coefficient mu.",
+    )(func)
 
 
 @click.command()
 @click.argument("shape_path", metavar="SHAPE", type=click.Path(dir_okay=False))
-@click.option(
-    "--friction",
-    type=float,
-    default=defaults.FRICTION,
-    show_default=True,
-    help="Friction coefficient mu.",
-)
+@friction_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @handle_errors
 def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     """List every antipodal pair of SHAPE with its grasp quality."""
     from tactloc.api import antipodal_report
-    from tactloc.io.results import dumps
+    from tactloc.io.output import dumps
 
     doc = antipodal_report(shape_path, friction)
     if as_json:
@@ -47,13 +52,7 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
 @click.option(
     "--shape", "shape_path", required=True, type=click.Path(dir_okay=False), help="Shape file."
 )
-@click.option(
-    "--friction",
-    type=float,
-    default=defaults.FRICTION,
-    show_default=True,
-    help="Friction coefficient mu.",
-)
+@friction_option
 @click.option("--max-width", type=float, help="Widest grasp allowed (m).")
 @click.option(
     "--max-omega",
@@ -95,7 +94,8 @@ def plan_grasp(
     no grasp is reachable.
     """
     from tactloc.api import plan_grasp_from, write_plan_mcap
-    from tactloc.io.results import atomic_output, dumps, plan_to_json
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import plan_to_json
 
     text = sys.stdin.read() if source == "-" else None
     report = plan_grasp_from(

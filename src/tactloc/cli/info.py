@@ -23,7 +23,7 @@ def info(log: str, as_json: bool, topics: str | None) -> None:
     LOG is a format-1 log, or with --topics any MCAP file or ROS 2 bag directory.
     """
     from tactloc.api import log_info
-    from tactloc.io.results import dumps
+    from tactloc.io.output import dumps
 
     with progress_bar() as bar:
         doc = log_info(log, topics, bar)

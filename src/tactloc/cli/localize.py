@@ -142,7 +142,8 @@ def localize(
     from tactloc.api import write_localization_mcap
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.bags import is_bag
-    from tactloc.io.results import atomic_output, dumps, localization_to_json
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import localization_to_json
 
     options: dict[str, Any] = {
         "at": floats(at, "--at"),
@@ -187,7 +188,7 @@ def _localize_many(
 ) -> None:
     """JSON Lines, one document per log; exits with the highest status of the logs."""
     from tactloc.batch import expand_logs, localize_many
-    from tactloc.io.results import atomic_output, dumps
+    from tactloc.io.output import atomic_output, dumps
 
     paths = expand_logs(logs)
     worst = 0

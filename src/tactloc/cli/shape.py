@@ -41,7 +41,8 @@ def shape_check(files: tuple[str, ...], as_json: bool, resolution: int | None) -
     """
     from tactloc.api import check_shape
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
-    from tactloc.io.results import dumps, shape_to_json
+    from tactloc.io.output import dumps
+    from tactloc.io.results import shape_to_json
 
     failed = False
     for path in files:

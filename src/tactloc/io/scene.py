@@ -34,7 +34,8 @@ def write_localization_mcap(
         frame_transform,
         scene_update,
     )
-    from tactloc.io.results import atomic_output, dumps, localization_to_json
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import localization_to_json
     from tactloc.views import motion_view, outline_points, segment_points
 
     if report.profile is None or report.log_data is None or report.readings is None:
@@ -110,7 +111,8 @@ def write_plan_mcap(report: PlanReport, output: str | Path | None) -> None:
     Drawn on the report's own profile (the plan's resolution).
     """
     from tactloc.io.foxglove import SCENE_TOPIC, McapOutput, Scene, foxglove_schema, scene_update
-    from tactloc.io.results import atomic_output, dumps, plan_to_json
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import plan_to_json
     from tactloc.views import VIEW_RATE_HZ, outline_points
 
     if report.profile is None:

@@ -33,6 +33,7 @@ from tactloc.series import FingerSeries, GroundTruth, LogSetup, TactileLog, Time
 __all__ = [
     "FingerMotion",
     "Scenario",
+    "SensorErrors",
     "Simulation",
     "simulate",
 ]
@@ -66,6 +67,48 @@ class FingerMotion:
 
 
 @dataclass(frozen=True)
+class SensorErrors:
+    """How a real hand's recording departs from the model (``errors:`` in a scenario).
+
+    Applied to what is recorded; the ground truth is the true motion. Per-finger
+    fields hold one value per finger (a single value applies to every finger).
+
+    Attributes
+    ----------
+    radius : tuple of float
+        The log states each radius as (1 + x) times the true one (x = 0.02: 2 % too large).
+    latency : tuple of float
+        Seconds the contact stream lags: the sample stamped t holds u(t - latency).
+    u_gain : tuple of float
+        u is recorded as (1 + g) u.
+    u_drift : tuple of float
+        u drifts by this many rad/s.
+    correlation_time : float
+        Seconds: the sensor noise is AR(1) with this correlation time at each
+        stream's nominal rate (same 1-sigma as stated in ``noise``); 0: white.
+    spike_fraction, spike_size : float
+        This fraction of the u samples is off by +-``spike_size`` rad.
+    stated_noise : (float, float) or None or "same"
+        The noise (u, angle) the log's metadata states; ``None``: it states
+        none; ``"same"`` (default): the true noise.
+    """
+
+    radius: tuple[float, ...] = (0.0,)
+    latency: tuple[float, ...] = (0.0,)
+    u_gain: tuple[float, ...] = (0.0,)
+    u_drift: tuple[float, ...] = (0.0,)
+    correlation_time: float = 0.0
+    spike_fraction: float = 0.0
+    spike_size: float = 0.0
+    stated_noise: tuple[float, float] | str | None = "same"
+
+    @staticmethod
+    def per_finger(values: tuple[float, ...], i: int) -> float:
+        """The value for finger ``i`` (the last one given applies to later fingers)."""
+        return float(values[min(i, len(values) - 1)])
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything a simulation needs (see ``docs/scenario-format.md``).
 
@@ -87,6 +130,7 @@ class Scenario:
     wrap_angles: bool = False
     seed: int | None = 0
     shape_name: str | None = None
+    errors: SensorErrors = field(default_factory=SensorErrors)
 
 
 @dataclass(frozen=True)
@@ -130,6 +174,22 @@ def _check(scenario: Scenario, profile: Profile) -> None:
             raise bad(f"finger {i}: `start` = {f.start_s!r} must be finite")
         if not np.all(np.isfinite(f.omega.value)) or not np.all(np.isfinite(f.omega.t)):
             raise bad(f"finger {i}: `omega` has non-finite values")
+    e = scenario.errors
+    for name, values, low in (
+        ("errors.radius", e.radius, -1.0),
+        ("errors.latency", e.latency, 0.0),
+        ("errors.u_gain", e.u_gain, -1.0),
+        ("errors.u_drift", e.u_drift, -math.inf),
+        ("errors.correlation_time", (e.correlation_time,), 0.0),
+        ("errors.spikes.fraction", (e.spike_fraction,), 0.0),
+        ("errors.spikes.size", (e.spike_size,), 0.0),
+    ):
+        for v in values:
+            if not math.isfinite(v) or v < low or (low == -1.0 and v == low):
+                bound = f"> {low:g}" if low == -1.0 else f">= {low:g}"
+                raise bad(f"`{name}` = {v!r} must be a finite number {bound}")
+    if e.spike_fraction > 1:
+        raise bad(f"`errors.spikes.fraction` = {e.spike_fraction!r} must be at most 1")
     if not np.all(np.isfinite(scenario.object_omega.value)):
         raise bad("`object.omega` has non-finite values")
     if not scenario.object_free and np.any(scenario.object_omega.value != 0):
@@ -176,6 +236,26 @@ def _sample_times(
     return np.asarray(t, dtype=float)
 
 
+#: The errors' random stream, apart from the noise and jitter of the base scenario.
+ERRORS_STREAM = 0x7E44
+
+
+def _correlated(white: FloatArray, tau: float, rate: float) -> FloatArray:
+    """AR(1) noise with correlation time ``tau`` (s) at ``rate`` (Hz), same 1-sigma as ``white``.
+
+    ``e_k = a e_(k-1) + sqrt(1 - a^2) w_k`` with ``a = exp(-1 / (rate tau))``,
+    started in its stationary state; ``tau = 0`` returns ``white``.
+    """
+    if tau <= 0 or white.size == 0:
+        return white
+    from scipy.signal import lfilter
+
+    a = math.exp(-1.0 / (rate * tau))
+    b = math.sqrt(1 - a * a)
+    out, _ = lfilter([b], [1.0, -a], white, zi=[(1.0 - b) * white[0]])  # out[0] = white[0]
+    return np.asarray(out, dtype=float)
+
+
 def _ns(t: FloatArray) -> NDArray[np.int64]:
     return np.round(t * 1e9).astype(np.int64)
 
@@ -219,19 +299,31 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
 
     fingers = []
     truth_t, truth_s, truth_xy = [], [], []
-    for f, path in zip(scenario.fingers, paths, strict=True):
+    err = scenario.errors
+    # the errors draw from their own generator: a scenario without errors gives the same log
+    err_rng = np.random.default_rng([scenario.seed or 0, ERRORS_STREAM])
+    for i, (f, path) in enumerate(zip(scenario.fingers, paths, strict=True)):
         s0 = path(np.zeros(1))[0]
         psi0 = float(profile.tangent_angle([s0])[0])
         # geometry at t = 0 fixes u0: angle + u = theta_B + psi(s) + pi/2
         u0 = float(theta_b(np.zeros(1))[0]) + psi0 + math.pi / 2 - f.start_angle
         phase = rng.uniform(0.0, 1.0 / scenario.contact_rate)
         tc = _sample_times(scenario.contact_rate, duration, phase, scenario.jitter, rng)
-        u = u0 - (path(tc) - s0) / f.radius
+        lag = err.per_finger(err.latency, i)
+        u = u0 - (path(np.clip(tc - lag, 0.0, None) if lag else tc) - s0) / f.radius
         phase = rng.uniform(0.0, 1.0 / scenario.angle_rate)
         ta = _sample_times(scenario.angle_rate, duration, phase, scenario.jitter, rng)
         ang = f.start_angle + f.omega.integral(ta)
-        u = u + rng.normal(0.0, scenario.noise_u, u.size) if scenario.noise_u else u
-        ang = ang + rng.normal(0.0, scenario.noise_angle, ang.size) if scenario.noise_angle else ang
+        u = (1.0 + err.per_finger(err.u_gain, i)) * u + err.per_finger(err.u_drift, i) * tc
+        if scenario.noise_u:
+            eu = rng.normal(0.0, scenario.noise_u, u.size)
+            u = u + _correlated(eu, err.correlation_time, scenario.contact_rate)
+        if scenario.noise_angle:
+            ea = rng.normal(0.0, scenario.noise_angle, ang.size)
+            ang = ang + _correlated(ea, err.correlation_time, scenario.angle_rate)
+        if err.spike_fraction > 0:
+            hit = err_rng.random(u.size) < err.spike_fraction
+            u = u + np.where(hit, err.spike_size * err_rng.choice([-1.0, 1.0], u.size), 0.0)
         if scenario.wrap_angles:
             u, ang = wrap_angle(u), wrap_angle(ang)
         tp = _sample_times(scenario.position_rate, duration, 0.0, 0.0, rng)
@@ -250,12 +342,18 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
         truth_xy.append(profile.point(st))
     tpose = _sample_times(scenario.truth_rate, duration, 0.0, 0.0, rng)
     pose = np.column_stack([np.zeros_like(tpose), np.zeros_like(tpose), theta_b(tpose)])
+    stated = err.stated_noise
+    if stated == "same":
+        stated = (float(scenario.noise_u), float(scenario.noise_angle))
     setup = LogSetup.of(
-        tuple(float(f.radius) for f in scenario.fingers),
+        tuple(
+            float(f.radius) * (1.0 + err.per_finger(err.radius, i))
+            for i, f in enumerate(scenario.fingers)
+        ),
         scenario.object_free,
         shape=scenario.shape_name,
-        noise_u=float(scenario.noise_u),
-        noise_angle=float(scenario.noise_angle),
+        noise_u=None if stated is None else float(stated[0]),
+        noise_angle=None if stated is None else float(stated[1]),
         angles_calibrated=True,
     )
     truth = GroundTruth(tuple(truth_t), tuple(truth_s), tuple(truth_xy), _ns(tpose), pose)

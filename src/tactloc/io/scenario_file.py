@@ -12,7 +12,7 @@ from tactloc.io.fields import Fields
 from tactloc.io.files import read_text
 from tactloc.io.shape_file import safe_yaml_load
 from tactloc.kinematics.rolling import PiecewiseLinear
-from tactloc.simulate import FingerMotion, Scenario
+from tactloc.simulate import FingerMotion, Scenario, SensorErrors
 
 __all__ = [
     "SCENARIO_OPTIONS",
@@ -25,7 +25,27 @@ __all__ = [
 #: Largest scenario file read (a scenario is a few lines; bounds memory).
 MAX_SCENARIO_BYTES = 4 * 1024 * 1024
 
-_TOP = {"shape", "duration", "object", "fingers", "rates", "noise", "jitter", "wrap_angles", "seed"}
+_TOP = {
+    "shape",
+    "duration",
+    "object",
+    "fingers",
+    "rates",
+    "noise",
+    "jitter",
+    "wrap_angles",
+    "seed",
+    "errors",
+}
+_ERRORS = {
+    "radius",
+    "latency",
+    "u_gain",
+    "u_drift",
+    "correlation_time",
+    "spikes",
+    "stated_noise",
+}
 _FINGER = {"radius", "start", "omega", "angle"}
 _OBJECT = {"free", "omega"}
 _RATES = {"contact", "angle", "position", "truth"}
@@ -142,6 +162,46 @@ class ScenarioSpec:
             wrap_angles=wrap,
             seed=seed,
             shape_name=shape_name,
+            errors=self._errors(d.get("errors", {}), len(fingers)),
+        )
+
+    def _per_finger(
+        self, field: str, value: Any, fingers: int, minimum: float | None
+    ) -> tuple[float, ...]:
+        values = value if isinstance(value, list) else [value]
+        if not 1 <= len(values) <= fingers:
+            raise self.error(field, value, f"must be a number or a list of 1 to {fingers} numbers")
+        return tuple(self._number(f"{field}", v, minimum) for v in values)
+
+    def _errors(self, doc: Any, fingers: int) -> SensorErrors:
+        """The ``errors:`` section: how the recording departs from the model."""
+        e = self._mapping("errors", doc, _ERRORS)
+        spikes = self._mapping("errors.spikes", e.get("spikes", {}), {"fraction", "size"})
+        stated: tuple[float, float] | str | None = "same"
+        if "stated_noise" in e:
+            sn = e["stated_noise"]
+            if sn is None or sn == "none":
+                stated = None
+            else:
+                m = self._mapping("errors.stated_noise", sn, {"u", "angle"})
+                stated = (
+                    self._number("errors.stated_noise.u", m.get("u", 0.0), 0.0),
+                    self._number("errors.stated_noise.angle", m.get("angle", 0.0), 0.0),
+                )
+        fraction = self._number("errors.spikes.fraction", spikes.get("fraction", 0.0), 0.0)
+        if fraction > 1:
+            raise self.error("errors.spikes.fraction", fraction, "must be at most 1")
+        return SensorErrors(
+            radius=self._per_finger("errors.radius", e.get("radius", 0.0), fingers, None),
+            latency=self._per_finger("errors.latency", e.get("latency", 0.0), fingers, 0.0),
+            u_gain=self._per_finger("errors.u_gain", e.get("u_gain", 0.0), fingers, None),
+            u_drift=self._per_finger("errors.u_drift", e.get("u_drift", 0.0), fingers, None),
+            correlation_time=self._number(
+                "errors.correlation_time", e.get("correlation_time", 0.0), 0.0
+            ),
+            spike_fraction=fraction,
+            spike_size=self._number("errors.spikes.size", spikes.get("size", 0.0), 0.0),
+            stated_noise=stated,
         )
 
 

@@ -32,7 +32,7 @@ def test_defaults_and_fraction() -> None:
     [
         ({"duration": None}, r"field `duration` = None: must be a number"),
         ({"duration": -1}, r"field `duration` = -1: must be > 0"),
-        ({"spin": 1}, r"unknown field `spin`; allowed here: duration, fingers, jitter"),
+        ({"spin": 1}, r"unknown field `spin`; allowed here: duration, errors, fingers, jitter"),
         ({"fingers": []}, r"field `fingers` = \[\]: must be a list of 1 or 2 fingers"),
         ({"fingers": [{"radius": 0.006, "start": 0.1}]}, r"missing field `fingers\[0\].omega`"),
         (

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tactloc.api import localize, simulate_log
 from tactloc.errors import NoSolutionError
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
@@ -174,3 +176,51 @@ def test_two_fingers_on_a_stationary_object(kidney: Profile) -> None:
     for i, k in enumerate(best.contacts):
         assert k.finger == i
         assert arc_distance(k.s_end, true_s(log, i, rd.t_ref_ns, loc.t_end, p), p) < 1e-6 * p
+
+
+def test_distinct_exact_pairs_are_never_merged(tmp_path: Path) -> None:
+    """A 40 x 25 mm egg, three noise-free instants: 16 exact pairs, whatever noise is assumed.
+
+    Merging fits whose 3-sigma boxes overlapped lost 4 of them with a large
+    assumed noise; only fits that converged to the same minimum are merged now.
+    """
+    shape = tmp_path / "egg.yaml"
+    shape.write_text("format: 1\nname: egg\ncurve: {type: ellipse, a: 0.02, b: 0.0125}\n")
+    log = tmp_path / "egg.mcap"
+    simulate_log(
+        {
+            "duration": 4.74,
+            "object": {"free": True, "omega": 0.3133},
+            "fingers": [
+                {"radius": 0.005, "start": 0.06593, "omega": 3.1229},
+                {"radius": 0.004, "start": 0.02792, "omega": 2.5190},
+            ],
+        },
+        log,
+        shape=shape,
+    )
+    at = [0.05, 2.37, 4.69]
+    sets = []
+    for noise in (1e-5, 0.005, 0.02, 0.1):
+        rep = localize(
+            log,
+            shape,
+            at=at,
+            calibrated=False,
+            max_candidates=None,
+            noise_u=noise,
+            noise_angle=noise / 5,
+        )
+        sets.append(
+            sorted((c.contacts[0].s_start, c.contacts[1].s_start) for c in rep.result.candidates)
+        )
+    assert len(sets[0]) == 16
+    for other in sets[1:]:
+        assert len(other) == 16
+        assert np.allclose(np.array(other), np.array(sets[0]), atol=1e-6)
+    # the close ones are said to overlap, not merged
+    rep = localize(
+        log, shape, at=at, calibrated=False, max_candidates=None, noise_u=0.1, noise_angle=0.02
+    )
+    assert any(c.overlaps for c in rep.result.candidates)
+    assert any("intervals overlap" in n for n in rep.notes)

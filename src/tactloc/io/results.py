@@ -88,6 +88,7 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
         **({"covariance": [list(r) for r in c.covariance]} if c.covariance else {}),
         "object_angular_velocity": c.object_angular_velocity,
         "object_angular_velocity_stderr": c.object_angular_velocity_stderr,
+        **({"overlaps": list(c.overlaps)} if c.overlaps else {}),
         "contacts": [
             {
                 "finger": k.finger,
@@ -240,6 +241,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                 object_angular_velocity_stderr=float(
                     c.get("object_angular_velocity_stderr") or 0.0
                 ),
+                overlaps=tuple(int(j) for j in c.get("overlaps", ())),
             )
         )
     if not cands:

@@ -15,7 +15,6 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc._types import FloatArray
-from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
@@ -36,6 +35,7 @@ from tactloc.localize.stationary import (
     FEASIBILITY_SAMPLES,
     MAX_FIT_READINGS,
     SCREEN_FACTOR,
+    distinct_minima,
     pair_conflict,
     refined,
 )
@@ -218,42 +218,24 @@ def localize_two_fingers(
         fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated)
         for a, b in seeds_ref
     ]
-    fits = _dedupe_pair_fits(fits, profile.perimeter)
+    fits = distinct_minima(
+        fits, lambda x: _pair_chi2(profile, readings, noise, x, calibrated), profile.perimeter
+    )
     kept = [f for f in fits if f.chi2 <= limit]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
             [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated) for f in kept],
             full.count - unknowns,
-            lambda fs: _dedupe_pair_fits(fs, profile.perimeter),
+            lambda fs: distinct_minima(
+                fs, lambda x: _pair_chi2(profile, full, noise, x, calibrated), profile.perimeter
+            ),
         )
     if not kept:
         raise no_fit_error(
             "pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit
         )
     cands = [_pair_candidate(profile, full, noise, f) for f in kept]
-    return ranked(full, noise, method, cands, 2, True)
-
-
-def _dedupe_pair_fits(fits: list[TwoFingerFit], perimeter: float) -> list[TwoFingerFit]:
-    fits = sorted(fits, key=lambda f: f.chi2)
-    kept: list[TwoFingerFit] = []
-
-    def close(a: float, b: float, eps: float) -> bool:
-        return abs(float(cyclic_difference(a, b, perimeter))) <= eps
-
-    for f in fits:  # a few dozen fits at most
-        sd = np.sqrt(np.clip(np.diag(f.covariance), 0, None))
-        sd = np.where(np.isfinite(sd), sd, 0.0)
-        eps = [max(3 * float(x), 1e-9 * perimeter) for x in sd]
-        if all(
-            not (
-                close(f.sigma_ref[0], k.sigma_ref[0], eps[0])
-                and close(f.sigma_ref[1], k.sigma_ref[1], eps[1])
-            )
-            for k in kept
-        ):
-            kept.append(f)
-    return kept
+    return ranked(full, noise, method, cands, 2, True, profile.perimeter)
 
 
 def _pair_candidate(

@@ -6,9 +6,12 @@ is written and read by :mod:`tactloc.io.results`).
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 from tactloc.errors import NoSolutionError
+from tactloc.geometry.periodic import cyclic_difference
 from tactloc.localize.methods import ONE_FINGER_METHODS, TWO_FINGER_METHODS, Method
 from tactloc.localize.noise import Noise
 from tactloc.localize.readings import Readings
@@ -63,6 +66,14 @@ class Candidate:
     #: the object's angular velocity over the last second of the readings, rad/s
     object_angular_velocity: float = 0.0
     object_angular_velocity_stderr: float = 0.0
+    #: the other candidates (indices in the ranked list) whose 3-sigma intervals
+    #: overlap this one's for every finger: distinct minima of the fit, close
+    #: enough that the readings barely tell them apart
+    overlaps: tuple[int, ...] = ()
+
+
+#: Candidates overlap when every finger's starts are within this many combined sigmas.
+OVERLAP_SIGMAS = 3.0
 
 
 @dataclass(frozen=True)
@@ -118,9 +129,26 @@ def ranked(
     cands: list[Candidate],
     fingers: int,
     free: bool,
+    perimeter: float,
 ) -> Localization:
-    """Rank (feasible first, then by chi2) and wrap up."""
-    cands = sorted(cands, key=lambda c: (not c.feasible, c.chi2))
+    """Rank (feasible first, then by chi2), mark overlapping candidates, and wrap up."""
+    cands = _with_overlaps(sorted(cands, key=lambda c: (not c.feasible, c.chi2)), perimeter)
+    pairs = sorted({(i, j) for i, c in enumerate(cands) for j in c.overlaps if i < j})
+    notes = (
+        (
+            (
+                f"{len(pairs)} pairs of candidates are distinct minima of the fit whose "
+                if len(pairs) > 1
+                else "2 candidates are distinct minima of the fit whose "
+            )
+            + f"{OVERLAP_SIGMAS:g}-sigma intervals overlap (ranks "
+            + ", ".join(f"{i + 1} and {j + 1}" for i, j in pairs[:10])
+            + (", ..." if len(pairs) > 10 else "")
+            + "): listed separately; the readings barely tell them apart",
+        )
+        if pairs
+        else ()
+    )
     return Localization(
         fingers=fingers,
         object_free=free,
@@ -131,4 +159,29 @@ def ranked(
         method=str(Method(method).value),
         noise=noise,
         candidates=tuple(cands),
+        notes=notes,
     )
+
+
+def _with_overlaps(cands: list[Candidate], perimeter: float) -> list[Candidate]:
+    """``cands`` with :attr:`Candidate.overlaps` filled in (continua overlap nothing)."""
+    sig = [[k.sigma_s for k in c.contacts] for c in cands]
+    out: list[list[int]] = [[] for _ in cands]
+    for i, a in enumerate(cands):  # dozens of candidates at most
+        for j in range(i + 1, len(cands)):
+            b = cands[j]
+            if len(a.contacts) != len(b.contacts) or not all(
+                math.isfinite(x) for x in (*sig[i], *sig[j])
+            ):
+                continue
+            if all(
+                abs(float(cyclic_difference(ka.s_start, kb.s_start, perimeter)))
+                <= OVERLAP_SIGMAS * (sa + sb)
+                for ka, kb, sa, sb in zip(a.contacts, b.contacts, sig[i], sig[j], strict=True)
+            ):
+                out[i].append(j)
+                out[j].append(i)
+    return [
+        dataclasses.replace(c, overlaps=tuple(o)) if o else c
+        for c, o in zip(cands, out, strict=True)
+    ]

@@ -179,20 +179,56 @@ def _continua(
     return out
 
 
-def _dedupe_fits(fits: list[OneFingerFit], perimeter: float) -> list[OneFingerFit]:
-    fits = sorted(fits, key=lambda f: f.chi2)
-    kept: list[OneFingerFit] = []
-    for f in fits:  # a few dozen fits at most
-        sd = math.sqrt(max(f.covariance[0, 0], 0.0)) if np.isfinite(f.covariance[0, 0]) else 0.0
-        eps = max(3 * sd, 1e-9 * perimeter)
-        if all(
-            abs(float(cyclic_difference(f.sigma_ref, k.sigma_ref, perimeter))) > eps for k in kept
+_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
+
+#: Two fits are the same minimum when the chi2 on the straight line between them
+#: rises by no more than this (absolute, plus the same relative to their chi2)
+#: above the higher of the two: LM stops within 1e-12 m of a minimum, so one
+#: minimum found twice shows no rise at all, while the ridge between two distinct
+#: exact solutions a grid cell apart rises by far more.
+SAME_MINIMUM_RISE = 1e-3
+#: Points on that line at which chi2 is evaluated (ends excluded).
+SAME_MINIMUM_POINTS = (0.25, 0.5, 0.75)
+#: Fits closer than this fraction of the perimeter are one minimum without a check.
+SAME_MINIMUM_DISTANCE = 1e-9
+
+
+def same_minimum(
+    chi2: Callable[[FloatArray], FloatArray], a: FloatArray, b: FloatArray, perimeter: float
+) -> bool:
+    """Whether fitted parameters ``a`` and ``b`` (d,) lie in one basin of ``chi2``.
+
+    ``chi2`` maps points (M, d) to (M,); arc-length coordinates are periodic,
+    so ``b`` is first taken to its copy nearest ``a``. Distinct minima are
+    separated by a ridge; one minimum found from two seeds is not.
+    """
+    b = a + cyclic_difference(b, a, perimeter)
+    if float(np.max(np.abs(b - a))) <= SAME_MINIMUM_DISTANCE * perimeter:
+        return True
+    t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])[:, None]
+    c = chi2(a[None, :] + t * (b - a)[None, :])
+    top = max(float(c[0]), float(c[-1]))
+    return float(np.max(c[1:-1])) <= top + SAME_MINIMUM_RISE * (1.0 + top)
+
+
+def distinct_minima(
+    fits: list[_Fit], chi2: Callable[[FloatArray], FloatArray], perimeter: float
+) -> list[_Fit]:
+    """The fits, best first, with every one that converged to a minimum already kept dropped.
+
+    Distinct minima are all kept, however close: their uncertainty boxes may
+    overlap (:func:`tactloc.localize.result.ranked` says so), but merging them
+    would lose exact solutions.
+    """
+    kept: list[_Fit] = []
+    for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
+        x = np.atleast_1d(np.asarray(f.sigma_ref, dtype=float))
+        if not any(
+            same_minimum(chi2, x, np.atleast_1d(np.asarray(k.sigma_ref, dtype=float)), perimeter)
+            for k in kept
         ):
             kept.append(f)
     return kept
-
-
-_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
 
 
 def refined(
@@ -234,7 +270,11 @@ def localize_one_finger(
     u0 = float(readings.u[finger, 0])
     sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit)
     fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
-    fits = _dedupe_fits(fits, profile.perimeter)
+
+    def chi2(x: FloatArray) -> FloatArray:
+        return _chi2_at(profile, readings, noise, x[:, 0], finger)
+
+    fits = distinct_minima(fits, chi2, profile.perimeter)
     kept = [
         f
         for f in fits
@@ -244,13 +284,17 @@ def localize_one_finger(
         fits, kept, dof, limit = refined(
             [fit_one_finger(profile, full, noise, f.sigma_ref, finger) for f in kept],
             full.count - 2,
-            lambda fs: _dedupe_fits(fs, profile.perimeter),
+            lambda fs: distinct_minima(
+                fs,
+                lambda x: _chi2_at(profile, full, noise, x[:, 0], finger),
+                profile.perimeter,
+            ),
         )
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
         raise no_fit_error("location", fits[0].chi2 if fits else math.inf, dof, noise, limit)
-    return ranked(full, noise, method, cands, 1, False)
+    return ranked(full, noise, method, cands, 1, False, profile.perimeter)
 
 
 def _inside(
@@ -374,7 +418,7 @@ def localize_stationary_pair(
                     covariance=((ka.sigma_s**2, 0.0), (0.0, kb.sigma_s**2)),
                 )
             )
-    return ranked(readings, noise, method, cands, 2, False)
+    return ranked(readings, noise, method, cands, 2, False, profile.perimeter)
 
 
 def _path(profile: Profile, readings: Readings, finger: int, contact: Contact) -> FloatArray:

@@ -80,6 +80,18 @@ def _cases() -> dict[str, list[str]]:
         cases[f"localize-{log}"] = ["localize", *args]
         if log.startswith("two-finger"):
             cases[f"plan-grasp-{log}"] = ["plan-grasp", *args]
+    # the papers' exact model (radii as stated): these outputs were taken before the
+    # radius prior existed and must not change (issue 15); the default prior has its own
+    for name, args in list(cases.items()):
+        if args[0] == "localize":
+            cases[name] = [*args, "--radius-sigma", "0"]
+    for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
+        cases[f"localize-default-prior-{log}"] = [
+            "localize",
+            f"sample_logs/{log}.mcap",
+            "--shape",
+            "shapes/kidney.yaml",
+        ]
     return cases
 
 

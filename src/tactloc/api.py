@@ -6,6 +6,7 @@ here and prints what it returns; the same functions are the Python API.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -159,6 +160,7 @@ def localize(
     progress: Progress | None = None,
     topics: str | Path | TopicMap | None = None,
     profile: Profile | None = None,
+    radius_sigma: float | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -193,6 +195,11 @@ def localize(
     profile : Profile, optional
         The shape's profile at ``resolution``, when already computed (batch runs
         share one); must belong to ``shape_path``.
+    radius_sigma : float, optional
+        Relative 1-sigma of every finger's effective radius, fitted with the
+        locations (``docs/results.md``); default: the log's
+        ``finger{i}_radius_sigma``, else :data:`tactloc.defaults.RADIUS_SIGMA`;
+        0 takes the radii as stated (the papers' exact model).
 
     Raises
     ------
@@ -205,7 +212,7 @@ def localize(
     """
     from tactloc.errors import LogError
     from tactloc.io.recording import read_recording
-    from tactloc.localize.noise import resolve_noise
+    from tactloc.localize.noise import resolve_noise, resolve_radius_priors
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
 
@@ -218,6 +225,7 @@ def localize(
             "unknown rotation hides the finger's turning; roll two fingers"
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
+    priors, prior_source = resolve_radius_priors(radius_sigma, setup)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
     readings = readings_at(log, at)
@@ -232,7 +240,9 @@ def localize(
         seed=seed,
         max_candidates=max_candidates,
         min_consistent=min_consistent,
+        priors=priors,
     )
+    result = dataclasses.replace(result, radius_sigma_source=prior_source)
     notes = (*log.notes, *readings.notes, *result.notes)
     return LocalizationReport(
         log=str(log_path),

@@ -14,6 +14,7 @@ __all__ = [
     "MIN_CONSISTENT",
     "NOISE_ANGLE",
     "NOISE_U",
+    "RADIUS_SIGMA",
     "RESOLUTION",
 ]
 
@@ -28,6 +29,11 @@ MAX_CANDIDATES = 20
 MIN_CONSISTENT = 0.2
 #: Random starts of the Levenberg-Marquardt baseline (``method="lm"``).
 LM_STARTS = 100
+#: Relative 1-sigma of a fingertip's effective radius when neither the log nor
+#: the caller states it: a compliant fingertip rolls a few percent off its
+#: nominal radius, and a radius error taken as zero gives confident wrong
+#: locations (docs/robustness.md); 0 is the papers' exact model.
+RADIUS_SIGMA = 0.03
 #: Coulomb friction coefficient of the fingertips.
 FRICTION = 0.5
 #: Fastest finger turn a plan may command, rad/s.

@@ -95,6 +95,9 @@ class LogSetup:
     noise_angle: float | None = None
     angles_calibrated: bool = False
     metadata: dict[str, str] = field(default_factory=dict)
+    #: relative 1-sigma of each finger's effective radius, when the log states it
+    #: (``finger{i}_radius_sigma``); None: not stated
+    radius_sigma: tuple[float, ...] | None = None
 
     @classmethod
     def of(
@@ -106,6 +109,7 @@ class LogSetup:
         noise_u: float | None = None,
         noise_angle: float | None = None,
         angles_calibrated: bool = False,
+        radius_sigma: tuple[float, ...] | None = None,
         extra: dict[str, str] | None = None,
     ) -> LogSetup:
         """A setup with its format-1 ``tactloc`` metadata record built from the fields.
@@ -125,6 +129,8 @@ class LogSetup:
             meta["noise_angle"] = repr(float(noise_angle))
         for i, r in enumerate(radii):
             meta[f"finger{i}_radius"] = repr(float(r))
+        for i, rs in enumerate(radius_sigma or ()):
+            meta[f"finger{i}_radius_sigma"] = repr(float(rs))
         if shape:
             meta["shape"] = shape
         meta.update(extra or {})
@@ -137,6 +143,7 @@ class LogSetup:
             noise_angle=noise_angle,
             angles_calibrated=angles_calibrated,
             metadata=meta,
+            radius_sigma=tuple(float(x) for x in radius_sigma) if radius_sigma else None,
         )
 
 

@@ -58,12 +58,16 @@ class FingerMotion:
         Commanded angular velocity (rad/s) over time (s).
     start_angle : float
         Finger angle at t = 0 (rad, world frame).
+    radius_sigma : float or None
+        The relative 1-sigma of the effective radius the log states
+        (``finger{i}_radius_sigma``), if any.
     """
 
     radius: float
     start_s: float
     omega: PiecewiseLinear
     start_angle: float = 0.0
+    radius_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -355,6 +359,9 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
         noise_u=None if stated is None else float(stated[0]),
         noise_angle=None if stated is None else float(stated[1]),
         angles_calibrated=True,
+        radius_sigma=tuple(f.radius_sigma or 0.0 for f in scenario.fingers)
+        if any(f.radius_sigma is not None for f in scenario.fingers)
+        else None,
     )
     truth = GroundTruth(tuple(truth_t), tuple(truth_s), tuple(truth_xy), _ns(tpose), pose)
     log = TactileLog(setup=setup, fingers=tuple(fingers), ground_truth=truth, source="<simulated>")

@@ -59,7 +59,17 @@ def test_every_one_finger_sample_recovers_the_truth(log: Path) -> None:
 
 def test_at_two_instants_lists_every_segment() -> None:
     log = SAMPLE_LOGS / "one-finger-ellipse-clean.mcap"
-    result = run("localize", str(log), "--shape", str(SHAPES / "ellipse.yaml"), "--at", "0.1,2.0")
+    # the papers' exact model (radius as stated): the reference takes L = r du exactly
+    result = run(
+        "localize",
+        str(log),
+        "--shape",
+        str(SHAPES / "ellipse.yaml"),
+        "--at",
+        "0.1,2.0",
+        "--radius-sigma",
+        "0",
+    )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)
     prof = Profile(load_shape(SHAPES / "ellipse.yaml").curve)
@@ -221,6 +231,8 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
         "--at",
         "0.1,1.2,2.5",
         "--no-calibrated",
+        "--radius-sigma",
+        "0",
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)

@@ -107,7 +107,10 @@ def test_simulate_errors(tmp_path: Path) -> None:
         str(tmp_path / "x.mcap"),
     )
     assert r.returncode == 1
-    assert "unknown field `fingers[0].spin`; allowed here: angle, omega, radius, start" in r.stderr
+    assert (
+        "unknown field `fingers[0].spin`; allowed here: angle, omega, radius, radius_sigma, start"
+        in r.stderr
+    )
     r = run(
         "simulate",
         "--shape",

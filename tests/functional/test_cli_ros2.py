@@ -117,7 +117,17 @@ def test_ros2_errors_are_one_line(trials: dict[str, Path], tmp_path: Path) -> No
 @pytest.mark.slow
 def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
     """The docs/ros2.md example: every bag of a folder, JSON Lines in order, worst status."""
-    r = run("localize", str(trials["bags"]), "--shape", KIDNEY, "--topics", str(trials["map"]))
+    # (radii as stated: this tests reading many bags, not the radius model, and stays quick)
+    r = run(
+        "localize",
+        str(trials["bags"]),
+        "--shape",
+        KIDNEY,
+        "--topics",
+        str(trials["map"]),
+        "--radius-sigma",
+        "0",
+    )
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert [d["log"] for d in lines] == [str(trials["bags"] / f"trial{k}") for k in (1, 2, 3)]
     assert [d["kind"] for d in lines[:2]] == ["localization", "localization"]
@@ -133,8 +143,12 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     logs = [str(trials["trial1"]), str(trials["trial2"])]
     broken = tmp_path / "broken.mcap"
     broken.write_bytes(b"not an mcap file")
-    one = run("localize", *logs, str(broken), "--shape", KIDNEY, "--jobs", "1")
-    two = run("localize", *logs, str(broken), "--shape", KIDNEY, "--jobs", "2")
+    one = run(
+        "localize", *logs, str(broken), "--shape", KIDNEY, "--radius-sigma", "0", "--jobs", "1"
+    )
+    two = run(
+        "localize", *logs, str(broken), "--shape", KIDNEY, "--radius-sigma", "0", "--jobs", "2"
+    )
     assert one.returncode == two.returncode == 1
     assert one.stdout == two.stdout
     docs = [json.loads(x) for x in one.stdout.splitlines()]
@@ -144,7 +158,7 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     assert docs[2]["exit_status"] == 1
     assert docs[2]["error"].startswith(f"{broken}: not an MCAP file (")
     for d, log in zip(docs[:2], logs):
-        single = json.loads(run("localize", log, "--shape", KIDNEY).stdout)
+        single = json.loads(run("localize", log, "--shape", KIDNEY, "--radius-sigma", "0").stdout)
         assert d == single
 
 

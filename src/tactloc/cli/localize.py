@@ -81,6 +81,13 @@ from tactloc.localize.methods import Method
     f"{defaults.NOISE_ANGLE}.",
 )
 @click.option(
+    "--radius-sigma",
+    type=float,
+    help="Relative 1-sigma of the fingertips' effective radius, fitted with the locations; "
+    f"default: the log's finger{{i}}_radius_sigma, else {defaults.RADIUS_SIGMA}; 0: the radii "
+    "as stated (the papers' exact model).",
+)
+@click.option(
     "--max-candidates",
     type=click.IntRange(min=0),
     default=defaults.MAX_CANDIDATES,
@@ -119,6 +126,7 @@ def localize(
     resolution: int | None,
     noise_u: float | None,
     noise_angle: float | None,
+    radius_sigma: float | None,
     output: str,
     fmt: str,
     starts: int,
@@ -151,6 +159,7 @@ def localize(
         "resolution": resolution or DEFAULT_RESOLUTION,
         "noise_u": noise_u,
         "noise_angle": noise_angle,
+        "radius_sigma": radius_sigma,
         "calibrated": calibrated,
         "starts": starts,
         "seed": seed,

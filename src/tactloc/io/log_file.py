@@ -449,6 +449,22 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
     cal = meta.get("angles_calibrated", "false")
     if cal not in ("true", "false"):
         raise err("angles_calibrated", "must be 'true' or 'false'")
+    sigmas = []
+    for i in range(n):
+        key = f"finger{i}_radius_sigma"
+        if key in meta:
+            try:
+                x = float(meta[key])
+            except ValueError:
+                raise err(key, "must be a number (relative, e.g. 0.03)") from None
+            if not math.isfinite(x) or not 0 <= x < 1:
+                raise err(key, "must be a relative 1-sigma in [0, 1) (e.g. 0.03)")
+            sigmas.append(x)
+    if sigmas and len(sigmas) != n:
+        raise LogError(
+            f"{source}: metadata `tactloc` gives `finger{{i}}_radius_sigma` for some fingers "
+            "only; give it for every finger or none"
+        )
     return LogSetup(
         fingers=n,
         radii=tuple(radii),
@@ -458,4 +474,5 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
         noise_angle=noise[1],
         angles_calibrated=cal == "true",
         metadata=dict(meta),
+        radius_sigma=tuple(sigmas) if sigmas else None,
     )

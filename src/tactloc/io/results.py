@@ -72,6 +72,11 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
         "consistent_until": loc.consistent_until,
         "method": loc.method,
         "noise": {"u": loc.noise.u, "angle": loc.noise.angle, "source": loc.noise.source},
+        **(
+            {"radius_prior": {"sigma": list(loc.radius_sigma), "source": loc.radius_sigma_source}}
+            if loc.radius_sigma
+            else {}
+        ),
         "ambiguous": loc.ambiguous,
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
         "notes": list(report.notes),
@@ -104,6 +109,11 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
                         "s_end_range": list(k.s_end_range or ()),
                     }
                     if k.s_start_range is not None
+                    else {}
+                ),
+                **(
+                    {"radius_fitted": k.radius_fitted, "radius_sigma": k.radius_sigma}
+                    if k.radius_fitted is not None
                     else {}
                 ),
             }
@@ -225,6 +235,12 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     point_end=rd.pair(k, "point_end", wk),
                     s_start_range=rd.pair(k, "s_start_range", wk) if start_range else None,
                     s_end_range=rd.pair(k, "s_end_range", wk) if end_range else None,
+                    radius_fitted=rd.number(k, "radius_fitted", wk)
+                    if isinstance(k, dict) and k.get("radius_fitted") is not None
+                    else None,
+                    radius_sigma=rd.number(k, "radius_sigma", wk)
+                    if isinstance(k, dict) and k.get("radius_sigma") is not None
+                    else None,
                 )
             )
         cov = c.get("covariance") if isinstance(c, dict) else None
@@ -247,6 +263,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
     if not cands:
         raise rd.error("the localization has no candidates")
     noise = doc.get("noise") if isinstance(doc.get("noise"), dict) else {}
+    prior = doc.get("radius_prior") if isinstance(doc.get("radius_prior"), dict) else {}
     loc = Localization(
         fingers=rd.integer(doc, "fingers"),
         object_free=bool(doc.get("object_free", True)),
@@ -262,6 +279,8 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         ),
         candidates=tuple(cands),
         consistent_until=doc.get("consistent_until"),
+        radius_sigma=tuple(float(x) for x in prior.get("sigma", ())),
+        radius_sigma_source=str(prior.get("source", "none")),
     )
     return LocalizationReport(
         log=str(doc.get("log", "")),

@@ -46,7 +46,7 @@ _ERRORS = {
     "spikes",
     "stated_noise",
 }
-_FINGER = {"radius", "start", "omega", "angle"}
+_FINGER = {"radius", "start", "omega", "angle", "radius_sigma"}
 _OBJECT = {"free", "omega"}
 _RATES = {"contact", "angle", "position", "truth"}
 _NOISE = {"u", "angle"}
@@ -137,6 +137,9 @@ class ScenarioSpec:
                     start_s=s0,
                     omega=self._profile(f"fingers[{i}].omega", f["omega"]),
                     start_angle=self._number(f"fingers[{i}].angle", f.get("angle", 0.0)),
+                    radius_sigma=self._number(f"fingers[{i}].radius_sigma", f["radius_sigma"], 0.0)
+                    if "radius_sigma" in f
+                    else None,
                 )
             )
         rates = self._mapping("rates", d.get("rates", {}), _RATES)

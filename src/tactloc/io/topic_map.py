@@ -69,6 +69,7 @@ class FingerMap:
     radius: float
     angle: FieldSpec
     contact: FieldSpec
+    radius_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,9 @@ class TopicMap:
             noise_u=self.noise_u,
             noise_angle=self.noise_angle,
             angles_calibrated=self.angles_calibrated,
+            radius_sigma=tuple(f.radius_sigma or 0.0 for f in self.fingers)
+            if any(f.radius_sigma is not None for f in self.fingers)
+            else None,
             extra={"topic_map": self.source},
         )
 
@@ -99,7 +103,7 @@ class TopicMap:
 # --- the map file -------------------------------------------------------------------
 
 _TOP = {"format", "object_free", "angles_calibrated", "noise", "shape", "fingers"}
-_FINGER = {"radius", "angle", "contact"}
+_FINGER = {"radius", "radius_sigma", "angle", "contact"}
 _SPEC = {"topic", "field", "name", "sign", "offset"}
 _CONTACT = {*_SPEC, "in_contact"}
 
@@ -159,6 +163,9 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
                 radius=ctx.number(f"{where}.radius", f["radius"], 0.0, strict=True),
                 angle=_spec(ctx, f["angle"], f"{where}.angle", contact=False),
                 contact=_spec(ctx, f["contact"], f"{where}.contact", contact=True),
+                radius_sigma=_relative(ctx, f"{where}.radius_sigma", f["radius_sigma"])
+                if "radius_sigma" in f
+                else None,
             )
         )
     free = ctx.flag("object_free", d.get("object_free", len(fingers) == 2))
@@ -174,6 +181,13 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
         angles_calibrated=ctx.flag("angles_calibrated", d.get("angles_calibrated", False)),
         shape=ctx.text("shape", d["shape"]) if "shape" in d else None,
     )
+
+
+def _relative(ctx: _Ctx, field: str, value: Any) -> float:
+    x = ctx.number(field, value, 0.0)
+    if x >= 1:
+        raise ctx.error(field, value, "must be a relative 1-sigma below 1 (e.g. 0.03)")
+    return x
 
 
 def load_topic_map(path: str | Path) -> TopicMap:

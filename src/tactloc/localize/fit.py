@@ -12,6 +12,18 @@ reading has its own noise), with variance
 :math:`\sigma_a^2 + \sigma_u^2 (1 + r\kappa(s_k))^2` (u enters both sides), so
 the weighted sum of squares is a chi-square with K - 2 degrees of freedom, and
 :math:`(J^T J)^{-1}` of the weighted residuals is the covariance.
+
+**Effective radius.** A compliant fingertip rolls with an effective radius
+:math:`r(1 + \epsilon)`. The geometry identity does not involve r; no slip does:
+:math:`s_k = \sigma - r u_k - r\epsilon (u_k - u_K)`, referred to the last
+reading K, so that :math:`\sigma - r u_K` is the current contact whatever
+:math:`\epsilon`. With a prior :math:`\epsilon \sim N(\epsilon_0, s_\epsilon^2)`
+(``radius_sigma`` = :math:`s_\epsilon > 0`), :math:`\epsilon` is fitted with the
+locations: the prior is one more residual :math:`(\epsilon - \epsilon_0)/s_\epsilon`
+(one more datum, one more unknown: the degrees of freedom stay K - 2) and enters
+the covariance. ``radius_sigma = 0`` is the papers' exact model (no
+:math:`\epsilon`). Scaling the object by :math:`1 + a` gives exactly the readings
+of radii :math:`r/(1 + a)`, so a part-size error lands in :math:`\epsilon` too.
 """
 
 from __future__ import annotations
@@ -23,7 +35,7 @@ import numpy as np
 from tactloc._types import FloatArray
 from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
-from tactloc.localize.noise import Noise, pair_variance, reading_weights
+from tactloc.localize.noise import NO_PRIOR, Noise, RadiusPrior, pair_variance, reading_weights
 from tactloc.localize.readings import Readings
 
 __all__ = [
@@ -40,20 +52,26 @@ FIT_XTOL = 1e-12
 
 @dataclass(frozen=True)
 class OneFingerFit:
-    """A least-squares fit of (sigma, C).
+    """A least-squares fit of (sigma, C[, eps]).
 
     Attributes
     ----------
     sigma_ref : float
-        s + r u, metres (unwrapped).
+        s + r u at the last reading, metres (unwrapped): the current contact is
+        ``sigma_ref - r u_last``.
     offset : float
         C = theta_B + pi/2, radians.
-    covariance : ndarray, shape (2, 2)
-        Of (sigma_ref, offset).
+    covariance : ndarray, shape (2, 2) or (3, 3)
+        Of (sigma_ref, offset[, eps]).
     chi2 : float
+        Including the prior's term when eps is fitted.
     dof : int
     residual : float
         RMS of the unweighted angle residuals, radians.
+    eps : float
+        Fitted relative radius error (0 when not fitted).
+    u_ref : float
+        u at the last reading (the reference of eps).
     """
 
     sigma_ref: float
@@ -62,86 +80,138 @@ class OneFingerFit:
     chi2: float
     dof: int
     residual: float
+    eps: float = 0.0
+    u_ref: float = 0.0
 
     def s_at(self, u: FloatArray, radius: float) -> FloatArray:
-        """Contact arc lengths (unwrapped) at contact angles ``u``."""
-        return np.asarray(self.sigma_ref - radius * np.asarray(u), dtype=float)
+        """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
+        uu = np.asarray(u, dtype=float)
+        return np.asarray(self.sigma_ref - radius * uu - radius * self.eps * (uu - self.u_ref))
+
+    @property
+    def eps_sigma(self) -> float:
+        """1-sigma of the fitted eps (nan when not fitted)."""
+        if self.covariance.shape[0] < 3:
+            return float("nan")
+        return float(np.sqrt(max(self.covariance[2, 2], 0.0)))
+
+
+def _inverse(jm: FloatArray) -> FloatArray:
+    n = jm.shape[1]
+    try:
+        return np.asarray(np.linalg.inv(jm.T @ jm))
+    except np.linalg.LinAlgError:
+        return np.full((n, n), np.inf)
 
 
 def fit_one_finger(
-    profile: Profile, readings: Readings, noise: Noise, sigma0: float, finger: int = 0
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    sigma0: float,
+    finger: int = 0,
+    prior: RadiusPrior = NO_PRIOR,
 ) -> OneFingerFit:
-    """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings."""
+    """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
+
+    With ``prior.fitted`` the relative radius error eps is fitted too (module docstring).
+    """
     from scipy.optimize import least_squares
 
     r = readings.radii[finger]
     u = readings.u[finger]
     y = readings.angle[finger] + u
+    ur = float(u[-1])
+    du = u - ur
+    fit_eps = prior.fitted
 
-    def weights(sig: float) -> FloatArray:
-        return reading_weights(noise, r, profile.curvature(sig - r * u))
+    def path(p: FloatArray) -> FloatArray:
+        s = p[0] - r * u
+        return np.asarray(s - r * p[2] * du if fit_eps else s, dtype=float)
+
+    def weights(p: FloatArray) -> FloatArray:
+        return reading_weights(noise, r, profile.curvature(path(p)))
 
     psi0 = profile.tangent_angle(sigma0 - r * u)
     c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
-    x = np.array([sigma0, c0])
-    cache: dict[float, tuple[FloatArray, FloatArray]] = {}
+    x = np.array([sigma0, c0, prior.mean]) if fit_eps else np.array([sigma0, c0])
+    cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = {}
 
-    def at(sig: float) -> tuple[FloatArray, FloatArray]:
-        """psi and kappa at the contacts for this sigma (residual and Jacobian share it)."""
-        if sig not in cache:
+    def at(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """psi and kappa at the contacts for these parameters (residual and Jacobian share it)."""
+        key = (float(p[0]), float(p[2])) if fit_eps else (float(p[0]),)
+        if key not in cache:
             cache.clear()
-            ev = profile.evaluate(sig - r * u)
-            cache[sig] = (ev.psi, ev.kappa)
-        return cache[sig]
+            ev = profile.evaluate(path(p))
+            cache[key] = (ev.psi, ev.kappa)
+        return cache[key]
+
+    def prior_res(p: FloatArray) -> FloatArray:
+        return np.array([(p[2] - prior.mean) / prior.sigma]) if fit_eps else np.empty(0)
+
+    def columns(w: FloatArray, k: FloatArray) -> FloatArray:
+        cols = [-w * k, -w]
+        if fit_eps:
+            cols.append(w * k * r * du)
+        jm = np.column_stack(cols)
+        if fit_eps:
+            jm = np.vstack([jm, [0.0, 0.0, 1.0 / prior.sigma]])
+        return jm
 
     for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
-        w = weights(float(x[0]))
+        w = weights(x)
 
         def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return w * wrap_angle(y - p[1] - at(float(p[0]))[0])
+            return np.asarray(np.r_[w * wrap_angle(y - p[1] - at(p)[0]), prior_res(p)])
 
         def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return np.column_stack([-w * at(float(p[0]))[1], -w])
+            return columns(w, at(p)[1])
 
         sol = least_squares(
             res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
         )
         x = sol.x
-    w = weights(float(x[0]))
-    raw = wrap_angle(y - x[1] - profile.tangent_angle(x[0] - r * u))
-    jm = np.column_stack([w * profile.curvature(x[0] - r * u), -w])
-    try:
-        cov = np.linalg.inv(jm.T @ jm)
-    except np.linalg.LinAlgError:
-        cov = np.full((2, 2), np.inf)
+    w = weights(x)
+    ev = profile.evaluate(path(x))
+    raw = wrap_angle(y - x[1] - ev.psi)
+    cov = _inverse(columns(w, -ev.kappa))
     return OneFingerFit(
         sigma_ref=float(x[0]),
         offset=float(wrap_angle(np.array([x[1]]))[0]),
         covariance=cov,
-        chi2=float(np.sum((w * raw) ** 2)),
+        chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
         dof=int(u.size - 2),
         residual=float(np.sqrt(np.mean(raw**2))),
+        eps=float(x[2]) if fit_eps else 0.0,
+        u_ref=ur,
     )
 
 
 @dataclass(frozen=True)
 class TwoFingerFit:
-    """A least-squares fit of (sigma_0, sigma_1[, D]) for two fingers on a free object.
+    """A least-squares fit of (sigma_0, sigma_1[, D][, eps_0, eps_1]) for two fingers on a
+    free object.
 
     With y_k = (angle_0 + u_0)_k - (angle_1 + u_1)_k the geometry gives
-    y_k = psi(sigma_0 - r_0 u_0k) - psi(sigma_1 - r_1 u_1k) + D: the object's
-    rotation cancels. D is the offset between the fingers' angle references,
-    0 when the angles are calibrated (then it is not fitted).
+    y_k = psi(s_0k) - psi(s_1k) + D: the object's rotation cancels. D is the
+    offset between the fingers' angle references, 0 when the angles are
+    calibrated (then it is not fitted). Each finger's path is as for one finger,
+    ``s_ik = sigma_i - r_i u_ik - r_i eps_i (u_ik - u_iK)``, with eps_i fitted
+    under its prior.
 
     Attributes
     ----------
     sigma_ref : (float, float)
-        s + r_0 u_0 and sigma + r_1 u_1, metres (unwrapped).
+        s + r_0 u_0 and sigma + r_1 u_1 at the last reading, metres (unwrapped).
     offset : float
         D, radians.
     covariance : ndarray, shape (2, 2)
-        Of (sigma_ref[0], sigma_ref[1]) (D profiled out).
+        Of (sigma_ref[0], sigma_ref[1]) (D and eps profiled out).
     chi2, dof, residual : as for :class:`OneFingerFit`.
+    eps, eps_sigma : (float, float)
+        Fitted relative radius errors and their 1-sigma (0 and nan when not fitted).
+    u_ref : (float, float)
+        u of each finger at the last reading.
     """
 
     sigma_ref: tuple[float, float]
@@ -150,6 +220,15 @@ class TwoFingerFit:
     chi2: float
     dof: int
     residual: float
+    eps: tuple[float, float] = (0.0, 0.0)
+    eps_sigma: tuple[float, float] = (float("nan"), float("nan"))
+    u_ref: tuple[float, float] = (0.0, 0.0)
+
+    def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
+        """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
+        uu = np.asarray(u, dtype=float)
+        e, ur = self.eps[finger], self.u_ref[finger]
+        return np.asarray(self.sigma_ref[finger] - radius * uu - radius * e * (uu - ur))
 
 
 def fit_two_fingers(
@@ -158,68 +237,110 @@ def fit_two_fingers(
     noise: Noise,
     start: tuple[float, float],
     calibrated: bool = False,
+    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> TwoFingerFit:
-    """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings."""
+    """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
+
+    With a fitted prior for a finger its relative radius error is fitted too.
+    """
     from scipy.optimize import least_squares
 
     r0, r1 = readings.radii[0], readings.radii[1]
     u0, u1 = readings.u[0], readings.u[1]
     y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
+    ur = (float(u0[-1]), float(u1[-1]))
+    du = (u0 - ur[0], u1 - ur[1])
+    nd = 0 if calibrated else 1
+    # parameter layout: sigma_0, sigma_1, [D], [eps of each fitted finger]
+    fitted = [i for i in range(2) if priors[i].fitted]
+    slot = {i: 2 + nd + k for k, i in enumerate(fitted)}
 
-    def weights(x: FloatArray) -> FloatArray:
-        k0 = profile.curvature(x[0] - r0 * u0)
-        k1 = profile.curvature(x[1] - r1 * u1)
+    def paths(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        s0 = p[0] - r0 * u0
+        s1 = p[1] - r1 * u1
+        if 0 in slot:
+            s0 = s0 - r0 * p[slot[0]] * du[0]
+        if 1 in slot:
+            s1 = s1 - r1 * p[slot[1]] * du[1]
+        return s0, s1
+
+    def weights(p: FloatArray) -> FloatArray:
+        s0, s1 = paths(p)
+        k0 = profile.curvature(s0)
+        k1 = profile.curvature(s1)
         return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r0, r1), k0, k1)))
 
-    def model(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        e0 = profile.evaluate(x[0] - r0 * u0)
-        e1 = profile.evaluate(x[1] - r1 * u1)
+    def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        s0, s1 = paths(p)
+        e0 = profile.evaluate(s0)
+        e1 = profile.evaluate(s1)
         return e0.psi - e1.psi, e0.kappa, e1.kappa
 
     base = np.array(start, dtype=float)
-    m0 = model(base)[0]
+    m0 = model(np.r_[base, np.zeros(nd), [priors[i].mean for i in fitted]])[0]
     d0 = 0.0 if calibrated else float(np.angle(np.mean(np.exp(1j * (y - m0)))))
-    x = np.r_[base, d0] if not calibrated else base
+    x = np.r_[base, [d0] if not calibrated else [], [priors[i].mean for i in fitted]]
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        key = (float(p[0]), float(p[1]))
+        key = (float(p[0]), float(p[1]), *(float(p[slot[i]]) for i in fitted))
         if key not in cache:
             cache.clear()
             cache[key] = model(p)
         return cache[key]
 
+    def prior_res(p: FloatArray) -> FloatArray:
+        return np.array([(p[slot[i]] - priors[i].mean) / priors[i].sigma for i in fitted])
+
+    def columns(w: FloatArray, k0: FloatArray, k1: FloatArray) -> FloatArray:
+        cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
+        if 0 in slot:
+            cols.append(w * k0 * r0 * du[0])
+        if 1 in slot:
+            cols.append(-w * k1 * r1 * du[1])
+        jm = np.column_stack(cols)
+        for i in fitted:
+            row = np.zeros(jm.shape[1])
+            row[slot[i]] = 1.0 / priors[i].sigma
+            jm = np.vstack([jm, row])
+        return jm
+
+    def d_of(p: FloatArray) -> float:
+        return 0.0 if calibrated else float(p[2])
+
     for _ in range(2):  # weights depend weakly on the solution: refresh once
         w = weights(x)
 
         def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            d = 0.0 if calibrated else p[2]
-            return w * wrap_angle(y - at(p)[0] - d)
+            return np.asarray(np.r_[w * wrap_angle(y - at(p)[0] - d_of(p)), prior_res(p)])
 
         def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
             _, k0, k1 = at(p)
-            cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
-            return np.column_stack(cols)
+            return columns(w, k0, k1)
 
         sol = least_squares(
             res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
         )
         x = sol.x
     w = weights(x)
-    d = 0.0 if calibrated else float(x[2])
+    d = d_of(x)
     m, k0, k1 = model(x)
     raw = wrap_angle(y - m - d)
-    cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
-    jm = np.column_stack(cols)
-    try:
-        cov = np.linalg.inv(jm.T @ jm)[:2, :2]
-    except np.linalg.LinAlgError:
-        cov = np.full((2, 2), np.inf)
+    full = _inverse(columns(w, k0, k1))
+    cov = full[:2, :2]
+    eps = tuple(float(x[slot[i]]) if i in slot else 0.0 for i in range(2))
+    eps_sd = tuple(
+        float(np.sqrt(max(full[slot[i], slot[i]], 0.0))) if i in slot else float("nan")
+        for i in range(2)
+    )
     return TwoFingerFit(
         sigma_ref=(float(x[0]), float(x[1])),
         offset=float(wrap_angle(np.array([d]))[0]),
         covariance=cov,
-        chi2=float(np.sum((w * raw) ** 2)),
+        chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
         dof=int(u0.size - (2 if calibrated else 3)),
         residual=float(np.sqrt(np.mean(raw**2))),
+        eps=(eps[0], eps[1]),
+        eps_sigma=(eps_sd[0], eps_sd[1]),
+        u_ref=ur,
     )

@@ -10,6 +10,7 @@ paper's multi-start baseline instead.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,7 +19,14 @@ from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
-from tactloc.localize.noise import Noise, offset_chi2, pair_theta_sigma, pair_variance
+from tactloc.localize.noise import (
+    NO_PRIOR,
+    Noise,
+    RadiusPrior,
+    offset_chi2,
+    pair_theta_sigma,
+    pair_variance,
+)
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
     TWO_FINGER_METHODS,
@@ -37,6 +45,7 @@ from tactloc.localize.stationary import (
     SCREEN_FACTOR,
     distinct_minima,
     pair_conflict,
+    radius_band,
     refined,
 )
 from tactloc.localize.two_finger import PairProblem, search_pairs
@@ -131,19 +140,71 @@ def _pair_problem_at(readings: Readings, k1: int, k2: int, width: int = 0) -> Pa
 
 
 def _pair_chi2(
-    profile: Profile, readings: Readings, noise: Noise, starts: FloatArray, calibrated: bool
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    starts: FloatArray,
+    calibrated: bool,
+    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
+    eps: FloatArray | None = None,
 ) -> FloatArray:
-    """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized."""
+    """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized.
+
+    ``eps`` (M, 2) are the fingers' radius errors (paths referred to the last
+    reading, as in :func:`~tactloc.localize.fit.fit_two_fingers`); the fitted
+    priors' terms are added.
+    """
     r0, r1 = readings.radii[0], readings.radii[1]
     u0, u1 = readings.u[0], readings.u[1]
     y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
-    e0 = profile.evaluate((starts[:, :1] - r0 * u0[None, :]).ravel())
-    e1 = profile.evaluate((starts[:, 1:2] - r1 * u1[None, :]).ravel())
+    s0 = starts[:, :1] - r0 * u0[None, :]
+    s1 = starts[:, 1:2] - r1 * u1[None, :]
+    extra = np.zeros(starts.shape[0])
+    if eps is not None:
+        s0 = s0 - r0 * eps[:, :1] * (u0 - u0[-1])[None, :]
+        s1 = s1 - r1 * eps[:, 1:2] * (u1 - u1[-1])[None, :]
+        for i in range(2):
+            if priors[i].fitted:
+                extra = extra + ((eps[:, i] - priors[i].mean) / priors[i].sigma) ** 2
+    e0 = profile.evaluate(s0.ravel())
+    e1 = profile.evaluate(s1.ravel())
     shape = (starts.shape[0], u0.size)
     m = (e0.psi - e1.psi).reshape(shape)
     var = pair_variance(noise, (r0, r1), e0.kappa, e1.kappa)
     w = 1.0 / np.sqrt(var.reshape(shape))
-    return offset_chi2(w, y[None, :] - m, fit_offset=not calibrated)
+    return offset_chi2(w, y[None, :] - m, fit_offset=not calibrated) + extra
+
+
+#: Radius errors (prior sigmas) at which two-finger seeds are screened, per finger.
+PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
+
+
+def _screen_chi2(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    seeds: FloatArray,
+    calibrated: bool,
+    priors: tuple[RadiusPrior, RadiusPrior],
+) -> FloatArray:
+    """Each seed's chi2, the best over a grid of radius errors when radii are fitted."""
+    if not any(p.fitted for p in priors):
+        return _pair_chi2(profile, readings, noise, seeds, calibrated)
+    grids = [
+        p.mean + p.sigma * np.asarray(PAIR_SCREEN_EPS) if p.fitted else np.zeros(1) for p in priors
+    ]
+    combos = np.array([(a, b) for a in grids[0] for b in grids[1]])
+    n = combos.shape[0]
+    chi2 = _pair_chi2(
+        profile,
+        readings,
+        noise,
+        np.repeat(seeds, n, axis=0),
+        calibrated,
+        priors,
+        np.tile(combos, (seeds.shape[0], 1)),
+    )
+    return np.asarray(chi2.reshape(seeds.shape[0], n).min(axis=1))
 
 
 def localize_two_fingers(
@@ -155,6 +216,7 @@ def localize_two_fingers(
     calibrated: bool = False,
     starts: int = defaults.LM_STARTS,
     seed: int | None = 0,
+    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> Localization:
     """Every pair of locations of two fingers on a free object consistent with ``readings``.
 
@@ -164,7 +226,11 @@ def localize_two_fingers(
     the earlier paper's baseline instead: Levenberg-Marquardt from ``starts``
     random pairs (seeded), keeping the distinct minima. With calibrated
     angles the absolute relation psi(s_k) - psi(sigma_k) = (angle_0 + u_0)_k -
-    (angle_1 + u_1)_k is used at every reading (one unknown fewer).
+    (angle_1 + u_1)_k is used at every reading (one unknown fewer). A finger
+    whose radius has a prior (``priors``) has its effective radius fitted too;
+    the seeding band is widened by what radius errors within
+    :data:`~tactloc.localize.stationary.RADIUS_PRIOR_RANGE` prior sigmas change
+    the equations by.
 
     Raises
     ------
@@ -183,6 +249,9 @@ def localize_two_fingers(
     band = PAIR_BAND_SIGMAS * max(
         pair_theta_sigma(profile, noise, (r0, r1)) / math.sqrt(2 * width + 1), 1e-9
     )
+    lengths = [float(np.ptp(readings.radii[i] * readings.u[i])) for i in range(2)]
+    band += sum(radius_band(profile, lengths[i], priors[i]) for i in range(2))
+    with_eps = tuple(i for i in range(2) if priors[i].fitted)
     if method == "lm":
         rng = np.random.default_rng(seed)
         seeds_ref = rng.uniform(0.0, profile.perimeter, (int(starts), 2)) + u_first
@@ -208,27 +277,35 @@ def localize_two_fingers(
         if seeds_ref.shape[0]:
             # the chi2 valley of two fingers can be long and narrow (the contacts are
             # correlated): keep the seeds inside the screen and always the best few
-            chi2 = _pair_chi2(profile, readings, noise, seeds_ref, calibrated)
+            chi2 = _screen_chi2(profile, readings, noise, seeds_ref, calibrated, priors)
             keep = np.union1d(
                 np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0)),
                 np.argsort(chi2)[:PAIR_MIN_FITS],
             )
             seeds_ref = seeds_ref[keep]
     fits = [
-        fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated)
+        fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated, priors)
         for a, b in seeds_ref
     ]
-    fits = distinct_minima(
-        fits, lambda x: _pair_chi2(profile, readings, noise, x, calibrated), profile.perimeter
-    )
+
+    def chi2_on(rd: Readings) -> Callable[[FloatArray], FloatArray]:
+        def chi2(x: FloatArray) -> FloatArray:
+            if not with_eps:
+                return _pair_chi2(profile, rd, noise, x, calibrated)
+            eps = np.zeros((x.shape[0], 2))
+            for k, i in enumerate(with_eps):
+                eps[:, i] = x[:, 2 + k]
+            return _pair_chi2(profile, rd, noise, x[:, :2], calibrated, priors, eps)
+
+        return chi2
+
+    fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
     kept = [f for f in fits if f.chi2 <= limit]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
-            [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated) for f in kept],
+            [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors) for f in kept],
             full.count - unknowns,
-            lambda fs: distinct_minima(
-                fs, lambda x: _pair_chi2(profile, full, noise, x, calibrated), profile.perimeter
-            ),
+            lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )
     if not kept:
         raise no_fit_error(
@@ -246,8 +323,9 @@ def _pair_candidate(
     problems = []
     for i in range(2):
         r = readings.radii[i]
-        s_path = fit.sigma_ref[i] - r * readings.u[i]
+        s_path = fit.s_at(i, readings.u[i], r)
         paths.append(s_path)
+        fitted = math.isfinite(fit.eps_sigma[i])
         var = float(fit.covariance[i, i]) if np.isfinite(fit.covariance[i, i]) else math.inf
         ends = profile.point(np.array([s_path[0], s_path[-1]]))
         contacts.append(
@@ -259,6 +337,8 @@ def _pair_candidate(
                 sigma_s=math.sqrt(max(var, 0.0) + (r * noise.u) ** 2),
                 point_start=(float(ends[0, 0]), float(ends[0, 1])),
                 point_end=(float(ends[1, 0]), float(ends[1, 1])),
+                radius_fitted=r * (1.0 + fit.eps[i]) if fitted else None,
+                radius_sigma=r * fit.eps_sigma[i] if fitted else None,
             )
         )
         lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))

@@ -25,25 +25,32 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from tactloc import defaults
 from tactloc._types import FloatArray
-from tactloc.errors import check_positive
+from tactloc.errors import ParameterError, check_positive
 from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
+
+if TYPE_CHECKING:
+    from tactloc.series import LogSetup
 
 __all__ = [
     "DEFAULT_NOISE_ANGLE",
     "DEFAULT_NOISE_U",
     "NOISE_FLOOR",
+    "NO_PRIOR",
     "Noise",
+    "RadiusPrior",
     "offset_chi2",
     "pair_theta_sigma",
     "reading_weights",
     "resolve_noise",
+    "resolve_radius_priors",
     "theta_sigma",
 ]
 
@@ -55,6 +62,25 @@ DEFAULT_NOISE_ANGLE = defaults.NOISE_ANGLE
 #: interpolation error of the angle between its samples (about 1e-5 rad for a
 #: finger accelerating at 10 rad/s^2 sampled at 250 Hz).
 NOISE_FLOOR = 1e-5
+
+
+@dataclass(frozen=True)
+class RadiusPrior:
+    """The prior on one finger's effective radius: r_eff = r (1 + eps), eps ~ N(mean, sigma^2).
+
+    ``sigma = 0``: the radius is taken as stated (no eps is fitted).
+    """
+
+    sigma: float = 0.0
+    mean: float = 0.0
+
+    @property
+    def fitted(self) -> bool:
+        """Whether eps is a parameter of the fit."""
+        return self.sigma > 0
+
+
+NO_PRIOR = RadiusPrior()
 
 
 @dataclass(frozen=True)
@@ -102,6 +128,33 @@ def resolve_noise(
         angle=pick(noise_angle, log_angle, DEFAULT_NOISE_ANGLE),
         source=source,
     )
+
+
+def resolve_radius_priors(
+    radius_sigma: float | None, setup: LogSetup
+) -> tuple[tuple[RadiusPrior, ...], str]:
+    """Each finger's effective-radius prior: the caller's, else the log's, else the default.
+
+    Returns the priors and their source (``options``, ``log``, ``default``).
+
+    Raises
+    ------
+    ParameterError
+        When ``radius_sigma`` is negative, not finite, or 1 or more.
+    """
+    if radius_sigma is not None:
+        check_positive("radius_sigma", radius_sigma, allow_zero=True)
+        if radius_sigma >= 1:
+            raise ParameterError(
+                f"`radius_sigma` = {radius_sigma!r} must be a relative 1-sigma below 1 (e.g. 0.03)",
+                parameters=("radius_sigma",),
+            )
+        sigmas, source = (radius_sigma,) * setup.fingers, "options"
+    elif setup.radius_sigma is not None:
+        sigmas, source = setup.radius_sigma, "log"
+    else:
+        sigmas, source = (defaults.RADIUS_SIGMA,) * setup.fingers, "default"
+    return tuple(RadiusPrior(float(s)) for s in sigmas), source
 
 
 def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:

@@ -49,6 +49,10 @@ class Contact:
     #: when the interval wraps past s = 0
     s_start_range: tuple[float, float] | None = None
     s_end_range: tuple[float, float] | None = None
+    #: the effective radius fitted with the location, and its 1-sigma (metres),
+    #: when the radius had a prior (``radius_sigma`` > 0); None otherwise
+    radius_fitted: float | None = None
+    radius_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,10 @@ class Localization:
     consistent_until: float | None = None
     #: what the user should know about how the result was obtained
     notes: tuple[str, ...] = ()
+    #: per finger, the relative 1-sigma prior on the effective radius (0: taken as
+    #: stated), and where it came from (``log``, ``options``, ``default``)
+    radius_sigma: tuple[float, ...] = ()
+    radius_sigma_source: str = "none"
 
     @property
     def ambiguous(self) -> bool:

@@ -33,7 +33,7 @@ from tactloc.errors import InsufficientDataError, NoSolutionError, ParameterErro
 from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
 from tactloc.localize.free_object import localize_two_fingers
-from tactloc.localize.noise import Noise, theta_sigma
+from tactloc.localize.noise import NO_PRIOR, Noise, RadiusPrior, theta_sigma
 from tactloc.localize.one_finger import grid_window
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import (
@@ -100,13 +100,24 @@ def _solve(
     calibrated: bool,
     starts: int,
     seed: int | None,
+    priors: tuple[RadiusPrior, ...],
 ) -> Localization:
+    pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
-        return localize_one_finger(profile, readings, noise, method=method)
+        return localize_one_finger(profile, readings, noise, method=method, prior=pr[0])
     if not object_free:
-        return localize_stationary_pair(profile, readings, noise, method=method)
+        return localize_stationary_pair(
+            profile, readings, noise, method=method, priors=(pr[0], pr[1])
+        )
     return localize_two_fingers(
-        profile, readings, noise, method=method, calibrated=calibrated, starts=starts, seed=seed
+        profile,
+        readings,
+        noise,
+        method=method,
+        calibrated=calibrated,
+        starts=starts,
+        seed=seed,
+        priors=(pr[0], pr[1]),
     )
 
 
@@ -122,6 +133,7 @@ def localize_readings(
     seed: int | None = 0,
     max_candidates: int | None = MAX_CANDIDATES,
     min_consistent: float = MIN_CONSISTENT,
+    priors: tuple[RadiusPrior, ...] = (),
 ) -> Localization:
     """Every location consistent with ``readings``, with slip detection.
 
@@ -141,6 +153,9 @@ def localize_readings(
     min_consistent : float in [0, 1]
         Smallest fraction of the time span the readings must fit for a slip to
         be reported instead of "no location fits".
+    priors : tuple of RadiusPrior
+        Per finger, the prior on its effective radius (missing: none, the
+        radius as stated).
 
     Returns
     -------
@@ -180,6 +195,7 @@ def localize_readings(
         calibrated=calibrated,
         starts=starts,
         seed=seed,
+        priors=tuple(priors),
     )
     try:
         loc = solve(profile, readings, noise)
@@ -195,7 +211,36 @@ def localize_readings(
         count = equivalent_candidates(np.array(widths), profile.perimeter)
         if count >= max_candidates:
             raise _too_little(profile, readings, noise, loc, len(widths), count, max_candidates)
-    return loc
+    sigmas = tuple(priors[i].sigma if i < len(priors) else 0.0 for i in range(len(readings.radii)))
+    return dataclasses.replace(
+        loc, radius_sigma=sigmas, notes=(*loc.notes, *_radius_notes(loc, priors))
+    )
+
+
+#: A fitted radius this many prior sigmas from the prior's mean is called out.
+RADIUS_NOTE_SIGMAS = 3.0
+
+
+def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[str]:
+    """What to say when the best candidate's fitted radius is far outside its prior."""
+    feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
+    if not feasible:
+        return []
+    out = []
+    for k in feasible[0].contacts:
+        p = priors[k.finger] if k.finger < len(priors) else None
+        if p is None or not p.fitted or k.radius_fitted is None:
+            continue
+        eps = k.radius_fitted / k.radius - 1.0
+        if abs(eps - p.mean) > RADIUS_NOTE_SIGMAS * p.sigma:
+            out.append(
+                f"finger {k.finger}'s effective radius fits as {1000 * k.radius_fitted:.4g} mm "
+                f"(+-{1000 * (k.radius_sigma or 0.0):.2g}), {100 * eps:+.1f}% off the stated "
+                f"{1000 * k.radius:.4g} mm, beyond {RADIUS_NOTE_SIGMAS:g} times its prior "
+                f"1-sigma of {100 * p.sigma:.3g}%: the radius in the log (or the part's size) "
+                "is likely wrong; state the right one"
+            )
+    return out
 
 
 def _consistent_prefix(

@@ -26,7 +26,14 @@ from tactloc.geometry.periodic import cyclic_difference, runs
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import disks_conflict, single_contact_problem
 from tactloc.localize.fit import OneFingerFit, TwoFingerFit, fit_one_finger
-from tactloc.localize.noise import Noise, offset_chi2, reading_weights, theta_sigma
+from tactloc.localize.noise import (
+    NO_PRIOR,
+    Noise,
+    RadiusPrior,
+    offset_chi2,
+    reading_weights,
+    theta_sigma,
+)
 from tactloc.localize.one_finger import grid_window, search_segments
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
@@ -121,18 +128,54 @@ def _seeds(
 SCREEN_FACTOR = 50.0
 
 
+#: The searches are complete for radius errors within this many prior sigmas:
+#: their noise band is widened by what such an error changes theta by.
+RADIUS_PRIOR_RANGE = 3.0
+#: Radius errors (in prior sigmas) at which seeds are screened when the radius is fitted.
+SCREEN_EPS = (-2.0, -1.0, 0.0, 1.0, 2.0)
+
+
 def _chi2_at(
-    profile: Profile, readings: Readings, noise: Noise, sigmas: FloatArray, finger: int
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    sigmas: FloatArray,
+    finger: int,
+    eps: FloatArray | None = None,
+    prior: RadiusPrior = NO_PRIOR,
 ) -> FloatArray:
-    """chi2 of each sigma = s + r u with the offset C fitted (one vectorized pass for all)."""
+    """chi2 of each sigma = s + r u (and radius error eps) with the offset C fitted.
+
+    One vectorized pass for all; the path is referred to the last reading as in
+    :func:`~tactloc.localize.fit.fit_one_finger`, and the prior's term is added
+    when it is fitted.
+    """
     r = readings.radii[finger]
     u = readings.u[finger]
     y = readings.angle[finger] + u
     s = sigmas[:, None] - r * u[None, :]
+    if eps is not None:
+        s = s - r * eps[:, None] * (u - u[-1])[None, :]
     ev = profile.evaluate(s.ravel())
     psi = ev.psi.reshape(s.shape)
     w = reading_weights(noise, r, ev.kappa.reshape(s.shape))
-    return offset_chi2(w, y[None, :] - psi, fit_offset=True)
+    chi2 = offset_chi2(w, y[None, :] - psi, fit_offset=True)
+    if eps is not None and prior.fitted:
+        chi2 = chi2 + ((eps - prior.mean) / prior.sigma) ** 2
+    return chi2
+
+
+def radius_band(profile: Profile, length: float, prior: RadiusPrior) -> float:
+    """How far (rad) a radius error within :data:`RADIUS_PRIOR_RANGE` prior sigmas moves theta.
+
+    The rolled length L = r (1 + eps) |du| changes by L |eps - 0|, which moves
+    the window's end and so theta by at most kappa_max times that.
+    """
+    if not prior.fitted:
+        return 0.0
+    kmax = float(np.max(np.abs(profile.kappa)))
+    reach = abs(prior.mean) + RADIUS_PRIOR_RANGE * prior.sigma
+    return kmax * abs(length) * reach
 
 
 def _screen(
@@ -142,11 +185,23 @@ def _screen(
     sigmas: FloatArray,
     finger: int,
     limit: float,
+    prior: RadiusPrior = NO_PRIOR,
 ) -> FloatArray:
-    """The seeds worth refining: cheap chi2 within :data:`SCREEN_FACTOR` of the limit."""
+    """The seeds worth refining: cheap chi2 within :data:`SCREEN_FACTOR` of the limit.
+
+    With a fitted radius, a seed's chi2 is the best over radius errors
+    :data:`SCREEN_EPS` prior sigmas from the prior's mean.
+    """
     if sigmas.size == 0:
         return sigmas
-    chi2 = _chi2_at(profile, readings, noise, sigmas, finger)
+    if prior.fitted:
+        grid = prior.mean + prior.sigma * np.asarray(SCREEN_EPS)
+        ss = np.repeat(sigmas, grid.size)
+        ee = np.tile(grid, sigmas.size)
+        chi2 = _chi2_at(profile, readings, noise, ss, finger, ee, prior)
+        chi2 = chi2.reshape(sigmas.size, grid.size).min(axis=1)
+    else:
+        chi2 = _chi2_at(profile, readings, noise, sigmas, finger)
     keep = np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0))
     if keep.size == 0:  # nothing close: refine the best few, to report the best chi2
         keep = np.argsort(chi2)[:3]
@@ -194,15 +249,21 @@ SAME_MINIMUM_DISTANCE = 1e-9
 
 
 def same_minimum(
-    chi2: Callable[[FloatArray], FloatArray], a: FloatArray, b: FloatArray, perimeter: float
+    chi2: Callable[[FloatArray], FloatArray],
+    a: FloatArray,
+    b: FloatArray,
+    perimeter: float,
+    periodic: int | None = None,
 ) -> bool:
     """Whether fitted parameters ``a`` and ``b`` (d,) lie in one basin of ``chi2``.
 
-    ``chi2`` maps points (M, d) to (M,); arc-length coordinates are periodic,
-    so ``b`` is first taken to its copy nearest ``a``. Distinct minima are
-    separated by a ridge; one minimum found from two seeds is not.
+    ``chi2`` maps points (M, d) to (M,); the first ``periodic`` coordinates
+    (default: all) are arc lengths, so ``b`` is first taken to its copy nearest
+    ``a`` in them. Distinct minima are separated by a ridge; one minimum found
+    from two seeds is not.
     """
-    b = a + cyclic_difference(b, a, perimeter)
+    n = a.size if periodic is None else periodic
+    b = np.r_[a[:n] + cyclic_difference(b[:n], a[:n], perimeter), b[n:]]
     if float(np.max(np.abs(b - a))) <= SAME_MINIMUM_DISTANCE * perimeter:
         return True
     t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])[:, None]
@@ -211,21 +272,33 @@ def same_minimum(
     return float(np.max(c[1:-1])) <= top + SAME_MINIMUM_RISE * (1.0 + top)
 
 
+def fit_coordinates(f: OneFingerFit | TwoFingerFit, with_eps: tuple[int, ...]) -> FloatArray:
+    """A fit's arc-length parameters, then the radius errors of the fingers ``with_eps``."""
+    sig = np.atleast_1d(np.asarray(f.sigma_ref, dtype=float))
+    eps = np.atleast_1d(np.asarray(f.eps, dtype=float))
+    return np.r_[sig, eps[list(with_eps)]] if with_eps else sig
+
+
 def distinct_minima(
-    fits: list[_Fit], chi2: Callable[[FloatArray], FloatArray], perimeter: float
+    fits: list[_Fit],
+    chi2: Callable[[FloatArray], FloatArray],
+    perimeter: float,
+    with_eps: tuple[int, ...] = (),
 ) -> list[_Fit]:
     """The fits, best first, with every one that converged to a minimum already kept dropped.
 
-    Distinct minima are all kept, however close: their uncertainty boxes may
-    overlap (:func:`tactloc.localize.result.ranked` says so), but merging them
-    would lose exact solutions.
+    ``chi2`` takes :func:`fit_coordinates` (the fitted radius errors of the
+    fingers ``with_eps`` after the arc lengths). Distinct minima are all kept,
+    however close: their uncertainty boxes may overlap
+    (:func:`tactloc.localize.result.ranked` says so), but merging them would
+    lose exact solutions.
     """
     kept: list[_Fit] = []
+    periodic = len(np.atleast_1d(np.asarray(fits[0].sigma_ref))) if fits else 0
     for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
-        x = np.atleast_1d(np.asarray(f.sigma_ref, dtype=float))
+        x = fit_coordinates(f, with_eps)
         if not any(
-            same_minimum(chi2, x, np.atleast_1d(np.asarray(k.sigma_ref, dtype=float)), perimeter)
-            for k in kept
+            same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic) for k in kept
         ):
             kept.append(f)
     return kept
@@ -247,8 +320,13 @@ def localize_one_finger(
     *,
     method: str = "search",
     finger: int = 0,
+    prior: RadiusPrior = NO_PRIOR,
 ) -> Localization:
     """Every location of one finger on a stationary object consistent with ``readings``.
+
+    With ``prior.fitted`` the finger's effective radius is fitted with the
+    location (:mod:`tactloc.localize.fit`); the search stays complete for
+    radius errors within :data:`RADIUS_PRIOR_RANGE` prior sigmas.
 
     Raises
     ------
@@ -262,33 +340,36 @@ def localize_one_finger(
     lengths, thetas = readings.rolled(finger)
     length, theta = float(lengths[-1]), float(thetas[-1])
     band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
+    band += radius_band(profile, length, prior)
     dof = readings.count - 2
     limit = acceptance_limit(dof)
     seeds, intervals = _seeds(profile, length, theta, band, method)
     continua = _continua(profile, readings, noise, intervals, finger, limit)
     seeds = seeds[~_inside(profile, seeds, continua)]
     u0 = float(readings.u[finger, 0])
-    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit)
-    fits = [fit_one_finger(profile, readings, noise, float(sg), finger) for sg in sigmas]
+    # seeds are starts at the first reading (sigma = s + r u, the same at eps = 0)
+    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit, prior)
+    fits = [fit_one_finger(profile, readings, noise, float(sg), finger, prior) for sg in sigmas]
+    with_eps = (0,) if prior.fitted else ()
 
-    def chi2(x: FloatArray) -> FloatArray:
-        return _chi2_at(profile, readings, noise, x[:, 0], finger)
+    def chi2_on(rd: Readings) -> Callable[[FloatArray], FloatArray]:
+        def chi2(x: FloatArray) -> FloatArray:
+            eps = x[:, 1] if prior.fitted else None
+            return _chi2_at(profile, rd, noise, x[:, 0], finger, eps, prior)
 
-    fits = distinct_minima(fits, chi2, profile.perimeter)
+        return chi2
+
+    fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
     kept = [
         f
         for f in fits
-        if f.chi2 <= limit and not _inside(profile, np.array([f.sigma_ref - r * u0]), continua)[0]
+        if f.chi2 <= limit and not _inside(profile, f.s_at(np.array([u0]), r), continua)[0]
     ]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
-            [fit_one_finger(profile, full, noise, f.sigma_ref, finger) for f in kept],
+            [fit_one_finger(profile, full, noise, f.sigma_ref, finger, prior) for f in kept],
             full.count - 2,
-            lambda fs: distinct_minima(
-                fs,
-                lambda x: _chi2_at(profile, full, noise, x[:, 0], finger),
-                profile.perimeter,
-            ),
+            lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
@@ -349,6 +430,7 @@ def _candidate(
     ends = profile.point(np.array([s_path[0], s_path[-1]]))
     lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
     problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
+    fitted = fit.covariance.shape[0] == 3
     contact = Contact(
         finger=finger,
         radius=r,
@@ -357,6 +439,8 @@ def _candidate(
         sigma_s=sigma_s,
         point_start=(float(ends[0, 0]), float(ends[0, 1])),
         point_end=(float(ends[1, 0]), float(ends[1, 1])),
+        radius_fitted=r * (1.0 + fit.eps) if fitted else None,
+        radius_sigma=r * fit.eps_sigma if fitted else None,
     )
     return Candidate(
         residual=fit.residual,
@@ -382,7 +466,12 @@ def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray])
 
 
 def localize_stationary_pair(
-    profile: Profile, readings: Readings, noise: Noise, *, method: str = "search"
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    *,
+    method: str = "search",
+    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> Localization:
     """Two fingers on a stationary object: each finger on its own, then every combination."""
     per = []
@@ -395,7 +484,9 @@ def localize_stationary_pair(
             (readings.radii[i],),
             readings.explicit,
         )
-        per.append(localize_one_finger(profile, one, noise, method=method).candidates)
+        per.append(
+            localize_one_finger(profile, one, noise, method=method, prior=priors[i]).candidates
+        )
     cands = []
     for a in per[0]:  # products of a few candidates each
         for b in per[1]:

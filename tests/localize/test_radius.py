@@ -1,0 +1,222 @@
+"""The fitted effective radius (issue 15, item 1): right on imperfect data, honest, complete."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.api import localize, simulate_log
+from tactloc.errors import NoSolutionError
+from tactloc.geometry.profile import Profile
+from tactloc.io.log_file import read_log
+from tactloc.io.shape_file import load_shape
+from tactloc.kinematics.rolling import PiecewiseLinear
+from tactloc.localize.noise import Noise, RadiusPrior, resolve_radius_priors
+from tactloc.localize.readings import readings_at, thinned
+from tactloc.localize.result import acceptance_limit
+from tactloc.localize.run import localize_readings
+from tactloc.series import LogSetup
+from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
+from tests.conftest import SHAPES
+from tests.localize.reference_radius import brute_force_fits
+from tests.localize.test_one_finger_search import random_profile
+from tests.localize.truth import arc_distance, true_s
+
+NOISE = Noise(0.004, 0.0005)
+PRIOR = RadiusPrior(0.03)
+
+
+@pytest.fixture(scope="module")
+def kidney() -> Profile:
+    return Profile(load_shape(SHAPES / "kidney.yaml").curve)
+
+
+def _one(prof: Profile, start: float, err: float, seed: int, omega: float = 2.0) -> Scenario:
+    return Scenario(
+        fingers=(FingerMotion(0.006, start, PiecewiseLinear.constant(omega)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=seed,
+        errors=SensorErrors(radius=(err,)),
+    )
+
+
+@pytest.mark.parametrize(("err", "seed"), [(0.05, 0), (-0.05, 1), (0.02, 2), (0.0, 3)])
+def test_one_finger_radius_errors_are_absorbed(kidney: Profile, err: float, seed: int) -> None:
+    """The log states the radius (1 + err) times the truth: the truth stays within 3 sigma."""
+    log = simulate(_one(kidney, 0.03 + 0.06 * seed, err, seed), kidney).log
+    rd = readings_at(log)
+    loc = localize_readings(kidney, rd, NOISE, max_candidates=None, priors=(PRIOR,))
+    best = loc.candidates[0].contacts[0]
+    truth = true_s(log, 0, rd.t_ref_ns, loc.t_end, kidney.perimeter)
+    assert arc_distance(best.s_end, truth, kidney.perimeter) <= 3 * best.sigma_s
+    assert best.radius_fitted is not None
+    assert best.radius_sigma is not None
+    assert abs(best.radius_fitted - 0.006) <= 3 * best.radius_sigma
+    # the radius taken as stated is confidently wrong (or refused) for a large error
+    if abs(err) >= 0.05:
+        try:
+            exact = localize_readings(kidney, rd, NOISE, max_candidates=None)
+        except NoSolutionError:
+            return
+        k = exact.candidates[0].contacts[0]
+        assert arc_distance(k.s_end, truth, kidney.perimeter) > 3 * k.sigma_s
+
+
+def test_two_finger_radius_errors_are_absorbed(kidney: Profile) -> None:
+    sc = Scenario(
+        fingers=(
+            FingerMotion(0.006, 0.03, PiecewiseLinear.constant(2.0)),
+            FingerMotion(0.005, 0.19, PiecewiseLinear.constant(-1.9)),
+        ),
+        duration=3.0,
+        object_omega=PiecewiseLinear.constant(0.25),
+        object_free=True,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=4,
+        errors=SensorErrors(radius=(0.04, -0.03)),
+    )
+    log = simulate(sc, kidney).log
+    rd = readings_at(log)
+    loc = localize_readings(
+        kidney, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR)
+    )
+    best = loc.candidates[0]
+    for k, r in zip(best.contacts, (0.006, 0.005), strict=True):
+        truth = true_s(log, k.finger, rd.t_ref_ns, loc.t_end, kidney.perimeter)
+        assert arc_distance(k.s_end, truth, kidney.perimeter) <= 3 * k.sigma_s
+        assert k.radius_fitted is not None
+        assert k.radius_sigma is not None
+        assert abs(k.radius_fitted - r) <= 3 * k.radius_sigma
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("shape", "start", "err"), [("ellipse", 0.05, 0.04), ("kidney", 0.12, -0.04)]
+)
+def test_the_fits_are_every_minimum_over_s_and_eps(shape: str, start: float, err: float) -> None:
+    """Against a brute-force grid over (s, eps): the same minima, the same radius errors."""
+    prof = Profile(load_shape(SHAPES / f"{shape}.yaml").curve, 4096)
+    sc = _one(prof, start, err, 1)
+    sc = Scenario(**{**sc.__dict__, "duration": 1.5})
+    rd = thinned(readings_at(simulate(sc, prof).log), 60)
+    loc = localize_readings(prof, rd, NOISE, max_candidates=None, priors=(PRIOR,))
+    ref = brute_force_fits(
+        prof,
+        rd.u[0],
+        rd.angle[0],
+        rd.radii[0],
+        (NOISE.u, NOISE.angle),
+        PRIOR.sigma,
+        acceptance_limit(rd.count - 2),
+    )
+    assert ref, "the reference finds the truth"
+    assert len(loc.candidates) == len(ref)
+    for s, e, _ in ref:
+        c = min(loc.candidates, key=lambda c: arc_distance(c.contacts[0].s_end, s, prof.perimeter))
+        k = c.contacts[0]
+        assert k.radius_fitted is not None
+        assert k.radius_sigma is not None
+        # the reference's weights follow the path; the fit's are refreshed: a valley this
+        # flat (s and eps trade) lets their minima differ by a fraction of a sigma
+        assert arc_distance(k.s_end, s, prof.perimeter) <= 0.25 * k.sigma_s
+        assert abs(k.radius_fitted / rd.radii[0] - 1 - e) <= 0.25 * k.radius_sigma / rd.radii[0]
+
+
+def test_a_radius_30_percent_off_is_named(tmp_path: Path) -> None:
+    log = tmp_path / "off.mcap"
+    simulate_log(
+        {
+            "duration": 3.0,
+            "fingers": [{"radius": 0.006, "start": 0.05, "omega": 2.0}],
+            "noise": {"u": 0.004, "angle": 0.0005},
+            "errors": {"radius": 0.3},
+        },
+        log,
+        shape=SHAPES / "kidney.yaml",
+    )
+    rep = localize(log, SHAPES / "kidney.yaml")  # (a refusal naming the radius would do too)
+    notes = [n for n in rep.notes if "effective radius" in n]
+    assert len(notes) == 1
+    fitted = rep.result.candidates[0].contacts[0].radius_fitted
+    assert fitted is not None
+    assert fitted == pytest.approx(0.006, rel=0.02)  # the true radius, not the stated 7.8 mm
+    assert notes[0].startswith(f"finger 0's effective radius fits as {1000 * fitted:.4g} mm")
+    assert "off the stated 7.8 mm" in notes[0]
+
+
+def test_where_the_prior_comes_from() -> None:
+    plain = LogSetup.of((0.006, 0.005), True)
+    stated = LogSetup.of((0.006, 0.005), True, radius_sigma=(0.01, 0.02))
+    assert stated.metadata["finger1_radius_sigma"] == "0.02"
+    assert resolve_radius_priors(None, plain) == ((RadiusPrior(0.03), RadiusPrior(0.03)), "default")
+    assert resolve_radius_priors(None, stated) == ((RadiusPrior(0.01), RadiusPrior(0.02)), "log")
+    assert resolve_radius_priors(0.0, stated) == ((RadiusPrior(0.0), RadiusPrior(0.0)), "options")
+    with pytest.raises(
+        ValueError, match=r"`radius_sigma` = 1.5 must be a relative 1-sigma below 1"
+    ):
+        resolve_radius_priors(1.5, plain)
+
+
+def test_a_log_states_its_radius_sigma(tmp_path: Path) -> None:
+    log = tmp_path / "s.mcap"
+    simulate_log(
+        {
+            "duration": 1.0,
+            "fingers": [{"radius": 0.006, "start": 0.05, "omega": 2.0, "radius_sigma": 0.01}],
+        },
+        log,
+        shape=SHAPES / "kidney.yaml",
+    )
+    assert read_log(log).setup.radius_sigma == (0.01,)
+    rep = localize(log, SHAPES / "kidney.yaml")
+    assert rep.result.radius_sigma == (0.01,)
+    assert rep.result.radius_sigma_source == "log"
+
+
+@pytest.mark.slow
+def test_uncertainty_is_honest_with_radius_errors_from_the_prior() -> None:
+    """RMS(error / sigma_s) in [0.7, 1.4] over 50 logs on random shapes, radius errors ~ N(0, 3%)."""
+    z = []
+    rng = np.random.default_rng(15)
+    while len(z) < 50:
+        prof = random_profile(rng)
+        err = float(rng.normal(0.0, PRIOR.sigma))
+        sc = Scenario(
+            fingers=(
+                FingerMotion(
+                    0.005,
+                    float(rng.uniform(0, prof.perimeter)),
+                    PiecewiseLinear.constant(float(rng.choice([-1, 1]) * rng.uniform(1.5, 3.0))),
+                ),
+            ),
+            duration=2.0,
+            noise_u=0.004,
+            noise_angle=0.0005,
+            seed=int(rng.integers(1 << 30)),
+            errors=SensorErrors(radius=(err,)),
+        )
+        try:
+            log = simulate(sc, prof).log
+        except Exception:  # impossible path: draw again
+            continue
+        rd = readings_at(log)
+        try:
+            loc = localize_readings(prof, rd, NOISE, max_candidates=None, priors=(PRIOR,))
+        except NoSolutionError:
+            z.append(math.inf)
+            continue
+        cands = loc.candidates if loc.ambiguous else loc.candidates[:1]
+        truth = true_s(log, 0, rd.t_ref_ns, loc.t_end, prof.perimeter)
+        best = min(cands, key=lambda c: arc_distance(c.contacts[0].s_end, truth, prof.perimeter))
+        k = best.contacts[0]
+        if k.s_start_range is not None:
+            continue  # a continuum (a circle): no single position to compare
+        z.append(arc_distance(k.s_end, truth, prof.perimeter) / k.sigma_s)
+    rms = math.sqrt(float(np.mean(np.square(z))))
+    assert 0.7 <= rms <= 1.4, rms

@@ -94,6 +94,7 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
         "object_angular_velocity": c.object_angular_velocity,
         "object_angular_velocity_stderr": c.object_angular_velocity_stderr,
         **({"overlaps": list(c.overlaps)} if c.overlaps else {}),
+        **({"outliers": {"count": len(c.outliers), "t": list(c.outliers)}} if c.outliers else {}),
         "contacts": [
             {
                 "finger": k.finger,
@@ -258,6 +259,11 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     c.get("object_angular_velocity_stderr") or 0.0
                 ),
                 overlaps=tuple(int(j) for j in c.get("overlaps", ())),
+                outliers=tuple(
+                    float(t)
+                    for t in (c.get("outliers") or {}).get("t", ())
+                    if isinstance(c.get("outliers"), dict)
+                ),
             )
         )
     if not cands:

@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tactloc._types import FloatArray
 from tactloc.geometry.periodic import wrap_angle
@@ -43,11 +44,47 @@ __all__ = [
     "TwoFingerFit",
     "fit_one_finger",
     "fit_two_fingers",
+    "outliers",
 ]
 
 
 #: Relative tolerances of the Levenberg-Marquardt refinement: sigma_ref to ~1e-12 m.
 FIT_XTOL = 1e-12
+#: A reading whose weighted residual exceeds this many times the robust scale of
+#: all residuals is an outlier (a spike): Gaussian noise goes that far once in
+#: 5e8 readings.
+OUTLIER_SIGMAS = 6.0
+#: At most this fraction of the readings is rejected; more is not spikes but a
+#: misfit (another object, a slip) and is left for the chi2 test to judge.
+MAX_OUTLIER_FRACTION = 0.05
+#: Outliers come alone or in short runs: a run of more readings is a lasting
+#: step (a slip), never rejected.
+MAX_OUTLIER_RUN = 3
+
+
+def outliers(z: FloatArray) -> NDArray[np.bool_]:
+    """Which weighted residuals ``z`` (K,) are isolated spikes (see :data:`OUTLIER_SIGMAS`).
+
+    The scale is the residuals' own (1.4826 x the median absolute value, at least
+    1: the stated noise), so a misstated noise does not make every reading an
+    outlier. None is rejected when the outliers are too many or come in a run
+    longer than :data:`MAX_OUTLIER_RUN`; a run that reaches the first or the last
+    reading is never rejected (whether it ends, as a spike does, cannot be seen:
+    it may be a slip's lasting step).
+    """
+    scale = max(1.4826 * float(np.median(np.abs(z))), 1.0)
+    bad = np.abs(z) > OUTLIER_SIGMAS * scale
+    for ends in (bad, bad[::-1]):  # leave runs at either end alone
+        k = int(np.argmin(ends)) if not ends.all() else ends.size
+        ends[:k] = False
+    n = int(np.count_nonzero(bad))
+    if n == 0 or n > MAX_OUTLIER_FRACTION * z.size:
+        return np.zeros(z.shape, dtype=bool)
+    edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
+    runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    if runs.max() > MAX_OUTLIER_RUN:
+        return np.zeros(z.shape, dtype=bool)
+    return np.asarray(bad)
 
 
 @dataclass(frozen=True)
@@ -72,6 +109,9 @@ class OneFingerFit:
         Fitted relative radius error (0 when not fitted).
     u_ref : float
         u at the last reading (the reference of eps).
+    outliers : tuple of int
+        Readings left out as isolated spikes (:func:`outliers`); chi2, dof and
+        residual are over the others.
     """
 
     sigma_ref: float
@@ -82,6 +122,7 @@ class OneFingerFit:
     residual: float
     eps: float = 0.0
     u_ref: float = 0.0
+    outliers: tuple[int, ...] = ()
 
     def s_at(self, u: FloatArray, radius: float) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
@@ -158,32 +199,40 @@ def fit_one_finger(
             jm = np.vstack([jm, [0.0, 0.0, 1.0 / prior.sigma]])
         return jm
 
-    for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
-        w = weights(x)
+    keep = np.ones(u.size)
+    for attempt in range(2):  # a second time without the outliers the first one found
+        for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
+            w = weights(x) * keep
 
-        def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return np.asarray(np.r_[w * wrap_angle(y - p[1] - at(p)[0]), prior_res(p)])
+            def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
+                return np.asarray(np.r_[w * wrap_angle(y - p[1] - at(p)[0]), prior_res(p)])
 
-        def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return columns(w, at(p)[1])
+            def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
+                return columns(w, at(p)[1])
 
-        sol = least_squares(
-            res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
-        )
-        x = sol.x
-    w = weights(x)
-    ev = profile.evaluate(path(x))
-    raw = wrap_angle(y - x[1] - ev.psi)
+            sol = least_squares(
+                res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
+            )
+            x = sol.x
+        w = weights(x) * keep
+        ev = profile.evaluate(path(x))
+        raw = wrap_angle(y - x[1] - ev.psi)
+        bad = outliers(w * raw) if attempt == 0 else np.zeros(u.size, dtype=bool)
+        if not bad.any():
+            break
+        keep = (~bad).astype(float)
     cov = _inverse(columns(w, -ev.kappa))
+    inl = keep > 0
     return OneFingerFit(
         sigma_ref=float(x[0]),
         offset=float(wrap_angle(np.array([x[1]]))[0]),
         covariance=cov,
         chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
-        dof=int(u.size - 2),
-        residual=float(np.sqrt(np.mean(raw**2))),
+        dof=int(np.count_nonzero(inl) - 2),
+        residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
         eps=float(x[2]) if fit_eps else 0.0,
         u_ref=ur,
+        outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
     )
 
 
@@ -212,6 +261,8 @@ class TwoFingerFit:
         Fitted relative radius errors and their 1-sigma (0 and nan when not fitted).
     u_ref : (float, float)
         u of each finger at the last reading.
+    outliers : tuple of int
+        Readings left out as isolated spikes, as for :class:`OneFingerFit`.
     """
 
     sigma_ref: tuple[float, float]
@@ -223,6 +274,7 @@ class TwoFingerFit:
     eps: tuple[float, float] = (0.0, 0.0)
     eps_sigma: tuple[float, float] = (float("nan"), float("nan"))
     u_ref: tuple[float, float] = (0.0, 0.0)
+    outliers: tuple[int, ...] = ()
 
     def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
         """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
@@ -308,24 +360,31 @@ def fit_two_fingers(
     def d_of(p: FloatArray) -> float:
         return 0.0 if calibrated else float(p[2])
 
-    for _ in range(2):  # weights depend weakly on the solution: refresh once
-        w = weights(x)
+    keep = np.ones(u0.size)
+    for attempt in range(2):  # a second time without the outliers the first one found
+        for _ in range(2):  # weights depend weakly on the solution: refresh once
+            w = weights(x) * keep
 
-        def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            return np.asarray(np.r_[w * wrap_angle(y - at(p)[0] - d_of(p)), prior_res(p)])
+            def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
+                return np.asarray(np.r_[w * wrap_angle(y - at(p)[0] - d_of(p)), prior_res(p)])
 
-        def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
-            _, k0, k1 = at(p)
-            return columns(w, k0, k1)
+            def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
+                _, k0, k1 = at(p)
+                return columns(w, k0, k1)
 
-        sol = least_squares(
-            res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
-        )
-        x = sol.x
-    w = weights(x)
-    d = d_of(x)
-    m, k0, k1 = model(x)
-    raw = wrap_angle(y - m - d)
+            sol = least_squares(
+                res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
+            )
+            x = sol.x
+        w = weights(x) * keep
+        d = d_of(x)
+        m, k0, k1 = model(x)
+        raw = wrap_angle(y - m - d)
+        bad = outliers(w * raw) if attempt == 0 else np.zeros(u0.size, dtype=bool)
+        if not bad.any():
+            break
+        keep = (~bad).astype(float)
+    inl = keep > 0
     full = _inverse(columns(w, k0, k1))
     cov = full[:2, :2]
     eps = tuple(float(x[slot[i]]) if i in slot else 0.0 for i in range(2))
@@ -338,9 +397,10 @@ def fit_two_fingers(
         offset=float(wrap_angle(np.array([d]))[0]),
         covariance=cov,
         chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
-        dof=int(u0.size - (2 if calibrated else 3)),
-        residual=float(np.sqrt(np.mean(raw**2))),
+        dof=int(np.count_nonzero(inl) - (2 if calibrated else 3)),
+        residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
         eps=(eps[0], eps[1]),
         eps_sigma=(eps_sd[0], eps_sd[1]),
         u_ref=ur,
+        outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
     )

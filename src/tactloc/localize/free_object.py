@@ -175,6 +175,8 @@ def _pair_chi2(
     return offset_chi2(w, y[None, :] - m, fit_offset=not calibrated) + extra
 
 
+#: Readings the radius-error screen of two-finger seeds uses at most.
+SCREEN_READINGS = 100
 #: Radius errors (prior sigmas) at which two-finger seeds are screened, per finger.
 PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
 
@@ -187,9 +189,16 @@ def _screen_chi2(
     calibrated: bool,
     priors: tuple[RadiusPrior, RadiusPrior],
 ) -> FloatArray:
-    """Each seed's chi2, the best over a grid of radius errors when radii are fitted."""
+    """Each seed's chi2, the best over a grid of radius errors when radii are fitted.
+
+    The grid is evaluated on at most :data:`SCREEN_READINGS` readings (the chi2
+    scaled back to all of them): a screen needs the order of magnitude only.
+    """
     if not any(p.fitted for p in priors):
         return _pair_chi2(profile, readings, noise, seeds, calibrated)
+    few = thinned(readings, SCREEN_READINGS)
+    scale = readings.count / few.count
+    readings = few
     grids = [
         p.mean + p.sigma * np.asarray(PAIR_SCREEN_EPS) if p.fitted else np.zeros(1) for p in priors
     ]
@@ -204,7 +213,7 @@ def _screen_chi2(
         priors,
         np.tile(combos, (seeds.shape[0], 1)),
     )
-    return np.asarray(chi2.reshape(seeds.shape[0], n).min(axis=1))
+    return np.asarray(scale * chi2.reshape(seeds.shape[0], n).min(axis=1))
 
 
 def localize_two_fingers(
@@ -257,8 +266,9 @@ def localize_two_fingers(
         seeds_ref = rng.uniform(0.0, profile.perimeter, (int(starts), 2)) + u_first
     else:
         seeds: list[FloatArray] = []
+        despiked = readings.despiked()
         for k1, k2 in _instant_pairs(readings.count):  # up to four triples
-            problem = _pair_problem_at(readings, k1, k2, width)
+            problem = _pair_problem_at(despiked, k1, k2, width)
             if method == "global":
                 from tactloc.localize.two_finger import global_pairs
 
@@ -360,4 +370,5 @@ def _pair_candidate(
         covariance=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
         object_angular_velocity=omega,
         object_angular_velocity_stderr=se,
+        outliers=tuple(float(readings.t[k]) for k in fit.outliers),
     )

@@ -65,6 +65,23 @@ class Readings:
             self, t=self.t[index], u=self.u[:, index], angle=self.angle[:, index]
         )
 
+    def despiked(self) -> Readings:
+        """The readings with isolated spikes removed: each stream median-filtered over
+        :data:`DESPIKE_WINDOW` instants (for seeding the searches; the fits use the
+        readings themselves and reject outliers explicitly).
+
+        Readings at instants the caller chose (``explicit``), or too few, are kept as they are.
+        """
+        if self.explicit or self.count < DESPIKE_WINDOW:
+            return self
+        from scipy.ndimage import median_filter
+
+        return dataclasses.replace(
+            self,
+            u=median_filter(self.u, size=(1, DESPIKE_WINDOW), mode="nearest"),
+            angle=median_filter(self.angle, size=(1, DESPIKE_WINDOW), mode="nearest"),
+        )
+
     def rolled(self, finger: int = 0) -> tuple[FloatArray, FloatArray]:
         r"""Arc lengths and total curvatures since the first instant.
 
@@ -73,6 +90,11 @@ class Readings:
         du = self.u[finger] - self.u[finger, 0]
         da = self.angle[finger] - self.angle[finger, 0]
         return -self.radii[finger] * du, da + du
+
+
+#: Instants of the median filter that removes isolated spikes before seeding: a
+#: spike two readings long is removed, a lasting step (a slip) is kept.
+DESPIKE_WINDOW = 5
 
 
 def thinned(readings: Readings, max_count: int) -> Readings:

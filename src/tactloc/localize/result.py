@@ -74,6 +74,9 @@ class Candidate:
     #: overlap this one's for every finger: distinct minima of the fit, close
     #: enough that the readings barely tell them apart
     overlaps: tuple[int, ...] = ()
+    #: instants (s after t_ref) of the readings left out of this candidate's fit
+    #: as isolated spikes (:func:`tactloc.localize.fit.outliers`)
+    outliers: tuple[float, ...] = ()
 
 
 #: Candidates overlap when every finger's starts are within this many combined sigmas.

@@ -227,6 +227,13 @@ def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[st
     if not feasible:
         return []
     out = []
+    spikes = feasible[0].outliers
+    if spikes:
+        shown = ", ".join(f"{t:.6g}" for t in spikes[:10]) + (", ..." if len(spikes) > 10 else "")
+        out.append(
+            f"{len(spikes)} readings were isolated spikes and left out of the fit of the best "
+            f"candidate (t = {shown} s)"
+        )
     for k in feasible[0].contacts:
         p = priors[k.finger] if k.finger < len(priors) else None
         if p is None or not p.fitted or k.radius_fitted is None:

@@ -337,7 +337,7 @@ def localize_one_finger(
     method = Method.parse(method, ONE_FINGER_METHODS, "one finger on a stationary object")
     full, readings = readings, thinned(readings, MAX_FIT_READINGS)
     r = readings.radii[finger]
-    lengths, thetas = readings.rolled(finger)
+    lengths, thetas = readings.despiked().rolled(finger)
     length, theta = float(lengths[-1]), float(thetas[-1])
     band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
     band += radius_band(profile, length, prior)
@@ -449,6 +449,7 @@ def _candidate(
         feasible=problem is None,
         contacts=(contact,),
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
+        outliers=tuple(float(readings.t[k]) for k in fit.outliers),
     )
 
 

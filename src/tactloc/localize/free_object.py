@@ -27,6 +27,16 @@ from tactloc.localize.noise import (
     pair_theta_sigma,
     pair_variance,
 )
+from tactloc.localize.pipeline import (
+    FALLBACK_SEEDS,
+    FEASIBILITY_SAMPLES,
+    MAX_FIT_READINGS,
+    SCREEN_FACTOR,
+    distinct_minima,
+    pair_conflict,
+    radius_band,
+    refined,
+)
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
     TWO_FINGER_METHODS,
@@ -37,16 +47,6 @@ from tactloc.localize.result import (
     acceptance_limit,
     no_fit_error,
     ranked,
-)
-from tactloc.localize.stationary import (
-    FALLBACK_SEEDS,
-    FEASIBILITY_SAMPLES,
-    MAX_FIT_READINGS,
-    SCREEN_FACTOR,
-    distinct_minima,
-    pair_conflict,
-    radius_band,
-    refined,
 )
 from tactloc.localize.two_finger import PairProblem, search_pairs
 
@@ -238,7 +238,7 @@ def localize_two_fingers(
     (angle_1 + u_1)_k is used at every reading (one unknown fewer). A finger
     whose radius has a prior (``priors``) has its effective radius fitted too;
     the seeding band is widened by what radius errors within
-    :data:`~tactloc.localize.stationary.RADIUS_PRIOR_RANGE` prior sigmas change
+    :data:`~tactloc.localize.pipeline.RADIUS_PRIOR_RANGE` prior sigmas change
     the equations by.
 
     Raises

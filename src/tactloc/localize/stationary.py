@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from tactloc._types import FloatArray
-from tactloc.geometry.periodic import cyclic_difference, runs
+from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
-from tactloc.kinematics.rolling import disks_conflict, single_contact_problem
-from tactloc.localize.fit import OneFingerFit, TwoFingerFit, fit_one_finger
+from tactloc.kinematics.rolling import single_contact_problem
+from tactloc.localize.fit import OneFingerFit, fit_one_finger
 from tactloc.localize.noise import (
     NO_PRIOR,
     Noise,
@@ -35,6 +34,16 @@ from tactloc.localize.noise import (
     theta_sigma,
 )
 from tactloc.localize.one_finger import grid_window, search_segments
+from tactloc.localize.pipeline import (
+    FALLBACK_SEEDS,
+    FEASIBILITY_SAMPLES,
+    MAX_FIT_READINGS,
+    SCREEN_FACTOR,
+    distinct_minima,
+    pair_conflict,
+    radius_band,
+    refined,
+)
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
     ONE_FINGER_METHODS,
@@ -61,11 +70,6 @@ BAND_SIGMAS = 6.0
 MAX_SEEDS = 400
 
 
-#: When no start comes near, this many of the closest are still refined, so that
-#: "no fit" can report the best residual.
-FALLBACK_SEEDS = 5
-
-
 #: A run of at least this many grid samples inside the noise band ...
 CONTINUUM_MIN_RUN = 8
 
@@ -73,16 +77,6 @@ CONTINUUM_MIN_RUN = 8
 #: ... over which the window varies by less than this fraction of the band is a
 #: continuum (a circular arc longer than the segment), not a string of roots.
 FLAT_FRACTION = 0.01
-
-
-#: Path samples per candidate for the feasibility check.
-FEASIBILITY_SAMPLES = 64
-
-
-#: Seeding, screening and the many-candidate fits use at most this many readings
-#: (evenly spread); the candidates that fit are then refined on all of them. A
-#: 10-minute log at 1 kHz has 600 000: the seeds x readings arrays stay small.
-MAX_FIT_READINGS = 4000
 
 
 def _seeds(
@@ -123,14 +117,6 @@ def _seeds(
     return np.concatenate(seeds), intervals
 
 
-#: Seeds whose chi2 (offset fitted, position as seeded) exceeds this multiple
-#: of the acceptance limit are not refined: one grid cell of error costs far less.
-SCREEN_FACTOR = 50.0
-
-
-#: The searches are complete for radius errors within this many prior sigmas:
-#: their noise band is widened by what such an error changes theta by.
-RADIUS_PRIOR_RANGE = 3.0
 #: Radius errors (in prior sigmas) at which seeds are screened when the radius is fitted.
 SCREEN_EPS = (-2.0, -1.0, 0.0, 1.0, 2.0)
 
@@ -163,19 +149,6 @@ def _chi2_at(
     if eps is not None and prior.fitted:
         chi2 = chi2 + ((eps - prior.mean) / prior.sigma) ** 2
     return chi2
-
-
-def radius_band(profile: Profile, length: float, prior: RadiusPrior) -> float:
-    """How far (rad) a radius error within :data:`RADIUS_PRIOR_RANGE` prior sigmas moves theta.
-
-    The rolled length L = r (1 + eps) |du| changes by L |eps - 0|, which moves
-    the window's end and so theta by at most kappa_max times that.
-    """
-    if not prior.fitted:
-        return 0.0
-    kmax = float(np.max(np.abs(profile.kappa)))
-    reach = abs(prior.mean) + RADIUS_PRIOR_RANGE * prior.sigma
-    return kmax * abs(length) * reach
 
 
 def _screen(
@@ -232,85 +205,6 @@ def _continua(
             idx = np.flatnonzero(ok)
             out.append((float(s[idx[0]]), float(s[idx[-1]]), float(chi2[ok].min())))
     return out
-
-
-_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
-
-#: Two fits are the same minimum when the chi2 on the straight line between them
-#: rises by no more than this (absolute, plus the same relative to their chi2)
-#: above the higher of the two: LM stops within 1e-12 m of a minimum, so one
-#: minimum found twice shows no rise at all, while the ridge between two distinct
-#: exact solutions a grid cell apart rises by far more.
-SAME_MINIMUM_RISE = 1e-3
-#: Points on that line at which chi2 is evaluated (ends excluded).
-SAME_MINIMUM_POINTS = (0.25, 0.5, 0.75)
-#: Fits closer than this fraction of the perimeter are one minimum without a check.
-SAME_MINIMUM_DISTANCE = 1e-9
-
-
-def same_minimum(
-    chi2: Callable[[FloatArray], FloatArray],
-    a: FloatArray,
-    b: FloatArray,
-    perimeter: float,
-    periodic: int | None = None,
-) -> bool:
-    """Whether fitted parameters ``a`` and ``b`` (d,) lie in one basin of ``chi2``.
-
-    ``chi2`` maps points (M, d) to (M,); the first ``periodic`` coordinates
-    (default: all) are arc lengths, so ``b`` is first taken to its copy nearest
-    ``a`` in them. Distinct minima are separated by a ridge; one minimum found
-    from two seeds is not.
-    """
-    n = a.size if periodic is None else periodic
-    b = np.r_[a[:n] + cyclic_difference(b[:n], a[:n], perimeter), b[n:]]
-    if float(np.max(np.abs(b - a))) <= SAME_MINIMUM_DISTANCE * perimeter:
-        return True
-    t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])[:, None]
-    c = chi2(a[None, :] + t * (b - a)[None, :])
-    top = max(float(c[0]), float(c[-1]))
-    return float(np.max(c[1:-1])) <= top + SAME_MINIMUM_RISE * (1.0 + top)
-
-
-def fit_coordinates(f: OneFingerFit | TwoFingerFit, with_eps: tuple[int, ...]) -> FloatArray:
-    """A fit's arc-length parameters, then the radius errors of the fingers ``with_eps``."""
-    sig = np.atleast_1d(np.asarray(f.sigma_ref, dtype=float))
-    eps = np.atleast_1d(np.asarray(f.eps, dtype=float))
-    return np.r_[sig, eps[list(with_eps)]] if with_eps else sig
-
-
-def distinct_minima(
-    fits: list[_Fit],
-    chi2: Callable[[FloatArray], FloatArray],
-    perimeter: float,
-    with_eps: tuple[int, ...] = (),
-) -> list[_Fit]:
-    """The fits, best first, with every one that converged to a minimum already kept dropped.
-
-    ``chi2`` takes :func:`fit_coordinates` (the fitted radius errors of the
-    fingers ``with_eps`` after the arc lengths). Distinct minima are all kept,
-    however close: their uncertainty boxes may overlap
-    (:func:`tactloc.localize.result.ranked` says so), but merging them would
-    lose exact solutions.
-    """
-    kept: list[_Fit] = []
-    periodic = len(np.atleast_1d(np.asarray(fits[0].sigma_ref))) if fits else 0
-    for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
-        x = fit_coordinates(f, with_eps)
-        if not any(
-            same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic) for k in kept
-        ):
-            kept.append(f)
-    return kept
-
-
-def refined(
-    refits: list[_Fit], dof: int, dedupe: Callable[[list[_Fit]], list[_Fit]]
-) -> tuple[list[_Fit], list[_Fit], int, float]:
-    """Fits refined on all readings (after seeding on a thinned set): (fits, kept, dof, limit)."""
-    limit = acceptance_limit(dof)
-    fits = dedupe(refits)
-    return fits, [f for f in fits if f.chi2 <= limit], dof, limit
 
 
 def localize_one_finger(
@@ -451,19 +345,6 @@ def _candidate(
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
     )
-
-
-def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray]) -> str | None:
-    """Why the two contacts (or disks) cannot be where a candidate puts them, if they cannot."""
-    idx = np.unique(np.linspace(0, readings.count - 1, min(readings.count, 64)).astype(int))
-    radii = (readings.radii[0], readings.radii[1])
-    bad = disks_conflict(profile, paths[0][idx], paths[1][idx], radii)
-    if bad is None:
-        return None
-    t = readings.t[idx[bad.index]]
-    if bad.kind == "cross":
-        return f"the two contacts would meet or cross at t = {t:.4g} s"
-    return f"the two disks would overlap at t = {t:.4g} s"
 
 
 def localize_stationary_pair(

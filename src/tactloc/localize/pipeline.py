@@ -1,0 +1,171 @@
+"""What the localization pipelines share: limits, the radius band, merging fits, feasibility.
+
+:mod:`tactloc.localize.stationary` (one finger; two on a stationary object) and
+:mod:`tactloc.localize.free_object` (two fingers on a free object) both seed,
+screen, fit and rank; the pieces they do alike are here, once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar
+
+import numpy as np
+
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import cyclic_difference
+from tactloc.geometry.profile import Profile
+from tactloc.kinematics.rolling import disks_conflict
+from tactloc.localize.fit import OneFingerFit, TwoFingerFit
+from tactloc.localize.noise import RadiusPrior
+from tactloc.localize.readings import Readings
+from tactloc.localize.result import acceptance_limit
+
+__all__ = [
+    "FALLBACK_SEEDS",
+    "FEASIBILITY_SAMPLES",
+    "MAX_FIT_READINGS",
+    "RADIUS_PRIOR_RANGE",
+    "SCREEN_FACTOR",
+    "distinct_minima",
+    "fit_coordinates",
+    "pair_conflict",
+    "radius_band",
+    "refined",
+    "same_minimum",
+]
+
+
+#: When no start comes near, this many of the closest are still refined, so that
+#: "no fit" can report the best residual.
+FALLBACK_SEEDS = 5
+
+
+#: Path samples per candidate for the feasibility check.
+FEASIBILITY_SAMPLES = 64
+
+
+#: Seeding, screening and the many-candidate fits use at most this many readings
+#: (evenly spread); the candidates that fit are then refined on all of them. A
+#: 10-minute log at 1 kHz has 600 000: the seeds x readings arrays stay small.
+MAX_FIT_READINGS = 4000
+
+
+#: Seeds whose chi2 (offset fitted, position as seeded) exceeds this multiple
+#: of the acceptance limit are not refined: one grid cell of error costs far less.
+SCREEN_FACTOR = 50.0
+
+
+#: The searches are complete for radius errors within this many prior sigmas:
+#: their noise band is widened by what such an error changes theta by.
+RADIUS_PRIOR_RANGE = 3.0
+
+
+def radius_band(profile: Profile, length: float, prior: RadiusPrior) -> float:
+    """How far (rad) a radius error within :data:`RADIUS_PRIOR_RANGE` prior sigmas moves theta.
+
+    The rolled length L = r (1 + eps) |du| changes by L |eps - 0|, which moves
+    the window's end and so theta by at most kappa_max times that.
+    """
+    if not prior.fitted:
+        return 0.0
+    kmax = float(np.max(np.abs(profile.kappa)))
+    reach = abs(prior.mean) + RADIUS_PRIOR_RANGE * prior.sigma
+    return kmax * abs(length) * reach
+
+
+_Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
+
+
+#: Two fits are the same minimum when the chi2 on the straight line between them
+#: rises by no more than this (absolute, plus the same relative to their chi2)
+#: above the higher of the two: LM stops within 1e-12 m of a minimum, so one
+#: minimum found twice shows no rise at all, while the ridge between two distinct
+#: exact solutions a grid cell apart rises by far more.
+SAME_MINIMUM_RISE = 1e-3
+
+
+#: Points on that line at which chi2 is evaluated (ends excluded).
+SAME_MINIMUM_POINTS = (0.25, 0.5, 0.75)
+
+
+#: Fits closer than this fraction of the perimeter are one minimum without a check.
+SAME_MINIMUM_DISTANCE = 1e-9
+
+
+def same_minimum(
+    chi2: Callable[[FloatArray], FloatArray],
+    a: FloatArray,
+    b: FloatArray,
+    perimeter: float,
+    periodic: int | None = None,
+) -> bool:
+    """Whether fitted parameters ``a`` and ``b`` (d,) lie in one basin of ``chi2``.
+
+    ``chi2`` maps points (M, d) to (M,); the first ``periodic`` coordinates
+    (default: all) are arc lengths, so ``b`` is first taken to its copy nearest
+    ``a`` in them. Distinct minima are separated by a ridge; one minimum found
+    from two seeds is not.
+    """
+    n = a.size if periodic is None else periodic
+    b = np.r_[a[:n] + cyclic_difference(b[:n], a[:n], perimeter), b[n:]]
+    if float(np.max(np.abs(b - a))) <= SAME_MINIMUM_DISTANCE * perimeter:
+        return True
+    t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])[:, None]
+    c = chi2(a[None, :] + t * (b - a)[None, :])
+    top = max(float(c[0]), float(c[-1]))
+    return float(np.max(c[1:-1])) <= top + SAME_MINIMUM_RISE * (1.0 + top)
+
+
+def fit_coordinates(f: OneFingerFit | TwoFingerFit, with_eps: tuple[int, ...]) -> FloatArray:
+    """A fit's arc-length parameters, then the radius errors of the fingers ``with_eps``."""
+    sig = np.atleast_1d(np.asarray(f.sigma_ref, dtype=float))
+    eps = np.atleast_1d(np.asarray(f.eps, dtype=float))
+    return np.r_[sig, eps[list(with_eps)]] if with_eps else sig
+
+
+def distinct_minima(
+    fits: list[_Fit],
+    chi2: Callable[[FloatArray], FloatArray],
+    perimeter: float,
+    with_eps: tuple[int, ...] = (),
+) -> list[_Fit]:
+    """The fits, best first, with every one that converged to a minimum already kept dropped.
+
+    ``chi2`` takes :func:`fit_coordinates` (the fitted radius errors of the
+    fingers ``with_eps`` after the arc lengths). Distinct minima are all kept,
+    however close: their uncertainty boxes may overlap
+    (:func:`tactloc.localize.result.ranked` says so), but merging them would
+    lose exact solutions.
+    """
+    kept: list[_Fit] = []
+    periodic = len(np.atleast_1d(np.asarray(fits[0].sigma_ref))) if fits else 0
+    for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
+        x = fit_coordinates(f, with_eps)
+        if not any(
+            same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic) for k in kept
+        ):
+            kept.append(f)
+    return kept
+
+
+def refined(
+    refits: list[_Fit], dof: int, dedupe: Callable[[list[_Fit]], list[_Fit]]
+) -> tuple[list[_Fit], list[_Fit], int, float]:
+    """Fits refined on all readings (after seeding on a thinned set): (fits, kept, dof, limit)."""
+    limit = acceptance_limit(dof)
+    fits = dedupe(refits)
+    return fits, [f for f in fits if f.chi2 <= limit], dof, limit
+
+
+def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray]) -> str | None:
+    """Why the two contacts (or disks) cannot be where a candidate puts them, if they cannot."""
+    idx = np.unique(np.linspace(0, readings.count - 1, min(readings.count, 64)).astype(int))
+    radii = (readings.radii[0], readings.radii[1])
+    bad = disks_conflict(profile, paths[0][idx], paths[1][idx], radii)
+    if bad is None:
+        return None
+    t = readings.t[idx[bad.index]]
+    if bad.kind == "cross":
+        return f"the two contacts would meet or cross at t = {t:.4g} s"
+    return f"the two disks would overlap at t = {t:.4g} s"

@@ -95,6 +95,11 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
         "object_angular_velocity_stderr": c.object_angular_velocity_stderr,
         **({"overlaps": list(c.overlaps)} if c.overlaps else {}),
         **({"outliers": {"count": len(c.outliers), "t": list(c.outliers)}} if c.outliers else {}),
+        **(
+            {"noise_correlation_time": c.noise_correlation_time}
+            if c.noise_correlation_time > 0
+            else {}
+        ),
         "contacts": [
             {
                 "finger": k.finger,
@@ -259,6 +264,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     c.get("object_angular_velocity_stderr") or 0.0
                 ),
                 overlaps=tuple(int(j) for j in c.get("overlaps", ())),
+                noise_correlation_time=float(c.get("noise_correlation_time") or 0.0),
                 outliers=tuple(
                     float(t)
                     for t in (c.get("outliers") or {}).get("t", ())

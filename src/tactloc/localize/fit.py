@@ -44,6 +44,7 @@ __all__ = [
     "TwoFingerFit",
     "fit_one_finger",
     "fit_two_fingers",
+    "noise_correlation",
     "outliers",
 ]
 
@@ -60,6 +61,46 @@ MAX_OUTLIER_FRACTION = 0.05
 #: Outliers come alone or in short runs: a run of more readings is a lasting
 #: step (a slip), never rejected.
 MAX_OUTLIER_RUN = 3
+
+
+#: Residual correlation below this many standard errors (1/sqrt(K)) is white noise.
+CORRELATION_SIGNIFICANCE = 2.0
+#: The most correlation time (s) taken as sensor noise: slower structure in the
+#: residuals is a misfit (another object, a slip), left to the chi2 test.
+MAX_CORRELATION_TIME = 0.05
+#: Lag at which the residuals must still look like AR(1) noise (rho_k ~ rho_1^k)...
+AR1_CHECK_LAG = 4
+#: ... within this much (a smooth misfit keeps rho_k near 1).
+AR1_SLACK = 0.2
+
+
+def noise_correlation(z: FloatArray, dt: float) -> tuple[float, float]:
+    """(lag-1 correlation, covariance inflation) of weighted residuals ``z`` (K,) at spacing ``dt``.
+
+    Sensor noise correlated as AR(1) (correlation time tau = -dt / ln rho) leaves
+    the fit unbiased but makes its covariance too small by about
+    ``(1 + rho) / (1 - rho)`` (the effective number of independent readings is
+    ``K (1 - rho) / (1 + rho)``). Only correlation that looks like such noise is
+    taken: significant, decaying as rho^k, and with tau at most
+    :data:`MAX_CORRELATION_TIME`; otherwise (1.0 inflation) the residuals' structure
+    is a misfit for the chi2 test to judge.
+    """
+    k = z.size
+    if k < 4 * AR1_CHECK_LAG or not dt > 0:
+        return 0.0, 1.0
+    zc = z - z.mean()
+    var = float(zc @ zc)
+    if var <= 0:
+        return 0.0, 1.0
+    rho = float(zc[:-1] @ zc[1:]) / var
+    if rho <= CORRELATION_SIGNIFICANCE / np.sqrt(k):
+        return 0.0, 1.0
+    rho_k = float(zc[:-AR1_CHECK_LAG] @ zc[AR1_CHECK_LAG:]) / var
+    if rho > float(np.exp(-dt / MAX_CORRELATION_TIME)):
+        return rho, 1.0  # slower than sensor noise: structure, not noise
+    if rho_k > rho**AR1_CHECK_LAG + AR1_SLACK:
+        return rho, 1.0  # not decaying like AR(1) noise: a misfit
+    return rho, (1 + rho) / (1 - rho)
 
 
 def outliers(z: FloatArray) -> NDArray[np.bool_]:
@@ -112,6 +153,9 @@ class OneFingerFit:
     outliers : tuple of int
         Readings left out as isolated spikes (:func:`outliers`); chi2, dof and
         residual are over the others.
+    correlation_time : float
+        Seconds: the correlation time of the noise found in the residuals, by
+        which the covariance was inflated (:func:`noise_correlation`); 0: white.
     """
 
     sigma_ref: float
@@ -123,6 +167,7 @@ class OneFingerFit:
     eps: float = 0.0
     u_ref: float = 0.0
     outliers: tuple[int, ...] = ()
+    correlation_time: float = 0.0
 
     def s_at(self, u: FloatArray, radius: float) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
@@ -221,8 +266,10 @@ def fit_one_finger(
         if not bad.any():
             break
         keep = (~bad).astype(float)
-    cov = _inverse(columns(w, -ev.kappa))
     inl = keep > 0
+    dt = float(np.median(np.diff(readings.t))) if readings.count > 1 else 0.0
+    rho, inflation = noise_correlation((w * raw)[inl], dt)
+    cov = _inverse(columns(w / np.sqrt(inflation), -ev.kappa))
     return OneFingerFit(
         sigma_ref=float(x[0]),
         offset=float(wrap_angle(np.array([x[1]]))[0]),
@@ -233,7 +280,13 @@ def fit_one_finger(
         eps=float(x[2]) if fit_eps else 0.0,
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
+        correlation_time=_tau(rho, inflation, dt),
     )
+
+
+def _tau(rho: float, inflation: float, dt: float) -> float:
+    """The noise correlation time (s) behind an inflation, 0 when none was applied."""
+    return float(-dt / np.log(rho)) if inflation > 1 and 0 < rho < 1 else 0.0
 
 
 @dataclass(frozen=True)
@@ -263,6 +316,8 @@ class TwoFingerFit:
         u of each finger at the last reading.
     outliers : tuple of int
         Readings left out as isolated spikes, as for :class:`OneFingerFit`.
+    correlation_time : float
+        As for :class:`OneFingerFit`.
     """
 
     sigma_ref: tuple[float, float]
@@ -275,6 +330,7 @@ class TwoFingerFit:
     eps_sigma: tuple[float, float] = (float("nan"), float("nan"))
     u_ref: tuple[float, float] = (0.0, 0.0)
     outliers: tuple[int, ...] = ()
+    correlation_time: float = 0.0
 
     def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
         """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
@@ -385,7 +441,9 @@ def fit_two_fingers(
             break
         keep = (~bad).astype(float)
     inl = keep > 0
-    full = _inverse(columns(w, k0, k1))
+    dt = float(np.median(np.diff(readings.t))) if readings.count > 1 else 0.0
+    rho, inflation = noise_correlation((w * raw)[inl], dt)
+    full = _inverse(columns(w / np.sqrt(inflation), k0, k1))
     cov = full[:2, :2]
     eps = tuple(float(x[slot[i]]) if i in slot else 0.0 for i in range(2))
     eps_sd = tuple(
@@ -403,4 +461,5 @@ def fit_two_fingers(
         eps_sigma=(eps_sd[0], eps_sd[1]),
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
+        correlation_time=_tau(rho, inflation, dt),
     )

@@ -371,4 +371,5 @@ def _pair_candidate(
         object_angular_velocity=omega,
         object_angular_velocity_stderr=se,
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
+        noise_correlation_time=fit.correlation_time,
     )

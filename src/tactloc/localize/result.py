@@ -77,6 +77,9 @@ class Candidate:
     #: instants (s after t_ref) of the readings left out of this candidate's fit
     #: as isolated spikes (:func:`tactloc.localize.fit.outliers`)
     outliers: tuple[float, ...] = ()
+    #: seconds: the sensor noise's correlation time found in this candidate's
+    #: residuals (its covariance is inflated for it); 0: white noise
+    noise_correlation_time: float = 0.0
 
 
 #: Candidates overlap when every finger's starts are within this many combined sigmas.

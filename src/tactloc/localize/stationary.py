@@ -344,6 +344,7 @@ def _candidate(
         contacts=(contact,),
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
+        noise_correlation_time=fit.correlation_time,
     )
 
 

@@ -84,9 +84,28 @@ class ResultError(TactlocError):
 
 
 class NoSolutionError(TactlocError):
-    """The data admit no consistent answer (no location fits, no grasp reachable)."""
+    """The data admit no consistent answer (no location fits, no grasp reachable).
+
+    A localization's refusal carries its best fit's ``chi2`` and ``dof`` and
+    whether that fit's residuals looked like sensor noise (``noise_like``), so
+    that a caller can tell a misstated noise from a misfit.
+    """
 
     exit_status = EXIT_NO_SOLUTION
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        parameters: tuple[str, ...] = (),
+        chi2: float | None = None,
+        dof: int | None = None,
+        noise_like: bool = False,
+    ) -> None:
+        super().__init__(message, parameters=parameters)
+        self.chi2 = chi2
+        self.dof = dof
+        self.noise_like = noise_like
 
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:

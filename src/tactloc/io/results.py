@@ -100,6 +100,7 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
             if c.noise_correlation_time > 0
             else {}
         ),
+        **({"noise_like": False} if not c.noise_like else {}),
         "contacts": [
             {
                 "finger": k.finger,
@@ -265,6 +266,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                 ),
                 overlaps=tuple(int(j) for j in c.get("overlaps", ())),
                 noise_correlation_time=float(c.get("noise_correlation_time") or 0.0),
+                noise_like=c.get("noise_like", True) is not False,
                 outliers=tuple(
                     float(t)
                     for t in (c.get("outliers") or {}).get("t", ())

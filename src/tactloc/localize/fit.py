@@ -168,6 +168,7 @@ class OneFingerFit:
     u_ref: float = 0.0
     outliers: tuple[int, ...] = ()
     correlation_time: float = 0.0
+    noise_like: bool = True
 
     def s_at(self, u: FloatArray, radius: float) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
@@ -281,7 +282,13 @@ def fit_one_finger(
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
         correlation_time=_tau(rho, inflation, dt),
+        noise_like=_noise_like((w * raw)[inl], rho, inflation),
     )
+
+
+def _noise_like(z: FloatArray, rho: float, inflation: float) -> bool:
+    """Whether residuals look like sensor noise: white, or AR(1) within the bound."""
+    return inflation > 1 or rho <= CORRELATION_SIGNIFICANCE / np.sqrt(max(z.size, 1))
 
 
 def _tau(rho: float, inflation: float, dt: float) -> float:
@@ -331,6 +338,7 @@ class TwoFingerFit:
     u_ref: tuple[float, float] = (0.0, 0.0)
     outliers: tuple[int, ...] = ()
     correlation_time: float = 0.0
+    noise_like: bool = True
 
     def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
         """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
@@ -462,4 +470,5 @@ def fit_two_fingers(
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
         correlation_time=_tau(rho, inflation, dt),
+        noise_like=_noise_like((w * raw)[inl], rho, inflation),
     )

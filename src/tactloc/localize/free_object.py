@@ -319,7 +319,12 @@ def localize_two_fingers(
         )
     if not kept:
         raise no_fit_error(
-            "pair of locations", fits[0].chi2 if fits else math.inf, dof, noise, limit
+            "pair of locations",
+            fits[0].chi2 if fits else math.inf,
+            fits[0].dof if fits else dof,
+            noise,
+            limit,
+            noise_like=bool(fits) and fits[0].noise_like,
         )
     cands = [_pair_candidate(profile, full, noise, f) for f in kept]
     return ranked(full, noise, method, cands, 2, True, profile.perimeter)
@@ -372,4 +377,5 @@ def _pair_candidate(
         object_angular_velocity_stderr=se,
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
         noise_correlation_time=fit.correlation_time,
+        noise_like=fit.noise_like,
     )

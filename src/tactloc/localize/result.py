@@ -80,6 +80,9 @@ class Candidate:
     #: seconds: the sensor noise's correlation time found in this candidate's
     #: residuals (its covariance is inflated for it); 0: white noise
     noise_correlation_time: float = 0.0
+    #: whether the residuals look like sensor noise (white, or AR(1) within the
+    #: bound); a misfit's are smooth (another object, a slip)
+    noise_like: bool = True
 
 
 #: Candidates overlap when every finger's starts are within this many combined sigmas.
@@ -127,12 +130,21 @@ def acceptance_limit(dof: int) -> float:
     return float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
 
 
-def no_fit_error(what: str, best: float, dof: int, noise: Noise, limit: float) -> NoSolutionError:
-    """The refusal when nothing fits: the best chi2 and what the noise allows."""
+def no_fit_error(
+    what: str, best: float, dof: int, noise: Noise, limit: float, noise_like: bool = False
+) -> NoSolutionError:
+    """The refusal when nothing fits: the best chi2 and what the noise allows.
+
+    ``noise_like``: the best fit's residuals look like sensor noise (white or
+    AR(1)), only larger than the noise assumed.
+    """
     return NoSolutionError(
         f"no {what} fits the readings: the best chi2 is {best:.4g} with {dof} degrees of "
         f"freedom, and the noise (u {noise.u:g} rad, angle {noise.angle:g} rad) allows at most "
-        f"{limit:.4g}; the log may come from another object, or a finger slipped"
+        f"{limit:.4g}; the log may come from another object, or a finger slipped",
+        chi2=best,
+        dof=dof,
+        noise_like=noise_like,
     )
 
 

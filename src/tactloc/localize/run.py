@@ -200,7 +200,28 @@ def localize_readings(
     try:
         loc = solve(profile, readings, noise)
     except NoSolutionError as exc:
-        loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
+        larger = _noise_from_misfit(exc, noise)
+        try:
+            if larger is None:
+                raise exc
+            loc = solve(profile, readings, larger)
+        except NoSolutionError:
+            loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
+        else:
+            loc = dataclasses.replace(
+                loc,
+                notes=(
+                    *loc.notes,
+                    (
+                        f"the noise stated (u {noise.u:g}, angle {noise.angle:g} rad) is "
+                        f"contradicted by residuals {larger.u / noise.u:.2g} times as large that "
+                        f"look like sensor noise; localized with the estimate (u {larger.u:.3g}, "
+                        f"angle {larger.angle:.3g} rad)"
+                    ),
+                ),
+            )
+    if loc.noise.source == "default":
+        loc = _with_estimated_noise(solve, profile, readings, loc)
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help
         widths = [
@@ -214,6 +235,71 @@ def localize_readings(
     sigmas = tuple(priors[i].sigma if i < len(priors) else 0.0 for i in range(len(readings.radii)))
     return dataclasses.replace(
         loc, radius_sigma=sigmas, notes=(*loc.notes, *_radius_notes(loc, priors))
+    )
+
+
+#: Noise estimated from the residuals may be at most this many times the noise assumed.
+MAX_NOISE_FACTOR = 10.0
+#: Re-estimations of the noise when the log states none (each one a localization).
+NOISE_ITERATIONS = 3
+#: The estimate has converged when its scale changes by less than this fraction.
+NOISE_TOLERANCE = 0.1
+
+
+def _scaled(noise: Noise, factor: float) -> Noise:
+    return Noise(noise.u * factor, noise.angle * factor, "estimated")
+
+
+def _noise_from_misfit(exc: NoSolutionError, noise: Noise) -> Noise | None:
+    """The noise a refusal's residuals point to, when they look like larger sensor noise."""
+    if not exc.noise_like or exc.chi2 is None or not exc.dof or exc.dof <= 0:
+        return None
+    factor = math.sqrt(exc.chi2 / exc.dof)
+    if not 1.0 < factor <= MAX_NOISE_FACTOR:
+        return None
+    return _scaled(noise, factor)
+
+
+def _with_estimated_noise(
+    solve: Callable[[Profile, Readings, Noise], Localization],
+    profile: Profile,
+    readings: Readings,
+    loc: Localization,
+) -> Localization:
+    """The log states no noise: rescale it to the best candidate's residuals and localize again.
+
+    The residuals give sigma_a^2 + sigma_u^2 (1 + r kappa)^2, not the two streams
+    apart, so both are scaled together. With the noise estimated, chi2 is near
+    its degrees of freedom by construction and no longer tests the fit; what
+    tells a misfit instead is that the residuals do not look like sensor noise
+    (neither white nor AR(1)): then the noise is not estimated from them.
+    """
+    first = loc
+    for _ in range(NOISE_ITERATIONS):
+        best = min(loc.candidates, key=lambda c: c.chi2)
+        if not best.noise_like or best.dof <= 0:
+            break
+        factor = math.sqrt(best.chi2 / best.dof)
+        if abs(factor - 1.0) < NOISE_TOLERANCE:
+            break
+        if not 1.0 / MAX_NOISE_FACTOR <= factor <= MAX_NOISE_FACTOR:
+            return first
+        try:
+            loc = solve(profile, readings, _scaled(loc.noise, factor))
+        except NoSolutionError:
+            return first
+    if loc is first:
+        return first
+    return dataclasses.replace(
+        loc,
+        notes=(
+            *loc.notes,
+            (
+                f"the log states no noise: estimated from the residuals as u {loc.noise.u:.3g}, "
+                f"angle {loc.noise.angle:.3g} rad (the assumed ratio of the two kept); candidates "
+                "are ranked with this one noise, and chi2 no longer tests the fit"
+            ),
+        ),
     )
 
 

@@ -268,7 +268,14 @@ def localize_one_finger(
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
-        raise no_fit_error("location", fits[0].chi2 if fits else math.inf, dof, noise, limit)
+        raise no_fit_error(
+            "location",
+            fits[0].chi2 if fits else math.inf,
+            fits[0].dof if fits else dof,
+            noise,
+            limit,
+            noise_like=bool(fits) and fits[0].noise_like,
+        )
     return ranked(full, noise, method, cands, 1, False, profile.perimeter)
 
 
@@ -345,6 +352,7 @@ def _candidate(
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
         noise_correlation_time=fit.correlation_time,
+        noise_like=fit.noise_like,
     )
 
 

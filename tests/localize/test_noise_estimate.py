@@ -1,0 +1,77 @@
+"""Noise from the data (issue 15, item 3): estimated when unstated, corrected when contradicted."""
+
+from __future__ import annotations
+
+import pytest
+
+from tactloc.errors import NoSolutionError
+from tactloc.geometry.profile import Profile
+from tactloc.io.shape_file import load_shape
+from tactloc.kinematics.rolling import PiecewiseLinear
+from tactloc.localize.noise import Noise, RadiusPrior
+from tactloc.localize.readings import readings_at
+from tactloc.localize.run import localize_readings
+from tactloc.simulate import FingerMotion, Scenario, simulate
+from tests.conftest import SHAPES
+from tests.localize.truth import arc_distance, true_s
+
+PRIOR = (RadiusPrior(0.03),)
+
+
+@pytest.fixture(scope="module")
+def kidney() -> Profile:
+    return Profile(load_shape(SHAPES / "kidney.yaml").curve)
+
+
+def _log(prof: Profile, seed: int) -> object:
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.03 + 0.05 * seed, PiecewiseLinear.constant(2.0)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=seed,
+    )
+    return simulate(sc, prof).log
+
+
+@pytest.mark.parametrize(
+    ("stated", "note"),
+    [
+        (Noise(0.002, 0.00025, "log"), "is contradicted by residuals"),
+        (Noise(0.005, 0.001, "default"), "the log states no noise: estimated"),
+    ],
+)
+def test_the_noise_is_taken_from_residuals_that_look_like_noise(
+    kidney: Profile, stated: Noise, note: str
+) -> None:
+    for seed in (0, 1):
+        log = _log(kidney, seed)
+        rd = readings_at(log)  # type: ignore[arg-type]
+        loc = localize_readings(kidney, rd, stated, max_candidates=None, priors=PRIOR)
+        assert loc.noise.source == "estimated"
+        assert loc.noise.u == pytest.approx(0.004, rel=0.25)
+        assert any(note in n for n in loc.notes)
+        k = loc.candidates[0].contacts[0]
+        truth = true_s(log, 0, rd.t_ref_ns, loc.t_end, kidney.perimeter)  # type: ignore[arg-type]
+        assert arc_distance(k.s_end, truth, kidney.perimeter) <= 3 * k.sigma_s
+
+
+def test_a_right_noise_is_kept(kidney: Profile) -> None:
+    rd = readings_at(_log(kidney, 0))  # type: ignore[arg-type]
+    loc = localize_readings(kidney, rd, Noise(0.004, 0.0005, "log"), priors=PRIOR)
+    assert loc.noise == Noise(0.004, 0.0005, "log")
+
+
+def test_another_object_is_not_made_to_fit_by_a_larger_noise(kidney: Profile) -> None:
+    other = Profile(load_shape(SHAPES / "clover.yaml").curve)
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.05, PiecewiseLinear.constant(2.5)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=1,
+    )
+    rd = readings_at(simulate(sc, other).log)
+    for noise in (Noise(0.004, 0.0005, "log"), Noise(0.005, 0.001, "default")):
+        with pytest.raises(NoSolutionError, match="no location fits the readings"):
+            localize_readings(kidney, rd, noise, min_consistent=1.0, priors=PRIOR)

@@ -75,3 +75,20 @@ def test_another_object_is_not_made_to_fit_by_a_larger_noise(kidney: Profile) ->
     for noise in (Noise(0.004, 0.0005, "log"), Noise(0.005, 0.001, "default")):
         with pytest.raises(NoSolutionError, match="no location fits the readings"):
             localize_readings(kidney, rd, noise, min_consistent=1.0, priors=PRIOR)
+
+
+def test_a_slip_is_still_a_slip_when_the_log_states_no_noise(kidney: Profile) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    rd = readings_at(_log(kidney, 0))  # type: ignore[arg-type]
+    k0 = rd.count // 2
+    u = rd.u.copy()
+    u[0, k0:] += 0.3  # the finger slipped: a lasting step in u
+    slipped = dataclasses.replace(rd, u=u)
+    loc = localize_readings(kidney, slipped, Noise(0.005, 0.001, "default"), priors=PRIOR)
+    assert loc.consistent_until is not None
+    assert loc.consistent_until <= float(rd.t[k0])
+    assert loc.noise.source == "default"  # not estimated from the prefix
+    assert np.isfinite(loc.candidates[0].chi2)

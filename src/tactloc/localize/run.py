@@ -220,7 +220,8 @@ def localize_readings(
                     ),
                 ),
             )
-    if loc.noise.source == "default":
+    if loc.noise.source == "default" and loc.consistent_until is None:
+        # (after a slip the prefix's residuals say nothing of the rest: no estimate)
         loc = _with_estimated_noise(solve, profile, readings, loc)
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help

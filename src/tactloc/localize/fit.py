@@ -267,9 +267,7 @@ def fit_one_finger(
         if not bad.any():
             break
         keep = (~bad).astype(float)
-    inl = keep > 0
-    dt = float(np.median(np.diff(readings.t))) if readings.count > 1 else 0.0
-    rho, inflation = noise_correlation((w * raw)[inl], dt)
+    inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
     cov = _inverse(columns(w / np.sqrt(inflation), -ev.kappa))
     return OneFingerFit(
         sigma_ref=float(x[0]),
@@ -284,6 +282,16 @@ def fit_one_finger(
         correlation_time=_tau(rho, inflation, dt),
         noise_like=_noise_like((w * raw)[inl], rho, inflation),
     )
+
+
+def _residual_stats(
+    z: FloatArray, keep: FloatArray, t: FloatArray
+) -> tuple[NDArray[np.bool_], float, float, float]:
+    """Readings kept, the residuals' lag-1 correlation and covariance inflation, the spacing."""
+    inl = keep > 0
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    rho, inflation = noise_correlation(z[inl], dt)
+    return inl, rho, inflation, dt
 
 
 def _noise_like(z: FloatArray, rho: float, inflation: float) -> bool:
@@ -448,9 +456,7 @@ def fit_two_fingers(
         if not bad.any():
             break
         keep = (~bad).astype(float)
-    inl = keep > 0
-    dt = float(np.median(np.diff(readings.t))) if readings.count > 1 else 0.0
-    rho, inflation = noise_correlation((w * raw)[inl], dt)
+    inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
     full = _inverse(columns(w / np.sqrt(inflation), k0, k1))
     cov = full[:2, :2]
     eps = tuple(float(x[slot[i]]) if i in slot else 0.0 for i in range(2))

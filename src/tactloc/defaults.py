@@ -32,7 +32,7 @@ LM_STARTS = 100
 #: Relative 1-sigma of a fingertip's effective radius when neither the log nor
 #: the caller states it: a compliant fingertip rolls a few percent off its
 #: nominal radius, and a radius error taken as zero gives confident wrong
-#: locations (docs/robustness.md); 0 is the papers' exact model.
+#: locations (docs/results.md, "The effective radius"); 0 is the papers' exact model.
 RADIUS_SIGMA = 0.03
 #: Coulomb friction coefficient of the fingertips.
 FRICTION = 0.5

@@ -86,9 +86,10 @@ class ResultError(TactlocError):
 class NoSolutionError(TactlocError):
     """The data admit no consistent answer (no location fits, no grasp reachable).
 
-    A localization's refusal carries its best fit's ``chi2`` and ``dof`` and
-    whether that fit's residuals looked like sensor noise (``noise_like``), so
-    that a caller can tell a misstated noise from a misfit.
+    A localization's refusal carries its best fit's ``chi2`` (of the readings,
+    without any prior's term) and ``dof``, whether that fit's residuals looked
+    like sensor noise (``noise_like``), and its ``cause``, so that a caller can
+    tell a misstated noise or radius from a misfit.
     """
 
     exit_status = EXIT_NO_SOLUTION
@@ -101,11 +102,15 @@ class NoSolutionError(TactlocError):
         chi2: float | None = None,
         dof: int | None = None,
         noise_like: bool = False,
+        cause: str = "misfit",
     ) -> None:
         super().__init__(message, parameters=parameters)
         self.chi2 = chi2
         self.dof = dof
         self.noise_like = noise_like
+        #: ``misfit`` (another object, a slip, a noise too small) or ``calibration``
+        #: (the readings fit, but only with a radius far outside its prior)
+        self.cause = cause
 
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:

@@ -128,26 +128,38 @@ def test_the_fits_are_every_minimum_over_s_and_eps(shape: str, start: float, err
         assert abs(k.radius_fitted / rd.radii[0] - 1 - e) <= 0.25 * k.radius_sigma / rd.radii[0]
 
 
-def test_a_radius_30_percent_off_is_named(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("err", "fitted"), [(0.3, 6.0), (0.8, 6.0)])
+def test_a_radius_far_off_its_prior_is_refused_naming_it(
+    tmp_path: Path, err: float, fitted: float
+) -> None:
+    """The stated radius is 30 % / 80 % too large: a refusal naming the radius the readings need."""
     log = tmp_path / "off.mcap"
     simulate_log(
         {
             "duration": 3.0,
             "fingers": [{"radius": 0.006, "start": 0.05, "omega": 2.0}],
             "noise": {"u": 0.004, "angle": 0.0005},
-            "errors": {"radius": 0.3},
+            "errors": {"radius": err},
+            "seed": 1,
         },
         log,
         shape=SHAPES / "kidney.yaml",
     )
-    rep = localize(log, SHAPES / "kidney.yaml")  # (a refusal naming the radius would do too)
-    notes = [n for n in rep.notes if "effective radius" in n]
-    assert len(notes) == 1
-    fitted = rep.result.candidates[0].contacts[0].radius_fitted
-    assert fitted is not None
-    assert fitted == pytest.approx(0.006, rel=0.02)  # the true radius, not the stated 7.8 mm
-    assert notes[0].startswith(f"finger 0's effective radius fits as {1000 * fitted:.4g} mm")
-    assert "off the stated 7.8 mm" in notes[0]
+    with pytest.raises(NoSolutionError) as info:
+        localize(log, SHAPES / "kidney.yaml")
+    assert info.value.cause == "calibration"
+    message = str(info.value)
+    assert f"finger 0's effective radius at {fitted:.3g}" in message
+    assert f"off the stated {6 * (1 + err):.4g} mm (prior 1-sigma 3%): a calibration problem" in (
+        message
+    )
+
+
+def test_a_radius_too_small_is_refused_not_answered_wrong(kidney: Profile) -> None:
+    """Stated 30 % too small: a fit inside the prior puts the contact 240 sigma off; refused."""
+    log = simulate(_one(kidney, 0.05, -0.3, 1), kidney).log
+    with pytest.raises(NoSolutionError, match=r"a calibration problem, not another object"):
+        localize_readings(kidney, readings_at(log), NOISE, priors=(PRIOR,))
 
 
 def test_where_the_prior_comes_from() -> None:

@@ -169,6 +169,7 @@ class OneFingerFit:
     outliers: tuple[int, ...] = ()
     correlation_time: float = 0.0
     noise_like: bool = True
+    prior_chi2: float = 0.0
 
     def s_at(self, u: FloatArray, radius: float) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
@@ -274,6 +275,7 @@ def fit_one_finger(
         offset=float(wrap_angle(np.array([x[1]]))[0]),
         covariance=cov,
         chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
+        prior_chi2=float(np.sum(prior_res(x) ** 2)),
         dof=int(np.count_nonzero(inl) - 2),
         residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
         eps=float(x[2]) if fit_eps else 0.0,
@@ -347,6 +349,7 @@ class TwoFingerFit:
     outliers: tuple[int, ...] = ()
     correlation_time: float = 0.0
     noise_like: bool = True
+    prior_chi2: float = 0.0
 
     def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
         """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
@@ -469,6 +472,7 @@ def fit_two_fingers(
         offset=float(wrap_angle(np.array([d]))[0]),
         covariance=cov,
         chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
+        prior_chi2=float(np.sum(prior_res(x) ** 2)),
         dof=int(np.count_nonzero(inl) - (2 if calibrated else 3)),
         residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
         eps=(eps[0], eps[1]),

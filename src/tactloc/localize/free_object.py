@@ -36,6 +36,7 @@ from tactloc.localize.pipeline import (
     pair_conflict,
     radius_band,
     refined,
+    refusal,
 )
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
@@ -45,7 +46,6 @@ from tactloc.localize.result import (
     Localization,
     Method,
     acceptance_limit,
-    no_fit_error,
     ranked,
 )
 from tactloc.localize.two_finger import PairProblem, search_pairs
@@ -318,14 +318,7 @@ def localize_two_fingers(
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )
     if not kept:
-        raise no_fit_error(
-            "pair of locations",
-            fits[0].chi2 if fits else math.inf,
-            fits[0].dof if fits else dof,
-            noise,
-            limit,
-            noise_like=bool(fits) and fits[0].noise_like,
-        )
+        raise refusal("pair of locations", fits, dof, noise, limit, full, priors)
     cands = [_pair_candidate(profile, full, noise, f) for f in kept]
     return ranked(full, noise, method, cands, 2, True, profile.perimeter)
 

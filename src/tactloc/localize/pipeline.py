@@ -7,19 +7,21 @@ screen, fit and rank; the pieces they do alike are here, once.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
 
 from tactloc._types import FloatArray
+from tactloc.errors import NoSolutionError
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import disks_conflict
 from tactloc.localize.fit import OneFingerFit, TwoFingerFit
-from tactloc.localize.noise import RadiusPrior
+from tactloc.localize.noise import Noise, RadiusPrior
 from tactloc.localize.readings import Readings
-from tactloc.localize.result import acceptance_limit
+from tactloc.localize.result import acceptance_limit, no_fit_error
 
 __all__ = [
     "FALLBACK_SEEDS",
@@ -32,8 +34,13 @@ __all__ = [
     "pair_conflict",
     "radius_band",
     "refined",
+    "refusal",
     "same_minimum",
 ]
+
+#: A refusal whose best fit needs a radius this many prior sigmas off (and fits
+#: the readings) is a calibration problem.
+CALIBRATION_SIGMAS = 3.0
 
 
 #: When no start comes near, this many of the closest are still refined, so that
@@ -169,3 +176,46 @@ def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray])
     if bad.kind == "cross":
         return f"the two contacts would meet or cross at t = {t:.4g} s"
     return f"the two disks would overlap at t = {t:.4g} s"
+
+
+def refusal(
+    what: str,
+    fits: list[OneFingerFit] | list[TwoFingerFit],
+    dof: int,
+    noise: Noise,
+    limit: float,
+    readings: Readings,
+    priors: tuple[RadiusPrior, ...],
+) -> NoSolutionError:
+    """Why nothing fits: the best fit's readings fit, but only with a radius far off its
+    prior (a calibration problem); or they do not (:func:`~tactloc.localize.result.no_fit_error`).
+    """
+    if not fits:
+        return no_fit_error(what, math.inf, dof, noise, limit)
+    best = fits[0]
+    data = best.chi2 - best.prior_chi2
+    eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
+    off = []
+    for i, e in enumerate(eps):
+        p = priors[i] if i < len(priors) else RadiusPrior()
+        if p.fitted and abs(e - p.mean) > CALIBRATION_SIGMAS * p.sigma:
+            r = readings.radii[i]
+            off.append(
+                f"finger {i}'s effective radius at {1000 * r * (1 + e):.4g} mm, "
+                f"{100 * e:+.1f}% off the stated {1000 * r:.4g} mm (prior 1-sigma "
+                f"{100 * p.sigma:.3g}%)"
+            )
+    if off and data <= limit:
+        return NoSolutionError(
+            f"no {what} fits with the radii within their prior, but the readings fit "
+            f"(chi2 {data:.4g} with {best.dof} degrees of freedom) with {'; '.join(off)}: a "
+            "calibration problem, not another object; state the right radius (or the part's "
+            "size), or widen `radius_sigma`",
+            parameters=("radius_sigma",),
+            chi2=data,
+            dof=best.dof,
+            cause="calibration",
+        )
+    exc = no_fit_error(what, best.chi2, best.dof, noise, limit, noise_like=best.noise_like)
+    exc.chi2 = data  # the readings' part: what a noise estimate may use
+    return exc

@@ -200,6 +200,8 @@ def localize_readings(
     try:
         loc = solve(profile, readings, noise)
     except NoSolutionError as exc:
+        if exc.cause == "calibration":
+            raise  # the readings fit with another radius: not a slip, not another object
         larger = _noise_from_misfit(exc, noise)
         try:
             if larger is None:
@@ -223,6 +225,7 @@ def localize_readings(
     if loc.noise.source == "default" and loc.consistent_until is None:
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
         loc = _with_estimated_noise(solve, profile, readings, loc)
+    _check_radius(loc, priors)
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help
         widths = [
@@ -304,12 +307,54 @@ def _with_estimated_noise(
     )
 
 
-#: A fitted radius this many prior sigmas from the prior's mean is called out.
+#: A fitted radius this many prior sigmas from the prior's mean is not trusted.
 RADIUS_NOTE_SIGMAS = 3.0
 
 
+def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
+    """Refuse when the best candidate fits only with a radius far outside its prior.
+
+    Such a fit is where the prior stops the radius, not where the readings put it:
+    the location that goes with it can be far off (a stated radius 30 % too small
+    gave a location 240 sigma off), so it is not reported; the radius is named.
+
+    Raises
+    ------
+    NoSolutionError
+        With ``cause = "calibration"``.
+    """
+    feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
+    if not feasible:
+        return
+    off = []
+    for k in feasible[0].contacts:
+        p = priors[k.finger] if k.finger < len(priors) else None
+        if p is None or not p.fitted or k.radius_fitted is None:
+            continue
+        eps = k.radius_fitted / k.radius - 1.0
+        if abs(eps - p.mean) > RADIUS_NOTE_SIGMAS * p.sigma:
+            off.append(
+                f"finger {k.finger}'s effective radius at {1000 * k.radius_fitted:.4g} mm, "
+                f"{100 * eps:+.1f}% off the stated {1000 * k.radius:.4g} mm (prior 1-sigma "
+                f"{100 * p.sigma:.3g}%)"
+            )
+    if off:
+        best = feasible[0]
+        raise NoSolutionError(
+            f"no location fits with the radii within their prior: the best fit (chi2 "
+            f"{best.chi2:.4g} with {best.dof} degrees of freedom) needs {'; '.join(off)}: a "
+            "calibration problem, not another object, and the location that goes with such "
+            "a radius is not to be trusted; state the right radius (or the part's size), "
+            "or widen `radius_sigma`",
+            parameters=("radius_sigma",),
+            chi2=best.chi2,
+            dof=best.dof,
+            cause="calibration",
+        )
+
+
 def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[str]:
-    """What to say when the best candidate's fitted radius is far outside its prior."""
+    """What to say of the best candidate: readings left out as spikes."""
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     if not feasible:
         return []
@@ -321,19 +366,7 @@ def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[st
             f"{len(spikes)} readings were isolated spikes and left out of the fit of the best "
             f"candidate (t = {shown} s)"
         )
-    for k in feasible[0].contacts:
-        p = priors[k.finger] if k.finger < len(priors) else None
-        if p is None or not p.fitted or k.radius_fitted is None:
-            continue
-        eps = k.radius_fitted / k.radius - 1.0
-        if abs(eps - p.mean) > RADIUS_NOTE_SIGMAS * p.sigma:
-            out.append(
-                f"finger {k.finger}'s effective radius fits as {1000 * k.radius_fitted:.4g} mm "
-                f"(+-{1000 * (k.radius_sigma or 0.0):.2g}), {100 * eps:+.1f}% off the stated "
-                f"{1000 * k.radius:.4g} mm, beyond {RADIUS_NOTE_SIGMAS:g} times its prior "
-                f"1-sigma of {100 * p.sigma:.3g}%: the radius in the log (or the part's size) "
-                "is likely wrong; state the right one"
-            )
+    del priors  # (the radius is checked by _check_radius)
     return out
 
 

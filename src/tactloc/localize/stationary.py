@@ -43,6 +43,7 @@ from tactloc.localize.pipeline import (
     pair_conflict,
     radius_band,
     refined,
+    refusal,
 )
 from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
@@ -52,7 +53,6 @@ from tactloc.localize.result import (
     Localization,
     Method,
     acceptance_limit,
-    no_fit_error,
     ranked,
 )
 
@@ -268,14 +268,7 @@ def localize_one_finger(
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
-        raise no_fit_error(
-            "location",
-            fits[0].chi2 if fits else math.inf,
-            fits[0].dof if fits else dof,
-            noise,
-            limit,
-            noise_like=bool(fits) and fits[0].noise_like,
-        )
+        raise refusal("location", fits, dof, noise, limit, full, (prior,))
     return ranked(full, noise, method, cands, 1, False, profile.perimeter)
 
 

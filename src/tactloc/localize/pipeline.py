@@ -33,14 +33,35 @@ __all__ = [
     "fit_coordinates",
     "pair_conflict",
     "radius_band",
+    "radius_departures",
     "refined",
     "refusal",
     "same_minimum",
 ]
 
-#: A refusal whose best fit needs a radius this many prior sigmas off (and fits
-#: the readings) is a calibration problem.
+#: A fit that needs a radius this many prior sigmas from its prior's mean is a
+#: calibration problem: the prior, not the readings, stops the radius there.
 CALIBRATION_SIGMAS = 3.0
+
+
+def radius_departures(
+    fitted: list[tuple[int, float, float]], priors: tuple[RadiusPrior, ...]
+) -> list[str]:
+    """The fingers whose fitted radius is beyond :data:`CALIBRATION_SIGMAS` of its prior.
+
+    ``fitted`` holds (finger, stated radius in metres, fitted eps) per finger;
+    returns one description per finger that departs (empty: none does).
+    """
+    out = []
+    for i, r, e in fitted:
+        p = priors[i] if i < len(priors) else RadiusPrior()
+        if p.fitted and abs(e - p.mean) > CALIBRATION_SIGMAS * p.sigma:
+            out.append(
+                f"finger {i}'s effective radius at {1000 * r * (1 + e):.4g} mm, "
+                f"{100 * e:+.1f}% off the stated {1000 * r:.4g} mm (prior 1-sigma "
+                f"{100 * p.sigma:.3g}%)"
+            )
+    return out
 
 
 #: When no start comes near, this many of the closest are still refined, so that
@@ -195,16 +216,7 @@ def refusal(
     best = fits[0]
     data = best.chi2 - best.prior_chi2
     eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
-    off = []
-    for i, e in enumerate(eps):
-        p = priors[i] if i < len(priors) else RadiusPrior()
-        if p.fitted and abs(e - p.mean) > CALIBRATION_SIGMAS * p.sigma:
-            r = readings.radii[i]
-            off.append(
-                f"finger {i}'s effective radius at {1000 * r * (1 + e):.4g} mm, "
-                f"{100 * e:+.1f}% off the stated {1000 * r:.4g} mm (prior 1-sigma "
-                f"{100 * p.sigma:.3g}%)"
-            )
+    off = radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors)
     if off and data <= limit:
         return NoSolutionError(
             f"no {what} fits with the radii within their prior, but the readings fit "

@@ -35,6 +35,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.localize.free_object import localize_two_fingers
 from tactloc.localize.noise import NO_PRIOR, Noise, RadiusPrior, theta_sigma
 from tactloc.localize.one_finger import grid_window
+from tactloc.localize.pipeline import radius_departures
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import (
     ONE_FINGER_METHODS,
@@ -203,17 +204,14 @@ def localize_readings(
         if exc.cause == "calibration":
             raise  # the readings fit with another radius: not a slip, not another object
         larger = _noise_from_misfit(exc, noise)
-        try:
-            if larger is None:
-                raise exc
-            loc = solve(profile, readings, larger)
-        except NoSolutionError:
+        retried = _solve_or_none(solve, profile, readings, larger)
+        if retried is None or larger is None:
             loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
         else:
             loc = dataclasses.replace(
-                loc,
+                retried,
                 notes=(
-                    *loc.notes,
+                    *retried.notes,
                     (
                         f"the noise stated (u {noise.u:g}, angle {noise.angle:g} rad) is "
                         f"contradicted by residuals {larger.u / noise.u:.2g} times as large that "
@@ -237,9 +235,22 @@ def localize_readings(
         if count >= max_candidates:
             raise _too_little(profile, readings, noise, loc, len(widths), count, max_candidates)
     sigmas = tuple(priors[i].sigma if i < len(priors) else 0.0 for i in range(len(readings.radii)))
-    return dataclasses.replace(
-        loc, radius_sigma=sigmas, notes=(*loc.notes, *_radius_notes(loc, priors))
-    )
+    return dataclasses.replace(loc, radius_sigma=sigmas, notes=(*loc.notes, *_spike_notes(loc)))
+
+
+def _solve_or_none(
+    solve: Callable[[Profile, Readings, Noise], Localization],
+    profile: Profile,
+    readings: Readings,
+    noise: Noise | None,
+) -> Localization | None:
+    """The localization with ``noise``, or None when there is none to try or nothing fits."""
+    if noise is None:
+        return None
+    try:
+        return solve(profile, readings, noise)
+    except NoSolutionError:
+        return None
 
 
 #: Noise estimated from the residuals may be at most this many times the noise assumed.
@@ -307,10 +318,6 @@ def _with_estimated_noise(
     )
 
 
-#: A fitted radius this many prior sigmas from the prior's mean is not trusted.
-RADIUS_NOTE_SIGMAS = 3.0
-
-
 def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
     """Refuse when the best candidate fits only with a radius far outside its prior.
 
@@ -326,18 +333,14 @@ def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     if not feasible:
         return
-    off = []
-    for k in feasible[0].contacts:
-        p = priors[k.finger] if k.finger < len(priors) else None
-        if p is None or not p.fitted or k.radius_fitted is None:
-            continue
-        eps = k.radius_fitted / k.radius - 1.0
-        if abs(eps - p.mean) > RADIUS_NOTE_SIGMAS * p.sigma:
-            off.append(
-                f"finger {k.finger}'s effective radius at {1000 * k.radius_fitted:.4g} mm, "
-                f"{100 * eps:+.1f}% off the stated {1000 * k.radius:.4g} mm (prior 1-sigma "
-                f"{100 * p.sigma:.3g}%)"
-            )
+    off = radius_departures(
+        [
+            (k.finger, k.radius, k.radius_fitted / k.radius - 1.0)
+            for k in feasible[0].contacts
+            if k.radius_fitted is not None
+        ],
+        priors,
+    )
     if off:
         best = feasible[0]
         raise NoSolutionError(
@@ -353,7 +356,7 @@ def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
         )
 
 
-def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[str]:
+def _spike_notes(loc: Localization) -> list[str]:
     """What to say of the best candidate: readings left out as spikes."""
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     if not feasible:
@@ -366,7 +369,6 @@ def _radius_notes(loc: Localization, priors: tuple[RadiusPrior, ...]) -> list[st
             f"{len(spikes)} readings were isolated spikes and left out of the fit of the best "
             f"candidate (t = {shown} s)"
         )
-    del priors  # (the radius is checked by _check_radius)
     return out
 
 

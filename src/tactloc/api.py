@@ -161,6 +161,7 @@ def localize(
     topics: str | Path | TopicMap | None = None,
     profile: Profile | None = None,
     radius_sigma: float | None = None,
+    latency_sigma: float | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -200,6 +201,13 @@ def localize(
         locations (``docs/results.md``); default: the log's
         ``finger{i}_radius_sigma``, else :data:`tactloc.defaults.RADIUS_SIGMA`;
         0 takes the radii as stated (the papers' exact model).
+    latency_sigma : float, optional
+        1-sigma (s) of every finger's contact-stream latency behind its angle
+        stream, fitted with the locations (``docs/results.md``); the latency's
+        mean is the log's ``finger{i}_contact_latency`` (else 0); default: the
+        log's ``finger{i}_contact_latency_sigma``, else 0 when the log states a
+        latency, else :data:`tactloc.defaults.LATENCY_SIGMA`; 0 takes the
+        streams as in step (after the stated latency).
 
     Raises
     ------
@@ -212,7 +220,7 @@ def localize(
     """
     from tactloc.errors import LogError
     from tactloc.io.recording import read_recording
-    from tactloc.localize.noise import resolve_noise, resolve_radius_priors
+    from tactloc.localize.noise import resolve_noise, resolve_priors
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
 
@@ -225,10 +233,10 @@ def localize(
             "unknown rotation hides the finger's turning; roll two fingers"
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
-    priors, prior_source = resolve_radius_priors(radius_sigma, setup)
+    priors = resolve_priors(radius_sigma, latency_sigma, setup)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
-    readings = readings_at(log, at)
+    readings = readings_at(log.realigned(priors.latency), at)
     result = localize_readings(
         profile,
         readings,
@@ -240,9 +248,13 @@ def localize(
         seed=seed,
         max_candidates=max_candidates,
         min_consistent=min_consistent,
-        priors=priors,
+        priors=priors.fingers,
     )
-    result = dataclasses.replace(result, radius_sigma_source=prior_source)
+    result = dataclasses.replace(
+        result,
+        radius_sigma_source=priors.radius_source,
+        latency_source=priors.latency_source if result.latency_sigma else "none",
+    )
     notes = (*log.notes, *readings.notes, *result.notes)
     return LocalizationReport(
         log=str(log_path),

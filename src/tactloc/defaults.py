@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "FRICTION",
+    "LATENCY_SIGMA",
     "LM_STARTS",
     "MAX_CANDIDATES",
     "MAX_OMEGA",
@@ -34,6 +35,12 @@ LM_STARTS = 100
 #: nominal radius, and a radius error taken as zero gives confident wrong
 #: locations (docs/results.md, "The effective radius"); 0 is the papers' exact model.
 RADIUS_SIGMA = 0.03
+#: 1-sigma (s) of each contact stream's latency behind the finger angles when
+#: neither the log nor the caller states it: tactile pipelines lag the encoders
+#: by up to tens of milliseconds, and a lag taken as zero gives confident wrong
+#: two-finger locations where the speeds change (docs/results.md, "Latency");
+#: 0 takes the streams as synchronized.
+LATENCY_SIGMA = 0.01
 #: Coulomb friction coefficient of the fingertips.
 FRICTION = 0.5
 #: Fastest finger turn a plan may command, rad/s.

@@ -6,6 +6,8 @@ angles are unwrapped radians.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from tactloc._types import FloatArray, IntArray
@@ -66,6 +68,13 @@ class FingerSeries:
     lost: tuple[tuple[int, int], ...] = ()
 
 
+def stated_per_finger(values: Sequence[float | None]) -> tuple[float, ...] | None:
+    """Per-finger values for a setup: None when no finger states one, else 0 where one does not."""
+    if all(v is None for v in values):
+        return None
+    return tuple(float(v or 0.0) for v in values)
+
+
 @dataclass(frozen=True)
 class LogSetup:
     """The ``tactloc`` metadata of a log.
@@ -98,6 +107,11 @@ class LogSetup:
     #: relative 1-sigma of each finger's effective radius, when the log states it
     #: (``finger{i}_radius_sigma``); None: not stated
     radius_sigma: tuple[float, ...] | None = None
+    #: seconds each finger's contact stream lags its angle stream
+    #: (``finger{i}_contact_latency``), and the 1-sigma of that
+    #: (``finger{i}_contact_latency_sigma``); None: not stated
+    contact_latency: tuple[float, ...] | None = None
+    contact_latency_sigma: tuple[float, ...] | None = None
 
     @classmethod
     def of(
@@ -110,6 +124,8 @@ class LogSetup:
         noise_angle: float | None = None,
         angles_calibrated: bool = False,
         radius_sigma: tuple[float, ...] | None = None,
+        contact_latency: tuple[float, ...] | None = None,
+        contact_latency_sigma: tuple[float, ...] | None = None,
         extra: dict[str, str] | None = None,
     ) -> LogSetup:
         """A setup with its format-1 ``tactloc`` metadata record built from the fields.
@@ -131,6 +147,10 @@ class LogSetup:
             meta[f"finger{i}_radius"] = repr(float(r))
         for i, rs in enumerate(radius_sigma or ()):
             meta[f"finger{i}_radius_sigma"] = repr(float(rs))
+        for i, lat in enumerate(contact_latency or ()):
+            meta[f"finger{i}_contact_latency"] = repr(float(lat))
+        for i, ls in enumerate(contact_latency_sigma or ()):
+            meta[f"finger{i}_contact_latency_sigma"] = repr(float(ls))
         if shape:
             meta["shape"] = shape
         meta.update(extra or {})
@@ -144,6 +164,10 @@ class LogSetup:
             angles_calibrated=angles_calibrated,
             metadata=meta,
             radius_sigma=tuple(float(x) for x in radius_sigma) if radius_sigma else None,
+            contact_latency=tuple(float(x) for x in contact_latency) if contact_latency else None,
+            contact_latency_sigma=(
+                tuple(float(x) for x in contact_latency_sigma) if contact_latency_sigma else None
+            ),
         )
 
 
@@ -186,6 +210,9 @@ class TactileLog:
         prints them on stderr.
     topics : tuple of (topic, message count, first ns, last ns)
         Every topic in the file, for ``tactloc info``.
+    reference_ns : int or None
+        The reference of instants when it is not the smallest finger timestamp
+        (a log with its contact streams realigned keeps the recording's).
     """
 
     setup: LogSetup
@@ -194,11 +221,36 @@ class TactileLog:
     source: str = "<memory>"
     notes: tuple[str, ...] = ()
     topics: tuple[tuple[str, int, int, int], ...] = ()
+    reference_ns: int | None = None
 
     @property
     def t_ref_ns(self) -> int:
-        """The smallest timestamp on the finger contact and angle streams."""
+        """The smallest timestamp on the finger contact and angle streams (or ``reference_ns``)."""
+        if self.reference_ns is not None:
+            return self.reference_ns
         return min(min(int(f.u.t_ns[0]), int(f.angle.t_ns[0])) for f in self.fingers)
+
+    def realigned(self, latency: Sequence[float]) -> TactileLog:
+        """The log with finger i's contact stream (and its losses of contact) stamped
+        ``latency[i]`` seconds earlier: a stream that lags by tau holds u(t - tau) at t.
+
+        Instants keep the recording's reference. Returns ``self`` when no latency is nonzero.
+        """
+        lags = [round(float(x) * 1e9) for x in latency[: len(self.fingers)]]
+        if not any(lags):
+            return self
+        lags += [0] * (len(self.fingers) - len(lags))
+        fingers = tuple(
+            dataclasses.replace(
+                f,
+                u=TimeSeries(f.u.t_ns - lag, f.u.value),
+                lost=tuple((a - lag, b - lag) for a, b in f.lost),
+            )
+            if lag
+            else f
+            for f, lag in zip(self.fingers, lags, strict=True)
+        )
+        return dataclasses.replace(self, fingers=fingers, reference_ns=self.t_ref_ns)
 
     @property
     def t_end_ns(self) -> int:

@@ -28,7 +28,14 @@ from tactloc.kinematics.rolling import (
     roll,
     single_contact_problem,
 )
-from tactloc.series import FingerSeries, GroundTruth, LogSetup, TactileLog, TimeSeries
+from tactloc.series import (
+    FingerSeries,
+    GroundTruth,
+    LogSetup,
+    TactileLog,
+    TimeSeries,
+    stated_per_finger,
+)
 
 __all__ = [
     "FingerMotion",
@@ -61,6 +68,10 @@ class FingerMotion:
     radius_sigma : float or None
         The relative 1-sigma of the effective radius the log states
         (``finger{i}_radius_sigma``), if any.
+    contact_latency, contact_latency_sigma : float or None
+        The contact stream's latency (s) and its 1-sigma the log states
+        (``finger{i}_contact_latency``, ``..._sigma``), if any; the true lag is
+        :attr:`SensorErrors.latency`.
     """
 
     radius: float
@@ -68,6 +79,8 @@ class FingerMotion:
     omega: PiecewiseLinear
     start_angle: float = 0.0
     radius_sigma: float | None = None
+    contact_latency: float | None = None
+    contact_latency_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -359,9 +372,11 @@ def simulate(scenario: Scenario, profile: Profile) -> Simulation:
         noise_u=None if stated is None else float(stated[0]),
         noise_angle=None if stated is None else float(stated[1]),
         angles_calibrated=True,
-        radius_sigma=tuple(f.radius_sigma or 0.0 for f in scenario.fingers)
-        if any(f.radius_sigma is not None for f in scenario.fingers)
-        else None,
+        radius_sigma=stated_per_finger([f.radius_sigma for f in scenario.fingers]),
+        contact_latency=stated_per_finger([f.contact_latency for f in scenario.fingers]),
+        contact_latency_sigma=stated_per_finger(
+            [f.contact_latency_sigma for f in scenario.fingers]
+        ),
     )
     truth = GroundTruth(tuple(truth_t), tuple(truth_s), tuple(truth_xy), _ns(tpose), pose)
     log = TactileLog(setup=setup, fingers=tuple(fingers), ground_truth=truth, source="<simulated>")

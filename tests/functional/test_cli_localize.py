@@ -69,6 +69,8 @@ def test_at_two_instants_lists_every_segment() -> None:
         "0.1,2.0",
         "--radius-sigma",
         "0",
+        "--latency-sigma",
+        "0",
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)
@@ -232,6 +234,8 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
         "0.1,1.2,2.5",
         "--no-calibrated",
         "--radius-sigma",
+        "0",
+        "--latency-sigma",
         "0",
     )
     assert result.returncode == 0, result.stderr

@@ -108,8 +108,8 @@ def test_simulate_errors(tmp_path: Path) -> None:
     )
     assert r.returncode == 1
     assert (
-        "unknown field `fingers[0].spin`; allowed here: angle, omega, radius, radius_sigma, start"
-        in r.stderr
+        "unknown field `fingers[0].spin`; allowed here: angle, contact_latency, "
+        "contact_latency_sigma, omega, radius, radius_sigma, start" in r.stderr
     )
     r = run(
         "simulate",

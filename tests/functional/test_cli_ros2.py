@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -127,6 +128,8 @@ def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
         str(trials["map"]),
         "--radius-sigma",
         "0",
+        "--latency-sigma",
+        "0",
     )
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert [d["log"] for d in lines] == [str(trials["bags"] / f"trial{k}") for k in (1, 2, 3)]
@@ -143,12 +146,12 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     logs = [str(trials["trial1"]), str(trials["trial2"])]
     broken = tmp_path / "broken.mcap"
     broken.write_bytes(b"not an mcap file")
-    one = run(
-        "localize", *logs, str(broken), "--shape", KIDNEY, "--radius-sigma", "0", "--jobs", "1"
-    )
-    two = run(
-        "localize", *logs, str(broken), "--shape", KIDNEY, "--radius-sigma", "0", "--jobs", "2"
-    )
+
+    def batch(jobs: str) -> Any:
+        exact = ("--radius-sigma", "0", "--latency-sigma", "0")
+        return run("localize", *logs, str(broken), "--shape", KIDNEY, *exact, "--jobs", jobs)
+
+    one, two = batch("1"), batch("2")
     assert one.returncode == two.returncode == 1
     assert one.stdout == two.stdout
     docs = [json.loads(x) for x in one.stdout.splitlines()]
@@ -158,7 +161,11 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     assert docs[2]["exit_status"] == 1
     assert docs[2]["error"].startswith(f"{broken}: not an MCAP file (")
     for d, log in zip(docs[:2], logs):
-        single = json.loads(run("localize", log, "--shape", KIDNEY, "--radius-sigma", "0").stdout)
+        single = json.loads(
+            run(
+                "localize", log, "--shape", KIDNEY, "--radius-sigma", "0", "--latency-sigma", "0"
+            ).stdout
+        )
         assert d == single
 
 

@@ -11,7 +11,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.localize.fit import MAX_CORRELATION_TIME, noise_correlation
-from tactloc.localize.noise import Noise, RadiusPrior
+from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import readings_at
 from tactloc.localize.run import localize_readings
 from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
@@ -70,7 +70,7 @@ def test_uncertainty_is_honest_with_ar1_noise() -> None:
         log = simulate(sc, prof).log
         rd = readings_at(log)
         loc = localize_readings(
-            prof, rd, Noise(0.004, 0.0005), max_candidates=None, priors=(RadiusPrior(0.03),)
+            prof, rd, Noise(0.004, 0.0005), max_candidates=None, priors=(FingerPrior(0.03),)
         )
         truth = true_s(log, 0, rd.t_ref_ns, loc.t_end, p)
         best = min(loc.candidates, key=lambda c: arc_distance(c.contacts[0].s_end, truth, p))

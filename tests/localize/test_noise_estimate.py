@@ -8,14 +8,14 @@ from tactloc.errors import NoSolutionError
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
-from tactloc.localize.noise import Noise, RadiusPrior
+from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import readings_at
 from tactloc.localize.run import localize_readings
 from tactloc.simulate import FingerMotion, Scenario, simulate
 from tests.conftest import SHAPES
 from tests.localize.truth import arc_distance, true_s
 
-PRIOR = (RadiusPrior(0.03),)
+PRIOR = (FingerPrior(0.03),)
 
 
 @pytest.fixture(scope="module")

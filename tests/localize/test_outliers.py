@@ -9,7 +9,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.localize.fit import MAX_OUTLIER_RUN, outliers
-from tactloc.localize.noise import Noise, RadiusPrior
+from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import readings_at
 from tactloc.localize.run import localize_readings
 from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
@@ -72,7 +72,7 @@ def test_one_percent_of_spikes_leave_the_answer_within_3_sigma(
         object_free=fingers == 2,
         calibrated=True,
         max_candidates=None,
-        priors=(RadiusPrior(0.03),) * fingers,
+        priors=(FingerPrior(0.03),) * fingers,
     )
     assert loc.consistent_until is None  # no slip is claimed
     best = loc.candidates[0]

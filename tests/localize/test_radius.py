@@ -14,7 +14,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
-from tactloc.localize.noise import Noise, RadiusPrior, resolve_radius_priors
+from tactloc.localize.noise import FingerPrior, Noise, Priors, resolve_priors
 from tactloc.localize.readings import readings_at, thinned
 from tactloc.localize.result import acceptance_limit
 from tactloc.localize.run import localize_readings
@@ -26,7 +26,7 @@ from tests.localize.test_one_finger_search import random_profile
 from tests.localize.truth import arc_distance, true_s
 
 NOISE = Noise(0.004, 0.0005)
-PRIOR = RadiusPrior(0.03)
+PRIOR = FingerPrior(0.03)
 
 
 @pytest.fixture(scope="module")
@@ -166,13 +166,17 @@ def test_where_the_prior_comes_from() -> None:
     plain = LogSetup.of((0.006, 0.005), True)
     stated = LogSetup.of((0.006, 0.005), True, radius_sigma=(0.01, 0.02))
     assert stated.metadata["finger1_radius_sigma"] == "0.02"
-    assert resolve_radius_priors(None, plain) == ((RadiusPrior(0.03), RadiusPrior(0.03)), "default")
-    assert resolve_radius_priors(None, stated) == ((RadiusPrior(0.01), RadiusPrior(0.02)), "log")
-    assert resolve_radius_priors(0.0, stated) == ((RadiusPrior(0.0), RadiusPrior(0.0)), "options")
+
+    def radius(p: Priors) -> tuple[tuple[float, ...], str]:
+        return tuple(f.sigma for f in p.fingers), p.radius_source
+
+    assert radius(resolve_priors(None, None, plain)) == ((0.03, 0.03), "default")
+    assert radius(resolve_priors(None, None, stated)) == ((0.01, 0.02), "log")
+    assert radius(resolve_priors(0.0, None, stated)) == ((0.0, 0.0), "options")
     with pytest.raises(
         ValueError, match=r"`radius_sigma` = 1.5 must be a relative 1-sigma below 1"
     ):
-        resolve_radius_priors(1.5, plain)
+        resolve_priors(1.5, None, plain)
 
 
 def test_a_log_states_its_radius_sigma(tmp_path: Path) -> None:

@@ -65,8 +65,9 @@ def test_a_slip_of_one_of_two_fingers_is_found(tmp_path: Path) -> None:
     assert t_slip - 0.05 <= until <= t_slip + 1e-9
     truth = rep.log_data.ground_truth
     k0, k1 = rep.result.candidates[0].contacts
-    assert abs(k0.s_start - truth.contact_s[0][0]) < 1e-3
-    assert abs(k1.s_start - truth.contact_s[1][0]) < 1e-3
+    # within 3 sigma (the latency and radius priors make sigma_s about 1 mm here)
+    assert abs(k0.s_start - truth.contact_s[0][0]) < 3 * k0.sigma_s
+    assert abs(k1.s_start - truth.contact_s[1][0]) < 3 * k1.sigma_s
 
 
 def test_a_consistent_log_has_no_consistent_until() -> None:

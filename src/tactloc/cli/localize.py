@@ -88,6 +88,13 @@ from tactloc.localize.methods import Method
     "as stated (the papers' exact model).",
 )
 @click.option(
+    "--latency-sigma",
+    type=float,
+    help="1-sigma (s) of each contact stream's latency behind its finger angles, fitted with "
+    "the locations; default: the log's finger{i}_contact_latency_sigma, else 0 when the log "
+    f"states a latency, else {defaults.LATENCY_SIGMA}; 0: the streams as in step.",
+)
+@click.option(
     "--max-candidates",
     type=click.IntRange(min=0),
     default=defaults.MAX_CANDIDATES,
@@ -127,6 +134,7 @@ def localize(
     noise_u: float | None,
     noise_angle: float | None,
     radius_sigma: float | None,
+    latency_sigma: float | None,
     output: str,
     fmt: str,
     starts: int,
@@ -160,6 +168,7 @@ def localize(
         "noise_u": noise_u,
         "noise_angle": noise_angle,
         "radius_sigma": radius_sigma,
+        "latency_sigma": latency_sigma,
         "calibrated": calibrated,
         "starts": starts,
         "seed": seed,

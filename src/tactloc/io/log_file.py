@@ -11,7 +11,7 @@ from __future__ import annotations
 import heapq
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -449,22 +449,43 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
     cal = meta.get("angles_calibrated", "false")
     if cal not in ("true", "false"):
         raise err("angles_calibrated", "must be 'true' or 'false'")
-    sigmas = []
-    for i in range(n):
-        key = f"finger{i}_radius_sigma"
-        if key in meta:
-            try:
-                x = float(meta[key])
-            except ValueError:
-                raise err(key, "must be a number (relative, e.g. 0.03)") from None
-            if not math.isfinite(x) or not 0 <= x < 1:
-                raise err(key, "must be a relative 1-sigma in [0, 1) (e.g. 0.03)")
-            sigmas.append(x)
-    if sigmas and len(sigmas) != n:
-        raise LogError(
-            f"{source}: metadata `tactloc` gives `finger{{i}}_radius_sigma` for some fingers "
-            "only; give it for every finger or none"
-        )
+
+    def per_finger(
+        name: str, ok: Callable[[float], bool], unit: str, valid: str
+    ) -> tuple[float, ...] | None:
+        values = []
+        for i in range(n):
+            key = f"finger{i}_{name}"
+            if key in meta:
+                try:
+                    x = float(meta[key])
+                except ValueError:
+                    raise err(key, f"must be a number ({unit})") from None
+                if not math.isfinite(x) or not ok(x):
+                    raise err(key, f"must be {valid}")
+                values.append(x)
+        if values and len(values) != n:
+            raise LogError(
+                f"{source}: metadata `tactloc` gives `finger{{i}}_{name}` for some fingers "
+                "only; give it for every finger or none"
+            )
+        return tuple(values) if values else None
+
+    sigmas = per_finger(
+        "radius_sigma",
+        lambda x: 0 <= x < 1,
+        "relative, e.g. 0.03",
+        "a relative 1-sigma in [0, 1) (e.g. 0.03)",
+    )
+    latency = per_finger(
+        "contact_latency", lambda x: abs(x) < 1, "seconds, e.g. 0.012", "seconds in (-1, 1)"
+    )
+    latency_sigma = per_finger(
+        "contact_latency_sigma",
+        lambda x: 0 <= x < 1,
+        "seconds, e.g. 0.005",
+        "a 1-sigma in seconds in [0, 1) (e.g. 0.005)",
+    )
     return LogSetup(
         fingers=n,
         radii=tuple(radii),
@@ -474,5 +495,7 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
         noise_angle=noise[1],
         angles_calibrated=cal == "true",
         metadata=dict(meta),
-        radius_sigma=tuple(sigmas) if sigmas else None,
+        radius_sigma=sigmas,
+        contact_latency=latency,
+        contact_latency_sigma=latency_sigma,
     )

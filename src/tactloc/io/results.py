@@ -77,6 +77,17 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
             if loc.radius_sigma
             else {}
         ),
+        **(
+            {
+                "latency_prior": {
+                    "mean": list(loc.latency),
+                    "sigma": list(loc.latency_sigma),
+                    "source": loc.latency_source,
+                }
+            }
+            if loc.latency_sigma
+            else {}
+        ),
         "ambiguous": loc.ambiguous,
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
         "notes": list(report.notes),
@@ -121,6 +132,11 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
                 **(
                     {"radius_fitted": k.radius_fitted, "radius_sigma": k.radius_sigma}
                     if k.radius_fitted is not None
+                    else {}
+                ),
+                **(
+                    {"latency": k.latency, "latency_sigma": k.latency_sigma}
+                    if k.latency is not None
                     else {}
                 ),
             }
@@ -242,12 +258,12 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     point_end=rd.pair(k, "point_end", wk),
                     s_start_range=rd.pair(k, "s_start_range", wk) if start_range else None,
                     s_end_range=rd.pair(k, "s_end_range", wk) if end_range else None,
-                    radius_fitted=rd.number(k, "radius_fitted", wk)
-                    if isinstance(k, dict) and k.get("radius_fitted") is not None
-                    else None,
-                    radius_sigma=rd.number(k, "radius_sigma", wk)
-                    if isinstance(k, dict) and k.get("radius_sigma") is not None
-                    else None,
+                    **{
+                        key: rd.number(k, key, wk)
+                        if isinstance(k, dict) and k.get(key) is not None
+                        else None
+                        for key in ("radius_fitted", "radius_sigma", "latency", "latency_sigma")
+                    },
                 )
             )
         cov = c.get("covariance") if isinstance(c, dict) else None
@@ -278,6 +294,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         raise rd.error("the localization has no candidates")
     noise = doc.get("noise") if isinstance(doc.get("noise"), dict) else {}
     prior = doc.get("radius_prior") if isinstance(doc.get("radius_prior"), dict) else {}
+    lag = doc.get("latency_prior") if isinstance(doc.get("latency_prior"), dict) else {}
     loc = Localization(
         fingers=rd.integer(doc, "fingers"),
         object_free=bool(doc.get("object_free", True)),
@@ -295,6 +312,9 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         consistent_until=doc.get("consistent_until"),
         radius_sigma=tuple(float(x) for x in prior.get("sigma", ())),
         radius_sigma_source=str(prior.get("source", "none")),
+        latency=tuple(float(x) for x in lag.get("mean", ())),
+        latency_sigma=tuple(float(x) for x in lag.get("sigma", ())),
+        latency_source=str(lag.get("source", "none")),
     )
     return LocalizationReport(
         log=str(doc.get("log", "")),

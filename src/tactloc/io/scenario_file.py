@@ -46,7 +46,15 @@ _ERRORS = {
     "spikes",
     "stated_noise",
 }
-_FINGER = {"radius", "start", "omega", "angle", "radius_sigma"}
+_FINGER = {
+    "radius",
+    "start",
+    "omega",
+    "angle",
+    "radius_sigma",
+    "contact_latency",
+    "contact_latency_sigma",
+}
 _OBJECT = {"free", "omega"}
 _RATES = {"contact", "angle", "position", "truth"}
 _NOISE = {"u", "angle"}
@@ -139,6 +147,16 @@ class ScenarioSpec:
                     start_angle=self._number(f"fingers[{i}].angle", f.get("angle", 0.0)),
                     radius_sigma=self._number(f"fingers[{i}].radius_sigma", f["radius_sigma"], 0.0)
                     if "radius_sigma" in f
+                    else None,
+                    contact_latency=self._number(
+                        f"fingers[{i}].contact_latency", f["contact_latency"]
+                    )
+                    if "contact_latency" in f
+                    else None,
+                    contact_latency_sigma=self._number(
+                        f"fingers[{i}].contact_latency_sigma", f["contact_latency_sigma"], 0.0
+                    )
+                    if "contact_latency_sigma" in f
                     else None,
                 )
             )

@@ -16,7 +16,7 @@ from tactloc.errors import TopicMapError
 from tactloc.io.fields import Fields
 from tactloc.io.files import read_text
 from tactloc.io.shape_file import safe_yaml_load
-from tactloc.series import LogSetup
+from tactloc.series import LogSetup, stated_per_finger
 
 __all__ = [
     "TOPIC_MAP_FORMAT",
@@ -70,6 +70,8 @@ class FingerMap:
     angle: FieldSpec
     contact: FieldSpec
     radius_sigma: float | None = None
+    contact_latency: float | None = None
+    contact_latency_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -93,9 +95,11 @@ class TopicMap:
             noise_u=self.noise_u,
             noise_angle=self.noise_angle,
             angles_calibrated=self.angles_calibrated,
-            radius_sigma=tuple(f.radius_sigma or 0.0 for f in self.fingers)
-            if any(f.radius_sigma is not None for f in self.fingers)
-            else None,
+            radius_sigma=stated_per_finger([f.radius_sigma for f in self.fingers]),
+            contact_latency=stated_per_finger([f.contact_latency for f in self.fingers]),
+            contact_latency_sigma=stated_per_finger(
+                [f.contact_latency_sigma for f in self.fingers]
+            ),
             extra={"topic_map": self.source},
         )
 
@@ -103,7 +107,14 @@ class TopicMap:
 # --- the map file -------------------------------------------------------------------
 
 _TOP = {"format", "object_free", "angles_calibrated", "noise", "shape", "fingers"}
-_FINGER = {"radius", "radius_sigma", "angle", "contact"}
+_FINGER = {
+    "radius",
+    "radius_sigma",
+    "contact_latency",
+    "contact_latency_sigma",
+    "angle",
+    "contact",
+}
 _SPEC = {"topic", "field", "name", "sign", "offset"}
 _CONTACT = {*_SPEC, "in_contact"}
 
@@ -166,6 +177,14 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
                 radius_sigma=_relative(ctx, f"{where}.radius_sigma", f["radius_sigma"])
                 if "radius_sigma" in f
                 else None,
+                contact_latency=_seconds(ctx, f"{where}.contact_latency", f["contact_latency"])
+                if "contact_latency" in f
+                else None,
+                contact_latency_sigma=_seconds(
+                    ctx, f"{where}.contact_latency_sigma", f["contact_latency_sigma"], 0.0
+                )
+                if "contact_latency_sigma" in f
+                else None,
             )
         )
     free = ctx.flag("object_free", d.get("object_free", len(fingers) == 2))
@@ -187,6 +206,13 @@ def _relative(ctx: _Ctx, field: str, value: Any) -> float:
     x = ctx.number(field, value, 0.0)
     if x >= 1:
         raise ctx.error(field, value, "must be a relative 1-sigma below 1 (e.g. 0.03)")
+    return x
+
+
+def _seconds(ctx: _Ctx, field: str, value: Any, minimum: float | None = None) -> float:
+    x = ctx.number(field, value, minimum)
+    if abs(x) >= 1:
+        raise ctx.error(field, value, "must be seconds below 1 (e.g. 0.012)")
     return x
 
 

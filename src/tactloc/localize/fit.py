@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from tactloc._types import FloatArray
 from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
-from tactloc.localize.noise import NO_PRIOR, Noise, RadiusPrior, pair_variance, reading_weights
+from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, pair_variance, reading_weights
 from tactloc.localize.readings import Readings
 
 __all__ = [
@@ -130,7 +130,7 @@ def outliers(z: FloatArray) -> NDArray[np.bool_]:
 
 @dataclass(frozen=True)
 class OneFingerFit:
-    """A least-squares fit of (sigma, C[, eps]).
+    """A least-squares fit of (sigma, C[, eps][, tau]).
 
     Attributes
     ----------
@@ -139,10 +139,10 @@ class OneFingerFit:
         ``sigma_ref - r u_last``.
     offset : float
         C = theta_B + pi/2, radians.
-    covariance : ndarray, shape (2, 2) or (3, 3)
-        Of (sigma_ref, offset[, eps]).
+    covariance : ndarray, shape (n, n)
+        Of (sigma_ref, offset[, eps][, tau]), n = 2 to 4.
     chi2 : float
-        Including the prior's term when eps is fitted.
+        Including the priors' terms when eps or tau is fitted.
     dof : int
     residual : float
         RMS of the unweighted angle residuals, radians.
@@ -156,6 +156,17 @@ class OneFingerFit:
     correlation_time : float
         Seconds: the correlation time of the noise found in the residuals, by
         which the covariance was inflated (:func:`noise_correlation`); 0: white.
+    noise_like : bool
+        Whether the residuals look like sensor noise (white, or AR(1) within bounds).
+    prior_chi2 : float
+        The priors' part of ``chi2``.
+    eps_sigma : float
+        1-sigma of eps (nan when not fitted).
+    latency, latency_sigma : float
+        Fitted contact-stream latency left after the readings' realignment,
+        seconds, and its 1-sigma (0 and nan when not fitted).
+    rate_ref : float
+        du/dt at the last reading (the reference of the latency's path shift).
     """
 
     sigma_ref: float
@@ -170,18 +181,39 @@ class OneFingerFit:
     correlation_time: float = 0.0
     noise_like: bool = True
     prior_chi2: float = 0.0
+    eps_sigma: float = float("nan")
+    latency: float = 0.0
+    latency_sigma: float = float("nan")
+    rate_ref: float = 0.0
 
-    def s_at(self, u: FloatArray, radius: float) -> FloatArray:
-        """Contact arc lengths (unwrapped) at contact angles ``u``, with the fitted radius."""
-        uu = np.asarray(u, dtype=float)
-        return np.asarray(self.sigma_ref - radius * uu - radius * self.eps * (uu - self.u_ref))
+    def s_at(self, u: FloatArray, radius: float, rate: FloatArray | None = None) -> FloatArray:
+        """Contact arc lengths (unwrapped) at contact angles ``u`` (and rates ``rate``, needed
+        when a latency was fitted), with the fitted radius and latency."""
+        return _path(
+            self.sigma_ref, radius, self.eps, self.u_ref, u, self.latency, rate, self.rate_ref
+        )
 
-    @property
-    def eps_sigma(self) -> float:
-        """1-sigma of the fitted eps (nan when not fitted)."""
-        if self.covariance.shape[0] < 3:
-            return float("nan")
-        return float(np.sqrt(max(self.covariance[2, 2], 0.0)))
+
+def _path(
+    sigma_ref: float,
+    radius: float,
+    eps: float,
+    u_ref: float,
+    u: FloatArray,
+    tau: float = 0.0,
+    rate: FloatArray | None = None,
+    rate_ref: float = 0.0,
+) -> FloatArray:
+    """``s = sigma_ref - r u_ref - r (1 + eps) (v - v_ref)`` with ``v = u + tau du/dt``.
+
+    v is the contact angle with the latency tau taken out; the path is referred
+    to the last reading, so ``sigma_ref - r u_ref`` is the current contact
+    whatever eps and tau.
+    """
+    v = np.asarray(u, dtype=float) - u_ref
+    if tau and rate is not None:
+        v = v + tau * (np.asarray(rate, dtype=float) - rate_ref)
+    return np.asarray(sigma_ref - radius * u_ref - radius * (1.0 + eps) * v)
 
 
 def _inverse(jm: FloatArray) -> FloatArray:
@@ -192,42 +224,63 @@ def _inverse(jm: FloatArray) -> FloatArray:
         return np.full((n, n), np.inf)
 
 
+def _sd(cov: FloatArray, slot: int | None) -> float:
+    """1-sigma of parameter ``slot`` (nan when it was not fitted)."""
+    if slot is None:
+        return float("nan")
+    return float(np.sqrt(max(float(cov[slot, slot]), 0.0)))
+
+
 def fit_one_finger(
     profile: Profile,
     readings: Readings,
     noise: Noise,
     sigma0: float,
     finger: int = 0,
-    prior: RadiusPrior = NO_PRIOR,
+    prior: FingerPrior = NO_PRIOR,
 ) -> OneFingerFit:
     """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
 
-    With ``prior.fitted`` the relative radius error eps is fitted too (module docstring).
+    With ``prior.fitted`` the relative radius error eps is fitted too, with
+    ``prior.latency_fitted`` the latency left after realignment (module docstring).
     """
     from scipy.optimize import least_squares
 
     r = readings.radii[finger]
     u = readings.u[finger]
-    y = readings.angle[finger] + u
     ur = float(u[-1])
     du = u - ur
-    fit_eps = prior.fitted
+    fit_eps, fit_tau = prior.fitted, prior.latency_fitted
+    rate = readings.rates()[finger] if fit_tau else np.zeros_like(u)
+    drate = rate - rate[-1]
+    # parameter layout: sigma, C, [eps], [tau]
+    i_eps = 2 if fit_eps else None
+    i_tau = (3 if fit_eps else 2) if fit_tau else None
+    sigmas = np.array([prior.sigma] * fit_eps + [prior.latency_sigma] * fit_tau)
+    means = np.array([prior.mean] * fit_eps + [0.0] * fit_tau)
+
+    def unpack(p: FloatArray) -> tuple[float, float]:
+        return (
+            float(p[i_eps]) if i_eps is not None else 0.0,
+            float(p[i_tau]) if i_tau is not None else 0.0,
+        )
 
     def path(p: FloatArray) -> FloatArray:
-        s = p[0] - r * u
-        return np.asarray(s - r * p[2] * du if fit_eps else s, dtype=float)
+        e, tau = unpack(p)
+        return _path(p[0], r, e, ur, u, tau, rate, rate[-1])
 
     def weights(p: FloatArray) -> FloatArray:
         return reading_weights(noise, r, profile.curvature(path(p)))
 
+    y = readings.angle[finger] + u
     psi0 = profile.tangent_angle(sigma0 - r * u)
     c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
-    x = np.array([sigma0, c0, prior.mean]) if fit_eps else np.array([sigma0, c0])
+    x = np.r_[sigma0, c0, means]
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray]:
         """psi and kappa at the contacts for these parameters (residual and Jacobian share it)."""
-        key = (float(p[0]), float(p[2])) if fit_eps else (float(p[0]),)
+        key = (float(p[0]), *unpack(p))
         if key not in cache:
             cache.clear()
             ev = profile.evaluate(path(p))
@@ -235,15 +288,21 @@ def fit_one_finger(
         return cache[key]
 
     def prior_res(p: FloatArray) -> FloatArray:
-        return np.array([(p[2] - prior.mean) / prior.sigma]) if fit_eps else np.empty(0)
+        return np.asarray((p[2:] - means) / sigmas)
 
-    def columns(w: FloatArray, k: FloatArray) -> FloatArray:
+    def model_y(p: FloatArray) -> FloatArray:
+        return np.asarray(y + unpack(p)[1] * rate)
+
+    def columns(w: FloatArray, k: FloatArray, p: FloatArray) -> FloatArray:
+        e, tau = unpack(p)
         cols = [-w * k, -w]
         if fit_eps:
-            cols.append(w * k * r * du)
+            cols.append(w * k * r * (du + tau * drate))
+        if fit_tau:
+            cols.append(w * (rate + k * r * (1.0 + e) * drate))
         jm = np.column_stack(cols)
-        if fit_eps:
-            jm = np.vstack([jm, [0.0, 0.0, 1.0 / prior.sigma]])
+        if sigmas.size:
+            jm = np.vstack([jm, np.c_[np.zeros((sigmas.size, 2)), np.diag(1.0 / sigmas)]])
         return jm
 
     keep = np.ones(u.size)
@@ -252,10 +311,10 @@ def fit_one_finger(
             w = weights(x) * keep
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-                return np.asarray(np.r_[w * wrap_angle(y - p[1] - at(p)[0]), prior_res(p)])
+                return np.asarray(np.r_[w * wrap_angle(model_y(p) - p[1] - at(p)[0]), prior_res(p)])
 
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
-                return columns(w, at(p)[1])
+                return columns(w, at(p)[1], p)
 
             sol = least_squares(
                 res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
@@ -263,13 +322,14 @@ def fit_one_finger(
             x = sol.x
         w = weights(x) * keep
         ev = profile.evaluate(path(x))
-        raw = wrap_angle(y - x[1] - ev.psi)
+        raw = wrap_angle(model_y(x) - x[1] - ev.psi)
         bad = outliers(w * raw) if attempt == 0 else np.zeros(u.size, dtype=bool)
         if not bad.any():
             break
         keep = (~bad).astype(float)
     inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
-    cov = _inverse(columns(w / np.sqrt(inflation), -ev.kappa))
+    cov = _inverse(columns(w / np.sqrt(inflation), ev.kappa, x))
+    e, tau = unpack(x)
     return OneFingerFit(
         sigma_ref=float(x[0]),
         offset=float(wrap_angle(np.array([x[1]]))[0]),
@@ -278,11 +338,15 @@ def fit_one_finger(
         prior_chi2=float(np.sum(prior_res(x) ** 2)),
         dof=int(np.count_nonzero(inl) - 2),
         residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
-        eps=float(x[2]) if fit_eps else 0.0,
+        eps=e,
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
         correlation_time=_tau(rho, inflation, dt),
         noise_like=_noise_like((w * raw)[inl], rho, inflation),
+        eps_sigma=_sd(cov, i_eps),
+        latency=tau,
+        latency_sigma=_sd(cov, i_tau),
+        rate_ref=float(rate[-1]),
     )
 
 
@@ -308,15 +372,14 @@ def _tau(rho: float, inflation: float, dt: float) -> float:
 
 @dataclass(frozen=True)
 class TwoFingerFit:
-    """A least-squares fit of (sigma_0, sigma_1[, D][, eps_0, eps_1]) for two fingers on a
+    """A least-squares fit of (sigma_0, sigma_1[, D][, eps_i][, tau_i]) for two fingers on a
     free object.
 
     With y_k = (angle_0 + u_0)_k - (angle_1 + u_1)_k the geometry gives
     y_k = psi(s_0k) - psi(s_1k) + D: the object's rotation cancels. D is the
     offset between the fingers' angle references, 0 when the angles are
-    calibrated (then it is not fitted). Each finger's path is as for one finger,
-    ``s_ik = sigma_i - r_i u_ik - r_i eps_i (u_ik - u_iK)``, with eps_i fitted
-    under its prior.
+    calibrated (then it is not fitted). Each finger's path is as for one finger
+    (:class:`OneFingerFit`), with eps_i and the latency tau_i fitted under its prior.
 
     Attributes
     ----------
@@ -325,7 +388,7 @@ class TwoFingerFit:
     offset : float
         D, radians.
     covariance : ndarray, shape (2, 2)
-        Of (sigma_ref[0], sigma_ref[1]) (D and eps profiled out).
+        Of (sigma_ref[0], sigma_ref[1]) (D, eps and tau profiled out).
     chi2, dof, residual : as for :class:`OneFingerFit`.
     eps, eps_sigma : (float, float)
         Fitted relative radius errors and their 1-sigma (0 and nan when not fitted).
@@ -333,8 +396,12 @@ class TwoFingerFit:
         u of each finger at the last reading.
     outliers : tuple of int
         Readings left out as isolated spikes, as for :class:`OneFingerFit`.
-    correlation_time : float
-        As for :class:`OneFingerFit`.
+    correlation_time, noise_like, prior_chi2 : as for :class:`OneFingerFit`.
+    latency, latency_sigma : (float, float)
+        Fitted latency of each finger's contact stream left after realignment,
+        seconds, and its 1-sigma (0 and nan when not fitted).
+    rate_ref : (float, float)
+        du/dt of each finger at the last reading.
     """
 
     sigma_ref: tuple[float, float]
@@ -350,12 +417,20 @@ class TwoFingerFit:
     correlation_time: float = 0.0
     noise_like: bool = True
     prior_chi2: float = 0.0
+    latency: tuple[float, float] = (0.0, 0.0)
+    latency_sigma: tuple[float, float] = (float("nan"), float("nan"))
+    rate_ref: tuple[float, float] = (0.0, 0.0)
 
-    def s_at(self, finger: int, u: FloatArray, radius: float) -> FloatArray:
-        """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u``."""
-        uu = np.asarray(u, dtype=float)
-        e, ur = self.eps[finger], self.u_ref[finger]
-        return np.asarray(self.sigma_ref[finger] - radius * uu - radius * e * (uu - ur))
+    def s_at(
+        self, finger: int, u: FloatArray, radius: float, rate: FloatArray | None = None
+    ) -> FloatArray:
+        """Finger ``finger``'s contact arc lengths (unwrapped) at contact angles ``u`` (and
+        rates ``rate``, needed when a latency was fitted)."""
+        i = finger
+        return _path(
+            self.sigma_ref[i], radius, self.eps[i], self.u_ref[i], u,
+            self.latency[i], rate, self.rate_ref[i],
+        )  # fmt: skip
 
 
 def fit_two_fingers(
@@ -364,38 +439,51 @@ def fit_two_fingers(
     noise: Noise,
     start: tuple[float, float],
     calibrated: bool = False,
-    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
+    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
-    With a fitted prior for a finger its relative radius error is fitted too.
+    With a fitted prior for a finger its relative radius error (and latency) is fitted too.
     """
     from scipy.optimize import least_squares
 
-    r0, r1 = readings.radii[0], readings.radii[1]
-    u0, u1 = readings.u[0], readings.u[1]
-    y = (readings.angle[0] + u0) - (readings.angle[1] + u1)
-    ur = (float(u0[-1]), float(u1[-1]))
-    du = (u0 - ur[0], u1 - ur[1])
+    r = readings.radii[:2]
+    u = readings.u[:2]
+    ur = (float(u[0, -1]), float(u[1, -1]))
+    du = u - u[:, -1:]
+    y = (readings.angle[0] + u[0]) - (readings.angle[1] + u[1])
     nd = 0 if calibrated else 1
-    # parameter layout: sigma_0, sigma_1, [D], [eps of each fitted finger]
-    fitted = [i for i in range(2) if priors[i].fitted]
-    slot = {i: 2 + nd + k for k, i in enumerate(fitted)}
+    any_tau = any(p.latency_fitted for p in priors)
+    rate = readings.rates()[:2] if any_tau else np.zeros_like(u)
+    drate = rate - rate[:, -1:]
+    # parameter layout: sigma_0, sigma_1, [D], [eps of each fitted finger], [tau of each]
+    eps_slot = {i: 2 + nd + k for k, i in enumerate(i for i in range(2) if priors[i].fitted)}
+    n_eps = len(eps_slot)
+    tau_slot = {
+        i: 2 + nd + n_eps + k for k, i in enumerate(i for i in range(2) if priors[i].latency_fitted)
+    }
+    sigmas = np.array(
+        [priors[i].sigma for i in eps_slot] + [priors[i].latency_sigma for i in tau_slot]
+    )
+    means = np.array([priors[i].mean for i in eps_slot] + [0.0] * len(tau_slot))
+    sign = (1.0, -1.0)
 
-    def paths(p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        s0 = p[0] - r0 * u0
-        s1 = p[1] - r1 * u1
-        if 0 in slot:
-            s0 = s0 - r0 * p[slot[0]] * du[0]
-        if 1 in slot:
-            s1 = s1 - r1 * p[slot[1]] * du[1]
-        return s0, s1
+    def unpack(p: FloatArray) -> tuple[list[float], list[float]]:
+        e = [float(p[eps_slot[i]]) if i in eps_slot else 0.0 for i in range(2)]
+        tau = [float(p[tau_slot[i]]) if i in tau_slot else 0.0 for i in range(2)]
+        return e, tau
+
+    def paths(p: FloatArray) -> list[FloatArray]:
+        e, tau = unpack(p)
+        return [
+            _path(p[i], r[i], e[i], ur[i], u[i], tau[i], rate[i], rate[i, -1]) for i in range(2)
+        ]
 
     def weights(p: FloatArray) -> FloatArray:
         s0, s1 = paths(p)
         k0 = profile.curvature(s0)
         k1 = profile.curvature(s1)
-        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r0, r1), k0, k1)))
+        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r[0], r[1]), k0, k1)))
 
     def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         s0, s1 = paths(p)
@@ -403,49 +491,56 @@ def fit_two_fingers(
         e1 = profile.evaluate(s1)
         return e0.psi - e1.psi, e0.kappa, e1.kappa
 
+    def model_y(p: FloatArray) -> FloatArray:
+        _, tau = unpack(p)
+        return np.asarray(y + tau[0] * rate[0] - tau[1] * rate[1])
+
     base = np.array(start, dtype=float)
-    m0 = model(np.r_[base, np.zeros(nd), [priors[i].mean for i in fitted]])[0]
-    d0 = 0.0 if calibrated else float(np.angle(np.mean(np.exp(1j * (y - m0)))))
-    x = np.r_[base, [d0] if not calibrated else [], [priors[i].mean for i in fitted]]
+    x = np.r_[base, np.zeros(nd), means]
+    if not calibrated:
+        x[2] = float(np.angle(np.mean(np.exp(1j * (y - model(x)[0])))))
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        key = (float(p[0]), float(p[1]), *(float(p[slot[i]]) for i in fitted))
+        key = (float(p[0]), float(p[1]), *(float(v) for v in p[2 + nd :]))
         if key not in cache:
             cache.clear()
             cache[key] = model(p)
         return cache[key]
 
     def prior_res(p: FloatArray) -> FloatArray:
-        return np.array([(p[slot[i]] - priors[i].mean) / priors[i].sigma for i in fitted])
+        return np.asarray((p[2 + nd :] - means) / sigmas)
 
-    def columns(w: FloatArray, k0: FloatArray, k1: FloatArray) -> FloatArray:
+    def columns(w: FloatArray, k0: FloatArray, k1: FloatArray, p: FloatArray) -> FloatArray:
+        e, tau = unpack(p)
+        k = (k0, k1)
         cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
-        if 0 in slot:
-            cols.append(w * k0 * r0 * du[0])
-        if 1 in slot:
-            cols.append(-w * k1 * r1 * du[1])
+        for i in eps_slot:
+            cols.append(sign[i] * w * k[i] * r[i] * (du[i] + tau[i] * drate[i]))
+        for i in tau_slot:
+            cols.append(sign[i] * w * (rate[i] + k[i] * r[i] * (1.0 + e[i]) * drate[i]))
         jm = np.column_stack(cols)
-        for i in fitted:
-            row = np.zeros(jm.shape[1])
-            row[slot[i]] = 1.0 / priors[i].sigma
-            jm = np.vstack([jm, row])
+        if sigmas.size:
+            head = np.zeros((sigmas.size, 2 + nd))
+            jm = np.vstack([jm, np.c_[head, np.diag(1.0 / sigmas)]])
         return jm
 
     def d_of(p: FloatArray) -> float:
         return 0.0 if calibrated else float(p[2])
 
-    keep = np.ones(u0.size)
+    keep = np.ones(u.shape[1])
     for attempt in range(2):  # a second time without the outliers the first one found
         for _ in range(2):  # weights depend weakly on the solution: refresh once
             w = weights(x) * keep
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-                return np.asarray(np.r_[w * wrap_angle(y - at(p)[0] - d_of(p)), prior_res(p)])
+                return np.asarray(
+                    np.r_[w * wrap_angle(model_y(p) - at(p)[0] - d_of(p)), prior_res(p)]
+                )
 
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 _, k0, k1 = at(p)
-                return columns(w, k0, k1)
+                return columns(w, k0, k1, p)
 
             sol = least_squares(
                 res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
@@ -454,31 +549,29 @@ def fit_two_fingers(
         w = weights(x) * keep
         d = d_of(x)
         m, k0, k1 = model(x)
-        raw = wrap_angle(y - m - d)
-        bad = outliers(w * raw) if attempt == 0 else np.zeros(u0.size, dtype=bool)
+        raw = wrap_angle(model_y(x) - m - d)
+        bad = outliers(w * raw) if attempt == 0 else np.zeros(u.shape[1], dtype=bool)
         if not bad.any():
             break
         keep = (~bad).astype(float)
     inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
-    full = _inverse(columns(w / np.sqrt(inflation), k0, k1))
-    cov = full[:2, :2]
-    eps = tuple(float(x[slot[i]]) if i in slot else 0.0 for i in range(2))
-    eps_sd = tuple(
-        float(np.sqrt(max(full[slot[i], slot[i]], 0.0))) if i in slot else float("nan")
-        for i in range(2)
-    )
+    full = _inverse(columns(w / np.sqrt(inflation), k0, k1, x))
+    e, tau = unpack(x)
     return TwoFingerFit(
         sigma_ref=(float(x[0]), float(x[1])),
         offset=float(wrap_angle(np.array([d]))[0]),
-        covariance=cov,
+        covariance=full[:2, :2],
         chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
         prior_chi2=float(np.sum(prior_res(x) ** 2)),
         dof=int(np.count_nonzero(inl) - (2 if calibrated else 3)),
         residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
-        eps=(eps[0], eps[1]),
-        eps_sigma=(eps_sd[0], eps_sd[1]),
+        eps=(e[0], e[1]),
+        eps_sigma=(_sd(full, eps_slot.get(0)), _sd(full, eps_slot.get(1))),
         u_ref=ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
         correlation_time=_tau(rho, inflation, dt),
         noise_like=_noise_like((w * raw)[inl], rho, inflation),
+        latency=(tau[0], tau[1]),
+        latency_sigma=(_sd(full, tau_slot.get(0)), _sd(full, tau_slot.get(1))),
+        rate_ref=(float(rate[0, -1]), float(rate[1, -1])),
     )

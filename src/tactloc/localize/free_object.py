@@ -21,8 +21,8 @@ from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
 from tactloc.localize.noise import (
     NO_PRIOR,
+    FingerPrior,
     Noise,
-    RadiusPrior,
     offset_chi2,
     pair_theta_sigma,
     pair_variance,
@@ -33,6 +33,8 @@ from tactloc.localize.pipeline import (
     MAX_FIT_READINGS,
     SCREEN_FACTOR,
     distinct_minima,
+    latency_band,
+    latency_instead,
     pair_conflict,
     radius_band,
     refined,
@@ -145,7 +147,7 @@ def _pair_chi2(
     noise: Noise,
     starts: FloatArray,
     calibrated: bool,
-    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
+    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     eps: FloatArray | None = None,
 ) -> FloatArray:
     """chi2 of each (sigma_0, sigma_1) with the offset D fitted (or 0), vectorized.
@@ -187,7 +189,7 @@ def _screen_chi2(
     noise: Noise,
     seeds: FloatArray,
     calibrated: bool,
-    priors: tuple[RadiusPrior, RadiusPrior],
+    priors: tuple[FingerPrior, FingerPrior],
 ) -> FloatArray:
     """Each seed's chi2, the best over a grid of radius errors when radii are fitted.
 
@@ -225,7 +227,7 @@ def localize_two_fingers(
     calibrated: bool = False,
     starts: int = defaults.LM_STARTS,
     seed: int | None = 0,
-    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
+    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> Localization:
     """Every pair of locations of two fingers on a free object consistent with ``readings``.
 
@@ -259,7 +261,10 @@ def localize_two_fingers(
         pair_theta_sigma(profile, noise, (r0, r1)) / math.sqrt(2 * width + 1), 1e-9
     )
     lengths = [float(np.ptp(readings.radii[i] * readings.u[i])) for i in range(2)]
-    band += sum(radius_band(profile, lengths[i], priors[i]) for i in range(2))
+    band += sum(
+        radius_band(profile, lengths[i], priors[i]) + latency_band(profile, readings, i, priors[i])
+        for i in range(2)
+    )
     with_eps = tuple(i for i in range(2) if priors[i].fitted)
     if method == "lm":
         rng = np.random.default_rng(seed)
@@ -317,8 +322,15 @@ def localize_two_fingers(
             full.count - unknowns,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )
+
+    def refit(f: TwoFingerFit, pr: tuple[FingerPrior, ...]) -> TwoFingerFit:
+        return fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, (pr[0], pr[1]))
+
     if not kept:
-        raise refusal("pair of locations", fits, dof, noise, limit, full, priors)
+        raise refusal("pair of locations", fits, dof, noise, limit, full, priors, refit)
+    late = latency_instead("pair of locations", kept[0], full, priors, refit)
+    if late is not None:
+        raise late
     cands = [_pair_candidate(profile, full, noise, f) for f in kept]
     return ranked(full, noise, method, cands, 2, True, profile.perimeter)
 
@@ -331,7 +343,8 @@ def _pair_candidate(
     problems = []
     for i in range(2):
         r = readings.radii[i]
-        s_path = fit.s_at(i, readings.u[i], r)
+        rate = readings.rates()[i] if math.isfinite(fit.latency_sigma[i]) else None
+        s_path = fit.s_at(i, readings.u[i], r, rate)
         paths.append(s_path)
         fitted = math.isfinite(fit.eps_sigma[i])
         var = float(fit.covariance[i, i]) if np.isfinite(fit.covariance[i, i]) else math.inf
@@ -347,6 +360,8 @@ def _pair_candidate(
                 point_end=(float(ends[1, 0]), float(ends[1, 1])),
                 radius_fitted=r * (1.0 + fit.eps[i]) if fitted else None,
                 radius_sigma=r * fit.eps_sigma[i] if fitted else None,
+                latency=fit.latency[i] if rate is not None else None,
+                latency_sigma=fit.latency_sigma[i] if rate is not None else None,
             )
         )
         lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))

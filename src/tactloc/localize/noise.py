@@ -44,13 +44,14 @@ __all__ = [
     "DEFAULT_NOISE_U",
     "NOISE_FLOOR",
     "NO_PRIOR",
+    "FingerPrior",
     "Noise",
-    "RadiusPrior",
+    "Priors",
     "offset_chi2",
     "pair_theta_sigma",
     "reading_weights",
     "resolve_noise",
-    "resolve_radius_priors",
+    "resolve_priors",
     "theta_sigma",
 ]
 
@@ -65,22 +66,36 @@ NOISE_FLOOR = 1e-5
 
 
 @dataclass(frozen=True)
-class RadiusPrior:
-    """The prior on one finger's effective radius: r_eff = r (1 + eps), eps ~ N(mean, sigma^2).
+class FingerPrior:
+    """One finger's calibration prior: its effective radius and its contact stream's latency.
 
-    ``sigma = 0``: the radius is taken as stated (no eps is fitted).
+    Radius: r_eff = r (1 + eps), eps ~ N(``mean``, ``sigma``^2); ``sigma = 0``:
+    the radius is taken as stated (no eps is fitted).
+
+    Latency: the contact sample stamped t holds u(t - tau), tau ~
+    N(``latency``, ``latency_sigma``^2) seconds. The mean is applied to the
+    readings before anything else (:meth:`~tactloc.localize.readings.Readings.realigned`);
+    with ``latency_sigma > 0`` the fits then fit what is left of tau under
+    N(0, ``latency_sigma``^2); ``latency_sigma = 0``: the mean is taken as exact.
     """
 
     sigma: float = 0.0
     mean: float = 0.0
+    latency_sigma: float = 0.0
+    latency: float = 0.0
 
     @property
     def fitted(self) -> bool:
         """Whether eps is a parameter of the fit."""
         return self.sigma > 0
 
+    @property
+    def latency_fitted(self) -> bool:
+        """Whether the latency is a parameter of the fit."""
+        return self.latency_sigma > 0
 
-NO_PRIOR = RadiusPrior()
+
+NO_PRIOR = FingerPrior()
 
 
 @dataclass(frozen=True)
@@ -130,18 +145,42 @@ def resolve_noise(
     )
 
 
-def resolve_radius_priors(
-    radius_sigma: float | None, setup: LogSetup
-) -> tuple[tuple[RadiusPrior, ...], str]:
-    """Each finger's effective-radius prior: the caller's, else the log's, else the default.
+@dataclass(frozen=True)
+class Priors:
+    """Each finger's calibration prior and where its parts came from.
 
-    Returns the priors and their source (``options``, ``log``, ``default``).
+    ``radius_source`` and ``latency_source``: ``options`` (the caller),
+    ``log`` (the log's metadata), ``default``.
+    """
+
+    fingers: tuple[FingerPrior, ...]
+    radius_source: str = "default"
+    latency_source: str = "default"
+
+    @property
+    def latency(self) -> tuple[float, ...]:
+        """The latency (s) of each finger's contact stream the readings are realigned by."""
+        return tuple(p.latency for p in self.fingers)
+
+
+def resolve_priors(
+    radius_sigma: float | None, latency_sigma: float | None, setup: LogSetup
+) -> Priors:
+    """Each finger's prior: the caller's values, else the log's, else the defaults.
+
+    The radius prior's width comes from ``radius_sigma``, the log's
+    ``finger{i}_radius_sigma`` or :data:`tactloc.defaults.RADIUS_SIGMA`; the
+    latency's mean from the log's ``finger{i}_contact_latency`` (else 0) and
+    its width from ``latency_sigma``, the log's ``finger{i}_contact_latency_sigma``
+    or :data:`tactloc.defaults.LATENCY_SIGMA`.
 
     Raises
     ------
     ParameterError
-        When ``radius_sigma`` is negative, not finite, or 1 or more.
+        When ``radius_sigma`` is negative, not finite, or 1 or more, or
+        ``latency_sigma`` negative, not finite or 1 s or more.
     """
+    n = setup.fingers
     if radius_sigma is not None:
         check_positive("radius_sigma", radius_sigma, allow_zero=True)
         if radius_sigma >= 1:
@@ -149,12 +188,34 @@ def resolve_radius_priors(
                 f"`radius_sigma` = {radius_sigma!r} must be a relative 1-sigma below 1 (e.g. 0.03)",
                 parameters=("radius_sigma",),
             )
-        sigmas, source = (radius_sigma,) * setup.fingers, "options"
+        sigmas, rsource = (radius_sigma,) * n, "options"
     elif setup.radius_sigma is not None:
-        sigmas, source = setup.radius_sigma, "log"
+        sigmas, rsource = setup.radius_sigma, "log"
     else:
-        sigmas, source = (defaults.RADIUS_SIGMA,) * setup.fingers, "default"
-    return tuple(RadiusPrior(float(s)) for s in sigmas), source
+        sigmas, rsource = (defaults.RADIUS_SIGMA,) * n, "default"
+    if latency_sigma is not None:
+        check_positive("latency_sigma", latency_sigma, allow_zero=True)
+        if latency_sigma >= 1:
+            raise ParameterError(
+                f"`latency_sigma` = {latency_sigma!r} must be a 1-sigma in seconds below 1 "
+                "(e.g. 0.01)",
+                parameters=("latency_sigma",),
+            )
+        lsig, lsource = (latency_sigma,) * n, "options"
+    elif setup.contact_latency_sigma is not None:
+        lsig, lsource = setup.contact_latency_sigma, "log"
+    elif setup.contact_latency is not None:
+        lsig, lsource = (0.0,) * n, "log"  # a stated latency without a sigma is exact
+    else:
+        lsig, lsource = (defaults.LATENCY_SIGMA,) * n, "default"
+    means = setup.contact_latency or (0.0,) * n
+    return Priors(
+        tuple(
+            FingerPrior(float(sigmas[i]), 0.0, float(lsig[i]), float(means[i])) for i in range(n)
+        ),
+        rsource,
+        lsource,
+    )
 
 
 def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:

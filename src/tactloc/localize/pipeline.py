@@ -7,6 +7,7 @@ screen, fit and rank; the pieces they do alike are here, once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import TypeVar
@@ -19,18 +20,24 @@ from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import disks_conflict
 from tactloc.localize.fit import OneFingerFit, TwoFingerFit
-from tactloc.localize.noise import Noise, RadiusPrior
+from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import acceptance_limit, no_fit_error
 
 __all__ = [
     "FALLBACK_SEEDS",
     "FEASIBILITY_SAMPLES",
+    "LATENCY_PROBE_SIGMA",
     "MAX_FIT_READINGS",
+    "MAX_PLAUSIBLE_LATENCY",
     "RADIUS_PRIOR_RANGE",
     "SCREEN_FACTOR",
     "distinct_minima",
     "fit_coordinates",
+    "implausible_latency",
+    "latency_band",
+    "latency_departures",
+    "latency_instead",
     "pair_conflict",
     "radius_band",
     "radius_departures",
@@ -45,7 +52,7 @@ CALIBRATION_SIGMAS = 3.0
 
 
 def radius_departures(
-    fitted: list[tuple[int, float, float]], priors: tuple[RadiusPrior, ...]
+    fitted: list[tuple[int, float, float]], priors: tuple[FingerPrior, ...]
 ) -> list[str]:
     """The fingers whose fitted radius is beyond :data:`CALIBRATION_SIGMAS` of its prior.
 
@@ -54,7 +61,7 @@ def radius_departures(
     """
     out = []
     for i, r, e in fitted:
-        p = priors[i] if i < len(priors) else RadiusPrior()
+        p = priors[i] if i < len(priors) else FingerPrior()
         if p.fitted and abs(e - p.mean) > CALIBRATION_SIGMAS * p.sigma:
             out.append(
                 f"finger {i}'s effective radius at {1000 * r * (1 + e):.4g} mm, "
@@ -89,7 +96,7 @@ SCREEN_FACTOR = 50.0
 RADIUS_PRIOR_RANGE = 3.0
 
 
-def radius_band(profile: Profile, length: float, prior: RadiusPrior) -> float:
+def radius_band(profile: Profile, length: float, prior: FingerPrior) -> float:
     """How far (rad) a radius error within :data:`RADIUS_PRIOR_RANGE` prior sigmas moves theta.
 
     The rolled length L = r (1 + eps) |du| changes by L |eps - 0|, which moves
@@ -100,6 +107,21 @@ def radius_band(profile: Profile, length: float, prior: RadiusPrior) -> float:
     kmax = float(np.max(np.abs(profile.kappa)))
     reach = abs(prior.mean) + RADIUS_PRIOR_RANGE * prior.sigma
     return kmax * abs(length) * reach
+
+
+def latency_band(profile: Profile, readings: Readings, finger: int, prior: FingerPrior) -> float:
+    """How far (rad) a latency within :data:`RADIUS_PRIOR_RANGE` prior sigmas moves theta.
+
+    A latency tau moves each reading's u by tau du/dt; between two readings
+    theta moves by tau times the change of du/dt, and the rolled length by r
+    times that, which moves the window's end by kappa_max times it.
+    """
+    if not prior.latency_fitted:
+        return 0.0
+    rate = readings.rates()[finger]
+    kmax = float(np.max(np.abs(profile.kappa)))
+    change = float(np.max(np.abs(rate - rate[0])))
+    return RADIUS_PRIOR_RANGE * prior.latency_sigma * change * (1.0 + readings.radii[finger] * kmax)
 
 
 _Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
@@ -199,35 +221,183 @@ def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray])
     return f"the two disks would overlap at t = {t:.4g} s"
 
 
+#: The latency prior (s) of the probe that asks whether readings that fit
+#: nowhere fit with a late contact stream: free for tens of milliseconds.
+LATENCY_PROBE_SIGMA = 0.1
+
+
+#: A latency is taken as found when freeing it lowers chi2 beyond this upper
+#: quantile of chi2 with as many degrees of freedom as latencies freed (3 sigma).
+LATENCY_EVIDENCE = 2.7e-3
+
+
+#: Latencies (s) beyond this are not taken for a calibration problem: tactile
+#: pipelines lag their encoders by tens of milliseconds, while readings from
+#: another object can fit with a contact stream shifted by a tenth of a second.
+MAX_PLAUSIBLE_LATENCY = 0.05
+
+
+def latency_departures(
+    fitted: list[tuple[int, float, float]], priors: tuple[FingerPrior, ...]
+) -> tuple[list[str], list[str]]:
+    """The fingers whose fitted latency is beyond :data:`CALIBRATION_SIGMAS` of its prior.
+
+    ``fitted`` holds (finger, latency left after realignment, its 1-sigma) per
+    finger, seconds. Returns descriptions of those within
+    :data:`MAX_PLAUSIBLE_LATENCY` (a calibration problem) and of those beyond it.
+    """
+    plausible: list[str] = []
+    beyond: list[str] = []
+    for i, lag, sd in fitted:
+        p = priors[i] if i < len(priors) else FingerPrior()
+        if p.latency_fitted and abs(lag) > CALIBRATION_SIGMAS * p.latency_sigma:
+            total = p.latency + lag
+            text = _late(i, total, sd) + f" (prior {_ms(p.latency)} +- {_ms(p.latency_sigma)})"
+            (plausible if abs(total) <= MAX_PLAUSIBLE_LATENCY else beyond).append(text)
+    return plausible, beyond
+
+
+def implausible_latency(what: str, beyond: list[str], chi2: float, dof: int) -> NoSolutionError:
+    """The refusal when readings fit only with a contact stream shifted implausibly far."""
+    return NoSolutionError(
+        f"no {what} fits the readings with a plausible calibration: the best fit (chi2 "
+        f"{chi2:.4g} with {dof} degrees of freedom) needs {'; '.join(beyond)}, beyond the "
+        f"{_ms(MAX_PLAUSIBLE_LATENCY)} a contact stream plausibly lags: the readings are "
+        "likely from another object (or a finger slipped)",
+        chi2=chi2,
+        dof=dof,
+    )
+
+
+def _ms(seconds: float) -> str:
+    return f"{1000 * seconds:.3g} ms"
+
+
+def _late(finger: int, lag: float, sd: float) -> str:
+    when = "late" if lag >= 0 else "early"
+    return f"finger {finger}'s contact stream about {_ms(abs(lag))} {when} (+- {_ms(sd)})"
+
+
+def _latency_probe(
+    best: _Fit,
+    priors: tuple[FingerPrior, ...],
+    refit: Callable[[_Fit, tuple[FingerPrior, ...]], _Fit],
+) -> tuple[_Fit, list[str]] | None:
+    """The fit with the latency of every finger without a latency prior let free, and the
+    fingers found late, when that fit is accepted and some latency is significant."""
+    free = [i for i, p in enumerate(priors) if not p.latency_fitted]
+    if not free:
+        return None
+    probe = tuple(
+        dataclasses.replace(p, latency_sigma=LATENCY_PROBE_SIGMA) if i in free else p
+        for i, p in enumerate(priors)
+    )
+    f = refit(best, probe)
+    lags = np.atleast_1d(np.asarray(f.latency, dtype=float))
+    sds = np.atleast_1d(np.asarray(f.latency_sigma, dtype=float))
+    # the likelihood ratio of the freed latencies (one combination of two fingers'
+    # lags may be sharp while each alone is not)
+    gain = best.chi2 - (f.chi2 - _latency_terms(f, free))
+    from scipy.special import chdtri
+
+    if gain <= float(chdtri(len(free), LATENCY_EVIDENCE)):
+        return None
+    if any(abs(lags[i]) > MAX_PLAUSIBLE_LATENCY for i in free if i < lags.size):
+        return None
+    if f.chi2 - f.prior_chi2 > acceptance_limit(f.dof):
+        return None
+    return f, [_late(i, float(lags[i]), float(sds[i])) for i in free if i < lags.size]
+
+
+def _latency_terms(f: _Fit, free: list[int]) -> float:
+    """The probe prior's part of a fit's chi2 (the freed latencies')."""
+    lags = np.atleast_1d(np.asarray(f.latency, dtype=float))
+    return float(sum((lags[i] / LATENCY_PROBE_SIGMA) ** 2 for i in free if i < lags.size))
+
+
+def _latency_refusal(what: str, f: _Fit, late: list[str]) -> NoSolutionError:
+    return NoSolutionError(
+        f"no {what} fits with the contact streams in step with the finger angles, but the "
+        f"readings fit (chi2 {f.chi2 - f.prior_chi2:.4g} with {f.dof} degrees of freedom) "
+        f"with {'; '.join(late)}: a calibration problem, not another object; state the "
+        "latency (the log's `finger{i}_contact_latency`) or give it a prior with "
+        "`latency_sigma`",
+        parameters=("latency_sigma",),
+        chi2=f.chi2 - f.prior_chi2,
+        dof=f.dof,
+        cause="calibration",
+    )
+
+
+def latency_instead(
+    what: str,
+    best: _Fit,
+    readings: Readings,
+    priors: tuple[FingerPrior, ...],
+    refit: Callable[[_Fit, tuple[FingerPrior, ...]], _Fit],
+) -> NoSolutionError | None:
+    """The refusal naming a latency when the best accepted fit needs a radius far off its
+    prior but the readings fit with the radius inside it and a contact stream late.
+
+    A constant lag at constant speeds leaves a misfit a radius error can absorb
+    on calibrated angles; blaming the radius would send the user the wrong way.
+    None when that is not so.
+    """
+    eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
+    if not radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors):
+        return None
+    probe = _latency_probe(best, priors, refit)
+    if probe is None:
+        return None
+    f, late = probe
+    eps = np.atleast_1d(np.asarray(f.eps, dtype=float))
+    if radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors):
+        return None
+    return _latency_refusal(what, f, late)
+
+
 def refusal(
     what: str,
-    fits: list[OneFingerFit] | list[TwoFingerFit],
+    fits: list[_Fit],
     dof: int,
     noise: Noise,
     limit: float,
     readings: Readings,
-    priors: tuple[RadiusPrior, ...],
+    priors: tuple[FingerPrior, ...],
+    refit: Callable[[_Fit, tuple[FingerPrior, ...]], _Fit] | None = None,
 ) -> NoSolutionError:
-    """Why nothing fits: the best fit's readings fit, but only with a radius far off its
-    prior (a calibration problem); or they do not (:func:`~tactloc.localize.result.no_fit_error`).
+    """Why nothing fits: the best fit's readings fit, but only with a radius or a latency
+    far off its prior, or with a latency where none was allowed (a calibration problem);
+    or they do not (:func:`~tactloc.localize.result.no_fit_error`).
+
+    ``refit(fit, priors)`` refits a fit under other priors (for the latency probe).
     """
     if not fits:
         return no_fit_error(what, math.inf, dof, noise, limit)
     best = fits[0]
     data = best.chi2 - best.prior_chi2
     eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
+    lags = np.atleast_1d(np.asarray(best.latency, dtype=float))
+    sds = np.atleast_1d(np.asarray(best.latency_sigma, dtype=float))
     off = radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors)
+    late, _ = latency_departures(
+        [(i, float(lags[i]), float(sds[i])) for i in range(lags.size)], priors
+    )
+    off += late
     if off and data <= limit:
         return NoSolutionError(
-            f"no {what} fits with the radii within their prior, but the readings fit "
+            f"no {what} fits with the calibration within its prior, but the readings fit "
             f"(chi2 {data:.4g} with {best.dof} degrees of freedom) with {'; '.join(off)}: a "
             "calibration problem, not another object; state the right radius (or the part's "
-            "size), or widen `radius_sigma`",
-            parameters=("radius_sigma",),
+            "size) or latency, or widen `radius_sigma` or `latency_sigma`",
+            parameters=("radius_sigma", "latency_sigma"),
             chi2=data,
             dof=best.dof,
             cause="calibration",
         )
+    probe = _latency_probe(best, priors, refit) if refit is not None else None
+    if probe is not None:
+        return _latency_refusal(what, *probe)
     exc = no_fit_error(what, best.chi2, best.dof, noise, limit, noise_like=best.noise_like)
     exc.chi2 = data  # the readings' part: what a noise estimate may use
     return exc

@@ -18,7 +18,14 @@ from tactloc._types import FloatArray
 from tactloc.errors import LogError
 from tactloc.series import TactileLog, TimeSeries
 
-__all__ = ["Readings", "contact_spans", "default_instants", "readings_at", "thinned"]
+__all__ = [
+    "Readings",
+    "contact_spans",
+    "default_instants",
+    "readings_at",
+    "stream_rate",
+    "thinned",
+]
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,10 @@ class Readings:
     explicit: bool
     spans: tuple[tuple[float, float], ...] = ()
     notes: tuple[str, ...] = ()
+    #: du/dt of each finger at the instants (rad/s, (F, K)) from its whole
+    #: contact stream (:func:`stream_rate`), when known; else :meth:`rates`
+    #: derives it from the readings
+    rate: FloatArray | None = None
 
     @property
     def count(self) -> int:
@@ -62,7 +73,11 @@ class Readings:
     def subset(self, index: slice | NDArray[np.int64]) -> Readings:
         """The readings at ``index`` (a slice or increasing indices) of the instants."""
         return dataclasses.replace(
-            self, t=self.t[index], u=self.u[:, index], angle=self.angle[:, index]
+            self,
+            t=self.t[index],
+            u=self.u[:, index],
+            angle=self.angle[:, index],
+            rate=None if self.rate is None else self.rate[:, index],
         )
 
     def despiked(self) -> Readings:
@@ -82,6 +97,16 @@ class Readings:
             angle=median_filter(self.angle, size=(1, DESPIKE_WINDOW), mode="nearest"),
         )
 
+    def rates(self) -> FloatArray:
+        """du/dt of each finger's contact angle at the instants, rad/s, shape (F, K).
+
+        The stream's own (:attr:`rate`) when known, else :func:`stream_rate` of
+        the readings themselves. How the fits see a latency (:mod:`tactloc.localize.fit`).
+        """
+        if self.rate is not None:
+            return self.rate
+        return np.array([stream_rate(self.t, u) for u in self.u]).reshape(self.u.shape)
+
     def rolled(self, finger: int = 0) -> tuple[FloatArray, FloatArray]:
         r"""Arc lengths and total curvatures since the first instant.
 
@@ -92,9 +117,40 @@ class Readings:
         return -self.radii[finger] * du, da + du
 
 
+#: Seconds over which :meth:`Readings.rates` smooths du/dt: a hand's speed
+#: changes over tenths of a second, while the noise of du/dt falls as the window
+#: grows (about 3.5 sigma_u / (window * sqrt(readings in it)) for a quadratic
+#: fit: 0.015 rad/s at 100 Hz and sigma_u 0.004, 0.3 mrad of u per 20 ms of latency).
+RATE_WINDOW = 0.2
+#: Fewer readings than this: du/dt by finite differences, unsmoothed.
+RATE_MIN_READINGS = 5
+
+
 #: Instants of the median filter that removes isolated spikes before seeding: a
 #: spike two readings long is removed, a lasting step (a slip) is kept.
 DESPIKE_WINDOW = 5
+
+
+def stream_rate(t: FloatArray, u: FloatArray) -> FloatArray:
+    """du/dt (rad/s) of one stream sampled at increasing times ``t`` (s), shape of ``u``.
+
+    Smoothed over :data:`RATE_WINDOW` seconds: a quadratic Savitzky-Golay fit,
+    after the median filter that removes isolated spikes, in the samples' index
+    so that uneven spacing is followed (du/dk divided by dt/dk); finite
+    differences below :data:`RATE_MIN_READINGS` samples.
+    """
+    k = t.size
+    if k < RATE_MIN_READINGS:
+        return np.asarray(np.gradient(u, t)) if k > 1 else np.zeros_like(u)
+    from scipy.ndimage import median_filter
+    from scipy.signal import savgol_filter
+
+    dt = float(np.median(np.diff(t)))
+    n = round(RATE_WINDOW / dt) if dt > 0 else RATE_MIN_READINGS
+    n = min(max(n | 1, RATE_MIN_READINGS), k if k % 2 else k - 1)
+    du = savgol_filter(median_filter(u, size=DESPIKE_WINDOW, mode="nearest"), n, 2, deriv=1)
+    dk = savgol_filter(t, n, 2, deriv=1)
+    return np.asarray(du / dk)
 
 
 def thinned(readings: Readings, max_count: int) -> Readings:
@@ -231,10 +287,15 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
                     f"loss of contact of finger {i} between {a_s:.6g} and {b_s:.6g} s; rolling "
                     f"relates readings only within one in-contact span: {spans} s"
                 )
-    us, angles = [], []
+    us, angles, rates = [], [], []
     for f in log.fingers:
-        us.append(np.interp(t, _seconds(f.u, ref), f.u.value))
+        tu = _seconds(f.u, ref)
+        us.append(np.interp(t, tu, f.u.value))
         angles.append(np.interp(t, _seconds(f.angle, ref), f.angle.value))
+        # the rate near the instants only: a long log's stream is not smoothed whole
+        lo, hi = np.searchsorted(tu, [t[0] - RATE_WINDOW, t[-1] + RATE_WINDOW])
+        near = slice(max(int(lo) - 1, 0), min(int(hi) + 1, tu.size))
+        rates.append(np.interp(t, tu[near], stream_rate(tu[near], f.u.value[near])))
     return Readings(
         t_ref_ns=ref,
         t=t,
@@ -244,4 +305,5 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
         explicit=explicit,
         spans=tuple(((a - ref) / 1e9, (b - ref) / 1e9) for a, b in contact_spans(log)),
         notes=tuple(notes),
+        rate=np.array(rates),
     )

@@ -53,6 +53,11 @@ class Contact:
     #: when the radius had a prior (``radius_sigma`` > 0); None otherwise
     radius_fitted: float | None = None
     radius_sigma: float | None = None
+    #: the contact stream's latency behind the finger angles fitted with the
+    #: location, and its 1-sigma (seconds), when it had a prior
+    #: (``latency_sigma`` > 0); None otherwise
+    latency: float | None = None
+    latency_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,19 @@ class Candidate:
     noise_like: bool = True
 
 
+#: Candidates whose chi2 agree to this relative precision are tied (the copies
+#: of a symmetric shape fit equally well): they are ordered by where they end.
+TIE_PRECISION = 1e-9
+
+
+def _rank_key(c: Candidate) -> tuple[bool, float, tuple[float, ...]]:
+    """Feasible first, then by chi2 (ties to :data:`TIE_PRECISION`), then by s_end."""
+    chi2 = c.chi2
+    if math.isfinite(chi2) and chi2 > 0:
+        chi2 = round(chi2, -math.floor(math.log10(chi2 * TIE_PRECISION)))
+    return (not c.feasible, chi2, tuple(k.s_end for k in c.contacts))
+
+
 #: Candidates overlap when every finger's starts are within this many combined sigmas.
 OVERLAP_SIGMAS = 3.0
 
@@ -111,6 +129,12 @@ class Localization:
     #: stated), and where it came from (``log``, ``options``, ``default``)
     radius_sigma: tuple[float, ...] = ()
     radius_sigma_source: str = "none"
+    #: per finger, the prior on the contact stream's latency: mean (the readings
+    #: were realigned by it) and 1-sigma (0: taken as exact), seconds, and where
+    #: it came from
+    latency: tuple[float, ...] = ()
+    latency_sigma: tuple[float, ...] = ()
+    latency_source: str = "none"
 
     @property
     def ambiguous(self) -> bool:
@@ -158,7 +182,7 @@ def ranked(
     perimeter: float,
 ) -> Localization:
     """Rank (feasible first, then by chi2), mark overlapping candidates, and wrap up."""
-    cands = _with_overlaps(sorted(cands, key=lambda c: (not c.feasible, c.chi2)), perimeter)
+    cands = _with_overlaps(sorted(cands, key=_rank_key), perimeter)
     pairs = sorted({(i, j) for i, c in enumerate(cands) for j in c.overlaps if i < j})
     notes = (
         (

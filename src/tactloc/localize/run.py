@@ -33,13 +33,18 @@ from tactloc.errors import InsufficientDataError, NoSolutionError, ParameterErro
 from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
 from tactloc.localize.free_object import localize_two_fingers
-from tactloc.localize.noise import NO_PRIOR, Noise, RadiusPrior, theta_sigma
+from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, theta_sigma
 from tactloc.localize.one_finger import grid_window
-from tactloc.localize.pipeline import radius_departures
+from tactloc.localize.pipeline import (
+    implausible_latency,
+    latency_departures,
+    radius_departures,
+)
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import (
     ONE_FINGER_METHODS,
     TWO_FINGER_METHODS,
+    Contact,
     Localization,
     Method,
 )
@@ -87,8 +92,9 @@ def equivalent_candidates(widths: np.ndarray, perimeter: float) -> float:
 
 
 def prefix(readings: Readings, count: int) -> Readings:
-    """The first ``count`` readings."""
-    return readings.subset(slice(0, count))
+    """The first ``count`` readings, their contact rates from themselves alone: the
+    stream's rate near the end of a prefix feels the slip after it."""
+    return dataclasses.replace(readings.subset(slice(0, count)), rate=None)
 
 
 def _solve(
@@ -101,7 +107,7 @@ def _solve(
     calibrated: bool,
     starts: int,
     seed: int | None,
-    priors: tuple[RadiusPrior, ...],
+    priors: tuple[FingerPrior, ...],
 ) -> Localization:
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
@@ -134,7 +140,7 @@ def localize_readings(
     seed: int | None = 0,
     max_candidates: int | None = MAX_CANDIDATES,
     min_consistent: float = MIN_CONSISTENT,
-    priors: tuple[RadiusPrior, ...] = (),
+    priors: tuple[FingerPrior, ...] = (),
 ) -> Localization:
     """Every location consistent with ``readings``, with slip detection.
 
@@ -154,9 +160,12 @@ def localize_readings(
     min_consistent : float in [0, 1]
         Smallest fraction of the time span the readings must fit for a slip to
         be reported instead of "no location fits".
-    priors : tuple of RadiusPrior
-        Per finger, the prior on its effective radius (missing: none, the
-        radius as stated).
+    priors : tuple of FingerPrior
+        Per finger, the prior on its effective radius and its contact stream's
+        latency (missing: none, the radius as stated, the streams in step). The
+        readings must already be realigned by each latency prior's mean
+        (:meth:`tactloc.series.TactileLog.realigned`); the fitted latencies
+        reported add it back.
 
     Returns
     -------
@@ -223,7 +232,7 @@ def localize_readings(
     if loc.noise.source == "default" and loc.consistent_until is None:
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
         loc = _with_estimated_noise(solve, profile, readings, loc)
-    _check_radius(loc, priors)
+    _check_calibration(loc, priors)
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help
         widths = [
@@ -234,8 +243,31 @@ def localize_readings(
         count = equivalent_candidates(np.array(widths), profile.perimeter)
         if count >= max_candidates:
             raise _too_little(profile, readings, noise, loc, len(widths), count, max_candidates)
-    sigmas = tuple(priors[i].sigma if i < len(priors) else 0.0 for i in range(len(readings.radii)))
-    return dataclasses.replace(loc, radius_sigma=sigmas, notes=(*loc.notes, *_spike_notes(loc)))
+    return _with_priors(loc, priors, len(readings.radii))
+
+
+def _with_priors(loc: Localization, priors: tuple[FingerPrior, ...], fingers: int) -> Localization:
+    """The localization with the priors it used, and each fitted latency made whole (the
+    readings' realignment by the prior's mean added back), with the spike notes."""
+    pr = tuple(priors[i] if i < len(priors) else NO_PRIOR for i in range(fingers))
+
+    def whole(k: Contact) -> Contact:
+        if k.latency is None:
+            return k
+        return dataclasses.replace(k, latency=pr[k.finger].latency + k.latency)
+
+    cands = tuple(
+        dataclasses.replace(c, contacts=tuple(whole(k) for k in c.contacts)) for c in loc.candidates
+    )
+    lagged = any(p.latency_fitted or p.latency for p in pr)
+    return dataclasses.replace(
+        loc,
+        candidates=cands,
+        radius_sigma=tuple(p.sigma for p in pr),
+        latency=tuple(p.latency for p in pr) if lagged else (),
+        latency_sigma=tuple(p.latency_sigma for p in pr) if lagged else (),
+        notes=(*loc.notes, *_spike_notes(loc)),
+    )
 
 
 def _solve_or_none(
@@ -318,12 +350,13 @@ def _with_estimated_noise(
     )
 
 
-def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
-    """Refuse when the best candidate fits only with a radius far outside its prior.
+def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> None:
+    """Refuse when the best candidate fits only with a radius or latency far outside its prior.
 
-    Such a fit is where the prior stops the radius, not where the readings put it:
-    the location that goes with it can be far off (a stated radius 30 % too small
-    gave a location 240 sigma off), so it is not reported; the radius is named.
+    Such a fit is where the prior stops the calibration, not where the readings
+    put it: the location that goes with it can be far off (a stated radius 30 %
+    too small gave a location 240 sigma off), so it is not reported; the value
+    is named.
 
     Raises
     ------
@@ -333,23 +366,35 @@ def _check_radius(loc: Localization, priors: tuple[RadiusPrior, ...]) -> None:
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     if not feasible:
         return
+    best = feasible[0]
     off = radius_departures(
         [
             (k.finger, k.radius, k.radius_fitted / k.radius - 1.0)
-            for k in feasible[0].contacts
+            for k in best.contacts
             if k.radius_fitted is not None
         ],
         priors,
     )
+    late, beyond = latency_departures(
+        [
+            (k.finger, k.latency, k.latency_sigma or 0.0)
+            for k in best.contacts
+            if k.latency is not None
+        ],
+        priors,
+    )
+    if beyond and not off:
+        what = "location" if len(best.contacts) == 1 else "pair of locations"
+        raise implausible_latency(what, beyond, best.chi2, best.dof)
+    off += late
     if off:
-        best = feasible[0]
         raise NoSolutionError(
-            f"no location fits with the radii within their prior: the best fit (chi2 "
+            f"no location fits with the calibration within its prior: the best fit (chi2 "
             f"{best.chi2:.4g} with {best.dof} degrees of freedom) needs {'; '.join(off)}: a "
             "calibration problem, not another object, and the location that goes with such "
-            "a radius is not to be trusted; state the right radius (or the part's size), "
-            "or widen `radius_sigma`",
-            parameters=("radius_sigma",),
+            "a value is not to be trusted; state the right radius (or the part's size) or "
+            "latency, or widen `radius_sigma` or `latency_sigma`",
+            parameters=("radius_sigma", "latency_sigma"),
             chi2=best.chi2,
             dof=best.dof,
             cause="calibration",

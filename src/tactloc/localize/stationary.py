@@ -27,8 +27,8 @@ from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.fit import OneFingerFit, fit_one_finger
 from tactloc.localize.noise import (
     NO_PRIOR,
+    FingerPrior,
     Noise,
-    RadiusPrior,
     offset_chi2,
     reading_weights,
     theta_sigma,
@@ -40,6 +40,8 @@ from tactloc.localize.pipeline import (
     MAX_FIT_READINGS,
     SCREEN_FACTOR,
     distinct_minima,
+    latency_band,
+    latency_instead,
     pair_conflict,
     radius_band,
     refined,
@@ -128,7 +130,7 @@ def _chi2_at(
     sigmas: FloatArray,
     finger: int,
     eps: FloatArray | None = None,
-    prior: RadiusPrior = NO_PRIOR,
+    prior: FingerPrior = NO_PRIOR,
 ) -> FloatArray:
     """chi2 of each sigma = s + r u (and radius error eps) with the offset C fitted.
 
@@ -158,7 +160,7 @@ def _screen(
     sigmas: FloatArray,
     finger: int,
     limit: float,
-    prior: RadiusPrior = NO_PRIOR,
+    prior: FingerPrior = NO_PRIOR,
 ) -> FloatArray:
     """The seeds worth refining: cheap chi2 within :data:`SCREEN_FACTOR` of the limit.
 
@@ -214,7 +216,7 @@ def localize_one_finger(
     *,
     method: str = "search",
     finger: int = 0,
-    prior: RadiusPrior = NO_PRIOR,
+    prior: FingerPrior = NO_PRIOR,
 ) -> Localization:
     """Every location of one finger on a stationary object consistent with ``readings``.
 
@@ -234,7 +236,7 @@ def localize_one_finger(
     lengths, thetas = readings.despiked().rolled(finger)
     length, theta = float(lengths[-1]), float(thetas[-1])
     band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
-    band += radius_band(profile, length, prior)
+    band += radius_band(profile, length, prior) + latency_band(profile, readings, finger, prior)
     dof = readings.count - 2
     limit = acceptance_limit(dof)
     seeds, intervals = _seeds(profile, length, theta, band, method)
@@ -254,10 +256,11 @@ def localize_one_finger(
         return chi2
 
     fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
+    rate0 = readings.rates()[finger][:1] if prior.latency_fitted else None
     kept = [
         f
         for f in fits
-        if f.chi2 <= limit and not _inside(profile, f.s_at(np.array([u0]), r), continua)[0]
+        if f.chi2 <= limit and not _inside(profile, f.s_at(np.array([u0]), r, rate0), continua)[0]
     ]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
@@ -265,10 +268,17 @@ def localize_one_finger(
             full.count - 2,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )
+
+    def refit(f: OneFingerFit, pr: tuple[FingerPrior, ...]) -> OneFingerFit:
+        return fit_one_finger(profile, full, noise, f.sigma_ref, finger, pr[0])
+
+    late = latency_instead("location", kept[0], full, (prior,), refit) if kept else None
+    if late is not None:
+        raise late
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
-        raise refusal("location", fits, dof, noise, limit, full, (prior,))
+        raise refusal("location", fits, dof, noise, limit, full, (prior,), refit)
     return ranked(full, noise, method, cands, 1, False, profile.perimeter)
 
 
@@ -318,13 +328,14 @@ def _candidate(
 ) -> Candidate:
     r = readings.radii[finger]
     u = readings.u[finger]
-    s_path = fit.s_at(u, r)
+    lagged = math.isfinite(fit.latency_sigma)
+    s_path = fit.s_at(u, r, readings.rates()[finger] if lagged else None)
     var_ref = float(fit.covariance[0, 0]) if np.isfinite(fit.covariance[0, 0]) else math.inf
     sigma_s = math.sqrt(max(var_ref, 0.0) + (r * noise.u) ** 2)
     ends = profile.point(np.array([s_path[0], s_path[-1]]))
     lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
     problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
-    fitted = fit.covariance.shape[0] == 3
+    fitted = math.isfinite(fit.eps_sigma)
     contact = Contact(
         finger=finger,
         radius=r,
@@ -335,6 +346,8 @@ def _candidate(
         point_end=(float(ends[1, 0]), float(ends[1, 1])),
         radius_fitted=r * (1.0 + fit.eps) if fitted else None,
         radius_sigma=r * fit.eps_sigma if fitted else None,
+        latency=fit.latency if lagged else None,
+        latency_sigma=fit.latency_sigma if lagged else None,
     )
     return Candidate(
         residual=fit.residual,
@@ -355,7 +368,7 @@ def localize_stationary_pair(
     noise: Noise,
     *,
     method: str = "search",
-    priors: tuple[RadiusPrior, RadiusPrior] = (NO_PRIOR, NO_PRIOR),
+    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
 ) -> Localization:
     """Two fingers on a stationary object: each finger on its own, then every combination."""
     per = []

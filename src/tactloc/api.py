@@ -22,7 +22,10 @@ from tactloc.localize.run import MAX_CANDIDATES, MIN_CONSISTENT
 from tactloc.reports import LocalizationReport, PlanReport
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from tactloc.io.topic_map import TopicMap
+    from tactloc.localize.calibration import HandCalibration
     from tactloc.simulate import Simulation
 
 __all__ = [
@@ -30,6 +33,7 @@ __all__ = [
     "PlanReport",
     "ShapeReport",
     "antipodal_report",
+    "calibrate",
     "check_shape",
     "localize",
     "log_info",
@@ -162,6 +166,7 @@ def localize(
     profile: Profile | None = None,
     radius_sigma: float | None = None,
     latency_sigma: float | None = None,
+    calibration: str | Path | HandCalibration | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -208,6 +213,12 @@ def localize(
         log's ``finger{i}_contact_latency_sigma``, else 0 when the log states a
         latency, else :data:`tactloc.defaults.LATENCY_SIGMA`; 0 takes the
         streams as in step (after the stated latency).
+    calibration : path or HandCalibration, optional
+        A hand's calibration (``tactloc calibrate``, ``docs/calibration.md``):
+        each finger's radius prior centred on its effective radius and its
+        latency prior, in place of the log's; a topic map's ``calibration:``
+        applies when this is not given. ``radius_sigma`` and ``latency_sigma``
+        still override the widths.
 
     Raises
     ------
@@ -225,6 +236,7 @@ def localize(
     from tactloc.localize.run import localize_readings
 
     shape = load_shape(shape_path)
+    topics, cal = _calibration_of(topics, calibration)
     log = read_recording(log_path, topics, progress)
     setup = log.setup
     if setup.fingers == 1 and setup.object_free:
@@ -233,7 +245,7 @@ def localize(
             "unknown rotation hides the finger's turning; roll two fingers"
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
-    priors = resolve_priors(radius_sigma, latency_sigma, setup)
+    priors = resolve_priors(radius_sigma, latency_sigma, setup, cal)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
     readings = readings_at(log.realigned(priors.latency), at)
@@ -266,6 +278,143 @@ def localize(
         profile=profile,
         log_data=log,
         readings=readings,
+    )
+
+
+def _calibration_of(
+    topics: str | Path | TopicMap | None, calibration: str | Path | HandCalibration | None
+) -> tuple[str | Path | TopicMap | None, HandCalibration | None]:
+    """The topic map (loaded, when it names a calibration) and the calibration that applies."""
+    from tactloc.io.calibration_file import load_calibration
+    from tactloc.localize.calibration import HandCalibration
+
+    if isinstance(calibration, HandCalibration):
+        return topics, calibration
+    if calibration is not None:
+        return topics, load_calibration(calibration)
+    if topics is None:
+        return None, None
+    from tactloc.io.topic_map import TopicMap, load_topic_map
+
+    tmap = topics if isinstance(topics, TopicMap) else load_topic_map(topics)
+    if tmap.calibration is None:
+        return tmap, None
+    return tmap, load_calibration(tmap.calibration)
+
+
+#: Prior widths of the per-log fits of ``tactloc calibrate``: wide, so that the
+#: searches stay complete for a radius 30 % off (3 sigmas) and a lag of 60 ms;
+#: their influence is divided out of each log's estimate
+#: (:func:`tactloc.localize.calibration.likelihood`).
+CALIBRATION_RADIUS_SIGMA = 0.1
+CALIBRATION_LATENCY_SIGMA = 0.02
+
+
+def calibrate(
+    logs: list[str],
+    shape_path: str | Path,
+    *,
+    radius_sigma: float = CALIBRATION_RADIUS_SIGMA,
+    latency_sigma: float = CALIBRATION_LATENCY_SIGMA,
+    resolution: int = DEFAULT_RESOLUTION,
+    topics: str | Path | TopicMap | None = None,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> HandCalibration:
+    """Calibrate a hand from many logs on a known part: each finger's effective radius
+    and contact latency, with sigmas (``docs/calibration.md``).
+
+    Each log is localized with wide priors (``radius_sigma``, ``latency_sigma``);
+    a log that is refused or stays ambiguous is skipped (and listed); the
+    others' fitted radius errors and latencies, with each log's prior divided
+    out, are combined by inverse variance, the sigma scaled by the logs' scatter
+    when they disagree (:func:`tactloc.localize.calibration.combine`).
+
+    Raises
+    ------
+    CalibrationError
+        When no log calibrates the hand, or the logs disagree on the fingers.
+    """
+    from tactloc.batch import expand_logs, localize_many
+    from tactloc.errors import CalibrationError
+    from tactloc.localize.calibration import (
+        Estimate,
+        FingerCalibration,
+        HandCalibration,
+        combine,
+    )
+
+    paths = expand_logs(logs)
+    shape = load_shape(shape_path)
+    used: list[str] = []
+    skipped: list[tuple[str, str]] = []
+    radius: dict[int, list[Estimate]] = {}
+    latency: dict[int, list[Estimate]] = {}
+    stated: dict[int, float] = {}
+    for item in localize_many(
+        paths,
+        shape_path,
+        jobs=jobs,
+        progress=progress,
+        resolution=resolution,
+        topics=topics,
+        radius_sigma=radius_sigma,
+        latency_sigma=latency_sigma,
+        max_candidates=None,
+    ):
+        doc = item.doc
+        if doc.get("kind") != "localization":
+            skipped.append((item.log, str(doc.get("error", "not localized"))))
+            continue
+        feasible = [c for c in doc["candidates"] if c.get("feasible", True)]
+        if len(feasible) != 1 or any("s_start_range" in k for k in feasible[0]["contacts"]):
+            skipped.append((item.log, f"ambiguous: {len(feasible)} feasible candidates"))
+            continue
+        lag_prior = doc.get("latency_prior") or {}
+        for k in feasible[0]["contacts"]:
+            i, r = int(k["finger"]), float(k["radius"])
+            if stated.setdefault(i, r) != r:
+                raise CalibrationError(
+                    f"{item.log}: finger {i}'s radius is stated as {r:g} m, another log's "
+                    f"{stated[i]:g} m; calibrate one hand (one set of fingers) at a time"
+                )
+            if k.get("radius_fitted") is not None:
+                radius.setdefault(i, []).append(
+                    Estimate(k["radius_fitted"] / r - 1.0, k["radius_sigma"] / r, 0.0, radius_sigma)
+                )
+            if k.get("latency") is not None:
+                means = lag_prior.get("mean") or [0.0] * (i + 1)
+                latency.setdefault(i, []).append(
+                    Estimate(k["latency"], k["latency_sigma"], means[i], latency_sigma)
+                )
+        used.append(item.log)
+    fingers = []
+    for i in sorted(stated):
+        rad = combine(radius.get(i, []))
+        if rad is None:
+            raise CalibrationError(
+                f"no log tells finger {i}'s effective radius ({len(used)} localized, "
+                f"{len(skipped)} skipped); roll farther, over varying curvature"
+            )
+        lat = combine(latency.get(i, []))
+        fingers.append(
+            FingerCalibration(
+                radius=stated[i],
+                radius_error=rad[0],
+                radius_error_sigma=rad[1],
+                latency=lat[0] if lat else None,
+                latency_sigma=lat[1] if lat else None,
+                logs=rad[3],
+                scatter=rad[2],
+            )
+        )
+    if not fingers:
+        reasons = "; ".join(f"{a}: {b}" for a, b in skipped[:3])
+        raise CalibrationError(
+            f"no log could be localized to calibrate the hand ({len(paths)} given): {reasons}"
+        )
+    return HandCalibration(
+        tuple(fingers), shape=shape.name, logs=tuple(used), skipped=tuple(skipped)
     )
 
 
@@ -303,10 +452,11 @@ def plan_grasp_from(
     object_omega: float | None = None,
     resolution: int = DEFAULT_RESOLUTION,
     topics: str | Path | TopicMap | None = None,
+    calibration: str | Path | HandCalibration | None = None,
 ) -> PlanReport:
     """Plan a grasp from a localization (a report, JSON ``text`` or a file) or from a log.
 
-    A log is localized first.
+    A log is localized first (with ``calibration``, as in :func:`localize`).
     A log is any MCAP file or ROS 2 bag directory; with ``topics`` (a topic map)
     ROS 2 recordings are read (``docs/ros2.md``).
 
@@ -325,7 +475,9 @@ def plan_grasp_from(
     if isinstance(source, LocalizationReport):
         report, where = source, source.log
     elif text is None and (is_log_path(source) or topics is not None):
-        report = localize(source, shape_path, resolution=resolution, topics=topics)
+        report = localize(
+            source, shape_path, resolution=resolution, topics=topics, calibration=calibration
+        )
         where = str(source)
     else:
         if text is None:

@@ -160,6 +160,12 @@ def localize_many(
 
         if not isinstance(options["topics"], TopicMap):
             options["topics"] = load_topic_map(options["topics"])  # once, and errors up front
+    if options.get("calibration") is not None:
+        from tactloc.io.calibration_file import load_calibration
+        from tactloc.localize.calibration import HandCalibration
+
+        if not isinstance(options["calibration"], HandCalibration):
+            options["calibration"] = load_calibration(options["calibration"])
     shape = load_shape(shape_path)
     profile = Profile(shape.curve, options["resolution"])
     n = len(logs)

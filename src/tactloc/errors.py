@@ -13,6 +13,7 @@ __all__ = [
     "EXIT_NO_SOLUTION",
     "EXIT_OK",
     "EXIT_USAGE",
+    "CalibrationError",
     "InsufficientDataError",
     "LogError",
     "NoSolutionError",
@@ -77,6 +78,10 @@ class ScenarioError(TactlocError):
 
 class TopicMapError(TactlocError):
     """A topic map is invalid, or does not fit the recording it is applied to."""
+
+
+class CalibrationError(TactlocError):
+    """A calibration file is invalid, or no log could calibrate the hand."""
 
 
 class ResultError(TactlocError):

@@ -1,7 +1,7 @@
 """The ``tactloc`` command line: parse, call one library function, print.
 
 One module per command group (:mod:`.shape`, :mod:`.simulate`, :mod:`.info`,
-:mod:`.localize`, :mod:`.grasp`, :mod:`.plot`); what they share (errors,
+:mod:`.localize`, :mod:`.calibrate`, :mod:`.grasp`, :mod:`.plot`); what they share (errors,
 flags, progress) is in :mod:`._common`. Exit statuses: 0 success, 1 bad input
 or data, 2 usage, 3 no consistent answer. Heavy modules (numpy, scipy, mcap)
 are imported inside the commands so that ``tactloc --help`` stays fast.
@@ -13,6 +13,7 @@ import click
 
 from tactloc import __version__
 from tactloc.cli._common import FLAGS, ProgressBar, flag, for_cli
+from tactloc.cli.calibrate import calibrate
 from tactloc.cli.grasp import antipodal, plan_grasp
 from tactloc.cli.info import info
 from tactloc.cli.localize import localize
@@ -34,5 +35,5 @@ def main(debug: bool) -> None:
     """
 
 
-for _command in (shape, simulate, info, localize, antipodal, plan_grasp, plot_cmd):
+for _command in (shape, simulate, info, localize, calibrate, antipodal, plan_grasp, plot_cmd):
     main.add_command(_command)

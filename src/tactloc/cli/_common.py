@@ -111,6 +111,17 @@ def topics_option(func: F) -> F:
     )(func)
 
 
+def calibration_option(func: F) -> F:
+    """The ``--calibration HAND.yaml`` option: a hand's calibration as the fits' prior."""
+    return click.option(
+        "--calibration",
+        "calibration",
+        type=click.Path(dir_okay=False),
+        help="A hand's calibration (tactloc calibrate; docs/calibration.md): each finger's "
+        "effective radius and latency as the prior, in place of the log's.",
+    )(func)
+
+
 def result_output(func: F) -> F:
     """The ``-o/--output`` and ``--format json|mcap`` options of commands that write a result."""
     func = click.option(

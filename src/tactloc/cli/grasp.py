@@ -9,7 +9,7 @@ from typing import Any, TypeVar
 import click
 
 from tactloc import defaults
-from tactloc.cli._common import handle_errors, result_output, topics_option
+from tactloc.cli._common import calibration_option, handle_errors, result_output, topics_option
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -72,6 +72,7 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     help="Object angular velocity (rad/s) instead of the localization's estimate.",
 )
 @topics_option
+@calibration_option
 @result_output
 @handle_errors
 def plan_grasp(
@@ -85,6 +86,7 @@ def plan_grasp(
     output: str,
     fmt: str,
     topics: str | None,
+    calibration: str | None,
 ) -> None:
     """Plan the rolling of both fingers to a force-closure grasp.
 
@@ -108,6 +110,7 @@ def plan_grasp(
         duration=duration,
         object_omega=object_omega,
         topics=topics,
+        calibration=calibration,
     )
     if report.ambiguous:
         click.echo(

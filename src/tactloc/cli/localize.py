@@ -10,6 +10,7 @@ import click
 
 from tactloc import defaults
 from tactloc.cli._common import (
+    calibration_option,
     floats,
     for_cli,
     handle_errors,
@@ -123,6 +124,7 @@ from tactloc.localize.methods import Method
     help="Worker processes for many logs (default: the number of CPUs).",
 )
 @topics_option
+@calibration_option
 @result_output
 @handle_errors
 def localize(
@@ -145,6 +147,7 @@ def localize(
     min_consistent: float,
     jobs: int | None,
     topics: str | None,
+    calibration: str | None,
 ) -> None:
     """Find every location of the fingers on the shape consistent with each LOG.
 
@@ -175,6 +178,7 @@ def localize(
         "max_candidates": max_candidates if max_candidates > 0 else None,
         "min_consistent": min_consistent,
         "topics": topics,
+        "calibration": calibration,
     }
     if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
         if fmt == "mcap" or with_input:

@@ -85,6 +85,8 @@ class TopicMap:
     noise_angle: float | None = None
     angles_calibrated: bool = False
     shape: str | None = None
+    #: a calibration file (``calibration:``, relative to the map's folder) to apply
+    calibration: Path | None = None
 
     def setup(self) -> LogSetup:
         """The log setup these fields describe."""
@@ -106,7 +108,7 @@ class TopicMap:
 
 # --- the map file -------------------------------------------------------------------
 
-_TOP = {"format", "object_free", "angles_calibrated", "noise", "shape", "fingers"}
+_TOP = {"format", "object_free", "angles_calibrated", "noise", "shape", "fingers", "calibration"}
 _FINGER = {
     "radius",
     "radius_sigma",
@@ -199,6 +201,9 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
         noise_angle=na,
         angles_calibrated=ctx.flag("angles_calibrated", d.get("angles_calibrated", False)),
         shape=ctx.text("shape", d["shape"]) if "shape" in d else None,
+        calibration=(Path(source).parent / ctx.text("calibration", d["calibration"]))
+        if "calibration" in d
+        else None,
     )
 
 

@@ -23,6 +23,7 @@ thetas: :math:`4\sigma_a^2 + 2\sigma_u^2 \sum_i (1 + r_i|\kappa|_{max})^2`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -37,6 +38,7 @@ from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 
 if TYPE_CHECKING:
+    from tactloc.localize.calibration import HandCalibration
     from tactloc.series import LogSetup
 
 __all__ = [
@@ -164,9 +166,18 @@ class Priors:
 
 
 def resolve_priors(
-    radius_sigma: float | None, latency_sigma: float | None, setup: LogSetup
+    radius_sigma: float | None,
+    latency_sigma: float | None,
+    setup: LogSetup,
+    calibration: HandCalibration | None = None,
 ) -> Priors:
-    """Each finger's prior: the caller's values, else the log's, else the defaults.
+    """Each finger's prior: the caller's values, else a calibration's, else the log's, else
+    the defaults.
+
+    A ``calibration`` (:class:`~tactloc.localize.calibration.HandCalibration`)
+    gives each finger's radius prior (centred on its effective radius) and,
+    where it knows it, the latency prior; ``radius_sigma`` and
+    ``latency_sigma`` still override the widths.
 
     The radius prior's width comes from ``radius_sigma``, the log's
     ``finger{i}_radius_sigma`` or :data:`tactloc.defaults.RADIUS_SIGMA`; the
@@ -209,13 +220,32 @@ def resolve_priors(
     else:
         lsig, lsource = (defaults.LATENCY_SIGMA,) * n, "default"
     means = setup.contact_latency or (0.0,) * n
-    return Priors(
-        tuple(
-            FingerPrior(float(sigmas[i]), 0.0, float(lsig[i]), float(means[i])) for i in range(n)
-        ),
-        rsource,
-        lsource,
-    )
+    fingers = [
+        FingerPrior(float(sigmas[i]), 0.0, float(lsig[i]), float(means[i])) for i in range(n)
+    ]
+    if calibration is not None:
+        if len(calibration.fingers) != n:
+            raise ParameterError(
+                f"{calibration.source}: the calibration has {len(calibration.fingers)} fingers, "
+                f"the log {n}; use a calibration of this hand",
+                parameters=("calibration",),
+            )
+        for i, cal in enumerate(calibration.fingers):
+            p = cal.prior(setup.radii[i])
+            if radius_sigma is not None:
+                p = dataclasses.replace(p, sigma=radius_sigma)
+            if cal.latency is None:
+                p = dataclasses.replace(
+                    p, latency=fingers[i].latency, latency_sigma=fingers[i].latency_sigma
+                )
+            elif latency_sigma is not None:
+                p = dataclasses.replace(p, latency_sigma=latency_sigma)
+            fingers[i] = p
+        if radius_sigma is None:
+            rsource = "calibration"
+        if latency_sigma is None and calibration.has_latency:
+            lsource = "calibration"
+    return Priors(tuple(fingers), rsource, lsource)
 
 
 def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:

@@ -142,3 +142,34 @@ def test_bad_calibration_files_are_named(tmp_path: Path) -> None:
     assert r.returncode == 1
     assert "missing.yaml" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_topic_map_names_its_calibration(tmp_path: Path) -> None:
+    from tactloc.api import _calibration_of
+    from tactloc.io.topic_map import parse_topic_map
+
+    finger = {
+        "radius": 0.006,
+        "angle": {"topic": "/a", "field": "data"},
+        "contact": {"topic": "/c", "field": "data"},
+    }
+    source = str(tmp_path / "map.yaml")
+    tmap = parse_topic_map({"fingers": [finger], "calibration": "hand.yaml"}, source)
+    assert tmap.calibration == tmp_path / "hand.yaml"
+    write_calibration(
+        calibrate_doc := parse_calibration(
+            {
+                "kind": "calibration",
+                "format": 1,
+                "fingers": [{"radius": 0.006, "radius_error": -0.02, "radius_error_sigma": 0.002}],
+            },
+            "x",
+        ),
+        tmp_path / "hand.yaml",
+    )
+    _, cal = _calibration_of(tmap, None)
+    assert cal is not None
+    assert cal.fingers[0].radius_error == calibrate_doc.fingers[0].radius_error
+    prior = cal.fingers[0].prior(0.006)
+    assert (prior.mean, prior.sigma) == (pytest.approx(-0.02), pytest.approx(0.002))
+    assert prior.latency_sigma == 0.0

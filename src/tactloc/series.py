@@ -10,6 +10,8 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from tactloc._types import FloatArray, IntArray
 
 __all__ = [
@@ -192,6 +194,12 @@ class GroundTruth:
     contact_xy: tuple[FloatArray, ...]
     pose_t_ns: IntArray
     pose: FloatArray
+
+    def contact_at(self, finger: int, t_ns: float, perimeter: float) -> float:
+        """Finger ``finger``'s true contact arc length in [0, P) at ``t_ns`` (interpolated)."""
+        s = np.unwrap(self.contact_s[finger], period=perimeter)
+        value = np.interp(float(t_ns), self.contact_t_ns[finger].astype(float), s)
+        return float(np.mod(value, perimeter))
 
 
 @dataclass(frozen=True)

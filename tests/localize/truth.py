@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from tactloc.series import TactileLog
 
 
@@ -11,9 +9,7 @@ def true_s(log: TactileLog, finger: int, t_ref_ns: int, t: float, perimeter: flo
     """The simulated contact arc length of ``finger`` at ``t`` seconds after ``t_ref_ns``."""
     gt = log.ground_truth
     assert gt is not None
-    s = np.unwrap(gt.contact_s[finger], period=perimeter)
-    value = np.interp(t_ref_ns + t * 1e9, gt.contact_t_ns[finger].astype(float), s)
-    return float(np.mod(value, perimeter))
+    return gt.contact_at(finger, t_ref_ns + t * 1e9, perimeter)
 
 
 def arc_distance(a: float, b: float, perimeter: float) -> float:

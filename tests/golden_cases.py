@@ -84,7 +84,15 @@ def _cases() -> dict[str, list[str]]:
     # radius prior existed and must not change (issue 15); the default prior has its own
     for name, args in list(cases.items()):
         if args[0] == "localize":
-            cases[name] = [*args, "--radius-sigma", "0", "--latency-sigma", "0"]
+            cases[name] = [
+                *args,
+                "--radius-sigma",
+                "0",
+                "--latency-sigma",
+                "0",
+                "--gain-sigma",
+                "0",
+            ]
     for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
         cases[f"localize-default-prior-{log}"] = [
             "localize",

@@ -167,6 +167,7 @@ def localize(
     radius_sigma: float | None = None,
     latency_sigma: float | None = None,
     calibration: str | Path | HandCalibration | None = None,
+    gain_sigma: float | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -219,6 +220,10 @@ def localize(
         latency prior, in place of the log's; a topic map's ``calibration:``
         applies when this is not given. ``radius_sigma`` and ``latency_sigma``
         still override the widths.
+    gain_sigma : float, optional
+        Relative 1-sigma of every finger's contact-angle gain (u recorded as
+        (1 + g) u), fitted with the locations; default
+        :data:`tactloc.defaults.GAIN_SIGMA`; 0 takes u's scale as exact.
 
     Raises
     ------
@@ -245,7 +250,7 @@ def localize(
             "unknown rotation hides the finger's turning; roll two fingers"
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
-    priors = resolve_priors(radius_sigma, latency_sigma, setup, cal)
+    priors = resolve_priors(radius_sigma, latency_sigma, setup, cal, gain_sigma)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
     readings = readings_at(log.realigned(priors.latency), at)
@@ -266,6 +271,7 @@ def localize(
         result,
         radius_sigma_source=priors.radius_source,
         latency_source=priors.latency_source if result.latency_sigma else "none",
+        gain_source=priors.gain_source if result.gain_sigma else "none",
     )
     notes = (*log.notes, *readings.notes, *result.notes)
     return LocalizationReport(
@@ -360,6 +366,7 @@ def calibrate(
         topics=topics,
         radius_sigma=radius_sigma,
         latency_sigma=latency_sigma,
+        gain_sigma=0.0,  # the radius in the sensor's units is what a calibration needs
         max_candidates=None,
     ):
         doc = item.doc

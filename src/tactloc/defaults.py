@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "FRICTION",
+    "GAIN_SIGMA",
     "LATENCY_SIGMA",
     "LM_STARTS",
     "MAX_CANDIDATES",
@@ -41,6 +42,11 @@ RADIUS_SIGMA = 0.03
 #: two-finger locations where the speeds change (docs/results.md, "Latency");
 #: 0 takes the streams as synchronized.
 LATENCY_SIGMA = 0.01
+#: 1-sigma of each contact angle's gain (u recorded as (1 + g) u) when the caller
+#: does not state it: a tactile sensor's angle scale is calibrated to about 1 %,
+#: and a 3 % gain taken as zero gave a one-finger location 58 sigma off
+#: (docs/robustness.md); 0 takes u's scale as exact.
+GAIN_SIGMA = 0.01
 #: Coulomb friction coefficient of the fingertips.
 FRICTION = 0.5
 #: Fastest finger turn a plan may command, rad/s.

@@ -71,6 +71,8 @@ def test_at_two_instants_lists_every_segment() -> None:
         "0",
         "--latency-sigma",
         "0",
+        "--gain-sigma",
+        "0",
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)
@@ -236,6 +238,8 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
         "--radius-sigma",
         "0",
         "--latency-sigma",
+        "0",
+        "--gain-sigma",
         "0",
     )
     assert result.returncode == 0, result.stderr

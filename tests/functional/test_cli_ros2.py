@@ -130,6 +130,8 @@ def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
         "0",
         "--latency-sigma",
         "0",
+        "--gain-sigma",
+        "0",
     )
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert [d["log"] for d in lines] == [str(trials["bags"] / f"trial{k}") for k in (1, 2, 3)]
@@ -148,7 +150,7 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     broken.write_bytes(b"not an mcap file")
 
     def batch(jobs: str) -> Any:
-        exact = ("--radius-sigma", "0", "--latency-sigma", "0")
+        exact = ("--radius-sigma", "0", "--latency-sigma", "0", "--gain-sigma", "0")
         return run("localize", *logs, str(broken), "--shape", KIDNEY, *exact, "--jobs", jobs)
 
     one, two = batch("1"), batch("2")
@@ -163,7 +165,16 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     for d, log in zip(docs[:2], logs):
         single = json.loads(
             run(
-                "localize", log, "--shape", KIDNEY, "--radius-sigma", "0", "--latency-sigma", "0"
+                "localize",
+                log,
+                "--shape",
+                KIDNEY,
+                "--radius-sigma",
+                "0",
+                "--latency-sigma",
+                "0",
+                "--gain-sigma",
+                "0",
             ).stdout
         )
         assert d == single

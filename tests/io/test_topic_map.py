@@ -528,7 +528,7 @@ def test_in_contact_false_drops_samples(tmp_path: Path) -> None:
         ({"format": 2, "fingers": []}, r"field `format` = 2: must be 1 \(the only version\)"),
         (
             {"fingers": [], "topic": 1},
-            r"unknown field `topic`; allowed here: angles_calibrated, fingers, format, noise, object_free, shape",
+            r"unknown field `topic`; allowed here: angles_calibrated, calibration, fingers, format, noise, object_free, shape",
         ),
         (
             {

@@ -96,6 +96,12 @@ from tactloc.localize.methods import Method
     f"states a latency, else {defaults.LATENCY_SIGMA}; 0: the streams as in step.",
 )
 @click.option(
+    "--gain-sigma",
+    type=float,
+    help="Relative 1-sigma of each contact angle's gain (u recorded as (1 + g) u), fitted with "
+    f"the locations; default {defaults.GAIN_SIGMA}; 0: u's scale as exact.",
+)
+@click.option(
     "--max-candidates",
     type=click.IntRange(min=0),
     default=defaults.MAX_CANDIDATES,
@@ -137,6 +143,7 @@ def localize(
     noise_angle: float | None,
     radius_sigma: float | None,
     latency_sigma: float | None,
+    gain_sigma: float | None,
     output: str,
     fmt: str,
     starts: int,
@@ -172,6 +179,7 @@ def localize(
         "noise_angle": noise_angle,
         "radius_sigma": radius_sigma,
         "latency_sigma": latency_sigma,
+        "gain_sigma": gain_sigma,
         "calibrated": calibrated,
         "starts": starts,
         "seed": seed,

@@ -88,6 +88,11 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
             if loc.latency_sigma
             else {}
         ),
+        **(
+            {"u_gain_prior": {"sigma": list(loc.gain_sigma), "source": loc.gain_source}}
+            if loc.gain_sigma
+            else {}
+        ),
         "ambiguous": loc.ambiguous,
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
         "notes": list(report.notes),
@@ -137,6 +142,11 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
                 **(
                     {"latency": k.latency, "latency_sigma": k.latency_sigma}
                     if k.latency is not None
+                    else {}
+                ),
+                **(
+                    {"u_gain": k.u_gain, "u_gain_sigma": k.u_gain_sigma}
+                    if k.u_gain is not None
                     else {}
                 ),
             }
@@ -262,7 +272,14 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                         key: rd.number(k, key, wk)
                         if isinstance(k, dict) and k.get(key) is not None
                         else None
-                        for key in ("radius_fitted", "radius_sigma", "latency", "latency_sigma")
+                        for key in (
+                            "radius_fitted",
+                            "radius_sigma",
+                            "latency",
+                            "latency_sigma",
+                            "u_gain",
+                            "u_gain_sigma",
+                        )
                     },
                 )
             )
@@ -295,6 +312,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
     noise = doc.get("noise") if isinstance(doc.get("noise"), dict) else {}
     prior = doc.get("radius_prior") if isinstance(doc.get("radius_prior"), dict) else {}
     lag = doc.get("latency_prior") if isinstance(doc.get("latency_prior"), dict) else {}
+    gain = doc.get("u_gain_prior") if isinstance(doc.get("u_gain_prior"), dict) else {}
     loc = Localization(
         fingers=rd.integer(doc, "fingers"),
         object_free=bool(doc.get("object_free", True)),
@@ -315,6 +333,8 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         latency=tuple(float(x) for x in lag.get("mean", ())),
         latency_sigma=tuple(float(x) for x in lag.get("sigma", ())),
         latency_source=str(lag.get("source", "none")),
+        gain_sigma=tuple(float(x) for x in gain.get("sigma", ())),
+        gain_source=str(gain.get("source", "none")),
     )
     return LocalizationReport(
         log=str(doc.get("log", "")),

@@ -167,6 +167,12 @@ class OneFingerFit:
         seconds, and its 1-sigma (0 and nan when not fitted).
     rate_ref : float
         du/dt at the last reading (the reference of the latency's path shift).
+    u_gain, u_gain_sigma : float
+        Fitted gain g of the contact angle (u recorded as (1 + g) u) and its
+        1-sigma (0 and nan when not fitted).
+    radius_error, radius_error_sigma : float
+        The effective radius's relative error, (1 + eps)(1 + g) - 1, and its
+        1-sigma (eps and ``eps_sigma`` without a gain; 0 and nan when neither is fitted).
     """
 
     sigma_ref: float
@@ -185,6 +191,10 @@ class OneFingerFit:
     latency: float = 0.0
     latency_sigma: float = float("nan")
     rate_ref: float = 0.0
+    u_gain: float = 0.0
+    u_gain_sigma: float = float("nan")
+    radius_error: float = 0.0
+    radius_error_sigma: float = float("nan")
 
     def s_at(self, u: FloatArray, radius: float, rate: FloatArray | None = None) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u`` (and rates ``rate``, needed
@@ -224,6 +234,31 @@ def _inverse(jm: FloatArray) -> FloatArray:
         return np.full((n, n), np.inf)
 
 
+def _gain_and_radius(
+    x: FloatArray, cov: FloatArray, i_eps: int | None, i_g: int | None
+) -> tuple[float, float, float, float]:
+    """(u gain g, its sigma, the physical radius error, its sigma) from the fitted
+    eps (the radius in the sensor's units of u) and gamma = g / (1 + g).
+
+    u recorded as (1 + g) u_true rolls the path by r (1 + eps) per recorded radian,
+    so the effective radius is r (1 + eps) (1 + g).
+    """
+    e = float(x[i_eps]) if i_eps is not None else 0.0
+    if i_g is None:
+        return 0.0, float("nan"), e, _sd(cov, i_eps)
+    gamma = float(x[i_g])
+    g = gamma / (1.0 - gamma)
+    dg = 1.0 / (1.0 - gamma) ** 2  # dg/dgamma
+    g_sd = _sd(cov, i_g) * dg
+    if i_eps is None:
+        return g, g_sd, g, g_sd
+    # eps_phys = (1 + e)(1 + g) - 1: gradient in (e, gamma)
+    grad = np.array([1.0 + g, (1.0 + e) * dg])
+    sub = cov[np.ix_([i_eps, i_g], [i_eps, i_g])]
+    var = float(grad @ sub @ grad) if np.all(np.isfinite(sub)) else float("inf")
+    return g, g_sd, (1.0 + e) * (1.0 + g) - 1.0, float(np.sqrt(max(var, 0.0)))
+
+
 def _sd(cov: FloatArray, slot: int | None) -> float:
     """1-sigma of parameter ``slot`` (nan when it was not fitted)."""
     if slot is None:
@@ -250,14 +285,17 @@ def fit_one_finger(
     u = readings.u[finger]
     ur = float(u[-1])
     du = u - ur
-    fit_eps, fit_tau = prior.fitted, prior.latency_fitted
+    fit_eps, fit_tau, fit_g = prior.fitted, prior.latency_fitted, prior.gain_fitted
     rate = readings.rates()[finger] if fit_tau else np.zeros_like(u)
     drate = rate - rate[-1]
-    # parameter layout: sigma, C, [eps], [tau]
+    # parameter layout: sigma, C, [eps], [tau], [gamma]
     i_eps = 2 if fit_eps else None
-    i_tau = (3 if fit_eps else 2) if fit_tau else None
-    sigmas = np.array([prior.sigma] * fit_eps + [prior.latency_sigma] * fit_tau)
-    means = np.array([prior.mean] * fit_eps + [0.0] * fit_tau)
+    i_tau = (2 + fit_eps) if fit_tau else None
+    i_g = (2 + fit_eps + fit_tau) if fit_g else None
+    sigmas = np.array(
+        [prior.sigma] * fit_eps + [prior.latency_sigma] * fit_tau + [prior.gain_sigma] * fit_g
+    )
+    means = np.array([prior.mean] * fit_eps + [0.0] * (fit_tau + fit_g))
 
     def unpack(p: FloatArray) -> tuple[float, float]:
         return (
@@ -291,7 +329,8 @@ def fit_one_finger(
         return np.asarray((p[2:] - means) / sigmas)
 
     def model_y(p: FloatArray) -> FloatArray:
-        return np.asarray(y + unpack(p)[1] * rate)
+        gamma = float(p[i_g]) if i_g is not None else 0.0
+        return np.asarray(y + unpack(p)[1] * rate - gamma * du)
 
     def columns(w: FloatArray, k: FloatArray, p: FloatArray) -> FloatArray:
         e, tau = unpack(p)
@@ -300,6 +339,8 @@ def fit_one_finger(
             cols.append(w * k * r * (du + tau * drate))
         if fit_tau:
             cols.append(w * (rate + k * r * (1.0 + e) * drate))
+        if fit_g:
+            cols.append(-w * du)
         jm = np.column_stack(cols)
         if sigmas.size:
             jm = np.vstack([jm, np.c_[np.zeros((sigmas.size, 2)), np.diag(1.0 / sigmas)]])
@@ -330,6 +371,7 @@ def fit_one_finger(
     inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
     cov = _inverse(columns(w / np.sqrt(inflation), ev.kappa, x))
     e, tau = unpack(x)
+    gain, gain_sd, rad, rad_sd = _gain_and_radius(x, cov, i_eps, i_g)
     return OneFingerFit(
         sigma_ref=float(x[0]),
         offset=float(wrap_angle(np.array([x[1]]))[0]),
@@ -347,6 +389,10 @@ def fit_one_finger(
         latency=tau,
         latency_sigma=_sd(cov, i_tau),
         rate_ref=float(rate[-1]),
+        u_gain=gain,
+        u_gain_sigma=gain_sd,
+        radius_error=rad,
+        radius_error_sigma=rad_sd,
     )
 
 
@@ -402,6 +448,8 @@ class TwoFingerFit:
         seconds, and its 1-sigma (0 and nan when not fitted).
     rate_ref : (float, float)
         du/dt of each finger at the last reading.
+    u_gain, u_gain_sigma, radius_error, radius_error_sigma : (float, float)
+        Per finger, as for :class:`OneFingerFit`.
     """
 
     sigma_ref: tuple[float, float]
@@ -420,6 +468,10 @@ class TwoFingerFit:
     latency: tuple[float, float] = (0.0, 0.0)
     latency_sigma: tuple[float, float] = (float("nan"), float("nan"))
     rate_ref: tuple[float, float] = (0.0, 0.0)
+    u_gain: tuple[float, float] = (0.0, 0.0)
+    u_gain_sigma: tuple[float, float] = (float("nan"), float("nan"))
+    radius_error: tuple[float, float] = (0.0, 0.0)
+    radius_error_sigma: tuple[float, float] = (float("nan"), float("nan"))
 
     def s_at(
         self, finger: int, u: FloatArray, radius: float, rate: FloatArray | None = None
@@ -462,10 +514,17 @@ def fit_two_fingers(
     tau_slot = {
         i: 2 + nd + n_eps + k for k, i in enumerate(i for i in range(2) if priors[i].latency_fitted)
     }
+    n_tau = len(tau_slot)
+    g_slot = {
+        i: 2 + nd + n_eps + n_tau + k
+        for k, i in enumerate(i for i in range(2) if priors[i].gain_fitted)
+    }
     sigmas = np.array(
-        [priors[i].sigma for i in eps_slot] + [priors[i].latency_sigma for i in tau_slot]
+        [priors[i].sigma for i in eps_slot]
+        + [priors[i].latency_sigma for i in tau_slot]
+        + [priors[i].gain_sigma for i in g_slot]
     )
-    means = np.array([priors[i].mean for i in eps_slot] + [0.0] * len(tau_slot))
+    means = np.array([priors[i].mean for i in eps_slot] + [0.0] * (n_tau + len(g_slot)))
     sign = (1.0, -1.0)
 
     def unpack(p: FloatArray) -> tuple[list[float], list[float]]:
@@ -493,7 +552,10 @@ def fit_two_fingers(
 
     def model_y(p: FloatArray) -> FloatArray:
         _, tau = unpack(p)
-        return np.asarray(y + tau[0] * rate[0] - tau[1] * rate[1])
+        out = y + tau[0] * rate[0] - tau[1] * rate[1]
+        for i, j in g_slot.items():  # absolute u: calibrated angles keep the constant
+            out = out - sign[i] * float(p[j]) * u[i]
+        return np.asarray(out)
 
     base = np.array(start, dtype=float)
     x = np.r_[base, np.zeros(nd), means]
@@ -519,6 +581,8 @@ def fit_two_fingers(
             cols.append(sign[i] * w * k[i] * r[i] * (du[i] + tau[i] * drate[i]))
         for i in tau_slot:
             cols.append(sign[i] * w * (rate[i] + k[i] * r[i] * (1.0 + e[i]) * drate[i]))
+        for i in g_slot:
+            cols.append(-sign[i] * w * u[i])
         jm = np.column_stack(cols)
         if sigmas.size:
             head = np.zeros((sigmas.size, 2 + nd))
@@ -557,6 +621,7 @@ def fit_two_fingers(
     inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
     full = _inverse(columns(w / np.sqrt(inflation), k0, k1, x))
     e, tau = unpack(x)
+    gr = [_gain_and_radius(x, full, eps_slot.get(i), g_slot.get(i)) for i in range(2)]
     return TwoFingerFit(
         sigma_ref=(float(x[0]), float(x[1])),
         offset=float(wrap_angle(np.array([d]))[0]),
@@ -574,4 +639,8 @@ def fit_two_fingers(
         latency=(tau[0], tau[1]),
         latency_sigma=(_sd(full, tau_slot.get(0)), _sd(full, tau_slot.get(1))),
         rate_ref=(float(rate[0, -1]), float(rate[1, -1])),
+        u_gain=(gr[0][0], gr[1][0]),
+        u_gain_sigma=(gr[0][1], gr[1][1]),
+        radius_error=(gr[0][2], gr[1][2]),
+        radius_error_sigma=(gr[0][3], gr[1][3]),
     )

@@ -346,7 +346,7 @@ def _pair_candidate(
         rate = readings.rates()[i] if math.isfinite(fit.latency_sigma[i]) else None
         s_path = fit.s_at(i, readings.u[i], r, rate)
         paths.append(s_path)
-        fitted = math.isfinite(fit.eps_sigma[i])
+        fitted = math.isfinite(fit.radius_error_sigma[i])
         var = float(fit.covariance[i, i]) if np.isfinite(fit.covariance[i, i]) else math.inf
         ends = profile.point(np.array([s_path[0], s_path[-1]]))
         contacts.append(
@@ -358,10 +358,12 @@ def _pair_candidate(
                 sigma_s=math.sqrt(max(var, 0.0) + (r * noise.u) ** 2),
                 point_start=(float(ends[0, 0]), float(ends[0, 1])),
                 point_end=(float(ends[1, 0]), float(ends[1, 1])),
-                radius_fitted=r * (1.0 + fit.eps[i]) if fitted else None,
-                radius_sigma=r * fit.eps_sigma[i] if fitted else None,
+                radius_fitted=r * (1.0 + fit.radius_error[i]) if fitted else None,
+                radius_sigma=r * fit.radius_error_sigma[i] if fitted else None,
                 latency=fit.latency[i] if rate is not None else None,
                 latency_sigma=fit.latency_sigma[i] if rate is not None else None,
+                u_gain=fit.u_gain[i] if math.isfinite(fit.u_gain_sigma[i]) else None,
+                u_gain_sigma=fit.u_gain_sigma[i] if math.isfinite(fit.u_gain_sigma[i]) else None,
             )
         )
         lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))

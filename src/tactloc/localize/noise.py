@@ -79,17 +79,27 @@ class FingerPrior:
     readings before anything else (:meth:`~tactloc.localize.readings.Readings.realigned`);
     with ``latency_sigma > 0`` the fits then fit what is left of tau under
     N(0, ``latency_sigma``^2); ``latency_sigma = 0``: the mean is taken as exact.
+
+    Gain: u is recorded as (1 + g) u_true, g ~ N(0, ``gain_sigma``^2); 0: u's
+    scale is taken as exact. A gain is a radius error where the curvature is
+    constant and a misfit of the angles where it varies.
     """
 
     sigma: float = 0.0
     mean: float = 0.0
     latency_sigma: float = 0.0
     latency: float = 0.0
+    gain_sigma: float = 0.0
 
     @property
     def fitted(self) -> bool:
         """Whether eps is a parameter of the fit."""
         return self.sigma > 0
+
+    @property
+    def gain_fitted(self) -> bool:
+        """Whether the contact angle's gain is a parameter of the fit."""
+        return self.gain_sigma > 0
 
     @property
     def latency_fitted(self) -> bool:
@@ -158,6 +168,7 @@ class Priors:
     fingers: tuple[FingerPrior, ...]
     radius_source: str = "default"
     latency_source: str = "default"
+    gain_source: str = "default"
 
     @property
     def latency(self) -> tuple[float, ...]:
@@ -170,6 +181,7 @@ def resolve_priors(
     latency_sigma: float | None,
     setup: LogSetup,
     calibration: HandCalibration | None = None,
+    gain_sigma: float | None = None,
 ) -> Priors:
     """Each finger's prior: the caller's values, else a calibration's, else the log's, else
     the defaults.
@@ -219,9 +231,23 @@ def resolve_priors(
         lsig, lsource = (0.0,) * n, "log"  # a stated latency without a sigma is exact
     else:
         lsig, lsource = (defaults.LATENCY_SIGMA,) * n, "default"
+    if gain_sigma is not None:
+        check_positive("gain_sigma", gain_sigma, allow_zero=True)
+        if gain_sigma >= 0.5:
+            raise ParameterError(
+                f"`gain_sigma` = {gain_sigma!r} must be a relative 1-sigma below 0.5 (e.g. 0.01)",
+                parameters=("gain_sigma",),
+            )
+        gsig, gsource = float(gain_sigma), "options"
+    elif setup.fingers == 1 or not setup.object_free:
+        gsig, gsource = defaults.GAIN_SIGMA, "default"
+    else:
+        # two fingers on a free object: a gain fitted by default made things worse (each
+        # finger's gain trades with the other's position; docs/results.md, "Gain")
+        gsig, gsource = 0.0, "default"
     means = setup.contact_latency or (0.0,) * n
     fingers = [
-        FingerPrior(float(sigmas[i]), 0.0, float(lsig[i]), float(means[i])) for i in range(n)
+        FingerPrior(float(sigmas[i]), 0.0, float(lsig[i]), float(means[i]), gsig) for i in range(n)
     ]
     if calibration is not None:
         if len(calibration.fingers) != n:
@@ -231,7 +257,7 @@ def resolve_priors(
                 parameters=("calibration",),
             )
         for i, cal in enumerate(calibration.fingers):
-            p = cal.prior(setup.radii[i])
+            p = dataclasses.replace(cal.prior(setup.radii[i]), gain_sigma=gsig)
             if radius_sigma is not None:
                 p = dataclasses.replace(p, sigma=radius_sigma)
             if cal.latency is None:
@@ -245,7 +271,7 @@ def resolve_priors(
             rsource = "calibration"
         if latency_sigma is None and calibration.has_latency:
             lsource = "calibration"
-    return Priors(tuple(fingers), rsource, lsource)
+    return Priors(tuple(fingers), rsource, lsource, gsource)
 
 
 def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:

@@ -34,6 +34,7 @@ __all__ = [
     "SCREEN_FACTOR",
     "distinct_minima",
     "fit_coordinates",
+    "gain_band",
     "implausible_latency",
     "latency_band",
     "latency_departures",
@@ -122,6 +123,17 @@ def latency_band(profile: Profile, readings: Readings, finger: int, prior: Finge
     kmax = float(np.max(np.abs(profile.kappa)))
     change = float(np.max(np.abs(rate - rate[0])))
     return RADIUS_PRIOR_RANGE * prior.latency_sigma * change * (1.0 + readings.radii[finger] * kmax)
+
+
+def gain_band(profile: Profile, readings: Readings, finger: int, prior: FingerPrior) -> float:
+    """How far (rad) a contact-angle gain within :data:`RADIUS_PRIOR_RANGE` prior sigmas
+    moves theta: g |du| itself, and r g |du| of rolled length times kappa_max."""
+    if not prior.gain_fitted:
+        return 0.0
+    u = readings.u[finger]
+    swing = float(np.max(np.abs(u - u[0])))
+    kmax = float(np.max(np.abs(profile.kappa)))
+    return RADIUS_PRIOR_RANGE * prior.gain_sigma * swing * (1.0 + readings.radii[finger] * kmax)
 
 
 _Fit = TypeVar("_Fit", OneFingerFit, TwoFingerFit)
@@ -343,14 +355,14 @@ def latency_instead(
     on calibrated angles; blaming the radius would send the user the wrong way.
     None when that is not so.
     """
-    eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
+    eps = np.atleast_1d(np.asarray(best.radius_error, dtype=float))
     if not radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors):
         return None
     probe = _latency_probe(best, priors, refit)
     if probe is None:
         return None
     f, late = probe
-    eps = np.atleast_1d(np.asarray(f.eps, dtype=float))
+    eps = np.atleast_1d(np.asarray(f.radius_error, dtype=float))
     if radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors):
         return None
     return _latency_refusal(what, f, late)
@@ -376,7 +388,7 @@ def refusal(
         return no_fit_error(what, math.inf, dof, noise, limit)
     best = fits[0]
     data = best.chi2 - best.prior_chi2
-    eps = np.atleast_1d(np.asarray(best.eps, dtype=float))
+    eps = np.atleast_1d(np.asarray(best.radius_error, dtype=float))
     lags = np.atleast_1d(np.asarray(best.latency, dtype=float))
     sds = np.atleast_1d(np.asarray(best.latency_sigma, dtype=float))
     off = radius_departures([(i, readings.radii[i], float(e)) for i, e in enumerate(eps)], priors)

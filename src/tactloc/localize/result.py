@@ -58,6 +58,10 @@ class Contact:
     #: (``latency_sigma`` > 0); None otherwise
     latency: float | None = None
     latency_sigma: float | None = None
+    #: the contact angle's gain fitted with the location (u recorded as
+    #: (1 + g) u) and its 1-sigma, when it had a prior (``gain_sigma`` > 0)
+    u_gain: float | None = None
+    u_gain_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,9 @@ class Localization:
     latency: tuple[float, ...] = ()
     latency_sigma: tuple[float, ...] = ()
     latency_source: str = "none"
+    #: per finger, the 1-sigma prior on the contact angle's gain (0: u's scale exact)
+    gain_sigma: tuple[float, ...] = ()
+    gain_source: str = "none"
 
     @property
     def ambiguous(self) -> bool:

@@ -266,6 +266,7 @@ def _with_priors(loc: Localization, priors: tuple[FingerPrior, ...], fingers: in
         radius_sigma=tuple(p.sigma for p in pr),
         latency=tuple(p.latency for p in pr) if lagged else (),
         latency_sigma=tuple(p.latency_sigma for p in pr) if lagged else (),
+        gain_sigma=tuple(p.gain_sigma for p in pr) if any(p.gain_fitted for p in pr) else (),
         notes=(*loc.notes, *_spike_notes(loc)),
     )
 

@@ -40,6 +40,7 @@ from tactloc.localize.pipeline import (
     MAX_FIT_READINGS,
     SCREEN_FACTOR,
     distinct_minima,
+    gain_band,
     latency_band,
     latency_instead,
     pair_conflict,
@@ -237,6 +238,7 @@ def localize_one_finger(
     length, theta = float(lengths[-1]), float(thetas[-1])
     band = BAND_SIGMAS * max(theta_sigma(profile, noise, r), 1e-9)
     band += radius_band(profile, length, prior) + latency_band(profile, readings, finger, prior)
+    band += gain_band(profile, readings, finger, prior)
     dof = readings.count - 2
     limit = acceptance_limit(dof)
     seeds, intervals = _seeds(profile, length, theta, band, method)
@@ -335,7 +337,7 @@ def _candidate(
     ends = profile.point(np.array([s_path[0], s_path[-1]]))
     lo, hi = float(min(s_path[0], s_path[-1])), float(max(s_path[0], s_path[-1]))
     problem = single_contact_problem(profile, np.linspace(lo, hi, FEASIBILITY_SAMPLES), r)
-    fitted = math.isfinite(fit.eps_sigma)
+    fitted = math.isfinite(fit.radius_error_sigma)
     contact = Contact(
         finger=finger,
         radius=r,
@@ -344,10 +346,12 @@ def _candidate(
         sigma_s=sigma_s,
         point_start=(float(ends[0, 0]), float(ends[0, 1])),
         point_end=(float(ends[1, 0]), float(ends[1, 1])),
-        radius_fitted=r * (1.0 + fit.eps) if fitted else None,
-        radius_sigma=r * fit.eps_sigma if fitted else None,
+        radius_fitted=r * (1.0 + fit.radius_error) if fitted else None,
+        radius_sigma=r * fit.radius_error_sigma if fitted else None,
         latency=fit.latency if lagged else None,
         latency_sigma=fit.latency_sigma if lagged else None,
+        u_gain=fit.u_gain if math.isfinite(fit.u_gain_sigma) else None,
+        u_gain_sigma=fit.u_gain_sigma if math.isfinite(fit.u_gain_sigma) else None,
     )
     return Candidate(
         residual=fit.residual,

@@ -70,15 +70,23 @@ def test_a_gain_or_drift_is_no_confident_wrong_answer(
 
 def test_the_gain_is_fitted_and_reported(tmp_path: Path) -> None:
     path = tmp_path / "g.mcap"
-    simulate_log(_scenario(0, {"u_gain": 0.03}), path)
+    simulate_log(_scenario(0, {"u_gain": 0.015}), path)
     rep = localize(path, KIDNEY)
     k = rep.result.candidates[0].contacts[0]
     assert k.u_gain is not None
     assert k.u_gain_sigma is not None
-    assert abs(k.u_gain - 0.03) <= 3 * k.u_gain_sigma
+    assert abs(k.u_gain - 0.015) <= 3 * k.u_gain_sigma
     assert rep.result.gain_sigma == (0.01,)
     assert rep.result.gain_source == "default"
     # the effective radius is the physical one: r (1 + eps) (1 + g)
     assert k.radius_fitted is not None
     assert k.radius_sigma is not None
     assert abs(k.radius_fitted - 0.006) <= 3 * k.radius_sigma
+
+
+def test_a_gain_beyond_its_prior_is_named(tmp_path: Path) -> None:
+    """3 % is 3 prior sigmas: the fit stops there, so the location is not reported."""
+    path = tmp_path / "g.mcap"
+    simulate_log(_scenario(0, {"u_gain": 0.03}), path)
+    with pytest.raises(NoSolutionError, match=r"contact angle recorded \+[23]\.\d% off its scale"):
+        localize(path, KIDNEY)

@@ -35,6 +35,7 @@ __all__ = [
     "distinct_minima",
     "fit_coordinates",
     "gain_band",
+    "gain_departures",
     "implausible_latency",
     "latency_band",
     "latency_departures",
@@ -70,6 +71,30 @@ def radius_departures(
                 f"{100 * p.sigma:.3g}%)"
             )
     return out
+
+
+def gain_departures(fitted: list[tuple[int, float]], priors: tuple[FingerPrior, ...]) -> list[str]:
+    """The fingers whose fitted contact-angle gain is beyond :data:`CALIBRATION_SIGMAS` of
+    its prior: ``fitted`` holds (finger, gain) per finger; one description per departure.
+
+    Such a fit is where the prior stops the gain: the location that goes with it
+    can be far off (a clean log on a random outline ended 33 sigma off with its
+    gain at the prior's 3 sigmas).
+    """
+    out = []
+    for i, g in fitted:
+        p = priors[i] if i < len(priors) else FingerPrior()
+        if p.gain_fitted and abs(g) >= CALIBRATION_SIGMAS * p.gain_sigma * GAIN_EDGE:
+            out.append(
+                f"finger {i}'s contact angle recorded {100 * g:+.1f}% off its scale (prior "
+                f"1-sigma {100 * p.gain_sigma:.3g}%)"
+            )
+    return out
+
+
+#: A gain this close to the prior's :data:`CALIBRATION_SIGMAS` counts as stopped
+#: there (fits that want more end just inside it).
+GAIN_EDGE = 0.95
 
 
 #: When no start comes near, this many of the closest are still refined, so that
@@ -396,13 +421,15 @@ def refusal(
         [(i, float(lags[i]), float(sds[i])) for i in range(lags.size)], priors
     )
     off += late
+    gains = np.atleast_1d(np.asarray(best.u_gain, dtype=float))
+    off += gain_departures([(i, float(g)) for i, g in enumerate(gains)], priors)
     if off and data <= limit:
         return NoSolutionError(
             f"no {what} fits with the calibration within its prior, but the readings fit "
             f"(chi2 {data:.4g} with {best.dof} degrees of freedom) with {'; '.join(off)}: a "
             "calibration problem, not another object; state the right radius (or the part's "
-            "size) or latency, or widen `radius_sigma` or `latency_sigma`",
-            parameters=("radius_sigma", "latency_sigma"),
+            "size) or latency, or widen `radius_sigma`, `latency_sigma` or `gain_sigma`",
+            parameters=("radius_sigma", "latency_sigma", "gain_sigma"),
             chi2=data,
             dof=best.dof,
             cause="calibration",

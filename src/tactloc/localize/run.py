@@ -36,6 +36,7 @@ from tactloc.localize.free_object import localize_two_fingers
 from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, theta_sigma
 from tactloc.localize.one_finger import grid_window
 from tactloc.localize.pipeline import (
+    gain_departures,
     implausible_latency,
     latency_departures,
     radius_departures,
@@ -388,14 +389,17 @@ def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> No
         what = "location" if len(best.contacts) == 1 else "pair of locations"
         raise implausible_latency(what, beyond, best.chi2, best.dof)
     off += late
+    off += gain_departures(
+        [(k.finger, k.u_gain) for k in best.contacts if k.u_gain is not None], priors
+    )
     if off:
         raise NoSolutionError(
             f"no location fits with the calibration within its prior: the best fit (chi2 "
             f"{best.chi2:.4g} with {best.dof} degrees of freedom) needs {'; '.join(off)}: a "
             "calibration problem, not another object, and the location that goes with such "
             "a value is not to be trusted; state the right radius (or the part's size) or "
-            "latency, or widen `radius_sigma` or `latency_sigma`",
-            parameters=("radius_sigma", "latency_sigma"),
+            "latency, or widen `radius_sigma`, `latency_sigma` or `gain_sigma`",
+            parameters=("radius_sigma", "latency_sigma", "gain_sigma"),
             chi2=best.chi2,
             dof=best.dof,
             cause="calibration",

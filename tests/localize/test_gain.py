@@ -90,3 +90,22 @@ def test_a_gain_beyond_its_prior_is_named(tmp_path: Path) -> None:
     simulate_log(_scenario(0, {"u_gain": 0.03}), path)
     with pytest.raises(NoSolutionError, match=r"contact angle recorded \+[23]\.\d% off its scale"):
         localize(path, KIDNEY)
+
+
+def test_two_finger_refusals_that_name_a_radius_mention_the_gain(tmp_path: Path) -> None:
+    """On a free object the gain is not fitted by default: a 3 % gain reads as radii far off."""
+    doc = _scenario(0, {"u_gain": 0.03})
+    a = doc["fingers"][0]["start"]["fraction"]  # type: ignore[index]
+    doc["object"] = {"free": True, "omega": 0.25}
+    doc["fingers"] = [
+        doc["fingers"][0],  # type: ignore[index]
+        {
+            "radius": 0.005,
+            "start": {"fraction": (a + 0.5) % 1.0},
+            "omega": [[0.0, -1.5], [1.5, -2.5], [3.0, -1.5]],
+        },
+    ]
+    path = tmp_path / "g2.mcap"
+    simulate_log(doc, path)
+    with pytest.raises(NoSolutionError, match=r"`gain_sigma` fits its gain\): a calibration"):
+        localize(path, KIDNEY)

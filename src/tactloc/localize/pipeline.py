@@ -36,6 +36,7 @@ __all__ = [
     "fit_coordinates",
     "gain_band",
     "gain_departures",
+    "gain_hint",
     "implausible_latency",
     "latency_band",
     "latency_departures",
@@ -294,6 +295,17 @@ def latency_departures(
     return plausible, beyond
 
 
+def gain_hint(off: list[str], priors: tuple[FingerPrior, ...]) -> str:
+    """What to add to a refusal naming a radius when the gain was not fitted: a contact
+    angle recorded off its scale looks like a radius error where the curvature is constant."""
+    if any("effective radius" in o for o in off) and not all(p.gain_fitted for p in priors):
+        return (
+            " (a contact angle recorded off its scale looks like a radius error: "
+            "`gain_sigma` fits its gain)"
+        )
+    return ""
+
+
 def implausible_latency(what: str, beyond: list[str], chi2: float, dof: int) -> NoSolutionError:
     """The refusal when readings fit only with a contact stream shifted implausibly far."""
     return NoSolutionError(
@@ -426,7 +438,8 @@ def refusal(
     if off and data <= limit:
         return NoSolutionError(
             f"no {what} fits with the calibration within its prior, but the readings fit "
-            f"(chi2 {data:.4g} with {best.dof} degrees of freedom) with {'; '.join(off)}: a "
+            f"(chi2 {data:.4g} with {best.dof} degrees of freedom) with {'; '.join(off)}"
+            f"{gain_hint(off, priors)}: a "
             "calibration problem, not another object; state the right radius (or the part's "
             "size) or latency, or widen `radius_sigma`, `latency_sigma` or `gain_sigma`",
             parameters=("radius_sigma", "latency_sigma", "gain_sigma"),

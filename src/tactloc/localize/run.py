@@ -37,6 +37,7 @@ from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, theta_sigma
 from tactloc.localize.one_finger import grid_window
 from tactloc.localize.pipeline import (
     gain_departures,
+    gain_hint,
     implausible_latency,
     latency_departures,
     radius_departures,
@@ -395,7 +396,8 @@ def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> No
     if off:
         raise NoSolutionError(
             f"no location fits with the calibration within its prior: the best fit (chi2 "
-            f"{best.chi2:.4g} with {best.dof} degrees of freedom) needs {'; '.join(off)}: a "
+            f"{best.chi2:.4g} with {best.dof} degrees of freedom) needs {'; '.join(off)}"
+            f"{gain_hint(off, priors)}: a "
             "calibration problem, not another object, and the location that goes with such "
             "a value is not to be trusted; state the right radius (or the part's size) or "
             "latency, or widen `radius_sigma`, `latency_sigma` or `gain_sigma`",

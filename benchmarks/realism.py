@@ -195,6 +195,10 @@ def markdown(rows: list[dict[str, Any]], seeds: int, seconds: float) -> str:
         f"gives exit 0 with the truth beyond {WRONG_SIGMAS:g} sigma of every candidate.",
         "Every run is reproducible: `--keep DIR` writes its scenario, for `tactloc simulate`.",
         "",
+        "Whether `sigma_s` is honest is measured apart: `python benchmarks/honesty.py",
+        "[--draw radius,latency,gain]` (one finger, 50 random outlines, every default prior;",
+        "the RMS of the error over sigma_s, honest near 1).",
+        "",
     ]
     for case, title in CASES.items():
         out += [

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 
@@ -113,7 +114,12 @@ def test_the_command_writes_the_file_and_localize_takes_it(
     assert doc["radius_prior"]["source"] == "calibration"
     r = run("calibrate", str(fresh[0]), "--shape", str(KIDNEY), "-j", "1")
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["kind"] == "calibration"
+    doc = json.loads(r.stdout)
+    schema = json.loads(
+        (SHAPES.parent / "docs" / "schemas" / "calibration.schema.json").read_text()
+    )
+    jsonschema.validate(doc, schema)
+    assert doc["kind"] == "calibration"
 
 
 def test_bad_calibration_files_are_named(tmp_path: Path) -> None:

@@ -176,6 +176,15 @@ class Priors:
         return tuple(p.latency for p in self.fingers)
 
 
+def _check_width(name: str, value: float | None, below: float, valid: str) -> None:
+    """A prior's width given by the caller: finite, >= 0 and below ``below``."""
+    if value is None:
+        return
+    check_positive(name, value, allow_zero=True)
+    if value >= below:
+        raise ParameterError(f"`{name}` = {value!r} must be {valid}", parameters=(name,))
+
+
 def resolve_priors(
     radius_sigma: float | None,
     latency_sigma: float | None,
@@ -200,30 +209,21 @@ def resolve_priors(
     Raises
     ------
     ParameterError
-        When ``radius_sigma`` is negative, not finite, or 1 or more, or
-        ``latency_sigma`` negative, not finite or 1 s or more.
+        When ``radius_sigma`` is negative, not finite, or 1 or more,
+        ``latency_sigma`` negative, not finite or 1 s or more, or ``gain_sigma``
+        negative, not finite or 0.5 or more.
     """
     n = setup.fingers
+    _check_width("radius_sigma", radius_sigma, 1.0, "a relative 1-sigma below 1 (e.g. 0.03)")
+    _check_width("latency_sigma", latency_sigma, 1.0, "a 1-sigma in seconds below 1 (e.g. 0.01)")
+    _check_width("gain_sigma", gain_sigma, 0.5, "a relative 1-sigma below 0.5 (e.g. 0.01)")
     if radius_sigma is not None:
-        check_positive("radius_sigma", radius_sigma, allow_zero=True)
-        if radius_sigma >= 1:
-            raise ParameterError(
-                f"`radius_sigma` = {radius_sigma!r} must be a relative 1-sigma below 1 (e.g. 0.03)",
-                parameters=("radius_sigma",),
-            )
         sigmas, rsource = (radius_sigma,) * n, "options"
     elif setup.radius_sigma is not None:
         sigmas, rsource = setup.radius_sigma, "log"
     else:
         sigmas, rsource = (defaults.RADIUS_SIGMA,) * n, "default"
     if latency_sigma is not None:
-        check_positive("latency_sigma", latency_sigma, allow_zero=True)
-        if latency_sigma >= 1:
-            raise ParameterError(
-                f"`latency_sigma` = {latency_sigma!r} must be a 1-sigma in seconds below 1 "
-                "(e.g. 0.01)",
-                parameters=("latency_sigma",),
-            )
         lsig, lsource = (latency_sigma,) * n, "options"
     elif setup.contact_latency_sigma is not None:
         lsig, lsource = setup.contact_latency_sigma, "log"
@@ -232,12 +232,6 @@ def resolve_priors(
     else:
         lsig, lsource = (defaults.LATENCY_SIGMA,) * n, "default"
     if gain_sigma is not None:
-        check_positive("gain_sigma", gain_sigma, allow_zero=True)
-        if gain_sigma >= 0.5:
-            raise ParameterError(
-                f"`gain_sigma` = {gain_sigma!r} must be a relative 1-sigma below 0.5 (e.g. 0.01)",
-                parameters=("gain_sigma",),
-            )
         gsig, gsource = float(gain_sigma), "options"
     elif setup.fingers == 1 or not setup.object_free:
         gsig, gsource = defaults.GAIN_SIGMA, "default"

@@ -15,7 +15,10 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Result", "run", "run_process"]
+__all__ = ["EXACT_MODEL", "Result", "run", "run_process"]
+
+#: The flags of the papers' exact model: radius, latency and contact-angle gain as stated.
+EXACT_MODEL = ("--radius-sigma", "0", "--latency-sigma", "0", "--gain-sigma", "0")
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any
 
-from tests.cli import run
+from tests.cli import EXACT_MODEL, run
 from tests.compare import Tolerance
 from tests.conftest import ROOT
 
@@ -86,12 +86,7 @@ def _cases() -> dict[str, list[str]]:
         if args[0] == "localize":
             cases[name] = [
                 *args,
-                "--radius-sigma",
-                "0",
-                "--latency-sigma",
-                "0",
-                "--gain-sigma",
-                "0",
+                *EXACT_MODEL,
             ]
     for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
         cases[f"localize-default-prior-{log}"] = [

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
-from tests.cli import run
+from tests.cli import EXACT_MODEL, run
 from tests.conftest import ROOT, SAMPLE_LOGS, SHAPES
 from tests.localize.reference import brute_force_segments
 from tests.localize.truth import arc_distance, true_s
@@ -67,12 +67,7 @@ def test_at_two_instants_lists_every_segment() -> None:
         str(SHAPES / "ellipse.yaml"),
         "--at",
         "0.1,2.0",
-        "--radius-sigma",
-        "0",
-        "--latency-sigma",
-        "0",
-        "--gain-sigma",
-        "0",
+        *EXACT_MODEL,
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)
@@ -235,12 +230,7 @@ def test_two_finger_at_three_instants_lists_every_pair(tmp_path: Path) -> None:
         "--at",
         "0.1,1.2,2.5",
         "--no-calibrated",
-        "--radius-sigma",
-        "0",
-        "--latency-sigma",
-        "0",
-        "--gain-sigma",
-        "0",
+        *EXACT_MODEL,
     )
     assert result.returncode == 0, result.stderr
     doc = json.loads(result.stdout)

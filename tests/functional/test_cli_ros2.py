@@ -11,7 +11,7 @@ import pytest
 
 from tactloc.api import simulate_log
 from tactloc.io.log_file import read_log
-from tests.cli import run
+from tests.cli import EXACT_MODEL, run
 from tests.conftest import SAMPLE_LOGS, SHAPES
 from tests.ros2_helpers import map_text, write_bag, write_ros2
 
@@ -126,12 +126,7 @@ def test_a_folder_of_bags_in_one_command(trials: dict[str, Path]) -> None:
         KIDNEY,
         "--topics",
         str(trials["map"]),
-        "--radius-sigma",
-        "0",
-        "--latency-sigma",
-        "0",
-        "--gain-sigma",
-        "0",
+        *EXACT_MODEL,
     )
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert [d["log"] for d in lines] == [str(trials["bags"] / f"trial{k}") for k in (1, 2, 3)]
@@ -150,8 +145,7 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
     broken.write_bytes(b"not an mcap file")
 
     def batch(jobs: str) -> Any:
-        exact = ("--radius-sigma", "0", "--latency-sigma", "0", "--gain-sigma", "0")
-        return run("localize", *logs, str(broken), "--shape", KIDNEY, *exact, "--jobs", jobs)
+        return run("localize", *logs, str(broken), "--shape", KIDNEY, *EXACT_MODEL, "--jobs", jobs)
 
     one, two = batch("1"), batch("2")
     assert one.returncode == two.returncode == 1
@@ -169,12 +163,7 @@ def test_batch_over_format1_logs_jobs_agree(trials: dict[str, Path], tmp_path: P
                 log,
                 "--shape",
                 KIDNEY,
-                "--radius-sigma",
-                "0",
-                "--latency-sigma",
-                "0",
-                "--gain-sigma",
-                "0",
+                *EXACT_MODEL,
             ).stdout
         )
         assert d == single

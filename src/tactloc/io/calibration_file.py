@@ -116,9 +116,7 @@ def parse_calibration(doc: Any, source: str) -> HandCalibration:
     for i, fd in enumerate(fingers_doc):
         w = f"fingers[{i}]"
         f = ctx.mapping(w, fd, _FINGER)
-        for req in ("radius", "radius_error", "radius_error_sigma"):
-            if req not in f:
-                raise CalibrationError(f"{source}: missing field `{w}.{req}`")
+        ctx.require(w, f, ("radius", "radius_error", "radius_error_sigma"))
         radius = ctx.number(f"{w}.radius", f["radius"], 0.0, strict=True)
         error = ctx.number(f"{w}.radius_error", f["radius_error"])
         if not -0.5 < error < 0.5:
@@ -129,8 +127,7 @@ def parse_calibration(doc: Any, source: str) -> HandCalibration:
             latency = ctx.number(f"{w}.contact_latency", f["contact_latency"])
             if abs(latency) >= 1:
                 raise ctx.error(f"{w}.contact_latency", latency, "must be seconds below 1")
-            if "contact_latency_sigma" not in f:
-                raise CalibrationError(f"{source}: missing field `{w}.contact_latency_sigma`")
+            ctx.require(w, f, ("contact_latency_sigma",))
             sd = ctx.number(f"{w}.contact_latency_sigma", f["contact_latency_sigma"], 0.0)
         fingers.append(
             FingerCalibration(

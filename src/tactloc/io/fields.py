@@ -41,6 +41,13 @@ class Fields:
                 f"allowed here: {', '.join(sorted(allowed))}"
             )
 
+    def require(self, field: str, mapping: dict[str, Any], keys: tuple[str, ...]) -> None:
+        """Refuse ``mapping`` (the value of ``field``) when it lacks one of ``keys``."""
+        for key in keys:
+            if key not in mapping:
+                where = f"{field}.{key}" if field else key
+                raise self.error_type(f"{self.source}: missing field `{where}`")
+
     def mapping(self, field: str, value: Any, allowed: set[str]) -> dict[str, Any]:
         """``value`` as a mapping whose keys are all in ``allowed``."""
         if not isinstance(value, dict):

@@ -127,9 +127,7 @@ class ScenarioSpec:
         fingers = []
         for i, fd in enumerate(fingers_doc):
             f = self._mapping(f"fingers[{i}]", fd, _FINGER)
-            for req in ("radius", "start", "omega"):
-                if req not in f:
-                    raise ScenarioError(f"{self.source}: missing field `fingers[{i}].{req}`")
+            self.fields.require(f"fingers[{i}]", f, ("radius", "start", "omega"))
             radius = self._number(f"fingers[{i}].radius", f["radius"], 0.0, strict=True)
             start = f["start"]
             if isinstance(start, dict):

@@ -168,9 +168,7 @@ def parse_topic_map(doc: Any, source: str = "<topic map>") -> TopicMap:
     for i, fd in enumerate(fingers_doc):
         where = f"fingers[{i}]"
         f = ctx.mapping(where, fd, _FINGER)
-        for req in ("radius", "angle", "contact"):
-            if req not in f:
-                raise TopicMapError(f"{source}: missing field `{where}.{req}`")
+        ctx.require(where, f, ("radius", "angle", "contact"))
         fingers.append(
             FingerMap(
                 radius=ctx.number(f"{where}.radius", f["radius"], 0.0, strict=True),

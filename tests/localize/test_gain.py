@@ -109,3 +109,15 @@ def test_two_finger_refusals_that_name_a_radius_mention_the_gain(tmp_path: Path)
     simulate_log(doc, path)
     with pytest.raises(NoSolutionError, match=r"`gain_sigma` fits its gain\): a calibration"):
         localize(path, KIDNEY)
+
+
+def test_a_bad_gain_width_is_refused() -> None:
+    from tactloc.localize.noise import resolve_priors
+    from tactloc.series import LogSetup
+
+    with pytest.raises(
+        ValueError, match=r"`gain_sigma` = 0.7 must be a relative 1-sigma below 0.5"
+    ):
+        resolve_priors(None, None, LogSetup.of((0.006,), False), None, 0.7)
+    with pytest.raises(ValueError, match=r"`gain_sigma` = -0.1 must be a finite number >= 0"):
+        resolve_priors(None, None, LogSetup.of((0.006,), False), None, -0.1)

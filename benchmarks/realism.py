@@ -42,10 +42,28 @@ sys.path.insert(0, str(ROOT / "src"))
 SHAPE = ROOT / "shapes" / "kidney.yaml"
 NOISE = {"u": 0.004, "angle": 0.0005}
 #: finger speeds that change every second (latency and radius are observable)
-SPEEDS = [[0.0, 1.5], [1.0, 2.5], [2.0, 1.5], [3.0, 2.5]]
-SPEEDS_1 = [[0.0, -1.5], [1.5, -2.5], [3.0, -1.5]]
+SPEEDS = [[0.0, 1.5], [1.0, 2.5], [2.0, 1.5], [3.0, 2.5], [4.0, 1.5], [5.0, 2.5]]
+SPEEDS_1 = [[0.0, -1.5], [1.5, -2.5], [3.0, -1.5], [4.5, -2.5], [5.0, -2.3]]
+#: seconds rolled per case: uncalibrated angles tell only the turning's
+#: difference, and 3 s of it leaves the kidney ambiguous even for the exact model
+DURATION = {"one": 3.0, "two-cal": 3.0, "two-uncal": 5.0}
 #: a confident wrong answer: exit 0 with the truth beyond this many sigmas of every candidate
 WRONG_SIGMAS = 5.0
+#: cells that must answer well with the default settings (issue 15's second done-when):
+#: exit 0, the best candidate within GOOD_SIGMAS of the truth and the fitted radii
+#: within GOOD_SIGMAS of their sigmas of the true ones; the latency cells may
+#: instead refuse naming the latency
+MUST_ANSWER = (
+    "radius+1%",
+    "radius+2%",
+    "radius+5%",
+    "radius-5%",
+    "ar1-20ms",
+    "spikes-1%",
+    "noise-x2-under",
+)
+MAY_NAME_LATENCY = ("latency-5ms", "latency-10ms", "latency-20ms")
+GOOD_SIGMAS = 3.0
 
 #: cell name -> (what it is, the scenario's `errors:`)
 CELLS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -55,7 +73,7 @@ CELLS: dict[str, tuple[str, dict[str, Any]]] = {
     "radius+5%": ("radius stated 5 % too large", {"radius": 0.05}),
     "radius-5%": ("radius stated 5 % too small", {"radius": -0.05}),
     "u-gain-3%": ("u recorded 3 % large", {"u_gain": 0.03}),
-    "u-drift": ("u drifts 0.02 rad over 3 s", {"u_drift": 0.0067}),
+    "u-drift": ("u drifts 0.0067 rad/s: 0.02 rad over 3 s", {"u_drift": 0.0067}),
     "latency-5ms": ("contact stream 5 ms late", {"latency": 0.005}),
     "latency-10ms": ("contact stream 10 ms late", {"latency": 0.01}),
     "latency-20ms": ("contact stream 20 ms late", {"latency": 0.02}),
@@ -85,7 +103,7 @@ def scenario(case: str, errors: dict[str, Any], seed: int) -> dict[str, Any]:
     a = float(rng.uniform(0.0, 1.0))
     doc: dict[str, Any] = {
         "shape": str(SHAPE),
-        "duration": 3.0,
+        "duration": DURATION[case],
         "rates": {"contact": 100, "angle": 250},
         "noise": dict(NOISE),
         "jitter": 0.0005,
@@ -146,6 +164,7 @@ def run_one(job: tuple[str, str, int, str]) -> dict[str, Any]:
             zs.append(d / k.sigma_s if k.sigma_s and np.isfinite(k.sigma_s) else 0.0)
         return max(zs), max(mm)
 
+    true_radius = [float(f["radius"]) for f in doc["fingers"]]
     scored = [z_of(c) for c in loc.candidates]
     best_i = int(np.argmin([z for z, _ in scored]))
     k0 = loc.candidates[best_i].contacts
@@ -160,6 +179,12 @@ def run_one(job: tuple[str, str, int, str]) -> dict[str, Any]:
         "radius_error": [
             (k.radius_fitted / k.radius - 1.0) if k.radius_fitted else None for k in k0
         ],
+        "radius_z": [
+            abs(k.radius_fitted - true_radius[k.finger]) / k.radius_sigma
+            if k.radius_fitted and k.radius_sigma
+            else None
+            for k in k0
+        ],
         "latency_ms": [1000 * k.latency if k.latency is not None else None for k in k0],
         "consistent_until": loc.consistent_until,
         "noise_source": loc.noise.source,
@@ -167,16 +192,39 @@ def run_one(job: tuple[str, str, int, str]) -> dict[str, Any]:
     }
 
 
+def answered_well(r: dict[str, Any]) -> bool:
+    """Exit 0, the best candidate within GOOD_SIGMAS, its radii within GOOD_SIGMAS of theirs."""
+    return bool(
+        r["status"] == 0
+        and r["nearest_is_best"]
+        and r["z"] <= GOOD_SIGMAS
+        and all(z is None or z <= GOOD_SIGMAS for z in r["radius_z"])
+    )
+
+
 def verdict(rows: list[dict[str, Any]]) -> str:
-    """ok, or FAIL when any run is a confident wrong answer."""
-    bad = [r for r in rows if r["status"] == 0 and r["z"] > WRONG_SIGMAS]
-    return "FAIL" if bad else "ok"
+    """FAIL when any run is a confident wrong answer; miss when a cell that must answer
+    well (MUST_ANSWER, MAY_NAME_LATENCY) does not; else ok."""
+    if any(r["status"] == 0 and r["z"] > WRONG_SIGMAS for r in rows):
+        return "FAIL"
+    for r in rows:
+        if r["cell"] in MUST_ANSWER and not answered_well(r):
+            return "miss"
+        if r["cell"] in MAY_NAME_LATENCY and not (
+            answered_well(r) or (r["status"] != 0 and "latency" in str(r.get("message", "")))
+        ):
+            return "miss"
+    return "ok"
 
 
 def cell_text(r: dict[str, Any]) -> str:
     if r["status"] == 0:
         lat = ", ".join(f"{x:.0f}" for x in r["latency_ms"] if x is not None)
-        rad = ", ".join(f"{100 * x:+.1f}%" for x in r["radius_error"] if x is not None)
+        rad = ", ".join(
+            f"{100 * x:+.1f}% ({z:.1f} σ)"
+            for x, z in zip(r["radius_error"], r["radius_z"], strict=True)
+            if x is not None and z is not None
+        )
         twin = "" if r["nearest_is_best"] else " (2nd+)"
         return f"0: {r['error_mm']:.2f} mm, {r['z']:.1f} σ{twin}; r {rad}; τ {lat} ms"
     head = str(r.get("message", ""))[:60].replace("|", "/")
@@ -191,9 +239,17 @@ def markdown(rows: list[dict[str, Any]], seeds: int, seconds: float) -> str:
         f"{seeds} seeds per cell and case, {len(rows)} runs, {seconds:.0f} s on this machine.",
         "Each entry: exit status; for 0, the truth's distance from the nearest candidate",
         "(mm, and in its sigma_s, the worst finger; `2nd+` when that candidate is not",
-        "ranked first), the fitted radius errors and latencies. A cell FAILs when a run",
-        f"gives exit 0 with the truth beyond {WRONG_SIGMAS:g} sigma of every candidate.",
+        "ranked first), the fitted radius errors (and the fitted radius's distance from the",
+        "true one in its sigma) and latencies. A cell FAILs when a run gives exit 0 with",
+        f"the truth beyond {WRONG_SIGMAS:g} sigma of every candidate; it is a miss when a cell",
+        f"that must answer well ({', '.join(MUST_ANSWER)}) does not: exit 0, the best",
+        f"candidate within {GOOD_SIGMAS:g} sigma, the radii within {GOOD_SIGMAS:g} of their",
+        "sigmas (the latency cells may instead refuse naming the latency).",
         "Every run is reproducible: `--keep DIR` writes its scenario, for `tactloc simulate`.",
+        "Each run rolls "
+        + ", ".join(f"{DURATION[c]:g} s ({c})" for c in CASES)
+        + ": 3 s of uncalibrated",
+        "angles leave the kidney ambiguous even for the exact model.",
         "",
         "Whether `sigma_s` is honest is measured apart: `python benchmarks/honesty.py",
         "[--draw radius,latency,gain]` (one finger, 50 random outlines, every default prior;",
@@ -249,7 +305,9 @@ def main() -> int:
     failed = sorted(
         {(r["cell"], r["case"]) for r in rows if r["status"] == 0 and r["z"] > WRONG_SIGMAS}
     )
+    missed = sorted({(r["cell"], r["case"]) for r in rows if verdict([r]) == "miss"})
     print(f"\n{len(rows)} runs in {seconds:.0f} s; confident wrong answers in: {failed or 'none'}")
+    print(f"cells that must answer well and did not: {missed or 'none'}")
     if args.json:
         args.json.write_text(
             json.dumps({"kind": "realism", "rows": rows, "seconds": seconds}, indent=1)

@@ -28,6 +28,7 @@ of radii :math:`r/(1 + a)`, so a part-size error lands in :math:`\epsilon` too.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,6 +174,9 @@ class OneFingerFit:
     radius_error, radius_error_sigma : float
         The effective radius's relative error, (1 + eps)(1 + g) - 1, and its
         1-sigma (eps and ``eps_sigma`` without a gain; 0 and nan when neither is fitted).
+    inflation : float
+        The factor (>= 1) by which correlated noise inflated the covariance: a
+        chi2 difference divided by it is one of independent readings.
     """
 
     sigma_ref: float
@@ -195,6 +199,7 @@ class OneFingerFit:
     u_gain_sigma: float = float("nan")
     radius_error: float = 0.0
     radius_error_sigma: float = float("nan")
+    inflation: float = 1.0
 
     def s_at(self, u: FloatArray, radius: float, rate: FloatArray | None = None) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u`` (and rates ``rate``, needed
@@ -266,6 +271,37 @@ def _sd(cov: FloatArray, slot: int | None) -> float:
     return float(np.sqrt(max(float(cov[slot, slot]), 0.0)))
 
 
+def _solve(
+    res: Callable[[FloatArray], FloatArray],
+    jac: Callable[[FloatArray], FloatArray],
+    x: FloatArray,
+    pin: float | tuple[int, float] | None,
+) -> FloatArray:
+    """Levenberg-Marquardt from ``x``; with ``pin`` one parameter held where ``x`` has it.
+
+    ``pin`` is a value for parameter 0 or a pair (index, value); ``x`` must hold
+    the value already.
+    """
+    from scipy.optimize import least_squares
+
+    opts = {"method": "lm", "xtol": FIT_XTOL, "ftol": FIT_XTOL, "gtol": FIT_XTOL}
+    if pin is None:
+        return np.asarray(least_squares(res, x, jac=jac, **opts).x)
+    i = 0 if not isinstance(pin, tuple) else pin[0]
+    free = np.arange(x.size) != i
+    base = x.copy()
+
+    def whole(q: FloatArray) -> FloatArray:
+        p: FloatArray = base.copy()
+        p[free] = q
+        return p
+
+    sol = least_squares(
+        lambda q: res(whole(q)), x[free], jac=lambda q: jac(whole(q))[:, free], **opts
+    )
+    return np.asarray(whole(np.asarray(sol.x)), dtype=float)
+
+
 def fit_one_finger(
     profile: Profile,
     readings: Readings,
@@ -273,14 +309,19 @@ def fit_one_finger(
     sigma0: float,
     finger: int = 0,
     prior: FingerPrior = NO_PRIOR,
+    pin: float | None = None,
+    drop: tuple[int, ...] | None = None,
 ) -> OneFingerFit:
     """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
 
     With ``prior.fitted`` the relative radius error eps is fitted too, with
     ``prior.latency_fitted`` the latency left after realignment (module docstring).
+    ``pin`` fixes sigma (the current contact plus r u at the last reading) at
+    that value and fits the rest: a point of the profile likelihood
+    (:func:`tactloc.localize.pipeline.profiled`). ``drop`` leaves these readings
+    out as outliers instead of finding them (so that chi2 stays comparable with
+    the fit they came from).
     """
-    from scipy.optimize import least_squares
-
     r = readings.radii[finger]
     u = readings.u[finger]
     ur = float(u[-1])
@@ -313,7 +354,7 @@ def fit_one_finger(
     y = readings.angle[finger] + u
     psi0 = profile.tangent_angle(sigma0 - r * u)
     c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
-    x = np.r_[sigma0, c0, means]
+    x = np.r_[sigma0 if pin is None else pin, c0, means]
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -347,7 +388,10 @@ def fit_one_finger(
         return jm
 
     keep = np.ones(u.size)
-    for attempt in range(2):  # a second time without the outliers the first one found
+    if drop is not None:
+        keep[list(drop)] = 0.0
+    # a second time without the outliers the first one found (unless they are given)
+    for attempt in range(1 if drop is not None else 2):
         for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
             w = weights(x) * keep
 
@@ -357,14 +401,12 @@ def fit_one_finger(
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return columns(w, at(p)[1], p)
 
-            sol = least_squares(
-                res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
-            )
-            x = sol.x
+            x = _solve(res, jac, x, pin)
         w = weights(x) * keep
         ev = profile.evaluate(path(x))
         raw = wrap_angle(model_y(x) - x[1] - ev.psi)
-        bad = outliers(w * raw) if attempt == 0 else np.zeros(u.size, dtype=bool)
+        found = attempt == 0 and drop is None
+        bad = outliers(w * raw) if found else np.zeros(u.size, dtype=bool)
         if not bad.any():
             break
         keep = (~bad).astype(float)
@@ -393,6 +435,7 @@ def fit_one_finger(
         u_gain_sigma=gain_sd,
         radius_error=rad,
         radius_error_sigma=rad_sd,
+        inflation=float(inflation),
     )
 
 
@@ -450,6 +493,8 @@ class TwoFingerFit:
         du/dt of each finger at the last reading.
     u_gain, u_gain_sigma, radius_error, radius_error_sigma : (float, float)
         Per finger, as for :class:`OneFingerFit`.
+    inflation : float
+        As for :class:`OneFingerFit`.
     """
 
     sigma_ref: tuple[float, float]
@@ -472,6 +517,7 @@ class TwoFingerFit:
     u_gain_sigma: tuple[float, float] = (float("nan"), float("nan"))
     radius_error: tuple[float, float] = (0.0, 0.0)
     radius_error_sigma: tuple[float, float] = (float("nan"), float("nan"))
+    inflation: float = 1.0
 
     def s_at(
         self, finger: int, u: FloatArray, radius: float, rate: FloatArray | None = None
@@ -492,13 +538,15 @@ def fit_two_fingers(
     start: tuple[float, float],
     calibrated: bool = False,
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
+    pin: tuple[int, float] | None = None,
+    drop: tuple[int, ...] | None = None,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
-    With a fitted prior for a finger its relative radius error (and latency) is fitted too.
+    With a fitted prior for a finger its relative radius error (and latency) is
+    fitted too. ``pin = (i, value)`` fixes sigma_i at ``value`` and fits the
+    rest (a point of the profile likelihood; ``drop`` as in :func:`fit_one_finger`).
     """
-    from scipy.optimize import least_squares
-
     r = readings.radii[:2]
     u = readings.u[:2]
     ur = (float(u[0, -1]), float(u[1, -1]))
@@ -558,6 +606,8 @@ def fit_two_fingers(
         return np.asarray(out)
 
     base = np.array(start, dtype=float)
+    if pin is not None:
+        base[pin[0]] = pin[1]
     x = np.r_[base, np.zeros(nd), means]
     if not calibrated:
         x[2] = float(np.angle(np.mean(np.exp(1j * (y - model(x)[0])))))
@@ -593,7 +643,10 @@ def fit_two_fingers(
         return 0.0 if calibrated else float(p[2])
 
     keep = np.ones(u.shape[1])
-    for attempt in range(2):  # a second time without the outliers the first one found
+    if drop is not None:
+        keep[list(drop)] = 0.0
+    # a second time without the outliers the first one found (unless they are given)
+    for attempt in range(1 if drop is not None else 2):
         for _ in range(2):  # weights depend weakly on the solution: refresh once
             w = weights(x) * keep
 
@@ -606,15 +659,13 @@ def fit_two_fingers(
                 _, k0, k1 = at(p)
                 return columns(w, k0, k1, p)
 
-            sol = least_squares(
-                res, x, jac=jac, method="lm", xtol=FIT_XTOL, ftol=FIT_XTOL, gtol=FIT_XTOL
-            )
-            x = sol.x
+            x = _solve(res, jac, x, pin)
         w = weights(x) * keep
         d = d_of(x)
         m, k0, k1 = model(x)
         raw = wrap_angle(model_y(x) - m - d)
-        bad = outliers(w * raw) if attempt == 0 else np.zeros(u.shape[1], dtype=bool)
+        found = attempt == 0 and drop is None
+        bad = outliers(w * raw) if found else np.zeros(u.shape[1], dtype=bool)
         if not bad.any():
             break
         keep = (~bad).astype(float)
@@ -643,4 +694,5 @@ def fit_two_fingers(
         u_gain_sigma=(gr[0][1], gr[1][1]),
         radius_error=(gr[0][2], gr[1][2]),
         radius_error_sigma=(gr[0][3], gr[1][3]),
+        inflation=float(inflation),
     )

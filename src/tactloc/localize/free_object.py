@@ -36,6 +36,7 @@ from tactloc.localize.pipeline import (
     latency_band,
     latency_instead,
     pair_conflict,
+    profiled,
     radius_band,
     refined,
     refusal,
@@ -325,6 +326,17 @@ def localize_two_fingers(
 
     def refit(f: TwoFingerFit, pr: tuple[FingerPrior, ...]) -> TwoFingerFit:
         return fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, (pr[0], pr[1]))
+
+    def pinned(f: TwoFingerFit) -> Callable[[int, float], TwoFingerFit]:
+        def held(j: int, value: float) -> TwoFingerFit:
+            return fit_two_fingers(
+                profile, full, noise, f.sigma_ref, calibrated, priors, (j, value), f.outliers
+            )
+
+        return held
+
+    if any(p.fitted or p.latency_fitted or p.gain_fitted for p in priors):
+        kept = [profiled(f, pinned(f), 2) for f in kept]
 
     if not kept:
         raise refusal("pair of locations", fits, dof, noise, limit, full, priors, refit)

@@ -42,6 +42,7 @@ __all__ = [
     "latency_departures",
     "latency_instead",
     "pair_conflict",
+    "profiled",
     "radius_band",
     "radius_departures",
     "refined",
@@ -244,6 +245,83 @@ def refined(
     limit = acceptance_limit(dof)
     fits = dedupe(refits)
     return fits, [f for f in fits if f.chi2 <= limit], dof, limit
+
+
+#: Where a kept fit's profile likelihood is checked: this many linearized
+#: sigmas either side of each current contact (beyond 1, so that a curved valley shows).
+PROFILE_STEP = 2.0
+#: The smallest mean chi2 rise (per independent reading) a profile step is taken
+#: to show: a flatter valley widens the sigma by at most PROFILE_STEP / sqrt(this) a round.
+PROFILE_MIN_RISE = 0.25
+#: Rounds of profile steps, each at the sigma the last one found when that grew
+#: by more than PROFILE_GROWTH: a long flat valley is followed this far.
+PROFILE_ROUNDS = 3
+PROFILE_GROWTH = 1.25
+#: A profile's vertex this many (profile) sigmas from the fit moves the fit there:
+#: the fit had stopped short of its minimum (its weights follow the solution).
+PROFILE_RECENTRE = 0.25
+
+
+def profiled(fit: _Fit, pinned: Callable[[int, float], _Fit], count: int) -> _Fit:
+    """``fit`` at the minimum of its profile likelihood, with the sigmas that profile gives.
+
+    The covariance of a fit is the linearized one where it stopped. Where the
+    model is not linear across the uncertainty (a radius error, a latency or an
+    offset that trade against position along a curved valley of chi2), the
+    linearized sigma is too small and the truth can lie many sigmas away with
+    chi2 barely higher. So each of the first ``count`` parameters (the current
+    contacts, metres) is held at k = ``PROFILE_STEP`` sigmas either side and the
+    rest refitted (``pinned(j, value)``), giving chi2 rises R- and R+ (per
+    independent reading: divided by the fit's correlation ``inflation``).
+
+    1. The parabola through them has its vertex (R- - R+) k / (2 (R- + R+))
+       from the fit, whatever the curvature. A vertex beyond
+       ``PROFILE_RECENTRE`` sigmas with a lower chi2 replaces the fit (held
+       there; the fit had stopped short, its weights following the solution),
+       and the rises are taken again around it.
+    2. The flatter side counts (an asymmetric valley has a long tail on one
+       side): the profile's sigma is k / sqrt(min(R-, R+)); while that grows by
+       more than ``PROFILE_GROWTH`` the step is retaken at the new sigma, up to
+       ``PROFILE_ROUNDS`` times.
+
+    Sigmas only grow (a linear model's rises are k^2 exactly), and each
+    parameter's row and column of the covariance are scaled together, so
+    correlations stay.
+    """
+    factors = np.ones(np.asarray(fit.covariance).shape[0])
+    for j in range(count):
+        cov = np.asarray(fit.covariance, dtype=float)
+        sd = math.sqrt(cov[j, j]) if np.isfinite(cov[j, j]) and cov[j, j] > 0 else 0.0
+        if sd == 0.0:
+            continue
+        f = 1.0
+        recentred = False
+        rounds = 0
+        while rounds < PROFILE_ROUNDS:
+            centre = float(np.atleast_1d(np.asarray(fit.sigma_ref, dtype=float))[j])
+            k = PROFILE_STEP * f * sd
+            lo, hi = (
+                (pinned(j, centre + sign * k).chi2 - fit.chi2) / fit.inflation
+                for sign in (-1.0, 1.0)
+            )
+            vertex = float(np.clip((lo - hi) * k / (4.0 * max(0.5 * (lo + hi), 1e-12)), -k, k))
+            if not recentred and abs(vertex) > PROFILE_RECENTRE * f * sd:
+                recentred = True
+                moved = pinned(j, centre + vertex)
+                if moved.chi2 < fit.chi2:
+                    fit = moved
+                    continue  # the rises again, around the vertex
+            rounds += 1
+            grown = PROFILE_STEP * f / math.sqrt(max(min(lo, hi), PROFILE_MIN_RISE))
+            if grown <= PROFILE_GROWTH * f:
+                f = max(f, grown)
+                break
+            f = grown
+        factors[j] = f
+    if np.all(factors == 1.0):
+        return fit
+    cov = np.asarray(fit.covariance, dtype=float)
+    return dataclasses.replace(fit, covariance=cov * np.outer(factors, factors))
 
 
 def pair_conflict(profile: Profile, readings: Readings, paths: list[FloatArray]) -> str | None:

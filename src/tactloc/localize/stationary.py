@@ -44,6 +44,7 @@ from tactloc.localize.pipeline import (
     latency_band,
     latency_instead,
     pair_conflict,
+    profiled,
     radius_band,
     refined,
     refusal,
@@ -273,6 +274,17 @@ def localize_one_finger(
 
     def refit(f: OneFingerFit, pr: tuple[FingerPrior, ...]) -> OneFingerFit:
         return fit_one_finger(profile, full, noise, f.sigma_ref, finger, pr[0])
+
+    def pinned(f: OneFingerFit) -> Callable[[int, float], OneFingerFit]:
+        def held(_: int, value: float) -> OneFingerFit:
+            return fit_one_finger(
+                profile, full, noise, f.sigma_ref, finger, prior, value, f.outliers
+            )
+
+        return held
+
+    if prior.fitted or prior.latency_fitted or prior.gain_fitted:
+        kept = [profiled(f, pinned(f), 1) for f in kept]
 
     late = latency_instead("location", kept[0], full, (prior,), refit) if kept else None
     if late is not None:

@@ -141,3 +141,74 @@ def test_grid_matches_exact_evaluation_and_resolution_converges() -> None:
 def test_resolution_below_minimum_is_refused() -> None:
     with pytest.raises(ValueError, match="`resolution` must be at least 64, not 10"):
         Profile(ellipse_curve(1.0, 2.0), 10)
+
+
+def _exact_at(prof: Profile, s: float) -> tuple[float, float, np.ndarray]:
+    """psi (mod 2 pi), kappa and the point at arc length s, by quadrature and root finding
+    on the curve itself: independent of the profile's maps."""
+    from scipy.optimize import brentq
+
+    curve = prof.curve
+
+    def speed(t: float) -> float:
+        return float(np.hypot(*curve.derivatives(np.array([t]), 1)[1][0]))
+
+    breaks = np.r_[np.asarray(curve.breakpoints, dtype=float), curve.period]
+
+    def s_of(t: float) -> float:
+        # piece by piece: the speed's higher derivatives jump at the breakpoints
+        ends = np.r_[breaks[breaks < t], t]
+        return sum(
+            quad(speed, a, b, epsabs=1e-15, epsrel=1e-13)[0] for a, b in zip(ends[:-1], ends[1:])
+        )
+
+    guess = float(prof.parameter(s)[0])
+    span = curve.period / 50
+    t = brentq(lambda u: s_of(u) - s, max(guess - span, 0.0), min(guess + span, curve.period),
+               xtol=1e-15, rtol=1e-15)  # fmt: skip
+    d = curve.derivatives(np.array([t]), 2)
+    d1, d2 = d[1][0], d[2][0]
+    kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / np.hypot(*d1) ** 3
+    return float(np.arctan2(d1[1], d1[0])), float(kappa), d[0][0]
+
+
+@pytest.mark.parametrize("path", shape_paths(), ids=lambda p: p.stem)
+def test_fast_evaluation_is_exact_against_quadrature(path: object) -> None:
+    """psi to 1e-10 rad at any arc length (the issue's pin), kappa and points alike, on
+    every bundled shape: the piecewise quintic is used, not the curve (psi_error)."""
+    from tactloc.geometry.profile import PSI_TOLERANCE
+
+    prof = Profile(load_shape(path).curve)
+    assert prof.psi_error <= PSI_TOLERANCE
+    rng = np.random.default_rng(3)
+    scale = float(np.max(np.abs(prof.kappa)))
+    for s in rng.uniform(0.0, prof.perimeter, 6):
+        psi, kappa, point = _exact_at(prof, float(s))
+        ev = prof.evaluate(np.array([s, s + prof.perimeter]))
+        assert abs((ev.psi[0] - psi + math.pi) % (2 * math.pi) - math.pi) < 1e-10
+        assert ev.psi[1] - ev.psi[0] == pytest.approx(2 * math.pi, abs=1e-12)
+        assert abs(ev.kappa[0] - kappa) < 1e-8 * scale
+        np.testing.assert_allclose(ev.point[0], point, atol=1e-12)
+
+
+def test_fast_evaluation_follows_the_curve_across_its_breakpoints() -> None:
+    """A spline's kappa' jumps at its knots: each interval takes its own side's values."""
+    prof = Profile(spline_curve(np.array(KIDNEY)))
+    knots = prof.curve.breakpoints[1:]
+    s_knots = np.interp(knots, prof._node_t, prof._node_s)
+    near = np.concatenate([s_knots - 1e-7, s_knots + 1e-7, s_knots + 3e-6])
+    fast, slow = prof.evaluate(near), prof.evaluate_curve(near)
+    np.testing.assert_allclose(fast.psi, slow.psi, atol=1e-12)
+    np.testing.assert_allclose(fast.kappa, slow.kappa, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(fast.dkappa, slow.dkappa, rtol=1e-6, atol=1e-6)
+
+
+def test_a_coarse_profile_evaluates_through_the_curve() -> None:
+    """Where the quintic cannot reach PSI_TOLERANCE (64 samples of the kidney), the curve's
+    own derivatives are used: evaluation stays exact."""
+    from tactloc.geometry.profile import PSI_TOLERANCE
+
+    prof = Profile(spline_curve(np.array(KIDNEY)), 64)
+    assert prof.psi_error > PSI_TOLERANCE
+    s = np.linspace(0.0, prof.perimeter, 37)
+    np.testing.assert_array_equal(prof.evaluate(s).psi, prof.evaluate_curve(s).psi)

@@ -4,9 +4,12 @@ A :class:`Profile` holds, for a curve and a resolution N:
 
 * a *parameter grid* (nodes on every breakpoint of the curve, spaced evenly in
   parameter within each piece) with the accurately integrated arc length
-  :math:`s(t_j)`; it inverts :math:`s \mapsto t` to O(h^4) and so gives every
-  quantity at any arc length exactly from the curve's own derivatives
-  (:meth:`Profile.evaluate`);
+  :math:`s(t_j)`; it inverts :math:`s \mapsto t` to O(h^4)
+  (:meth:`Profile.evaluate_curve` evaluates the curve there), and carries a
+  piecewise quintic in s of the point and psi (and a cubic of kappa) from the
+  exact values and derivatives at its nodes, one-sided at breakpoints, which
+  :meth:`Profile.evaluate` uses: psi to :data:`PSI_TOLERANCE` (checked at
+  construction, against the curve), at tens of ns per point;
 * a *uniform arc-length grid* :math:`s_k = k P / N` with tangent angle
   :math:`\psi_k`, curvature :math:`\kappa_k`, its derivative and the points:
   what the vectorized searches scan.
@@ -58,6 +61,14 @@ MIN_RESOLUTION = 64
 EVAL_BLOCK = 1 << 16
 #: Fewest parameter-grid nodes per smooth piece of the curve.
 MIN_NODES_PER_PIECE = 4
+#: Largest error (rad) of psi allowed from the fast piecewise-quintic evaluation
+#: (checked at construction): below it the interpolant *is* the exact value
+#: for every use here (noise is 1e-5 rad and up); above it (coarse resolutions)
+#: :meth:`Profile.evaluate` takes the curve's own derivatives instead.
+PSI_TOLERANCE = 1e-10
+#: Every this many parameter-grid intervals one midpoint checks the interpolant
+#: against the curve (the check costs 1 / PSI_CHECK_STRIDE of an exact grid).
+PSI_CHECK_STRIDE = 4
 
 
 @dataclass(frozen=True)
@@ -112,6 +123,49 @@ def hermite_cubic(
     )
 
 
+def quintic_hermite_coefficients(
+    x: FloatArray,
+    left: tuple[FloatArray, FloatArray, FloatArray],
+    right: tuple[FloatArray, FloatArray, FloatArray],
+) -> FloatArray:
+    """Power-basis coefficients of the piecewise quintic through values and two derivatives.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n + 1,)
+        Strictly increasing breakpoints.
+    left, right : (y, y', y''), each ndarray of shape (n, ...)
+        The value and first and second derivatives at each interval's left and
+        right end (separate, so that derivatives may jump at a breakpoint).
+
+    Returns
+    -------
+    ndarray, shape (6, n, ...)
+        ``c[k, j]`` multiplies ``(x - x_j)^(5 - k)`` on interval j, the layout
+        of :class:`scipy.interpolate.PPoly`. With u = (x - x_j) / w the
+        polynomial is ``sum a_k u^k`` with ``a_0, a_1, a_2 = y, w y', w^2 y'' / 2``
+        at the left end and ``a_3, a_4, a_5`` fitting the right end.
+    """
+    y0, dy0, ddy0 = left
+    y1, dy1, ddy1 = right
+    w = np.diff(x).reshape((-1,) + (1,) * (y0.ndim - 1))
+    d0, d1 = w * dy0, w * dy1
+    e0, e1 = w * w * ddy0, w * w * ddy1
+    a2 = e0 / 2.0
+    gap = y1 - (y0 + d0 + a2)
+    gap1 = d1 - (d0 + e0)
+    gap2 = e1 - e0
+    a = [
+        y0,
+        d0,
+        a2,
+        10.0 * gap - 4.0 * gap1 + gap2 / 2.0,
+        -15.0 * gap + 7.0 * gap1 - gap2,
+        6.0 * gap - 3.0 * gap1 + gap2 / 2.0,
+    ]
+    return np.stack([a[k] / w**k for k in range(5, -1, -1)])
+
+
 def _differential(d: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """speed |alpha'|, d speed/dt, curvature and d kappa/ds from derivatives (4, M, 2)."""
     d1, d2, d3 = d[1], d[2], d[3]
@@ -149,6 +203,10 @@ class Profile:
     s, psi, kappa, dkappa : ndarray, shape (N,)
         The uniform grid s_k = k h and the exact values there.
     points : ndarray, shape (N, 2)
+    psi_error : float
+        The largest difference (rad) found between the fast evaluation's psi
+        and the curve's own (:meth:`evaluate`); above :data:`PSI_TOLERANCE`
+        evaluation goes through the curve instead.
     """
 
     def __init__(self, curve: Curve, resolution: int = DEFAULT_RESOLUTION) -> None:
@@ -160,6 +218,8 @@ class Profile:
         self._build_parameter_grid(n)
         self.perimeter = float(self._node_s[-1])
         self.h = self.perimeter / n
+        self._fast: Any = None
+        self.psi_error = self._build_interpolant()
         grid = self.evaluate(np.arange(n) * self.h)
         self.s = grid.s
         self.psi = grid.psi
@@ -204,8 +264,71 @@ class Profile:
         self._node_speed = speed
         self._node_psi = np.unwrap(np.arctan2(d[1, :, 1], d[1, :, 0]))
         self._node_kappa = kappa
+        self._node_d = d
         # the turning of one period; 2 pi for a simple counterclockwise curve
         self.total_turning = float(self._node_psi[-1] - self._node_psi[0])
+
+    def _build_interpolant(self) -> float:
+        """The piecewise-quintic evaluator over the parameter grid; returns its psi error.
+
+        On every parameter-grid interval (their ends lie on the curve's
+        breakpoints, so each is inside one smooth piece) x, y and psi are
+        quintic Hermite in s from their exact values and two derivatives at
+        the nodes (x' = cos psi, x'' = -kappa sin psi, psi' = kappa, psi'' =
+        kappa'); kappa is cubic Hermite from kappa and kappa'. Evaluated by
+        one :class:`scipy.interpolate.PPoly` call (compiled: tens of ns per
+        point). Its psi error is measured against the curve at interval
+        midpoints (every :data:`PSI_CHECK_STRIDE`-th); above
+        :data:`PSI_TOLERANCE` the interpolant is not used.
+        """
+        from scipy.interpolate import PPoly
+
+        s, t = self._node_s, self._node_t
+        breaks = np.r_[np.asarray(self.curve.breakpoints, dtype=float), self.curve.period]
+        ends = []
+        for side, nodes in ((np.inf, slice(0, -1)), (-np.inf, slice(1, None))):
+            # one-sided at the breakpoints (where derivatives may jump), from inside each interval
+            d = self._node_d[:, nodes].copy()
+            tn = t[nodes]
+            on = np.isin(tn, breaks)
+            if np.any(on):
+                d[:, on] = self.curve.derivatives(np.nextafter(tn[on], side), 3)
+            _, _, k, dk = _differential(d)
+            raw = np.arctan2(d[1, :, 1], d[1, :, 0])
+            ref = self._node_psi[nodes]
+            psi = ref + (raw - ref + math.pi) % (2.0 * math.pi) - math.pi
+            c, si = np.cos(psi), np.sin(psi)
+            ends.append(
+                (
+                    np.column_stack([d[0, :, 0], d[0, :, 1], psi]),
+                    np.column_stack([c, si, k]),
+                    np.column_stack([-k * si, k * c, dk]),
+                    k,
+                    dk,
+                )
+            )
+        (y0, dy0, ddy0, k0, dk0), (y1, dy1, ddy1, k1, dk1) = ends
+        quint = quintic_hermite_coefficients(s, (y0, dy0, ddy0), (y1, dy1, ddy1))
+        # kappa: cubic Hermite from kappa and kappa', padded to degree 5; then kappa'
+        w = np.diff(s)
+        d0, d1 = w * dk0, w * dk1
+        gap = k1 - k0
+        a = [k0, d0, 3.0 * gap - 2.0 * d0 - d1, -2.0 * gap + d0 + d1]
+        kap = np.zeros((6, w.size))
+        dkap = np.zeros((6, w.size))
+        for j in range(4):
+            kap[5 - j] = a[j] / w**j
+        for j in range(1, 4):
+            dkap[6 - j] = j * a[j] / w**j
+        coef = np.concatenate([quint, kap[:, :, None], dkap[:, :, None]], axis=2)
+        fast = PPoly(coef, s, extrapolate=True)
+        mid = (s[:-1:PSI_CHECK_STRIDE] + s[1::PSI_CHECK_STRIDE]) / 2.0
+        want = self._evaluate_curve(mid).psi
+        got = fast(mid)[:, 2]
+        err = float(np.max(np.abs(got - want))) if mid.size else 0.0
+        if err <= PSI_TOLERANCE:
+            self._fast = fast
+        return err
 
     # -- exact evaluation ---------------------------------------------------
 
@@ -257,6 +380,20 @@ class Profile:
         return self._evaluate(sa)
 
     def _evaluate(self, sa: FloatArray) -> CurveSample:
+        if self._fast is None:
+            return self._evaluate_curve(sa)
+        turns = np.floor(sa / self.perimeter)
+        sw = sa - turns * self.perimeter
+        v = self._fast(sw)
+        psi = v[:, 2] + (2.0 * math.pi) * turns
+        return CurveSample(sa, v[:, :2], psi, v[:, 3], v[:, 4])
+
+    def evaluate_curve(self, s: ArrayLike) -> CurveSample:
+        """:meth:`evaluate` from the curve's own derivatives at t(s) (the reference of
+        the fast evaluation; slower: the curve is evaluated at every point)."""
+        return self._evaluate_curve(np.atleast_1d(np.asarray(s, dtype=float)))
+
+    def _evaluate_curve(self, sa: FloatArray) -> CurveSample:
         turns = np.floor(sa / self.perimeter)
         sw = sa - turns * self.perimeter
         sw = np.where(sw >= self.perimeter, 0.0, sw)
@@ -284,6 +421,8 @@ class Profile:
             return np.concatenate(
                 [self.curvature(sa[i : i + EVAL_BLOCK]) for i in range(0, sa.size, EVAL_BLOCK)]
             )
+        if self._fast is not None:
+            return np.asarray(self._fast(np.mod(sa, self.perimeter))[:, 3], dtype=float)
         d = self.curve.derivatives(self.parameter(sa), 2)
         d1, d2 = d[1], d[2]
         speed = np.hypot(d1[:, 0], d1[:, 1])

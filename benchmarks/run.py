@@ -17,6 +17,14 @@ Records (also written by ``--json``) are ``{"name", "n", "seconds",
 * ``localize_command`` / ``import_dependencies``: ``tactloc localize`` on a sample
   log, and importing the dependency modules it uses, as fresh processes (best of 3).
 
+Issue 16's records (``benchmarks/speed.py``): ``evaluate_exact`` (per curve
+kind), ``localize_one_finger_log``, ``localize_two_finger_log``,
+``localize_no_fit_log``, ``batch_logs_per_second``, ``read_per_message``,
+``info_long_log``, ``localize_long_log``. ``--check targets.json`` compares the
+records with the targets there and exits 1 on a miss; ``--only speed`` runs
+issue 16's measurements alone, ``--no-long`` skips the 10-minute log (a
+miss of its targets then), ``--long-log FILE`` reuses (or keeps) that log.
+
 Machines here are shared and noisy: read the ratios, not the seconds.
 """
 
@@ -166,9 +174,65 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, help="write the records to this file")
     ap.add_argument("--quick", action="store_true", help="N = 1e4 and 1e5 only")
+    ap.add_argument("--check", type=Path, help="targets (JSON): exit 1 when one is missed")
+    ap.add_argument(
+        "--only", choices=("speed", "search"), help="only issue 16's records, or only the others"
+    )
+    ap.add_argument("--no-long", action="store_true", help="skip the 10-minute 1 kHz log")
+    ap.add_argument("--long-log", type=Path, help="the 10-minute log: reused, or written here")
     args = ap.parse_args(argv)
+    records: list[dict[str, Any]] = []
+    if args.only != "speed":
+        records += search_records(args.quick)
+    if args.only != "search":
+        records += speed_records(not args.no_long, args.long_log)
+    if args.json:
+        args.json.write_text(json.dumps(records, indent=2) + "\n")
+    if args.check:
+        import speed
+
+        missed = speed.check(records, json.loads(args.check.read_text()))
+        for m in missed:
+            print(f"MISSED {m}")
+        print(f"targets: {'all met' if not missed else f'{len(missed)} missed'}")
+        return 1 if missed else 0
+    return 0
+
+
+def speed_records(long: bool, long_log: Path | None) -> list[dict[str, Any]]:
+    """Issue 16's records (``benchmarks/speed.py``), printed as they come."""
+    import speed
+
+    records = speed.evaluate_records()
+    print(f"{'evaluate_exact':<16}{'curve':>9}{'fixed us':>10}{'ns/pt 1e3':>11}{'ns/pt 1e5':>11}")
+    for r in records:
+        print(
+            f"{'':<16}{r['curve']:>9}{r['fixed_us']:>10.1f}{r['ns_per_point_1000']:>11.0f}"
+            f"{r['ns_per_point_100000']:>11.0f}"
+        )
+    for r in speed.per_log_records():
+        records.append(r)
+        parts = ", ".join(f"{k} {v:.3f} s" for k, v in r["variants"].items())
+        extra = f"; / answers {r['ratio_to_answers']:.2f}" if "ratio_to_answers" in r else ""
+        print(f"{r['name']:<26} {r['seconds']:.3f} s ({parts}; exit {r['exit']}){extra}")
+    for r in speed.batch_records():
+        records.append(r)
+        print(
+            f"{r['name']:<26} {r['per_core']:.2f} logs/s on 1 core, {r['all_cores']:.2f} on "
+            f"{r['cores']} (x{r['speedup']:.2f})"
+        )
+    if long:
+        for r in speed.long_log_records(long_log):
+            records.append(r)
+            fields = ", ".join(f"{k} {v:.4g}" for k, v in r.items() if k != "name")
+            print(f"{r['name']:<26} {fields}")
+    return records
+
+
+def search_records(quick: bool) -> list[dict[str, Any]]:
+    """The searches' records (issues 4 and 5), printed as a table."""
     curve = load_shape(SHAPE).curve
-    sizes = [10_000, 100_000] if args.quick else [10_000, 100_000, 1_000_000]
+    sizes = [10_000, 100_000] if quick else [10_000, 100_000, 1_000_000]
     records: list[dict[str, Any]] = []
     for n in sizes:
         t = np.linspace(0.0, curve.period, n, endpoint=False)
@@ -201,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
             if name == "one_finger_marching":
                 rec["increments"] = steps
             records.append(rec)
-    records += two_finger_records(curve, [10_000, 100_000], args.quick)
+    records += two_finger_records(curve, [10_000, 100_000], quick)
     cmd = [sys.executable, "-m", "tactloc.cli", "localize", str(LOG), "--shape", str(SHAPE)]
     loc = process_time(cmd)
     imp = process_time([sys.executable, "-c", DEPENDENCY_IMPORTS])
@@ -226,9 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     if 1_000_000 in per:
         print(f"search time per sample, N=1e6 / N=1e5: {per[1_000_000] / per[100_000]:.3f}")
     print(f"localize command / dependency imports: {loc / imp:.3f}")
-    if args.json:
-        args.json.write_text(json.dumps(records, indent=2) + "\n")
-    return 0
+    return records
 
 
 if __name__ == "__main__":

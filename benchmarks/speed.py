@@ -112,7 +112,11 @@ def _log_scenarios() -> dict[str, dict[str, Any]]:
         "duration": 5.0,
         "object": {"free": True, "omega": 0.2},
         "fingers": [
-            {"radius": 0.006, "start": {"fraction": 0.1}, "omega": [[0, 1.5], [2.5, 2.2], [5, 1.5]]},
+            {
+                "radius": 0.006,
+                "start": {"fraction": 0.1},
+                "omega": [[0, 1.5], [2.5, 2.2], [5, 1.5]],
+            },
             {"radius": 0.005, "start": {"fraction": 0.6}, "omega": -1.8},
         ],
     }

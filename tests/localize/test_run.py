@@ -98,10 +98,12 @@ def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str, w
     msg = str(info.value)
     assert msg.startswith(f"no {what} fits the readings: the best chi2 is ")
     assert "inf" not in msg.split("best chi2 is ")[1].split()[0]  # a finite best residual
-    assert (
-        "the log may come from another object, or a finger slipped; only the readings up to" in msg
-    )
+    assert "the log may come from another object, or a finger slipped; " in msg
     assert why in msg
+    if "taken for a slip" in why:  # the shortest prefix a slip leaves was tried, and failed
+        assert "not even those up to t = " in msg
+    else:
+        assert "only the readings up to" in msg
 
 
 def test_an_early_slip_needs_a_lower_min_consistent(tmp_path: Path) -> None:

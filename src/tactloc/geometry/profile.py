@@ -181,6 +181,70 @@ def _differential(d: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, Fl
     return speed, dspeed, kappa, dkappa
 
 
+#: Interval lookup: the arc-length table has this many bins per interval of the
+#: parameter grid (at least), so a bin holds at most LOOKUP_STEPS interval starts.
+LOOKUP_BINS = 2
+LOOKUP_STEPS = 3
+
+
+class _Piecewise:
+    """Piecewise polynomials of degree 5 with several channels, evaluated in one pass.
+
+    :class:`scipy.interpolate.PPoly` holds the same coefficients, but finds each
+    point's interval by binary search and reads its coefficients with the
+    degree as the slowest axis (six scattered reads a point): 120-160 ns a
+    point on random arc lengths here. This finds the interval through a
+    uniform bin table (O(1): the bin's first interval, then at most
+    :data:`LOOKUP_STEPS` steps) and stores each interval's coefficients
+    contiguously: 60-90 ns a point.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n + 1,)
+        Breakpoints, increasing from 0.
+    coef : ndarray, shape (6, n, C)
+        The layout of :class:`~scipy.interpolate.PPoly` (``coef[k, j]``
+        multiplies ``(x - x_j)^(5 - k)``).
+    """
+
+    def __init__(self, x: FloatArray, coef: FloatArray) -> None:
+        n = coef.shape[1]
+        self.x = x
+        self.table = np.ascontiguousarray(np.transpose(coef, (1, 2, 0)))  # (n, C, 6)
+        bins = LOOKUP_BINS * n
+        while True:
+            self.scale = bins / float(x[-1])
+            edges = np.arange(bins + 1) / self.scale
+            first = np.clip(np.searchsorted(x, edges, side="right") - 1, 0, n - 1)
+            self.steps = int(np.max(first[1:] - first[:-1]))
+            if self.steps <= LOOKUP_STEPS or bins >= 64 * n:
+                break
+            bins *= 2
+        self.first = first[:-1]
+        self.bins = bins
+
+    def __call__(self, s: FloatArray) -> FloatArray:
+        """Every channel at ``s`` (within [0, x[-1]], NaN allowed), shape (M, C)."""
+        bad = ~np.isfinite(s)
+        if bad.any():
+            s = np.where(bad, 0.0, s)
+        n = self.table.shape[0]
+        j = self.first[np.clip((s * self.scale).astype(np.intp), 0, self.bins - 1)]
+        for _ in range(self.steps):
+            j += s >= self.x[np.minimum(j + 1, n)]
+        j = np.minimum(j, n - 1)
+        u = s - self.x[j]
+        powers = np.empty((s.size, 6))
+        powers[:, 5] = 1.0
+        powers[:, 4] = u
+        for k in range(3, -1, -1):
+            powers[:, k] = powers[:, k + 1] * u
+        out: FloatArray = np.einsum("mk,mck->mc", powers, self.table[j])
+        if bad.any():
+            out[bad] = np.nan
+        return out
+
+
 class Profile:
     """Arc-length profile of a closed curve (see the module docstring).
 
@@ -218,7 +282,7 @@ class Profile:
         self._build_parameter_grid(n)
         self.perimeter = float(self._node_s[-1])
         self.h = self.perimeter / n
-        self._fast: Any = None
+        self._fast: _Piecewise | None = None
         self.psi_error = self._build_interpolant()
         grid = self.evaluate(np.arange(n) * self.h)
         self.s = grid.s
@@ -275,14 +339,12 @@ class Profile:
         breakpoints, so each is inside one smooth piece) x, y and psi are
         quintic Hermite in s from their exact values and two derivatives at
         the nodes (x' = cos psi, x'' = -kappa sin psi, psi' = kappa, psi'' =
-        kappa'); kappa is cubic Hermite from kappa and kappa'. Evaluated by
-        one :class:`scipy.interpolate.PPoly` call (compiled: tens of ns per
-        point). Its psi error is measured against the curve at interval
-        midpoints (every :data:`PSI_CHECK_STRIDE`-th); above
+        kappa'); kappa is cubic Hermite from kappa and kappa'. Evaluated in
+        one pass for all of them (tens of ns per point; :class:`_Piecewise`).
+        Its psi error is measured against the curve at interval midpoints
+        (every :data:`PSI_CHECK_STRIDE`-th); above
         :data:`PSI_TOLERANCE` the interpolant is not used.
         """
-        from scipy.interpolate import PPoly
-
         s, t = self._node_s, self._node_t
         breaks = np.r_[np.asarray(self.curve.breakpoints, dtype=float), self.curve.period]
         ends = []
@@ -321,7 +383,7 @@ class Profile:
         for j in range(1, 4):
             dkap[6 - j] = j * a[j] / w**j
         coef = np.concatenate([quint, kap[:, :, None], dkap[:, :, None]], axis=2)
-        fast = PPoly(coef, s, extrapolate=True)
+        fast = _Piecewise(s, coef)
         mid = (s[:-1:PSI_CHECK_STRIDE] + s[1::PSI_CHECK_STRIDE]) / 2.0
         want = self._evaluate_curve(mid).psi
         got = fast(mid)[:, 2]

@@ -438,6 +438,20 @@ def _consistent_prefix(
     best: Localization | None = None
     if n <= MIN_PREFIX_READINGS:
         raise failure
+    span = float(readings.t[-1] - readings.t[0])
+    # the shortest prefix a slip would leave: when even it does not fit, no slip explains
+    # the misfit, and the bisection below (log2(n) localizations) is not needed
+    shortest = int(np.searchsorted(readings.t - readings.t[0], min_consistent * span)) + 1
+    if MIN_PREFIX_READINGS < shortest < n:
+        try:
+            best = solve(profile, prefix(readings, shortest), noise)
+        except NoSolutionError:
+            raise NoSolutionError(
+                f"{failure}; the readings fit for less than the {100 * min_consistent:.0f}% "
+                f"taken for a slip: not even those up to t = {readings.t[shortest - 1]:.6g} s "
+                f"(of [{readings.t[0]:.6g}, {readings.t[-1]:.6g}] s) do"
+            ) from None
+        lo = shortest
     while hi - lo > 1:  # log2(n) localizations
         mid = (lo + hi) // 2
         try:
@@ -446,7 +460,6 @@ def _consistent_prefix(
             hi = mid
         else:
             lo, best = mid, best_mid
-    span = float(readings.t[-1] - readings.t[0])
     if best is None:
         raise failure
     from scipy.special import chdtri

@@ -60,8 +60,33 @@ __all__ = ["localize_two_fingers"]
 PAIR_BAND_SIGMAS = 12.0
 
 
-#: Two-finger seeds always refined, the best by their screening chi2.
-PAIR_MIN_FITS = 24
+#: Two-finger seeds always refined, the best distinct ones by their screening chi2.
+PAIR_MIN_FITS = 12
+#: Seeds closer than this fraction of the perimeter (both contacts) are one seed
+#: (the best screened): the instant triples find each pair again, and fits from
+#: such twins end in one minimum. Far below the spacing of distinct minima.
+SEED_CELL = 1e-3
+
+
+def _distinct_seeds(
+    seeds: FloatArray, chi2: FloatArray, cell: float
+) -> tuple[FloatArray, FloatArray]:
+    """The seeds (S, 2) with one per cell of side ``cell`` (m) of the two contacts, the
+    best (lowest ``chi2``) of each; in the order of ``chi2``."""
+    order = np.argsort(chi2, kind="stable")
+    keys = np.floor(np.asarray(seeds)[order] / cell).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    pick = order[np.sort(first)]
+    return seeds[pick], chi2[pick]
+
+
+#: Readings the seeds' fits use (evenly spread): a seed's fit only has to find its
+#: minimum; the fits that fit (at SEED_QUANTILE) are refined on all readings. Two
+#: fingers' fits are most of a localization's time, and cost about linearly in this.
+PAIR_SEED_READINGS = 160
+#: The acceptance quantile of the seeds' fits on the few readings: looser than the
+#: final test, so that a pair that fits all readings is not lost to the subset's noise.
+SEED_QUANTILE = 0.99999
 
 
 #: Seconds at the end of the readings over which the object's angular velocity is estimated.
@@ -195,28 +220,43 @@ def _screen_chi2(
     """Each seed's chi2, the best over a grid of radius errors when radii are fitted.
 
     The grid is evaluated on at most :data:`SCREEN_READINGS` readings (the chi2
-    scaled back to all of them): a screen needs the order of magnitude only.
+    scaled back to all of them) and from one evaluation per seed: a radius
+    error eps moves each path by ``ds = -r eps (u - u_last)`` (millimetres), so
+    psi and kappa there are taken to second and first order in ds from psi,
+    kappa and kappa' at eps = 0. A screen needs the order of magnitude only.
     """
     if not any(p.fitted for p in priors):
         return _pair_chi2(profile, readings, noise, seeds, calibrated)
     few = thinned(readings, SCREEN_READINGS)
     scale = readings.count / few.count
-    readings = few
+    r0, r1 = few.radii[0], few.radii[1]
+    u0, u1 = few.u[0], few.u[1]
+    y = (few.angle[0] + u0) - (few.angle[1] + u1)
+    shape = (seeds.shape[0], u0.size)
+    e0 = profile.evaluate((seeds[:, :1] - r0 * u0[None, :]).ravel())
+    e1 = profile.evaluate((seeds[:, 1:2] - r1 * u1[None, :]).ravel())
+    # paths referred to the last reading, as in the fits
+    lever0 = -r0 * (u0 - u0[-1])[None, :]
+    lever1 = -r1 * (u1 - u1[-1])[None, :]
     grids = [
         p.mean + p.sigma * np.asarray(PAIR_SCREEN_EPS) if p.fitted else np.zeros(1) for p in priors
     ]
-    combos = np.array([(a, b) for a in grids[0] for b in grids[1]])
-    n = combos.shape[0]
-    chi2 = _pair_chi2(
-        profile,
-        readings,
-        noise,
-        np.repeat(seeds, n, axis=0),
-        calibrated,
-        priors,
-        np.tile(combos, (seeds.shape[0], 1)),
-    )
-    return np.asarray(scale * chi2.reshape(seeds.shape[0], n).min(axis=1))
+    p0, k0, dk0 = (v.reshape(shape) for v in (e0.psi, e0.kappa, e0.dkappa))
+    p1, k1, dk1 = (v.reshape(shape) for v in (e1.psi, e1.kappa, e1.dkappa))
+    best = np.full(seeds.shape[0], np.inf)
+    for a in grids[0]:
+        d0 = a * lever0
+        psi0 = p0 + d0 * (k0 + 0.5 * d0 * dk0)
+        kap0 = k0 + d0 * dk0
+        for b in grids[1]:
+            d1 = b * lever1
+            psi1 = p1 + d1 * (k1 + 0.5 * d1 * dk1)
+            var = pair_variance(noise, (r0, r1), kap0, k1 + d1 * dk1)
+            chi2 = offset_chi2(1.0 / np.sqrt(var), y[None, :] - (psi0 - psi1), not calibrated)
+            pairs = ((a, priors[0]), (b, priors[1]))
+            extra = sum(((e - p.mean) / p.sigma) ** 2 for e, p in pairs if p.fitted)
+            best = np.minimum(best, chi2 + extra)
+    return np.asarray(scale * best)
 
 
 def localize_two_fingers(
@@ -294,13 +334,16 @@ def localize_two_fingers(
             # the chi2 valley of two fingers can be long and narrow (the contacts are
             # correlated): keep the seeds inside the screen and always the best few
             chi2 = _screen_chi2(profile, readings, noise, seeds_ref, calibrated, priors)
+            seeds_ref, chi2 = _distinct_seeds(seeds_ref, chi2, SEED_CELL * profile.perimeter)
             keep = np.union1d(
                 np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0)),
                 np.argsort(chi2)[:PAIR_MIN_FITS],
             )
             seeds_ref = seeds_ref[keep]
+    # the seeds are fitted on a few readings, the survivors refined on all of them
+    few = thinned(full, PAIR_SEED_READINGS)
     fits = [
-        fit_two_fingers(profile, readings, noise, (float(a), float(b)), calibrated, priors)
+        fit_two_fingers(profile, few, noise, (float(a), float(b)), calibrated, priors)
         for a, b in seeds_ref
     ]
 
@@ -315,11 +358,18 @@ def localize_two_fingers(
 
         return chi2
 
-    fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
-    kept = [f for f in fits if f.chi2 <= limit]
-    if full is not readings and kept:
+    fits = distinct_minima(fits, chi2_on(few), profile.perimeter, with_eps)
+    if few is full:
+        kept = [f for f in fits if f.chi2 <= limit]
+    else:
+        loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
+        # nothing fits the few: the best are refined anyway (a refusal reports all readings)
+        chosen = [f for f in fits if f.chi2 <= loose] or fits[:FALLBACK_SEEDS]
         fits, kept, dof, limit = refined(
-            [fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors) for f in kept],
+            [
+                fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors)
+                for f in chosen
+            ],
             full.count - unknowns,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )

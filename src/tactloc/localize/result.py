@@ -151,14 +151,15 @@ class Localization:
         return len(feasible) > 1 or continuum
 
 
-def acceptance_limit(dof: int) -> float:
-    """The largest chi2 accepted with ``dof`` degrees of freedom (the :data:`CHI2_QUANTILE`).
+def acceptance_limit(dof: int, quantile: float = CHI2_QUANTILE) -> float:
+    """The largest chi2 accepted with ``dof`` degrees of freedom (the ``quantile``,
+    by default :data:`CHI2_QUANTILE`).
 
     With as many unknowns as readings (``dof <= 0``) only exact fits are accepted.
     """
     from scipy.special import chdtri  # chi2 quantiles without importing scipy.stats
 
-    return float(chdtri(dof, 1.0 - CHI2_QUANTILE)) if dof > 0 else 1e-6
+    return float(chdtri(dof, 1.0 - quantile)) if dof > 0 else 1e-6
 
 
 def no_fit_error(

@@ -21,6 +21,21 @@ GOLDEN = ROOT / "tests" / "golden"
 #: ~0.1 m: 1e-9 m), reached by different iterates on other library versions and
 #: CPUs; 1e-6 relative and 1 nm / 1 nrad absolute is far inside every sigma.
 TOLERANCE = Tolerance(1e-6, 1e-9, "fits converge to their tolerances by other paths elsewhere")
+#: With the calibration fitted (the default priors) the fits stop in flat valleys
+#: (a latency of microseconds against a sigma of milliseconds) and each sigma comes
+#: from the profile likelihood, chi2 differences of separate fits: 0.1 % and 1 um /
+#: 1 us / 1 urad, still far inside every sigma.
+PROFILED = Tolerance(
+    1e-3, 1e-6, "fits with the calibration free stop in flat valleys; sigmas from chi2 differences"
+)
+
+
+def tolerance(name: str) -> Tolerance:
+    """The tolerance of a golden case's numbers: PROFILED where the calibration is fitted."""
+    args = CASES[name]
+    fitted = args[0] in ("localize", "plan-grasp") and "--radius-sigma" not in args
+    return PROFILED if fitted else TOLERANCE
+
 
 _LOGS = {
     "one-finger-clover-wrapped": "clover",

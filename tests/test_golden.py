@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tests.compare import mismatch
-from tests.golden_cases import CASES, TOLERANCE, golden, run_case
+from tests.golden_cases import CASES, golden, run_case, tolerance
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -17,5 +17,6 @@ def test_output_equals_its_golden_copy(name: str) -> None:
     got = run_case(name)
     for doc in (*got["documents"], *want["documents"]):
         doc.pop("tactloc_version", None)
-    found = mismatch(got, want, TOLERANCE)
-    assert found is None, f"{name}: {found} (tolerance: {TOLERANCE.why})"
+    tol = tolerance(name)
+    found = mismatch(got, want, tol)
+    assert found is None, f"{name}: {found} (tolerance: {tol.why})"

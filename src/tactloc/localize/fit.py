@@ -586,17 +586,15 @@ def fit_two_fingers(
             _path(p[i], r[i], e[i], ur[i], u[i], tau[i], rate[i], rate[i, -1]) for i in range(2)
         ]
 
+    n = u.shape[1]
+
     def weights(p: FloatArray) -> FloatArray:
-        s0, s1 = paths(p)
-        k0 = profile.curvature(s0)
-        k1 = profile.curvature(s1)
-        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r[0], r[1]), k0, k1)))
+        k = profile.curvature(np.concatenate(paths(p)))  # one call: its fixed cost once
+        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r[0], r[1]), k[:n], k[n:])))
 
     def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        s0, s1 = paths(p)
-        e0 = profile.evaluate(s0)
-        e1 = profile.evaluate(s1)
-        return e0.psi - e1.psi, e0.kappa, e1.kappa
+        ev = profile.evaluate(np.concatenate(paths(p)))
+        return ev.psi[:n] - ev.psi[n:], ev.kappa[:n], ev.kappa[n:]
 
     def model_y(p: FloatArray) -> FloatArray:
         _, tau = unpack(p)

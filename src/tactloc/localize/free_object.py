@@ -269,6 +269,7 @@ def localize_two_fingers(
     starts: int = defaults.LM_STARTS,
     seed: int | None = 0,
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
+    seeds: FloatArray | None = None,
 ) -> Localization:
     """Every pair of locations of two fingers on a free object consistent with ``readings``.
 
@@ -283,6 +284,11 @@ def localize_two_fingers(
     the seeding band is widened by what radius errors within
     :data:`~tactloc.localize.pipeline.RADIUS_PRIOR_RANGE` prior sigmas change
     the equations by.
+
+    ``seeds`` (S, 2), when given, replaces the search: the fits start there
+    (``s + r u`` of each finger at the last reading, metres), as when the same
+    readings are localized again with a smaller noise (the candidates of the
+    larger noise hold every one of the smaller's).
 
     Raises
     ------
@@ -307,11 +313,13 @@ def localize_two_fingers(
         for i in range(2)
     )
     with_eps = tuple(i for i in range(2) if priors[i].fitted)
-    if method == "lm":
+    if seeds is not None:
+        seeds_ref = np.asarray(seeds, dtype=float).reshape(-1, 2)
+    elif method == "lm":
         rng = np.random.default_rng(seed)
         seeds_ref = rng.uniform(0.0, profile.perimeter, (int(starts), 2)) + u_first
     else:
-        seeds: list[FloatArray] = []
+        found: list[FloatArray] = []
         despiked = readings.despiked()
         for k1, k2 in _instant_pairs(readings.count):  # up to four triples
             problem = _pair_problem_at(despiked, k1, k2, width)
@@ -323,9 +331,9 @@ def localize_two_fingers(
             else:
                 pairs = search_pairs(profile, problem, band)
                 near = pairs.near
-            seeds.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
-            seeds.append(near + u_first)
-        seeds_ref = np.concatenate(seeds) if seeds else np.empty((0, 2))
+            found.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
+            found.append(near + u_first)
+        seeds_ref = np.concatenate(found) if found else np.empty((0, 2))
         if seeds_ref.shape[0] == 0:
             # nothing near: a few random starts, to report the best residual
             rng = np.random.default_rng(seed)

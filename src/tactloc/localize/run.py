@@ -110,7 +110,9 @@ def _solve(
     starts: int,
     seed: int | None,
     priors: tuple[FingerPrior, ...],
+    seeds: np.ndarray | None = None,
 ) -> Localization:
+    """One localization; ``seeds`` (two fingers on a free object only) replace the search."""
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
         return localize_one_finger(profile, readings, noise, method=method, prior=pr[0])
@@ -127,6 +129,7 @@ def _solve(
         starts=starts,
         seed=seed,
         priors=(pr[0], pr[1]),
+        seeds=seeds,
     )
 
 
@@ -310,8 +313,20 @@ def _noise_from_misfit(exc: NoSolutionError, noise: Noise) -> Noise | None:
     return _scaled(noise, factor)
 
 
+def _candidate_seeds(loc: Localization, readings: Readings) -> np.ndarray | None:
+    """Each candidate's ``s + r u`` per finger at the last reading (the fits' start), or None
+    when a candidate is a continuum (its seeds would not stand for it)."""
+    if any(k.s_start_range is not None for c in loc.candidates for k in c.contacts):
+        return None
+    last = readings.u[:, -1]
+    return np.array(
+        [[k.s_end + readings.radii[k.finger] * float(last[k.finger]) for k in c.contacts]
+         for c in loc.candidates]
+    )  # fmt: skip
+
+
 def _with_estimated_noise(
-    solve: Callable[[Profile, Readings, Noise], Localization],
+    solve: Callable[..., Localization],
     profile: Profile,
     readings: Readings,
     loc: Localization,
@@ -334,8 +349,11 @@ def _with_estimated_noise(
             break
         if not 1.0 / MAX_NOISE_FACTOR <= factor <= MAX_NOISE_FACTOR:
             return first
+        # a smaller noise keeps a subset of the candidates (every chi2 grows, the weights'
+        # ratio stays): they are refitted where they are; a larger one searches again
+        seeds = _candidate_seeds(loc, readings) if factor < 1.0 else None
         try:
-            loc = solve(profile, readings, _scaled(loc.noise, factor))
+            loc = solve(profile, readings, _scaled(loc.noise, factor), seeds=seeds)
         except NoSolutionError:
             return first
     if loc is first:

@@ -52,6 +52,11 @@ __all__ = [
 
 #: Relative tolerances of the Levenberg-Marquardt refinement: sigma_ref to ~1e-12 m.
 FIT_XTOL = 1e-12
+#: Most evaluations of one Levenberg-Marquardt run. A fit that has not converged
+#: by then is wandering (readings of another shape: up to 170 evaluations); one
+#: that fits converges in under 30 on the bundled shapes. It is reported as it
+#: stands: its chi2 then says that it does not fit.
+FIT_MAX_EVALUATIONS = 60
 #: A reading whose weighted residual exceeds this many times the robust scale of
 #: all residuals is an outlier (a spike): Gaussian noise goes that far once in
 #: 5e8 readings.
@@ -271,6 +276,18 @@ def _sd(cov: FloatArray, slot: int | None) -> float:
     return float(np.sqrt(max(float(cov[slot, slot]), 0.0)))
 
 
+#: The share of the largest residuals left out when judging a fit hopeless (spikes
+#: are refitted without, not judged).
+HOPELESS_TRIM = 0.02
+
+
+def _beyond(z: FloatArray, level: float) -> bool:
+    """Whether the weighted residuals ``z``, their largest HOPELESS_TRIM left out, sum
+    (squared) above ``level``."""
+    sq = np.sort(np.asarray(z, dtype=float) ** 2)
+    return bool(np.sum(sq[: max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * sq.size)))]) > level)
+
+
 def _solve(
     res: Callable[[FloatArray], FloatArray],
     jac: Callable[[FloatArray], FloatArray],
@@ -284,7 +301,13 @@ def _solve(
     """
     from scipy.optimize import least_squares
 
-    opts = {"method": "lm", "xtol": FIT_XTOL, "ftol": FIT_XTOL, "gtol": FIT_XTOL}
+    opts = {
+        "method": "lm",
+        "xtol": FIT_XTOL,
+        "ftol": FIT_XTOL,
+        "gtol": FIT_XTOL,
+        "max_nfev": FIT_MAX_EVALUATIONS,
+    }
     if pin is None:
         return np.asarray(least_squares(res, x, jac=jac, **opts).x)
     i = 0 if not isinstance(pin, tuple) else pin[0]
@@ -311,6 +334,7 @@ def fit_one_finger(
     prior: FingerPrior = NO_PRIOR,
     pin: float | None = None,
     drop: tuple[int, ...] | None = None,
+    give_up: float | None = None,
 ) -> OneFingerFit:
     """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
 
@@ -320,7 +344,10 @@ def fit_one_finger(
     that value and fits the rest: a point of the profile likelihood
     (:func:`tactloc.localize.pipeline.profiled`). ``drop`` leaves these readings
     out as outliers instead of finding them (so that chi2 stays comparable with
-    the fit they came from).
+    the fit they came from). ``give_up``: a chi2 above which (its largest 2 %
+    of residuals left out) the first run's result is returned as it stands,
+    without the weights' refresh and the outliers' second run: a seed that
+    ends there cannot fit.
     """
     r = readings.radii[finger]
     u = readings.u[finger]
@@ -391,6 +418,7 @@ def fit_one_finger(
     if drop is not None:
         keep[list(drop)] = 0.0
     # a second time without the outliers the first one found (unless they are given)
+    hopeless = False
     for attempt in range(1 if drop is not None else 2):
         for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
             w = weights(x) * keep
@@ -402,10 +430,13 @@ def fit_one_finger(
                 return columns(w, at(p)[1], p)
 
             x = _solve(res, jac, x, pin)
+            if give_up is not None and _beyond(res(x)[: u.size], give_up):
+                hopeless = True
+                break
         w = weights(x) * keep
         ev = profile.evaluate(path(x))
         raw = wrap_angle(model_y(x) - x[1] - ev.psi)
-        found = attempt == 0 and drop is None
+        found = attempt == 0 and drop is None and not hopeless
         bad = outliers(w * raw) if found else np.zeros(u.size, dtype=bool)
         if not bad.any():
             break
@@ -540,12 +571,14 @@ def fit_two_fingers(
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     pin: tuple[int, float] | None = None,
     drop: tuple[int, ...] | None = None,
+    give_up: float | None = None,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
     With a fitted prior for a finger its relative radius error (and latency) is
     fitted too. ``pin = (i, value)`` fixes sigma_i at ``value`` and fits the
-    rest (a point of the profile likelihood; ``drop`` as in :func:`fit_one_finger`).
+    rest (a point of the profile likelihood; ``drop`` and ``give_up`` as in
+    :func:`fit_one_finger`).
     """
     r = readings.radii[:2]
     u = readings.u[:2]
@@ -644,6 +677,7 @@ def fit_two_fingers(
     if drop is not None:
         keep[list(drop)] = 0.0
     # a second time without the outliers the first one found (unless they are given)
+    hopeless = False
     for attempt in range(1 if drop is not None else 2):
         for _ in range(2):  # weights depend weakly on the solution: refresh once
             w = weights(x) * keep
@@ -658,11 +692,14 @@ def fit_two_fingers(
                 return columns(w, k0, k1, p)
 
             x = _solve(res, jac, x, pin)
+            if give_up is not None and _beyond(res(x)[: u.shape[1]], give_up):
+                hopeless = True
+                break
         w = weights(x) * keep
         d = d_of(x)
         m, k0, k1 = model(x)
         raw = wrap_angle(model_y(x) - m - d)
-        found = attempt == 0 and drop is None
+        found = attempt == 0 and drop is None and not hopeless
         bad = outliers(w * raw) if found else np.zeros(u.shape[1], dtype=bool)
         if not bad.any():
             break

@@ -350,8 +350,11 @@ def localize_two_fingers(
             seeds_ref = seeds_ref[keep]
     # the seeds are fitted on a few readings, the survivors refined on all of them
     few = thinned(full, PAIR_SEED_READINGS)
+    hopeless = SCREEN_FACTOR * acceptance_limit(few.count - unknowns)
     fits = [
-        fit_two_fingers(profile, few, noise, (float(a), float(b)), calibrated, priors)
+        fit_two_fingers(
+            profile, few, noise, (float(a), float(b)), calibrated, priors, give_up=hopeless
+        )
         for a, b in seeds_ref
     ]
 
@@ -371,12 +374,13 @@ def localize_two_fingers(
         kept = [f for f in fits if f.chi2 <= limit]
     else:
         loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
-        # nothing fits the few: the best are refined anyway (a refusal reports all readings)
-        chosen = [f for f in fits if f.chi2 <= loose] or fits[:FALLBACK_SEEDS]
+        chosen = [f for f in fits if f.chi2 <= loose]
+        # none does: the best few are refined to report their misfit on all readings
+        stop = None if chosen else SCREEN_FACTOR * acceptance_limit(full.count - unknowns)
         fits, kept, dof, limit = refined(
             [
-                fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors)
-                for f in chosen
+                fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors, give_up=stop)
+                for f in chosen or fits[:FALLBACK_SEEDS]
             ],
             full.count - unknowns,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),

@@ -215,6 +215,10 @@ def speed_records(long: bool, long_log: Path | None) -> list[dict[str, Any]]:
         parts = ", ".join(f"{k} {v:.3f} s" for k, v in r["variants"].items())
         extra = f"; / answers {r['ratio_to_answers']:.2f}" if "ratio_to_answers" in r else ""
         print(f"{r['name']:<26} {r['seconds']:.3f} s ({parts}; exit {r['exit']}){extra}")
+    for r in speed.command_records():
+        records.append(r)
+        if "ratio_to_imports" in r:
+            print(f"{r['name']:<26} {r['seconds']:.3f} s, / imports {r['ratio_to_imports']:.2f}")
     for r in speed.batch_records():
         records.append(r)
         print(

@@ -13,6 +13,8 @@ Each function returns records ``{"name": ..., ...}`` named as the targets in
   logs -- with the noise stated and with none stated (estimated) -- and on
   logs that fit nowhere (localized against another shape); the median of
   three runs, the slowest variant counts.
+* ``localize_command``: ``tactloc localize`` on the sample-sized sample logs
+  as fresh processes, over ``import_dependencies`` (the slower log counts).
 * ``batch_logs_per_second``: ``tactloc localize FOLDER --jobs J`` on the
   half-and-half mix of ``benchmarks/batch.py``, J = 1 and all cores.
 * ``read_per_message`` / ``info_long_log`` / ``localize_long_log``: the
@@ -182,6 +184,37 @@ def per_log_records(repeats: int = 3) -> list[dict[str, Any]]:
             "variants": {k: times[k] for k in ("one-no-fit", "two-no-fit")},
             "exit": {k: statuses[k] for k in ("one-no-fit", "two-no-fit")},
             "ratio_to_answers": max(times["one-no-fit"], times["two-no-fit"]) / answers,
+        },
+    ]
+
+
+#: What `tactloc localize` imports from its dependencies (the CLI imports no more).
+DEPENDENCY_IMPORTS = (
+    "import numpy, scipy.interpolate, scipy.optimize, scipy.special, scipy.spatial, "
+    "mcap.stream_reader, mcap.writer, yaml, click"
+)
+
+
+def command_records(repeats: int = 5) -> list[dict[str, Any]]:
+    """``tactloc localize`` on each sample-sized sample log as a fresh process, over the
+    import of its dependencies (best of ``repeats`` each)."""
+
+    def fresh(cmd: list[str]) -> float:
+        return best_of(repeats, lambda: subprocess.run(cmd, check=True, capture_output=True))
+
+    imports = fresh([sys.executable, "-c", DEPENDENCY_IMPORTS])
+    times = {}
+    for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
+        path = ROOT / "sample_logs" / f"{log}.mcap"
+        cmd = [sys.executable, "-m", "tactloc.cli", "localize", str(path)]
+        times[log] = fresh([*cmd, "--shape", str(SHAPES / "kidney.yaml")])
+    return [
+        {"name": "import_dependencies", "seconds": imports},
+        {
+            "name": "localize_command",
+            "seconds": max(times.values()),
+            "variants": times,
+            "ratio_to_imports": max(times.values()) / imports,
         },
     ]
 

@@ -204,3 +204,26 @@ def test_a_bad_stated_latency_is_refused(kidney: Profile, tmp_path: Path) -> Non
         LogError, match=r"gives `finger\{i\}_contact_latency` for some fingers only"
     ):
         read_log(path)
+
+
+@pytest.mark.parametrize("window", [5, 7, 21, 51])
+def test_the_rate_filters_equal_scipys(window: int) -> None:
+    """savgol_slope and running_median are scipy.signal.savgol_filter (quadratic, first
+    derivative, mode interp) and scipy.ndimage.median_filter (mode nearest), written
+    out so that localizing imports neither; compared on random walks of several lengths,
+    the window's own length included."""
+    from scipy.ndimage import median_filter
+    from scipy.signal import savgol_filter
+
+    from tactloc.localize.readings import running_median, savgol_slope
+
+    rng = np.random.default_rng(window)
+    for m in (window, window + 1, 100, 503):
+        y = np.cumsum(rng.normal(size=m))
+        np.testing.assert_allclose(
+            savgol_slope(y, window), savgol_filter(y, window, 2, deriv=1), atol=1e-12
+        )
+        x = rng.normal(size=(2, m))
+        np.testing.assert_array_equal(
+            running_median(x, 5), median_filter(x, size=(1, 5), mode="nearest")
+        )

@@ -89,12 +89,10 @@ class Readings:
         """
         if self.explicit or self.count < DESPIKE_WINDOW:
             return self
-        from scipy.ndimage import median_filter
-
         return dataclasses.replace(
             self,
-            u=median_filter(self.u, size=(1, DESPIKE_WINDOW), mode="nearest"),
-            angle=median_filter(self.angle, size=(1, DESPIKE_WINDOW), mode="nearest"),
+            u=running_median(self.u, DESPIKE_WINDOW),
+            angle=running_median(self.angle, DESPIKE_WINDOW),
         )
 
     def rates(self) -> FloatArray:
@@ -131,6 +129,43 @@ RATE_MIN_READINGS = 5
 DESPIKE_WINDOW = 5
 
 
+def running_median(x: FloatArray, size: int) -> FloatArray:
+    """The median of each sample's ``size`` neighbours (odd; along the last axis), the ends
+    repeated beyond the edges: ``scipy.ndimage.median_filter(x, size, mode="nearest")``
+    along that axis, without importing :mod:`scipy.ndimage` (a tenth of the command's
+    start-up)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    half = size // 2
+    pad = [(0, 0)] * (x.ndim - 1) + [(half, half)]
+    windows = sliding_window_view(np.pad(x, pad, mode="edge"), size, axis=-1)
+    return np.asarray(np.median(windows, axis=-1))
+
+
+def savgol_slope(y: FloatArray, window: int) -> FloatArray:
+    """The derivative (per sample) of a quadratic least-squares fit over ``window`` (odd)
+    samples around each one: :func:`scipy.signal.savgol_filter` with ``polyorder=2,
+    deriv=1`` and its default ``mode="interp"``, without importing :mod:`scipy.signal`
+    (with :mod:`scipy.stats`, a third of the command's start-up).
+
+    Inside, a symmetric window's quadratic has the straight line's slope at its
+    centre, ``sum j y_(k+j) / sum j^2``; the first and last ``window // 2``
+    samples take the derivative of the quadratic fitted to the first and last
+    ``window`` samples.
+    """
+    half = window // 2
+    j = np.arange(-half, half + 1, dtype=float)
+    out = np.empty_like(np.asarray(y, dtype=float))
+    # np.convolve flips its kernel: pass the weights reversed
+    out[half : y.size - half] = np.convolve(y, (j / np.sum(j * j))[::-1], mode="valid")
+    x = np.arange(window, dtype=float)
+    head = np.polyfit(x, y[:window], 2)
+    tail = np.polyfit(x, y[y.size - window :], 2)
+    out[:half] = 2.0 * head[0] * x[:half] + head[1]
+    out[y.size - half :] = 2.0 * tail[0] * x[window - half :] + tail[1]
+    return out
+
+
 def stream_rate(t: FloatArray, u: FloatArray) -> FloatArray:
     """du/dt (rad/s) of one stream sampled at increasing times ``t`` (s), shape of ``u``.
 
@@ -142,14 +177,11 @@ def stream_rate(t: FloatArray, u: FloatArray) -> FloatArray:
     k = t.size
     if k < RATE_MIN_READINGS:
         return np.asarray(np.gradient(u, t)) if k > 1 else np.zeros_like(u)
-    from scipy.ndimage import median_filter
-    from scipy.signal import savgol_filter
-
     dt = float(np.median(np.diff(t)))
     n = round(RATE_WINDOW / dt) if dt > 0 else RATE_MIN_READINGS
     n = min(max(n | 1, RATE_MIN_READINGS), k if k % 2 else k - 1)
-    du = savgol_filter(median_filter(u, size=DESPIKE_WINDOW, mode="nearest"), n, 2, deriv=1)
-    dk = savgol_filter(t, n, 2, deriv=1)
+    du = savgol_slope(running_median(u, DESPIKE_WINDOW), n)
+    dk = savgol_slope(t, n)
     return np.asarray(du / dk)
 
 

@@ -131,17 +131,37 @@ def simulate_log(
 
 
 def log_info(
-    path: str | Path, topics: str | Path | TopicMap | None = None, progress: Progress | None = None
+    path: str | Path,
+    topics: str | Path | TopicMap | None = None,
+    progress: Progress | None = None,
+    scan: bool = False,
 ) -> dict[str, Any]:
     """What ``tactloc info`` reports on a log, as the ``kind: log_info`` document.
 
     ``topics`` is a topic map for ROS 2 bags and other MCAP files (``docs/ros2.md``);
-    ``progress(bytes_read, bytes_total)`` is called while reading.
+    ``progress(bytes_read, bytes_total)`` is called while reading. A format-1 log
+    with a usable summary is described from it without reading the messages
+    (:func:`tactloc.io.log_file.summarize_log`; ``read: "summary"``); ``scan``
+    reads every message (and checks the CRCs) instead, as is done, with a note,
+    for files without a usable summary (``read: "messages"``).
     """
+    from tactloc.io.bags import is_bag
+    from tactloc.io.log_file import summarize_log
     from tactloc.io.recording import read_recording
     from tactloc.io.results import log_info_to_json
 
-    return log_info_to_json(read_recording(path, topics, progress))
+    fallback = not scan and topics is None and not is_bag(path)
+    if fallback:
+        doc = summarize_log(path)
+        if doc is not None:
+            return doc
+    doc = log_info_to_json(read_recording(path, topics, progress))
+    if fallback:
+        doc["notes"].append(
+            f"{path}: the file has no usable summary (statistics, chunk and metadata "
+            "indexes): every message was read"
+        )
+    return doc
 
 
 # --- localization ---

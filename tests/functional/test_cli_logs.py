@@ -164,6 +164,18 @@ def test_info_warns_on_a_truncated_log(tmp_path: Path) -> None:
     r = run("info", str(cut))
     assert r.returncode == 0, r.stderr
     assert r.stderr.startswith(f"Warning: {cut}: the file is damaged or truncated after")
+    assert f"Warning: {cut}: the file has no usable summary" in r.stderr
+
+
+def test_info_reads_the_summary_and_equals_a_scan(tmp_path: Path) -> None:
+    """A log with a summary is described from it (no message decoded); --scan reads every
+    message: the same document apart from `read`."""
+    for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
+        path = SAMPLE_LOGS / f"{log}.mcap"
+        fast = json.loads(run("info", "--json", str(path)).stdout)
+        scan = json.loads(run("info", "--json", "--scan", str(path)).stdout)
+        assert (fast.pop("read"), scan.pop("read")) == ("summary", "messages")
+        assert fast == scan
 
 
 def test_simulate_to_a_pipe(tmp_path: Path) -> None:

@@ -15,18 +15,25 @@ from tactloc.cli._common import (
 @click.command()
 @click.argument("log", type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option(
+    "--scan",
+    is_flag=True,
+    help="Read (and check) every message instead of the file's summary and indexes.",
+)
 @topics_option
 @handle_errors
-def info(log: str, as_json: bool, topics: str | None) -> None:
+def info(log: str, as_json: bool, scan: bool, topics: str | None) -> None:
     """Summarize a tactile log: fingers, radii, duration, topics and rates, metadata.
 
     LOG is a format-1 log, or with --topics any MCAP file or ROS 2 bag directory.
+    A format-1 log with a summary is described from it (no message is read);
+    --scan reads the messages, as for files without one.
     """
     from tactloc.api import log_info
     from tactloc.io.output import dumps
 
     with progress_bar() as bar:
-        doc = log_info(log, topics, bar)
+        doc = log_info(log, topics, bar, scan=scan)
     notes(doc["notes"])
     if as_json:
         click.echo(dumps(doc))

@@ -44,6 +44,11 @@ class _Stream:
         self.t.append(t)
         self.v.extend(values)
 
+    def extend(self, t: np.ndarray, values: np.ndarray) -> None:
+        """Many samples at once: times (M,) int64 ns and values (M, width)."""
+        self.t.frombytes(np.ascontiguousarray(t, dtype=np.int64).tobytes())
+        self.v.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
+
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Times and values (shape (M, width)) sorted by time (stable)."""
         t = np.frombuffer(self.t, dtype=np.int64) if len(self.t) else np.empty(0, np.int64)
@@ -87,6 +92,16 @@ class Collected:
         if t > info.last:
             info.last = t
 
+    def count_many(self, topic: str, count: int, first: int, last: int) -> None:
+        """``count`` messages of ``topic`` with log times from ``first`` to ``last`` (ns)."""
+        info = self.topics.get(topic)
+        if info is None:
+            self.topics[topic] = _Topic(count, first, last)
+            return
+        info.count += count
+        info.first = min(info.first, first)
+        info.last = max(info.last, last)
+
     def add(self, key: tuple[str, int], topic: str, t: int, values: tuple[float, ...]) -> None:
         st = self.streams.get(key)
         if st is None:
@@ -94,8 +109,21 @@ class Collected:
             self.names[key] = topic
         st.add(t, values)
 
+    def add_many(self, key: tuple[str, int], topic: str, t: np.ndarray, values: np.ndarray) -> None:
+        """Samples (M,) of one stream at once, values shape (M, width)."""
+        st = self.streams.get(key)
+        if st is None:
+            st = self.streams[key] = _Stream(values.shape[1])
+            self.names[key] = topic
+        st.extend(t, values)
+
     def drop(self, finger: int, t: int) -> None:
         self.lost.setdefault(finger, array("q")).append(t)
+
+    def drop_many(self, finger: int, t: np.ndarray) -> None:
+        """Samples flagged out of contact, at times ``t`` (ns)."""
+        if t.size:
+            self.lost.setdefault(finger, array("q")).frombytes(t.astype(np.int64).tobytes())
 
 
 def assemble(got: Collected, setup: LogSetup) -> TactileLog:

@@ -9,8 +9,10 @@ recovered); the samples become a log in :mod:`tactloc.io.assemble`.
 from __future__ import annotations
 
 import heapq
+import io
 import json
 import math
+import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -21,7 +23,7 @@ from tactloc._types import Progress
 from tactloc.errors import LogError
 from tactloc.io.assemble import Collected, assemble
 from tactloc.io.files import open_input
-from tactloc.io.mcap_stream import records, summary_records
+from tactloc.io.mcap_stream import Block, blocks, messages_of, summary_records
 from tactloc.series import LogSetup, TactileLog
 
 __all__ = ["LOG_FORMAT", "SCHEMAS", "read_log", "write_log"]
@@ -250,7 +252,8 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
         lists the topics that are there), a message is not valid JSON or lacks
         a field, a value is not finite, or a stream is too sparse to unwrap.
     """
-    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.records import Channel, Metadata
+    from mcap.stream_reader import breakup_chunk
 
     source = str(path)
     got = Collected(source)
@@ -268,27 +271,23 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
             if isinstance(rec, Channel):
                 channels[rec.id] = _channel(rec, wanted, source)
                 encodings.add(rec.message_encoding)
-        for rec in records(fh, source, got.notes, progress):
-            if isinstance(rec, Message):
-                chan = channels.get(rec.channel_id)
-                if chan is None:
+        for rec in blocks(fh, source, got.notes, progress):
+            if isinstance(rec, Block):
+                walked = messages_of(rec.data)
+                if walked is not None and _bulk(walked, channels, got, source):
                     continue
-                topic, key = chan
-                got.count(topic, rec.log_time)
-                if key is None:
-                    continue
-                t, vals, keep = _decode(rec.data, topic, key[0], source)
-                if keep:
-                    got.add(key, topic, t, vals)
-                else:
-                    got.drop(key[1], t)
-            elif isinstance(rec, Channel):
-                channels[rec.id] = _channel(rec, wanted, source)
-                encodings.add(rec.message_encoding)
-            elif isinstance(rec, Schema):
-                schemas[rec.id] = rec.name
-            elif isinstance(rec, Metadata) and rec.name == "tactloc":
-                metadata = dict(rec.metadata)
+                for inner in breakup_chunk(rec.chunk):  # records one by one (checked above)
+                    schema = _one_record(inner, channels, got, source, encodings)
+                    if schema is not None:
+                        schemas[schema[0]] = schema[1]
+                continue
+            if isinstance(rec, Metadata):
+                if rec.name == "tactloc":
+                    metadata = dict(rec.metadata)
+                continue
+            schema = _one_record(rec, channels, got, source, encodings)
+            if schema is not None:
+                schemas[schema[0]] = schema[1]
     finally:
         fh.close()
     if metadata is None:
@@ -316,6 +315,131 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
             f"{', '.join(sorted(extra))}"
         )
     return assemble(got, setup)
+
+
+def _one_record(
+    rec: Any,
+    channels: dict[int, tuple[str, tuple[str, int] | None]],
+    got: Collected,
+    source: str,
+    encodings: set[str],
+) -> tuple[int, str] | None:
+    """A record of a chunk read one by one: a message is decoded, a channel registered;
+    returns (id, name) of a schema."""
+    from mcap.records import Channel, Message, Schema
+
+    if isinstance(rec, Message):
+        _message(rec.channel_id, rec.log_time, rec.data, channels, got, source)
+    elif isinstance(rec, Channel):
+        channels[rec.id] = _channel(rec, _topics(2), source)
+        encodings.add(rec.message_encoding)
+    elif isinstance(rec, Schema):
+        return rec.id, rec.name
+    return None
+
+
+def _message(
+    channel: int,
+    log_time: int,
+    data: bytes,
+    channels: dict[int, tuple[str, tuple[str, int] | None]],
+    got: Collected,
+    source: str,
+) -> None:
+    """One message: counted under its topic, decoded when format 1 uses the topic."""
+    chan = channels.get(channel)
+    if chan is None:
+        return
+    topic, key = chan
+    got.count(topic, log_time)
+    if key is None:
+        return
+    t, vals, keep = _decode(data, topic, key[0], source)
+    if keep:
+        got.add(key, topic, t, vals)
+    else:
+        got.drop(key[1], t)
+
+
+def _bulk(
+    walked: dict[int, tuple[list[bytes], list[int]]],
+    channels: dict[int, tuple[str, tuple[str, int] | None]],
+    got: Collected,
+    source: str,
+) -> bool:
+    """A chunk's messages, channel by channel: in bulk where they are in the form tactloc
+    writes (:func:`_decode_bulk`), else one by one. False when a message's channel is
+    not known yet (its channel record comes later in the file): the chunk is then
+    read record by record."""
+    if any(c not in channels for c in walked):
+        return False
+    for channel, (payloads, times) in walked.items():
+        topic, key = channels[channel]
+        got.count_many(topic, len(times), min(times), max(times))
+        if key is None:
+            continue
+        bulk = _decode_bulk(payloads, key[0])
+        if bulk is None:
+            for data in payloads:
+                t, vals, keep = _decode(data, topic, key[0], source)
+                if keep:
+                    got.add(key, topic, t, vals)
+                else:
+                    got.drop(key[1], t)
+            continue
+        t_ns, values, touching = bulk
+        if touching is None or touching.all():
+            got.add_many(key, topic, t_ns, values)
+        else:
+            got.add_many(key, topic, t_ns[touching], values[touching])
+            got.drop_many(key[1], t_ns[~touching])
+    return True
+
+
+def _bulk_pattern(role: str) -> re.Pattern[bytes]:
+    """One format-1 message of ``role`` in the form tactloc (and most JSON writers) emit:
+    the timestamp first, then the fields in order, numbers in JSON's own grammar,
+    spaces or none around the punctuation, on one line."""
+    sp = rb"[ \t]*"
+    num = rb"(-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][-+]?[0-9]+)?)"
+    parts = [
+        rb"^\{" + sp + rb'"timestamp"' + sp + rb":" + sp + rb"\{" + sp + rb'"sec"' + sp + rb":"
+        + sp + rb"(0|[1-9][0-9]{0,11})" + sp + rb"," + sp + rb'"nsec"' + sp + rb":" + sp
+        + rb"(0|[1-9][0-9]{0,11})" + sp + rb"\}"
+    ]  # fmt: skip
+    for name in _FIELDS[role]:
+        parts.append(sp + rb"," + sp + b'"' + name.encode() + b'"' + sp + rb":" + sp + num)
+    if role == "contact":
+        parts.append(rb"(?:" + sp + rb"," + sp + rb'"in_contact"' + sp + rb":" + sp
+                     + rb"(true|false))?")  # fmt: skip
+    parts.append(sp + rb"\}" + sp + rb"$")
+    return re.compile(b"".join(parts), re.MULTILINE)
+
+
+_BULK = {role: _bulk_pattern(role) for role in _FIELDS}
+
+
+def _decode_bulk(
+    payloads: list[bytes], role: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """(t_ns (M,), values (M, fields), in contact (M,) or None) of messages of one role,
+    from one regular-expression pass over them joined by newlines; None unless every
+    message is in the form of :func:`_bulk_pattern` with finite values (the others
+    are decoded one by one, and named when they are bad)."""
+    rows = _BULK[role].findall(b"\n".join(payloads))
+    if len(rows) != len(payloads) or not rows:
+        return None
+    width = len(_FIELDS[role])
+    table = np.array(rows, dtype=bytes).reshape(len(rows), -1)
+    try:
+        t_ns = table[:, 0].astype(np.int64) * 1_000_000_000 + table[:, 1].astype(np.int64)
+        vals = table[:, 2 : 2 + width].astype(float)
+    except (ValueError, OverflowError):
+        return None
+    if not np.all(np.isfinite(vals)):
+        return None
+    keep = table[:, 2 + width] != b"false" if role == "contact" else None
+    return t_ns, vals, keep
 
 
 def _channel(
@@ -499,3 +623,128 @@ def _setup(meta: dict[str, str], source: str) -> LogSetup:
         contact_latency=latency,
         contact_latency_sigma=latency_sigma,
     )
+
+
+# --- the summary alone (tactloc info) -----------------------------------------
+
+
+def summarize_log(path: str | Path) -> dict[str, Any] | None:
+    """What ``tactloc info`` reports on a format-1 log, from its summary and indexes alone.
+
+    The summary's statistics give each channel's message count, the message
+    indexes of the first and last chunk holding a channel its first and last
+    log time (the timestamps: format 1 sets ``log_time`` to them), the metadata
+    index the ``tactloc`` record; no message is decoded, so a 10-minute log at
+    1 kHz takes a fraction of a second. Returns None when the file has no
+    usable summary (no statistics, chunk indexes or metadata index; a file cut
+    before its end): the caller reads the messages instead. The document is the
+    one :func:`~tactloc.io.results.log_info_to_json` makes, except that samples
+    flagged out of contact count (they are messages), the file's CRCs are not
+    checked, and ``read`` is ``"summary"``.
+
+    Raises
+    ------
+    LogError
+        A file that is not MCAP, or whose ``tactloc`` metadata is bad (as for :func:`read_log`).
+    """
+    from mcap.reader import SeekingReader
+
+    source = str(path)
+    fh = open_input(path, "log", LogError)
+    try:
+        try:
+            reader = SeekingReader(fh, validate_crcs=False)
+            summary = reader.get_summary()
+        except Exception:  # no footer, a damaged summary: scan instead
+            return None
+        if (
+            summary is None
+            or summary.statistics is None
+            or not summary.chunk_indexes
+            or not summary.metadata_indexes
+        ):
+            return None
+        meta = None
+        for index in summary.metadata_indexes:
+            if index.name == "tactloc":
+                fh.seek(index.offset)
+                meta = _metadata_at(fh)
+        if meta is None:
+            return None
+        setup = _setup(meta, source)
+        counts = summary.statistics.channel_message_counts
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.message_start_time)
+        listing: list[tuple[str, int, int, int]] = []
+        for cid, channel in sorted(summary.channels.items(), key=lambda kv: kv[1].topic):
+            count = int(counts.get(cid, 0))
+            holding = [c for c in chunks if cid in c.message_index_offsets]
+            if not count or not holding:
+                continue
+            first = _index_times(fh, holding[0].message_index_offsets[cid])
+            last = _index_times(fh, holding[-1].message_index_offsets[cid])
+            if first is None or last is None:
+                return None
+            listing.append((channel.topic, count, int(first.min()), int(last.max())))
+    finally:
+        fh.close()
+    spans = {topic: (a, b) for topic, _, a, b in listing}
+    finger_topics = [f"/finger{i}/{k}" for i in range(setup.fingers) for k in ("contact", "angle")]
+    missing = [t for t in finger_topics if t not in spans]
+    if missing:
+        return None  # the scan names what is missing
+    t_ref = min(spans[t][0] for t in finger_topics)
+    t_end = max(spans[t][1] for t in finger_topics)
+    truth = all(f"/ground_truth/finger{i}/contact" in spans for i in range(setup.fingers))
+    return {
+        "kind": "log_info",
+        "log": source,
+        "fingers": setup.fingers,
+        "finger_radius": list(setup.radii),
+        "object_free": setup.object_free,
+        "shape": setup.shape,
+        "t_ref_ns": t_ref,
+        "duration": (t_end - t_ref) / 1e9,
+        "topics": [
+            {
+                "topic": topic,
+                "messages": count,
+                "rate_hz": (count - 1) / ((b - a) / 1e9) if count > 1 and b > a else None,
+            }
+            for topic, count, a, b in listing
+        ],
+        "metadata": dict(setup.metadata),
+        "ground_truth": truth and "/ground_truth/object/pose" in spans,
+        "notes": [],
+        "read": "summary",
+    }
+
+
+def _metadata_at(fh: IO[bytes]) -> dict[str, str] | None:
+    """The key-value pairs of the metadata record at the file position, or None."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Metadata
+
+    head = fh.read(9)
+    if len(head) < 9 or head[0] != 0x0C:
+        return None
+    length = int.from_bytes(head[1:], "little")
+    try:
+        return dict(Metadata.read(ReadDataStream(io.BytesIO(fh.read(length)))).metadata)
+    except Exception:
+        return None
+
+
+def _index_times(fh: IO[bytes], offset: int) -> np.ndarray | None:
+    """The log times (ns) of the message index record at ``offset``, or None."""
+    fh.seek(offset)
+    head = fh.read(9)
+    if len(head) < 9 or head[0] != 0x07:
+        return None
+    body = fh.read(int.from_bytes(head[1:], "little"))
+    if len(body) < 6:
+        return None
+    size = int.from_bytes(body[2:6], "little")
+    entries = np.frombuffer(body[6 : 6 + size], dtype="<u8")
+    if entries.size < 2 or entries.size % 2:
+        return None
+    return entries[0::2].astype(np.int64)

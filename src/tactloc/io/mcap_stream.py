@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import io
 import os
+import struct
+import zlib
 from collections.abc import Iterator
 from typing import IO, Any
 
 from tactloc._types import Progress
 from tactloc.errors import LogError
 
-__all__ = ["MAX_RECORD_BYTES", "records", "summary_records"]
+__all__ = ["MAX_RECORD_BYTES", "Block", "blocks", "messages_of", "records", "summary_records"]
 
 
 #: Largest record the reader loads: far above any chunk tactloc or ROS 2 writes,
@@ -71,27 +73,183 @@ def records(
         if isinstance(rec, Chunk):
             try:
                 inner = breakup_chunk(rec, validate_crc=True)
-            except CRCValidationError as exc:
+            except Exception as exc:  # a CRC mismatch, or a chunk that does not decompress
                 bad_chunks += 1
-                notes.append(
-                    f"{source}: CRC mismatch in the chunk of messages from "
-                    f"t = {rec.message_start_time} to {rec.message_end_time} ns ({exc}); "
-                    "its messages were skipped"
-                )
-                continue
-            except Exception as exc:
-                bad_chunks += 1
-                notes.append(
-                    f"{source}: the chunk of messages from t = {rec.message_start_time} to "
-                    f"{rec.message_end_time} ns is corrupt ({type(exc).__name__}: {exc}); "
-                    "its messages were skipped"
-                )
+                notes.append(_chunk_note(source, rec, exc))
                 continue
             yield from inner
         else:
             yield rec
         if progress is not None and total:
             progress(fh.tell(), total)
+
+
+class Block:
+    """A chunk's decompressed, CRC-checked records (``data``), and the chunk itself."""
+
+    __slots__ = ("chunk", "data")
+
+    def __init__(self, chunk: Any, data: bytes) -> None:
+        self.chunk = chunk
+        self.data = data
+
+
+def blocks(
+    fh: IO[bytes], source: str, notes: list[str], progress: Progress | None = None
+) -> Iterator[Any]:
+    """As :func:`records`, but each chunk comes as one :class:`Block` (its records' bytes,
+    decompressed and checked against the chunk's CRC), for readers that walk the
+    messages in bulk (:func:`messages_of`); damage is handled as there.
+
+    The top-level records are walked here rather than by
+    :class:`mcap.stream_reader.StreamReader`, which parses every message index
+    entry and updates the data section's CRC read by read (together about 4 us a
+    message): headers and bodies are read whole, the message indexes skipped,
+    the CRC taken over each record at once, and the data section's checked at
+    its end record, where the pass stops (the summary after it holds nothing a
+    reader of the data needs: :func:`summary_records` reads it).
+    """
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
+
+    def parsed(op: int, body: bytes) -> Any:
+        stream = ReadDataStream(io.BytesIO(body))
+        if op == _MESSAGE_OPCODE:
+            return Message.read(stream, len(body))
+        return _PARSERS[op][1](stream) if op in _PARSERS else None
+
+    _PARSERS.update(
+        {
+            0x03: ("schema", Schema.read),
+            0x04: ("channel", Channel.read),
+            0x06: ("chunk", Chunk.read),
+            0x0C: ("metadata", Metadata.read),
+            0x0F: ("data end", DataEnd.read),
+        }
+    )
+    total = _size(fh)
+    magic = fh.read(len(_MAGIC))
+    if magic != _MAGIC:
+        detail = f"its first bytes are {magic!r}" if magic else "it is empty"
+        raise LogError(f"{source}: not an MCAP file ({detail})")
+    crc = zlib.crc32(magic)
+    count = 0
+    bad_chunks = 0
+    while True:
+        head = fh.read(9)
+        if not head:
+            problem = "it ends without its footer"
+        elif len(head) < 9:
+            problem = "a record header is cut"
+        else:
+            op = head[0]
+            length = int.from_bytes(head[1:], "little")
+            if length > MAX_RECORD_BYTES:
+                problem = f"a record claims {length} bytes, more than {MAX_RECORD_BYTES}"
+            else:
+                body = fh.read(length)
+                problem = "a record is cut" if len(body) < length else ""
+        if problem:
+            if count == 0:
+                raise LogError(f"{source}: not an MCAP file ({problem})") from None
+            notes.append(
+                f"{source}: the file is damaged or truncated after {count} records ({problem}); "
+                "using the messages before the damage"
+            )
+            return
+        if op == 0x0F:  # data end: its CRC covers everything before it
+            end = DataEnd.read(ReadDataStream(io.BytesIO(body)))
+            if end.data_section_crc not in (0, crc) and not bad_chunks:
+                notes.append(
+                    f"{source}: CRC mismatch: the data section fails its check (expected "
+                    f"{end.data_section_crc}, got {crc}); the file was altered after it was "
+                    "written, its messages were used as read"
+                )
+            return
+        crc = zlib.crc32(body, zlib.crc32(head, crc))
+        count += 1
+        if op not in _PARSERS and op != _MESSAGE_OPCODE:
+            continue  # message indexes, attachments, statistics: not needed
+        try:
+            rec = parsed(op, body)
+        except Exception as exc:  # mcap, struct raise their own types
+            detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            notes.append(
+                f"{source}: the file is damaged or truncated after {count - 1} records "
+                f"({detail}); using the messages before the damage"
+            )
+            return
+        if isinstance(rec, Chunk):
+            try:
+                data = _decompressed(rec)
+            except Exception as exc:
+                bad_chunks += 1
+                notes.append(_chunk_note(source, rec, exc))
+                continue
+            yield Block(rec, data)
+            if progress is not None and total:
+                progress(fh.tell(), total)
+        elif rec is not None:
+            yield rec
+
+
+#: The file's first (and last) bytes.
+_MAGIC = b"\x89MCAP0\r\n"
+#: Top-level records the bulk pass parses (opcode -> name, parser); filled on first use.
+_PARSERS: dict[int, tuple[str, Any]] = {}
+
+
+def _chunk_note(source: str, chunk: Any, exc: Exception) -> str:
+    """The note of a chunk that is skipped: a CRC mismatch, or damage."""
+    from mcap.stream_reader import CRCValidationError
+
+    span = f"t = {chunk.message_start_time} to {chunk.message_end_time} ns"
+    if isinstance(exc, CRCValidationError):
+        return (
+            f"{source}: CRC mismatch in the chunk of messages from {span} ({exc}); "
+            "its messages were skipped"
+        )
+    return (
+        f"{source}: the chunk of messages from {span} is corrupt ({type(exc).__name__}: "
+        f"{exc}); its messages were skipped"
+    )
+
+
+#: Message records (opcode, length, channel, sequence, log time, publish time).
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_OPCODE = 0x05
+
+
+def messages_of(data: bytes) -> dict[int, tuple[list[bytes], list[int]]] | None:
+    """Per channel id, the payloads and log times (ns) of a chunk's message records, in
+    order; None when the chunk holds any other record (a schema or channel: its
+    records are then read one by one, :func:`mcap.stream_reader.breakup_chunk`).
+
+    One pass of :mod:`struct` over the bytes: about a microsecond a message, a
+    fraction of what parsing each record into an object costs.
+    """
+    out: dict[int, tuple[list[bytes], list[int]]] = {}
+    unpack = _MESSAGE_HEAD.unpack_from
+    head = _MESSAGE_HEAD.size
+    end = len(data)
+    pos = 0
+    try:
+        while pos < end:
+            op, length, channel, _, log_time, _ = unpack(data, pos)
+            if op != _MESSAGE_OPCODE:
+                return None
+            stop = pos + 9 + length
+            if stop > end:
+                return None
+            got = out.get(channel)
+            if got is None:
+                got = out[channel] = ([], [])
+            got[0].append(data[pos + head : stop])
+            got[1].append(log_time)
+            pos = stop
+    except struct.error:
+        return None
+    return out
 
 
 def summary_records(fh: IO[bytes]) -> list[Any]:
@@ -110,6 +268,14 @@ def summary_records(fh: IO[bytes]) -> list[Any]:
         out = []
     fh.seek(0)
     return out
+
+
+def _decompressed(chunk: Any) -> bytes:
+    """A chunk's records, decompressed and checked against its CRC (mcap's own step)."""
+    from mcap.stream_reader import get_chunk_data_stream
+
+    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
+    return bytes(stream.read(length))
 
 
 def _size(fh: IO[bytes]) -> int:

@@ -517,6 +517,7 @@ def log_info_to_json(log: TactileLog) -> dict[str, Any]:
         "metadata": dict(log.setup.metadata),
         "ground_truth": log.ground_truth is not None,
         "notes": list(log.notes),
+        "read": "messages",
     }
 
 

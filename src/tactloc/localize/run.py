@@ -42,7 +42,7 @@ from tactloc.localize.pipeline import (
     latency_departures,
     radius_departures,
 )
-from tactloc.localize.readings import Readings
+from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
     ONE_FINGER_METHODS,
     TWO_FINGER_METHODS,
@@ -78,6 +78,13 @@ MIN_CONSISTENT = defaults.MIN_CONSISTENT
 SLIP_QUANTILE = 0.95
 #: Shortest prefix tried when looking for where the readings stop fitting.
 MIN_PREFIX_READINGS = 4
+#: Most readings a localization uses, evenly spread over the log (the first and
+#: last kept). A 10-minute log at 1 kHz has 600 000 instants: all of them cost
+#: minutes and gigabytes of Jacobians for a sigma that correlated sensor noise
+#: keeps from shrinking with their number anyway; 10 000 instants (one every
+#: 60 ms there) still see any slip or loss of contact longer than that, and the
+#: sigmas reported are those of the readings used (a note says how many).
+MAX_READINGS = 10_000
 #: Locations closer than this fraction of the perimeter count as one candidate; a
 #: candidate whose +-3 sigma interval is wider counts as as many as fit in it
 #: (two readings leave a few exact roots, each uncertain by centimetres).
@@ -197,6 +204,8 @@ def localize_readings(
             f"`max_candidates` = {max_candidates!r} must be at least 2 (or None)",
             parameters=("max_candidates",),
         )
+    every = readings.count
+    readings = thinned(readings, MAX_READINGS)
     single = len(readings.radii) == 1 or not object_free
     method = Method.parse(
         method,
@@ -238,6 +247,17 @@ def localize_readings(
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
         loc = _with_estimated_noise(solve, profile, readings, loc)
     _check_calibration(loc, priors)
+    if readings.count < every:
+        loc = dataclasses.replace(
+            loc,
+            notes=(
+                *loc.notes,
+                (
+                    f"localized on {readings.count} of the {every} readings, evenly spread "
+                    f"(at most {MAX_READINGS}; the sigmas are those of the readings used)"
+                ),
+            ),
+        )
     if max_candidates is not None:
         # continua (circular arcs) are ambiguous by nature: rolling farther does not help
         widths = [

@@ -269,6 +269,13 @@ def long_log_records(path: Path | None = None) -> list[dict[str, Any]]:
         if log is None or not log.exists():
             log = path or Path(tmp) / "long.mcap"
             simulate_log(long_log.scenario(10.0, 1000.0), log, shape=SHAPES / "kidney.yaml")
+        from tactloc.io.mcap_stream import blocks
+
+        t0 = time.process_time()
+        with open(log, "rb") as fh:
+            for _ in blocks(fh, str(log), []):  # decompression and CRCs alone: the floor
+                pass
+        floor = time.process_time() - t0
         t0 = time.process_time()
         rec = read_recording(log)
         cpu = time.process_time() - t0
@@ -282,6 +289,7 @@ def long_log_records(path: Path | None = None) -> list[dict[str, Any]]:
         {
             "name": "read_per_message",
             "us": 1e6 * cpu / messages,
+            "floor_us": 1e6 * floor / messages,
             "messages": messages,
             "log_mb": size / 2**20,
         },

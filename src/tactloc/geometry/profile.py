@@ -225,22 +225,23 @@ class _Piecewise:
 
     def __call__(self, s: FloatArray) -> FloatArray:
         """Every channel at ``s`` (within [0, x[-1]], NaN allowed), shape (M, C)."""
-        bad = ~np.isfinite(s)
-        if bad.any():
+        bad = None if math.isfinite(float(np.sum(s))) else ~np.isfinite(s)
+        if bad is not None:
             s = np.where(bad, 0.0, s)
         n = self.table.shape[0]
-        j = self.first[np.clip((s * self.scale).astype(np.intp), 0, self.bins - 1)]
+        # s >= 0 here (a value a rounding below 0 truncates to bin 0)
+        j = self.first[np.minimum((s * self.scale).astype(np.intp), self.bins - 1)]
         for _ in range(self.steps):
             j += s >= self.x[np.minimum(j + 1, n)]
-        j = np.minimum(j, n - 1)
+        np.minimum(j, n - 1, out=j)
         u = s - self.x[j]
         powers = np.empty((s.size, 6))
         powers[:, 5] = 1.0
         powers[:, 4] = u
         for k in range(3, -1, -1):
-            powers[:, k] = powers[:, k + 1] * u
+            np.multiply(powers[:, k + 1], u, out=powers[:, k])
         out: FloatArray = np.einsum("mk,mck->mc", powers, self.table[j])
-        if bad.any():
+        if bad is not None:
             out[bad] = np.nan
         return out
 

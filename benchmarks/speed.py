@@ -219,7 +219,7 @@ def command_records(repeats: int = 5) -> list[dict[str, Any]]:
     ]
 
 
-def batch_records(count: int = 40) -> list[dict[str, Any]]:
+def batch_records(count: int = 80) -> list[dict[str, Any]]:
     """Logs per second of ``tactloc localize FOLDER`` with 1 and all cores."""
     from batch import scenario
 

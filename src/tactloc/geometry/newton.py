@@ -15,12 +15,18 @@ System2 = Callable[[FloatArray, FloatArray], tuple[FloatArray, ...]]
 
 
 def newton_2x2(
-    system: System2, x: FloatArray, y: FloatArray, max_step: float, iterations: int
+    system: System2,
+    x: FloatArray,
+    y: FloatArray,
+    max_step: float,
+    iterations: int,
+    converged: float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
-    """Run ``iterations`` Newton steps from every (x, y); steps longer than ``max_step`` are
-    shortened to it (a start that far from a root was not in its basin). Singular
-    Jacobians leave the point where it is. Returns the final points (the caller checks
-    the residuals)."""
+    """Run up to ``iterations`` Newton steps from every (x, y); steps longer than
+    ``max_step`` are shortened to it (a start that far from a root was not in its
+    basin). Singular Jacobians leave the point where it is. Stops early once every
+    step is at most ``converged``. Returns the final points (the caller checks the
+    residuals)."""
     x = np.asarray(x, dtype=float).copy()
     y = np.asarray(y, dtype=float).copy()
     for _ in range(iterations):
@@ -34,4 +40,6 @@ def newton_2x2(
         scale = np.where(ok & (step > max_step), max_step / np.where(step > 0, step, 1.0), 1.0)
         x = x - np.where(ok, dx * scale, 0.0)
         y = y - np.where(ok, dy * scale, 0.0)
+        if converged > 0 and not np.any(np.where(ok, step, 0.0) > converged):
+            break
     return x, y

@@ -46,6 +46,9 @@ __all__ = ["NEWTON_TOL", "PairProblem", "PairSet", "newton_pairs", "search_pairs
 NEWTON_TOL = 1e-10
 #: Newton iterations for polishing (quadratic convergence from grid accuracy).
 NEWTON_ITERATIONS = 30
+#: Newton stops once no step exceeds this fraction of the perimeter (tens of pm):
+#: quadratic convergence has then reached the residual's NEWTON_TOL.
+NEWTON_STEP = 1e-13
 #: Most near-solutions kept per branch (the closest to zero first).
 MAX_NEAR = 200
 
@@ -93,19 +96,25 @@ def newton_pairs(
 ) -> tuple[FloatArray, FloatArray]:
     """Polish starting pairs by Newton on the exact curve; keep the converged, distinct ones."""
     (l1, l2), (m1, m2) = problem.lengths0, problem.lengths1
+    d1, d2 = problem.deltas
 
     def system(x: FloatArray, y: FloatArray) -> tuple[FloatArray, ...]:
-        f = problem.residuals(profile, x, y)
+        # one evaluation at the six arc lengths the two windows of each finger touch
+        m = x.size
+        ev = profile.evaluate(np.concatenate([x, x + l1, x + l2, y, y + m1, y + m2]))
+        psi, kap = ev.psi.reshape(6, m), ev.kappa.reshape(6, m)
         return (
-            f[0],
-            f[1],
-            profile.window_derivative(x, l1),
-            -profile.window_derivative(y, m1),
-            profile.window_derivative(x, l2),
-            -profile.window_derivative(y, m2),
+            (psi[1] - psi[0]) - (psi[4] - psi[3]) - d1,
+            (psi[2] - psi[0]) - (psi[5] - psi[3]) - d2,
+            kap[1] - kap[0],
+            -(kap[4] - kap[3]),
+            kap[2] - kap[0],
+            -(kap[5] - kap[3]),
         )
 
-    s, sg = newton_2x2(system, s, sigma, 4 * profile.h, NEWTON_ITERATIONS)
+    s, sg = newton_2x2(
+        system, s, sigma, 4 * profile.h, NEWTON_ITERATIONS, NEWTON_STEP * profile.perimeter
+    )
     f = problem.residuals(profile, s, sg)
     good = np.all(np.abs(f) < NEWTON_TOL, axis=0)
     s, sg = profile.wrap(s[good]), profile.wrap(sg[good])

@@ -57,6 +57,9 @@ FIT_XTOL = 1e-12
 #: that fits converges in under 30 on the bundled shapes. It is reported as it
 #: stands: its chi2 then says that it does not fit.
 FIT_MAX_EVALUATIONS = 60
+#: A seed's first run (``give_up`` given) gets this many evaluations: fits that fit
+#: converge well within it; a run cut short goes on unless it is hopeless.
+SEED_EVALUATIONS = 20
 #: A reading whose weighted residual exceeds this many times the robust scale of
 #: all residuals is an outlier (a spike): Gaussian noise goes that far once in
 #: 5e8 readings.
@@ -293,23 +296,26 @@ def _solve(
     jac: Callable[[FloatArray], FloatArray],
     x: FloatArray,
     pin: float | tuple[int, float] | None,
+    give_up: float | None = None,
 ) -> FloatArray:
     """Levenberg-Marquardt from ``x``; with ``pin`` one parameter held where ``x`` has it.
 
     ``pin`` is a value for parameter 0 or a pair (index, value); ``x`` must hold
-    the value already.
+    the value already. With ``give_up`` (a chi2, see :func:`fit_one_finger`) a
+    run first gets :data:`SEED_EVALUATIONS`; one that has not converged by then
+    goes on only when it is not hopeless.
     """
     from scipy.optimize import least_squares
 
-    opts = {
-        "method": "lm",
-        "xtol": FIT_XTOL,
-        "ftol": FIT_XTOL,
-        "gtol": FIT_XTOL,
-        "max_nfev": FIT_MAX_EVALUATIONS,
-    }
+    opts = {"method": "lm", "xtol": FIT_XTOL, "ftol": FIT_XTOL, "gtol": FIT_XTOL}
     if pin is None:
-        return np.asarray(least_squares(res, x, jac=jac, **opts).x)
+        if give_up is not None:
+            first = least_squares(res, x, jac=jac, max_nfev=SEED_EVALUATIONS, **opts)
+            x = np.asarray(first.x)
+            if first.status != 0 or _beyond(first.fun, give_up):
+                return x
+        return np.asarray(least_squares(res, x, jac=jac, max_nfev=FIT_MAX_EVALUATIONS, **opts).x)
+    opts["max_nfev"] = FIT_MAX_EVALUATIONS
     i = 0 if not isinstance(pin, tuple) else pin[0]
     free = np.arange(x.size) != i
     base = x.copy()
@@ -429,7 +435,7 @@ def fit_one_finger(
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return columns(w, at(p)[1], p)
 
-            x = _solve(res, jac, x, pin)
+            x = _solve(res, jac, x, pin, give_up)
             if give_up is not None and _beyond(res(x)[: u.size], give_up):
                 hopeless = True
                 break
@@ -691,7 +697,7 @@ def fit_two_fingers(
                 _, k0, k1 = at(p)
                 return columns(w, k0, k1, p)
 
-            x = _solve(res, jac, x, pin)
+            x = _solve(res, jac, x, pin, give_up)
             if give_up is not None and _beyond(res(x)[: u.shape[1]], give_up):
                 hopeless = True
                 break

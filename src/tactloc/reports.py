@@ -10,13 +10,16 @@ JSON dict.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from tactloc import defaults
 from tactloc.geometry.profile import Profile
-from tactloc.grasp.plan import GraspPlan
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import Candidate, Localization
 from tactloc.series import TactileLog
+
+if TYPE_CHECKING:  # the planner is imported where a plan is made, not by every command
+    from tactloc.grasp.plan import GraspPlan
 
 __all__ = ["LocalizationReport", "PlanReport"]
 

@@ -416,7 +416,8 @@ def _bulk_pattern(role: str) -> re.Pattern[bytes]:
     return re.compile(b"".join(parts), re.MULTILINE)
 
 
-_BULK = {role: _bulk_pattern(role) for role in _FIELDS}
+#: The compiled patterns by role, made on first use (not at import: every command imports this).
+_BULK: dict[str, re.Pattern[bytes]] = {}
 
 
 def _decode_bulk(
@@ -426,7 +427,10 @@ def _decode_bulk(
     from one regular-expression pass over them joined by newlines; None unless every
     message is in the form of :func:`_bulk_pattern` with finite values (the others
     are decoded one by one, and named when they are bad)."""
-    rows = _BULK[role].findall(b"\n".join(payloads))
+    pattern = _BULK.get(role)
+    if pattern is None:
+        pattern = _BULK[role] = _bulk_pattern(role)
+    rows = pattern.findall(b"\n".join(payloads))
     if len(rows) != len(payloads) or not rows:
         return None
     width = len(_FIELDS[role])

@@ -343,11 +343,12 @@ def localize_two_fingers(
             # correlated): keep the seeds inside the screen and always the best few
             chi2 = _screen_chi2(profile, readings, noise, seeds_ref, calibrated, priors)
             seeds_ref, chi2 = _distinct_seeds(seeds_ref, chi2, SEED_CELL * profile.perimeter)
-            inside = np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0))
-            # none inside: the readings fit nowhere at this noise (a larger noise, when
-            # the residuals point to one, is screened again): the best few tell how badly
-            few_best = PAIR_MIN_FITS if inside.size else FALLBACK_SEEDS
-            keep = np.union1d(inside, np.argsort(chi2)[:few_best])
+            # (none inside is no sign that nothing fits: on a long log a seed a grid cell
+            # off screens far above the limit, and the truth is among the best few)
+            keep = np.union1d(
+                np.flatnonzero(chi2 <= SCREEN_FACTOR * max(limit, 1.0)),
+                np.argsort(chi2)[:PAIR_MIN_FITS],
+            )
             seeds_ref = seeds_ref[keep]
     # the seeds are fitted on a few readings, the survivors refined on all of them
     few = thinned(full, PAIR_SEED_READINGS)

@@ -26,6 +26,7 @@ Each function returns records ``{"name": ..., ...}`` named as the targets in
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
 import subprocess
@@ -283,7 +284,10 @@ def long_log_records(path: Path | None = None) -> list[dict[str, Any]]:
         tactloc = [sys.executable, "-m", "tactloc.cli"]
         info_s, info_mb = long_log.run_child([*tactloc, "info", str(log)])
         shape = str(SHAPES / "kidney.yaml")
-        loc_s, loc_mb = long_log.run_child([*tactloc, "localize", str(log), "--shape", shape])
+        out = Path(tmp) / "long.json"
+        cmd = [*tactloc, "localize", str(log), "--shape", shape, "-o", str(out)]
+        loc_s, loc_mb = long_log.run_child(cmd)
+        z = _truth_z(json.loads(out.read_text()), rec, SHAPES / "kidney.yaml")
         size = log.stat().st_size
     return [
         {
@@ -294,8 +298,20 @@ def long_log_records(path: Path | None = None) -> list[dict[str, Any]]:
             "log_mb": size / 2**20,
         },
         {"name": "info_long_log", "seconds": info_s, "peak_rss_mb": info_mb},
-        {"name": "localize_long_log", "seconds": loc_s, "peak_rss_mb": loc_mb},
+        {"name": "localize_long_log", "seconds": loc_s, "peak_rss_mb": loc_mb, "truth_z": z},
     ]
+
+
+def _truth_z(doc: dict[str, Any], log: Any, shape: Path) -> float:
+    """The best candidate's worst finger error over its sigma_s, against the log's truth."""
+    perimeter = Profile(load_shape(shape).curve).perimeter
+    t_ns = doc["t_ref_ns"] + doc["t_end"] * 1e9
+    worst = 0.0
+    for k in doc["candidates"][0]["contacts"]:
+        s = log.ground_truth.contact_at(k["finger"], t_ns, perimeter)
+        d = (k["s_end"] - s + perimeter / 2) % perimeter - perimeter / 2
+        worst = max(worst, abs(d) / k["sigma_s"])
+    return worst
 
 
 def check(records: list[dict[str, Any]], targets: dict[str, Any]) -> list[str]:

@@ -33,7 +33,8 @@ def brute_force_finger_radius(prof: Profile, m: int = 2500) -> float:
     num = (d * d).sum(-1)
     den = 2 * (d * ev.normal_out[:, None, :]).sum(-1)
     with np.errstate(all="ignore"):
-        lim = np.where(den > 0, num / den, np.inf)
+        # q beside p along a straight edge: den is a rounding of 0, not a bound
+        lim = np.where(den > 2e-9 * np.sqrt(num), num / den, np.inf)
     np.fill_diagonal(lim, np.inf)
     dense = np.linspace(0, prof.perimeter, 200_000, endpoint=False)
     kmin = prof.curvature(dense).min()

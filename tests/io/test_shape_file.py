@@ -46,7 +46,7 @@ def test_library_covers_the_required_types() -> None:
         ("curve: {type: ellipse, a: 1, b: 2}\n  bad: indent\n", r"invalid YAML at line 2"),
         ("- 1\n- 2\n", r"a shape file must be a YAML mapping with a `curve` field"),
         ("name: x\n", r"<string>: missing field `curve`"),
-        ("format: 2\ncurve: {type: ellipse, a: 1, b: 2}\n", r"field `format` = 2: must be 1"),
+        ("format: 3\ncurve: {type: ellipse, a: 1, b: 2}\n", r"field `format` = 3: must be 1 or 2"),
         (
             "colour: red\ncurve: {type: ellipse, a: 1, b: 2}\n",
             r"unknown field `colour`; allowed here: curve, description, format, name",

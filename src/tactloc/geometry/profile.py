@@ -321,12 +321,21 @@ class Profile:
             raise ShapeError(
                 f"the curve is not regular (its tangent vanishes) at parameter {bad:.6g}"
             )
+        # each interval's right end from inside it: at a breakpoint the speed (and
+        # its derivative) may jump (lines and arcs; NURBS with repeated knots)
+        end_speed, end_dspeed = speed[1:].copy(), dspeed[1:].copy()
+        on = np.flatnonzero(np.isin(t[1:], bps))
+        if on.size:
+            left = curve.derivatives(np.nextafter(t[1:][on], -np.inf), 3)
+            ls, lds, _, _ = _differential(left)
+            end_speed[on], end_dspeed[on] = ls, lds
         dt = np.diff(t)
         # Hermite-corrected trapezoid rule: exact for cubic speed, O(h^5) per interval
-        ds = dt / 2.0 * (speed[:-1] + speed[1:]) + dt**2 / 12.0 * (dspeed[:-1] - dspeed[1:])
+        ds = dt / 2.0 * (speed[:-1] + end_speed) + dt**2 / 12.0 * (dspeed[:-1] - end_dspeed)
         self._node_t = t
         self._node_s = np.r_[0.0, np.cumsum(ds)]
         self._node_speed = speed
+        self._end_speed = end_speed
         self._node_psi = np.unwrap(np.arctan2(d[1, :, 1], d[1, :, 0]))
         self._node_kappa = kappa
         self._node_d = d
@@ -404,7 +413,7 @@ class Profile:
         u = (sw - ns[j]) / w
         t0 = self._node_t[j]
         t1 = self._node_t[j + 1]
-        return hermite_cubic(u, t0, t1, w / self._node_speed[j], w / self._node_speed[j + 1])
+        return hermite_cubic(u, t0, t1, w / self._node_speed[j], w / self._end_speed[j])
 
     def _psi_reference(self, s: FloatArray) -> FloatArray:
         """psi at wrapped s from the node values (for unwrapping; accurate to O(h^4))."""

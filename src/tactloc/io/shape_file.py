@@ -53,7 +53,13 @@ _CURVE_FIELDS = {
     "ellipse": ({"a", "b"}, {"center", "rotation", "scale"}),
     "limacon": ({"a", "b"}, {"scale"}),
     "polar": ({"r"}, {"scale"}),
+    "path": ({"start", "pieces"}, {"scale"}),
 }
+#: Curve types of shape format 2 only (format 1 cannot hold them: its knots must
+#: be strictly increasing, a path's curvature jumps).
+_FORMAT2_TYPES = {"path"}
+#: Shape formats read.
+SHAPE_FORMATS = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -134,8 +140,8 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
     ctx = _Context(source)
     ctx.unknown(doc, _TOP_FIELDS, "")
     fmt = doc.get("format", SHAPE_FORMAT)
-    if fmt != SHAPE_FORMAT or isinstance(fmt, bool):
-        raise ctx.error("format", fmt, f"must be {SHAPE_FORMAT} (the only shape format)")
+    if fmt not in SHAPE_FORMATS or isinstance(fmt, bool):
+        raise ctx.error("format", fmt, "must be 1 or 2 (the shape formats)")
     name = doc.get("name", Path(source).stem if source != "<string>" else "shape")
     if not isinstance(name, str) or not name:
         raise ctx.error("name", name, "must be a non-empty string")
@@ -144,7 +150,10 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
         raise ctx.error("description", desc, "must be a string")
     if "curve" not in doc:
         raise ShapeError(f"{source}: missing field `curve`")
-    curve = _curve(ctx, doc["curve"])
+    spec = doc["curve"]
+    if isinstance(spec, dict) and spec.get("type") in _FORMAT2_TYPES and fmt != 2:
+        raise ctx.error("curve.type", spec["type"], "is a type of shape format 2: add `format: 2`")
+    curve = _curve(ctx, spec)
     _check_outline(ctx, curve)
     return Shape(name=name, description=desc, curve=curve, source=source)
 
@@ -295,12 +304,68 @@ def _build_polar(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
     return curve
 
 
+def _build_path(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
+    """Lines and circular arcs (shape format 2), joined tangentially and closed."""
+    import numpy as np
+
+    from tactloc.geometry.curves import Piece, path_curve, path_problems
+
+    start = ctx.points("curve.start", [spec["start"]])[0]
+    raw = spec["pieces"]
+    if not isinstance(raw, list) or not raw:
+        raise ctx.error(
+            "curve.pieces", raw, "must be a list of {line: [x, y]} or {arc: [x, y], centre: [x, y]}"
+        )
+    if len(raw) > MAX_POINTS:
+        raise ctx.error("curve.pieces", f"<{len(raw)} pieces>", f"at most {MAX_POINTS} pieces")
+    pieces = []
+    for i, item in enumerate(raw):
+        field = f"curve.pieces[{i}]"
+        if not isinstance(item, dict) or ("line" in item) == ("arc" in item):
+            raise ctx.error(field, item, "must be {line: [x, y]} or {arc: [x, y], centre: [x, y]}")
+        if "line" in item:
+            ctx.unknown(item, {"line"}, f"{field}.")
+            end = ctx.points(f"{field}.line", [item["line"]])[0]
+            pieces.append(Piece((scale * end[0], scale * end[1])))
+            continue
+        ctx.unknown(item, {"arc", "centre", "clockwise"}, f"{field}.")
+        if "centre" not in item:
+            raise ShapeError(
+                f"{ctx.source}: missing field `{field}.centre` (an arc needs its centre)"
+            )
+        end = ctx.points(f"{field}.arc", [item["arc"]])[0]
+        centre = ctx.points(f"{field}.centre", [item["centre"]])[0]
+        cw = item.get("clockwise", False)
+        if not isinstance(cw, bool):
+            raise ctx.error(f"{field}.clockwise", cw, "must be true or false")
+        pieces.append(
+            Piece((scale * end[0], scale * end[1]), (scale * centre[0], scale * centre[1]), cw)
+        )
+    first = (scale * start[0], scale * start[1])
+    ends = np.array([first, *(p.end for p in pieces)])
+    tol = POINT_TOLERANCE * max(float(np.ptp(ends, axis=0).max()), 1e-300)
+    problems = path_problems(first, pieces, tol)
+    corners = [why for _, why in problems if why.startswith("a sharp corner")]
+    if corners:
+        raise ctx.error(
+            "curve.pieces",
+            f"<{len(pieces)} pieces>",
+            f"the outline has {len(corners)} sharp corner(s): {'; '.join(corners)}; a finger "
+            "cannot roll over a corner: round each with a tangent arc (a fillet)",
+        )
+    if problems:
+        i, why = problems[0]
+        raise ctx.error(f"curve.pieces[{i}]", raw[i], why)
+    return path_curve(first, pieces)
+
+
 _BUILDERS: dict[str, Callable[[_Context, dict[str, Any], float], Curve]] = {
     "spline": _build_spline,
     "bspline": _build_bspline,
     "ellipse": _build_ellipse,
     "limacon": _build_limacon,
     "polar": _build_polar,
+    "path": _build_path,
 }
 
 

@@ -83,6 +83,32 @@ CONTINUUM_MIN_RUN = 8
 FLAT_FRACTION = 0.01
 
 
+def _flat_parts(g: FloatArray, a: int, b: int, tolerance: float) -> list[tuple[int, int]]:
+    """The sub-runs [lo, hi] (grid indices, hi may pass the end) of the run [a, b] of the
+    window function ``g`` over which it varies by at most ``tolerance``.
+
+    A whole run that is flat is one part (an arc longer than the roll). A run can
+    also hold a flat core and sloped ends: a straight edge (kappa = 0) between
+    fillets, whose window is 0 along the edge and rises, within the noise band,
+    as the window reaches a fillet; the core alone is the continuum. Parts are
+    maximal stretches where every step of ``g`` is below ``tolerance /
+    CONTINUUM_MIN_RUN`` and the stretch's range below ``tolerance``, at least
+    :data:`CONTINUUM_MIN_RUN` samples long.
+    """
+    idx = np.arange(a, b + 1) % g.size
+    vals = g[idx]
+    if np.ptp(vals) <= tolerance:
+        return [(a, b)]
+    still = np.abs(np.diff(vals)) <= tolerance / CONTINUUM_MIN_RUN  # step k: vals[k] -> [k+1]
+    edges = np.diff(np.r_[0, still.astype(np.int8), 0])
+    out = []
+    for i, j in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        # steps i .. j - 1 are still: samples i .. j
+        if j - i + 1 >= CONTINUUM_MIN_RUN and np.ptp(vals[i : j + 1]) <= tolerance:
+            out.append((a + int(i), a + int(j)))
+    return out
+
+
 def _seeds(
     profile: Profile, length: float, theta: float, band: float, method: str
 ) -> tuple[FloatArray, FloatArray]:
@@ -99,10 +125,14 @@ def _seeds(
     flat: list[tuple[float, float]] = []
     covered = np.zeros(g.size, dtype=bool)
     for a, b in runs(inband, CONTINUUM_MIN_RUN):  # a handful of runs
-        idx = np.arange(a, b + 1) % g.size
-        if np.ptp(g[idx]) <= FLAT_FRACTION * band:
-            flat.append((a * profile.h, b * profile.h))
-            covered[idx] = True
+        for lo, hi in _flat_parts(g, a, b, FLAT_FRACTION * band):
+            flat.append((lo * profile.h, hi * profile.h))
+            if (lo, hi) == (a, b):
+                # a whole flat run: no root of its own to seed; a flat core of a sloped
+                # run keeps its seeds (near an extremum of the window a smooth outline is
+                # flat too, and there the fit finds the one root; on a straight edge
+                # the fits join the continuum when it is confirmed)
+                covered[np.arange(lo, hi + 1) % g.size] = True
     seeds = [exact.starts[~covered[np.floor(exact.starts / profile.h).astype(int) % g.size]]]
     ag = np.abs(g)
     minima = (ag <= np.roll(ag, 1)) & (ag <= np.roll(ag, -1)) & ~covered
@@ -260,11 +290,10 @@ def localize_one_finger(
 
     fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
     rate0 = readings.rates()[finger][:1] if prior.latency_fitted else None
-    kept = [
-        f
-        for f in fits
-        if f.chi2 <= limit and not _inside(profile, f.s_at(np.array([u0]), r, rate0), continua)[0]
-    ]
+    accepted = [f for f in fits if f.chi2 <= limit]
+    starts = np.array([float(f.s_at(np.array([u0]), r, rate0)[0]) for f in accepted])
+    on, continua = _absorbed(profile, starts, continua, abs(length))
+    kept = [f for f, inside in zip(accepted, on, strict=True) if not inside]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
             [fit_one_finger(profile, full, noise, f.sigma_ref, finger, prior) for f in kept],
@@ -294,6 +323,37 @@ def localize_one_finger(
     if not cands:
         raise refusal("location", fits, dof, noise, limit, full, (prior,), refit)
     return ranked(full, noise, method, cands, 1, False, profile.perimeter)
+
+
+def _absorbed(
+    profile: Profile,
+    starts: FloatArray,
+    continua: list[tuple[float, float, float]],
+    reach: float,
+) -> tuple[NDArray[np.bool_], list[tuple[float, float, float]]]:
+    """Which fits (by their starts) belong to a continuum, and the continua grown to hold them.
+
+    A fit whose start lies on a continuum, or within ``reach`` (the roll's length)
+    of one of its ends, is in the same valley: where a straight edge meets a
+    fillet the readings' window starts to overlap the fillet, and a fit can
+    settle there, at the valley's end, with a small linearized sigma that the
+    flat valley beside it belies. It is reported as part of the continuum
+    (which is extended to its start), not as a location of its own.
+    """
+    p = profile.perimeter
+    on = np.zeros(starts.shape, dtype=bool)
+    grown = []
+    for a, b, chi2 in continua:  # a handful
+        width = b - a
+        d = np.mod(starts - a, p)  # in [0, p): past a
+        after = d <= width + reach
+        before = d >= p - reach
+        hit = after | before
+        on |= hit
+        lo = a - float(np.max(p - d[before])) if np.any(before) else a
+        hi = a + max(width, float(np.max(d[after]))) if np.any(after) else b
+        grown.append((lo, hi, chi2))
+    return on, grown
 
 
 def _inside(

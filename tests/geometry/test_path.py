@@ -1,0 +1,160 @@
+"""Outlines of lines and arcs (shape format 2, ``type: path``): exact, and refused when not smooth."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.errors import ShapeError
+from tactloc.geometry.curves import Piece, path_curve
+from tactloc.geometry.profile import PSI_TOLERANCE, Profile
+from tactloc.io.shape_file import load_shape, parse_shape
+
+ROUNDED = Path(__file__).resolve().parents[1] / "shapes" / "rounded-rectangle.yaml"
+
+
+def test_the_rounded_rectangle_is_exact() -> None:
+    """60 x 40 mm with 5 mm fillets: perimeter 2 (50 + 30) mm + 2 pi 5 mm to 1e-9 relative
+    (the issue's figure), curvature 0 on the edges and 200 /m on the fillets, both in the
+    fast evaluation and the curve's own."""
+    prof = Profile(load_shape(ROUNDED).curve)
+    exact = 2 * (0.05 + 0.03) + 2 * math.pi * 0.005
+    assert prof.perimeter == pytest.approx(exact, rel=1e-9)
+    assert prof.psi_error <= PSI_TOLERANCE
+    # arc lengths of the pieces from the start (right edge, going up): 30 mm edge, quarter arc, ...
+    q = 0.5 * math.pi * 0.005
+    bounds = np.cumsum([0.0, 0.03, q, 0.05, q, 0.03, q, 0.05, q])
+    for i in range(8):
+        s = np.linspace(bounds[i], bounds[i + 1], 41)[1:-1]
+        want = 0.0 if i % 2 == 0 else 200.0
+        for ev in (prof.evaluate(s), prof.evaluate_curve(s)):
+            np.testing.assert_allclose(ev.kappa, want, atol=1e-9)
+    # the joints are where the pieces end: points there exactly
+    ev = prof.evaluate(bounds[:-1])
+    corners = [(0.03, -0.015), (0.03, 0.015), (0.025, 0.02), (-0.025, 0.02), (-0.03, 0.015)]
+    np.testing.assert_allclose(ev.point[:5], corners, atol=1e-12)
+    assert prof.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
+
+
+def test_a_full_circle_and_a_concave_arc() -> None:
+    """One arc back to its start is a circle; a clockwise arc is concave (kappa < 0)."""
+    circle = Profile(path_curve((0.01, 0.0), [Piece((0.01, 0.0), (0.0, 0.0))]))
+    assert circle.perimeter == pytest.approx(2 * math.pi * 0.01, rel=1e-12)
+    np.testing.assert_allclose(circle.kappa, 100.0, rtol=1e-10)
+    # a peanut: two lobes (r 10 mm about (+-12, 0) mm) joined by concave arcs (r 5 mm)
+    text = """
+format: 2
+curve:
+  type: path
+  start: [0.004, -0.006]
+  pieces:
+    - {arc: [0.004, 0.006], centre: [0.012, 0.0]}
+    - {arc: [-0.004, 0.006], centre: [0.0, 0.009], clockwise: true}
+    - {arc: [-0.004, -0.006], centre: [-0.012, 0.0]}
+    - {arc: [0.004, -0.006], centre: [0.0, -0.009], clockwise: true}
+"""
+    prof = Profile(parse_shape(text).curve)
+    lobe, waist = 2 * math.pi - 2 * math.atan2(3, 4), math.pi - 2 * math.atan2(3, 4)
+    assert prof.perimeter == pytest.approx(2 * 0.01 * lobe + 2 * 0.005 * waist, rel=1e-9)
+    assert {round(float(k)) for k in prof.kappa} == {100, -200}
+    assert prof.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("pieces", "message"),
+    [
+        (
+            "- line: [0.02, 0.0]\n    - line: [0.0, 0.02]\n",
+            r"field `curve.pieces\[1\]` = .*: the path ends at \(0, 0.02\), 0.02 m from its "
+            r"start \(0, 0\): it does not close",
+        ),
+        (
+            "- line: [0.02, 0.0]\n    - line: [0.0, 0.02]\n    - line: [0.0, 0.0]\n",
+            r"the outline has 3 sharp corner\(s\): a sharp corner at \(0.02, 0\), where the "
+            r"tangent turns by 2.356 rad; .*round each with a tangent arc \(a fillet\)",
+        ),
+        (
+            "- {arc: [0.0, 0.03], centre: [0.0, 0.01]}\n",
+            r"field `curve.pieces\[0\]` = .*: an arc whose ends lie 0.01 m and 0.02 m from its "
+            r"centre",
+        ),
+        ("- line: [0.0, 0.0]\n", r"field `curve.pieces\[0\]` = .*: a line of zero length"),
+        (
+            "- {arc: [0.01, 0.0]}\n",
+            r"missing field `curve.pieces\[0\].centre` \(an arc needs its centre\)",
+        ),
+        (
+            "- {arc: [0.01, 0.0], centre: [0, 0], clockwise: 1}\n",
+            r"field `curve.pieces\[0\].clockwise` = 1: must be true or false",
+        ),
+        (
+            "- {line: [0.01, 0.0], arc: [0.01, 0.0]}\n",
+            r"field `curve.pieces\[0\]` = .*: must be \{line: \[x, y\]\} or \{arc: \[x, y\], "
+            r"centre: \[x, y\]\}",
+        ),
+        (
+            "- {line: [0.01, 0.0], radius: 2}\n",
+            r"unknown field `curve.pieces\[0\].radius`",
+        ),
+    ],
+)
+def test_bad_paths_are_refused(pieces: str, message: str) -> None:
+    text = f"format: 2\ncurve:\n  type: path\n  start: [0.0, 0.0]\n  pieces:\n    {pieces}"
+    with pytest.raises(ShapeError, match=message):
+        parse_shape(text)
+
+
+def test_a_path_needs_format_2_and_pieces() -> None:
+    text = "curve: {type: path, start: [0, 0], pieces: [{line: [0.01, 0]}]}\n"
+    with pytest.raises(ShapeError, match=r"field `curve.type` = 'path': is a type of shape "
+                       r"format 2: add `format: 2`"):  # fmt: skip
+        parse_shape(text)
+    with pytest.raises(ShapeError, match=r"field `curve.pieces` = \[\]: must be a list of"):
+        parse_shape("format: 2\ncurve: {type: path, start: [0, 0], pieces: []}\n")
+
+
+@pytest.mark.parametrize(
+    ("fraction", "omega", "on_edge"),
+    [(0.05, 1.0, True), (0.3, 2.0, True), (0.14, 2.0, False)],
+    ids=["right-edge", "top-edge", "onto-a-fillet"],
+)
+def test_one_finger_on_the_rounded_rectangle(
+    tmp_path: Path, fraction: float, omega: float, on_edge: bool
+) -> None:
+    """Rolling along a straight edge says nothing of where on it: every candidate is a
+    continuum, the truth's start in one (no point candidate settles at the edge's end);
+    rolling onto a fillet locates the finger (the truth within 3 sigma of a candidate;
+    a 30 mm and a 50 mm edge look alike before the fillet, and the plate is symmetric)."""
+    from tactloc.api import localize, simulate_log
+
+    doc = {
+        "shape": str(ROUNDED),
+        "duration": 2.0,
+        "rates": {"contact": 100, "angle": 250},
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "seed": 1,
+        "fingers": [{"radius": 0.004, "start": {"fraction": fraction}, "omega": omega}],
+    }
+    sim = simulate_log(doc, tmp_path / "log.mcap")
+    rep = localize(tmp_path / "log.mcap", ROUNDED, max_candidates=None)
+    loc, p = rep.result, rep.perimeter
+    assert rep.readings is not None
+    assert sim.log.ground_truth is not None
+    t_ns = rep.readings.t_ref_ns + loc.t_end * 1e9
+    s_end = sim.log.ground_truth.contact_at(0, t_ns, p)
+    ranges = [c.contacts[0].s_start_range for c in loc.candidates]
+    if on_edge:
+        assert all(r is not None for r in ranges)
+        t0_ns = rep.readings.t_ref_ns + float(rep.readings.t[0]) * 1e9
+        start = sim.log.ground_truth.contact_at(0, t0_ns, p)
+        assert any((start - r[0]) % p <= (r[1] - r[0]) + 1e-6 for r in ranges if r is not None)
+    else:
+        assert all(r is None for r in ranges)
+        z = min(
+            abs((c.contacts[0].s_end - s_end + p / 2) % p - p / 2) / c.contacts[0].sigma_s
+            for c in loc.candidates
+        )
+        assert z <= 3.0

@@ -158,3 +158,26 @@ def test_one_finger_on_the_rounded_rectangle(
             for c in loc.candidates
         )
         assert z <= 3.0
+
+
+def test_shape_check_lists_the_edges_arcs_and_curvature_jumps() -> None:
+    """The plate's four edges and four fillets, at their exact arc lengths, and the eight
+    joints where the curvature jumps between 0 and 1 / (5 mm); smooth outlines have none."""
+    from tactloc.geometry.features import features
+
+    f = features(Profile(load_shape(ROUNDED).curve))
+    q = 0.5 * math.pi * 0.005
+    ends = np.cumsum([0.0, 0.03, q, 0.05, q, 0.03, q, 0.05, q])
+    np.testing.assert_allclose(
+        list(f.edges), [(ends[i], ends[i + 1]) for i in (0, 2, 4, 6)], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        list(f.arcs), [(ends[i], ends[i + 1], 200.0) for i in (1, 3, 5, 7)], atol=1e-7
+    )
+    jumps = sorted(f.curvature_jumps)
+    np.testing.assert_allclose([j[0] for j in jumps], ends[:-1], atol=1e-9)
+    np.testing.assert_allclose([abs(j[2] - j[1]) for j in jumps], 200.0, rtol=1e-9)
+    smooth = features(
+        Profile(load_shape(Path(__file__).resolve().parents[2] / "shapes" / "kidney.yaml").curve)
+    )
+    assert (smooth.edges, smooth.arcs, smooth.curvature_jumps) == ((), (), ())

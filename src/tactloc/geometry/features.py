@@ -252,6 +252,12 @@ class Features:
         Metres; None for a convex outline.
     max_finger_radius : float or None
         Metres; None for a convex outline (no limit).
+    edges : tuple of (s0, s1)
+        Straight pieces (:func:`constant_pieces`), metres.
+    arcs : tuple of (s0, s1, kappa)
+        Circular pieces (constant curvature kappa, 1/m).
+    curvature_jumps : tuple of (s, kappa before, kappa after)
+        Where the curvature jumps (:func:`curvature_jumps`).
     """
 
     perimeter: float
@@ -261,11 +267,93 @@ class Features:
     vertices: FloatArray
     min_concave_radius: float | None
     max_finger_radius: float | None
+    edges: tuple[tuple[float, float], ...] = ()
+    arcs: tuple[tuple[float, float, float], ...] = ()
+    curvature_jumps: tuple[tuple[float, float, float], ...] = ()
+
+
+#: A stretch counts as constant curvature where kappa' stays below this fraction of
+#: the outline's largest curvature per perimeter (rounding of an exact line or arc is
+#: 1e-9 of it; a smooth outline's kappa' is of the order of the curvature itself).
+CONSTANT_CURVATURE = 1e-6
+#: ... over at least this many grid samples.
+CONSTANT_MIN_SAMPLES = 4
+
+
+def constant_pieces(
+    profile: Profile,
+) -> tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float, float], ...]]:
+    """The straight edges ``(s0, s1)`` and arcs ``(s0, s1, kappa)`` of the outline: the
+    stretches of constant curvature (0: an edge), arc lengths in metres (``s1`` may pass
+    the perimeter when a piece wraps through s = 0)."""
+    from tactloc.geometry.periodic import runs
+
+    kmax = max(float(np.max(np.abs(profile.kappa))), 1.0 / profile.perimeter)
+    flat = np.abs(profile.dkappa) * profile.perimeter <= CONSTANT_CURVATURE * kmax
+    # ... and no jump to the next sample (a joint: kappa' is 0 on both sides of it)
+    flat &= np.abs(np.roll(profile.kappa, -1) - profile.kappa) <= 10 * CONSTANT_CURVATURE * kmax
+    edges, arcs = [], []
+    h = profile.h
+    for a, b in runs(flat, CONSTANT_MIN_SAMPLES):  # pieces of the outline: a handful
+        idx = np.arange(a, b + 1) % profile.resolution
+        k = float(np.median(profile.kappa[idx]))
+        if np.ptp(profile.kappa[idx]) > CONSTANT_CURVATURE * kmax * 10:
+            continue  # curvature creeping (kappa' tiny but not zero): not one piece
+        span = (a * h, (b + 1) * h if b + 1 - a < profile.resolution else profile.perimeter)
+        if abs(k) <= CONSTANT_CURVATURE * kmax:
+            edges.append(span)
+        else:
+            arcs.append((*span, k))
+    return tuple(edges), tuple(arcs)
+
+
+def curvature_jumps(profile: Profile) -> tuple[tuple[float, float, float], ...]:
+    """Where the curvature jumps, ``(s, kappa before, kappa after)``: at the curve's
+    breakpoints whose one-sided curvatures differ (by more than CONSTANT_CURVATURE of
+    the largest): the tangent joints of lines and arcs."""
+    curve = profile.curve
+    bps = np.asarray(curve.breakpoints, dtype=float)
+    if bps.size == 0:
+        return ()
+    kmax = max(float(np.max(np.abs(profile.kappa))), 1.0 / profile.perimeter)
+
+    def kappa(t: FloatArray) -> FloatArray:
+        d = curve.derivatives(t, 2)
+        d1, d2 = d[1], d[2]
+        return np.asarray((d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(*d1.T) ** 3)
+
+    before = kappa(np.where(bps > 0, np.nextafter(bps, -np.inf), np.nextafter(curve.period, 0)))
+    after = kappa(np.nextafter(bps, np.inf))
+    s = np.interp(bps, profile._node_t, profile._node_s)
+    jump = np.abs(after - before) > CONSTANT_CURVATURE * kmax
+    return tuple(
+        (float(si), float(k0), float(k1))
+        for si, k0, k1 in zip(s[jump], before[jump], after[jump], strict=True)
+    )
+
+
+def _wrapped(profile: Profile, a: float, b: float) -> tuple[float, float]:
+    """(a, b) with a in [0, P) and b - a kept (b past P for a piece through s = 0)."""
+    shift = math.floor(a / profile.perimeter + 1e-12) * profile.perimeter
+    return max(a - shift, 0.0), b - shift
 
 
 def features(profile: Profile) -> Features:
     """All the features of ``profile``'s outline."""
     vs = vertices(profile)
+    edges, arcs = constant_pieces(profile)
+    jumps = curvature_jumps(profile)
+    if jumps:  # a piece ends at a joint: where the jump is, not at the grid sample before it
+        at = np.array([j[0] for j in jumps])
+
+        def snap(x: float) -> float:
+            d = (at - x + profile.perimeter / 2) % profile.perimeter - profile.perimeter / 2
+            k = int(np.argmin(np.abs(d)))
+            return x + float(d[k]) if abs(d[k]) <= 2 * profile.h else x
+
+        edges = tuple(_wrapped(profile, snap(a), snap(b)) for a, b in edges)
+        arcs = tuple((*_wrapped(profile, snap(a), snap(b)), k) for a, b, k in arcs)
+    edges, arcs, jumps = tuple(sorted(edges)), tuple(sorted(arcs)), tuple(sorted(jumps))
     kv = profile.curvature(vs) if vs.size else np.empty(0)
     kmin = float(min(np.min(profile.kappa), np.min(kv) if kv.size else math.inf))
     kmax = float(max(np.max(profile.kappa), np.max(kv) if kv.size else -math.inf))
@@ -277,4 +365,7 @@ def features(profile: Profile) -> Features:
         vertices=vs,
         min_concave_radius=min_concave_radius(profile, vs),
         max_finger_radius=max_finger_radius(profile),
+        edges=edges,
+        arcs=arcs,
+        curvature_jumps=jumps,
     )

@@ -494,6 +494,9 @@ def shape_to_json(shape: Shape, features: Features) -> dict[str, Any]:
         "max_finger_radius": f.max_finger_radius,
         "inflections": f.inflections.tolist(),
         "vertices": f.vertices.tolist(),
+        "edges": [{"s": [a, b]} for a, b in f.edges],
+        "arcs": [{"s": [a, b], "curvature": k} for a, b, k in f.arcs],
+        "curvature_jumps": [{"s": s, "from": k0, "to": k1} for s, k0, k1 in f.curvature_jumps],
     }
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "antipodal_report",
     "calibrate",
     "check_shape",
+    "import_shape",
     "localize",
     "log_info",
     "plan_grasp_from",
@@ -75,6 +76,45 @@ def check_shape(path: str | Path, resolution: int = DEFAULT_RESOLUTION) -> Shape
 
 
 # --- logs ---
+
+
+def import_shape(
+    path: str | Path,
+    output: str | Path | None,
+    *,
+    layer: str | None = None,
+    loop: int | None = None,
+    scale: float | None = None,
+) -> Shape:
+    """``tactloc shape import``: a CAD drawing's outline as a shape file (format 2, exact).
+
+    Reads a DXF (:func:`tactloc.io.cad.dxf_outline`: lines, arcs, circles and
+    polylines with bulges, chained into one closed counterclockwise loop),
+    validates it as a shape (a sharp corner is refused, naming it), and writes
+    the YAML to ``output`` (``-`` or None: stdout) atomically.
+
+    Raises
+    ------
+    ShapeError
+        The drawing cannot be read, has no single closed outline, or the outline
+        is not a valid shape (the message names the drawing).
+    """
+    import yaml
+
+    from tactloc.io.cad import dxf_outline
+    from tactloc.io.output import atomic_output
+    from tactloc.io.shape_file import parse_shape
+
+    if Path(path).suffix.lower() != ".dxf":
+        from tactloc.errors import ShapeError
+
+        raise ShapeError(f"{path}: tactloc shape import reads DXF drawings (.dxf)")
+    doc = dxf_outline(path, layer=layer, loop=loop, scale=scale)
+    text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    shape = parse_shape(text, str(path))
+    with atomic_output(output) as fh:
+        fh.write(text)
+    return shape
 
 
 def simulate_log(

@@ -84,3 +84,40 @@ def _summary(report: ShapeReport) -> str:
         f"  {f.inflections.size} inflections, {f.vertices.size} vertices\n"
         f"  sha256 {report.shape.sha256}"
     )
+
+
+@click.command("import")
+@click.argument("drawing", type=click.Path(dir_okay=False))
+@click.option(
+    "-o", "--output", default="-", show_default=True, help="Shape file to write; - for stdout."
+)
+@click.option("--layer", default=None, help="Only the entities of this layer.")
+@click.option(
+    "--loop",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Which closed loop (0, 1, ...), when there are several.",
+)
+@click.option(
+    "--scale",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Metres per drawing unit (needed when the drawing states no units).",
+)
+@handle_errors
+def shape_import(
+    drawing: str, output: str, layer: str | None, loop: int | None, scale: float | None
+) -> None:
+    """Import the closed outline of a CAD DRAWING (DXF) as a shape file, exactly.
+
+    Lines, arcs, circles and polylines (with bulges) are chained into one closed
+    counterclockwise outline and written as shape format 2 (type path); units
+    from the drawing, lengths in metres; s = 0 at the start of the first entity.
+    A sharp corner is refused, naming it.
+    """
+    from tactloc.api import import_shape
+
+    import_shape(drawing, output, layer=layer, loop=loop, scale=scale)
+
+
+shape.add_command(shape_import)

@@ -58,3 +58,37 @@ def brute_force_antipodal(prof: Profile, m: int = 700) -> np.ndarray:
         if not any(np.all(np.abs(y - o) < 1e-8) for o in out):
             out.append(y)
     return np.array(out).reshape(-1, 2)
+
+
+def brute_force_families(prof: Profile, m: int = 3000) -> list[tuple[float, float, float, float]]:
+    """Continua of antipodal pairs by brute force: grid points a having a grid point b with
+    exactly opposite tangents (|sin| < 1e-12), the chord within half a grid step of a's
+    normal and b on a's inner side; runs of at least 3 such a are one family, reported
+    as (a first, a last, b at a first, b at a last)."""
+    p = prof.perimeter
+    g = np.linspace(0, p, m, endpoint=False)
+    ev = prof.evaluate(g)
+    t = np.column_stack([np.cos(ev.psi), np.sin(ev.psi)])
+    n_in = np.column_stack([-t[:, 1], t[:, 0]])
+    d = ev.point[None, :, :] - ev.point[:, None, :]  # [a, b]
+    opposite = np.abs(np.sin(ev.psi[None, :] - ev.psi[:, None])) < 1e-12
+    opposite &= np.cos(ev.psi[None, :] - ev.psi[:, None]) < 0
+    along = np.abs(np.einsum("abk,ak->ab", d, t)) <= 0.5 * p / m
+    inner = np.einsum("abk,ak->ab", d, n_in) > 1e-9 * p
+    hit = opposite & along & inner
+    has = hit.any(axis=1)
+    out = []
+    k = 0
+    while k < m:  # runs of a along the grid
+        if not has[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < m and has[j + 1]:
+            j += 1
+        if j - k + 1 >= 3:
+            b0 = g[np.flatnonzero(hit[k])[0]]
+            b1 = g[np.flatnonzero(hit[j])[0]]
+            out.append((float(g[k]), float(g[j]), float(b0), float(b1)))
+        k = j + 1
+    return out

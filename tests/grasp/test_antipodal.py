@@ -80,3 +80,52 @@ def test_quality_measures() -> None:
     q3 = grasp_quality(prof, 0.02, p / 2, 0.1)
     assert q3.margin < 0
     assert q3.tolerance_s == 0.0
+
+
+def test_parallel_edges_are_families_and_the_rest_matches_brute_force() -> None:
+    """The plate (60 x 40 mm, 5 mm fillets): its two pairs of opposite edges are two
+    families (each once, from either edge), at the ranges a brute-force scan of the
+    grid finds (within two grid steps), planned to their middle; the isolated pairs
+    (on the diagonal fillets) match the brute-force reference outside the families."""
+    from pathlib import Path
+
+    from tests.grasp.reference import brute_force_families
+
+    plate = Path(__file__).resolve().parents[1] / "shapes" / "rounded-rectangle.yaml"
+    prof = Profile(load_shape(plate).curve)
+    p = prof.perimeter
+    pairs = antipodal_pairs(prof)
+    families = [pp for pp in pairs if pp.s_range is not None]
+    ref = brute_force_families(prof)
+    step = p / 3000
+    # the reference finds each family from both of its edges
+    assert len(families) == 2
+    assert len(ref) == 4
+    for pp in families:
+        (a0, a1), (b0, b1) = pp.s_range  # type: ignore[misc]
+        lo, hi = sorted((a0 % p, a1 % p))
+        blo, bhi = sorted((b0 % p, b1 % p))
+        match = [
+            r
+            for r in ref
+            if abs(r[0] - lo) <= 2 * step
+            and abs(r[1] - hi) <= 2 * step
+            and abs(min(r[2:]) - blo) <= 2 * step
+            and abs(max(r[2:]) - bhi) <= 2 * step
+        ]
+        assert match, (pp.s_range, ref)
+        assert pp.s[0] == pytest.approx((0.5 * (a0 + a1)) % p, abs=1e-12)
+        assert pp.quality.width in (pytest.approx(0.06), pytest.approx(0.04))
+    iso = np.array([pp.s for pp in pairs if pp.s_range is None]).reshape(-1, 2)
+    brute = brute_force_antipodal(prof)
+
+    def in_family(x: np.ndarray) -> bool:
+        return any(
+            min(r) - 1e-9 <= v % p <= max(r) + 1e-9
+            for pp in families
+            for r in pp.s_range  # type: ignore[union-attr]
+            for v in x
+        )
+
+    same(prof, iso, np.array([x for x in brute if not in_family(x)]).reshape(-1, 2))
+    assert len(iso) == 2

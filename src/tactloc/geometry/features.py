@@ -304,7 +304,18 @@ def constant_pieces(
             edges.append(span)
         else:
             arcs.append((*span, k))
-    return tuple(edges), tuple(arcs)
+    jumps = curvature_jumps(profile)
+    if jumps:  # a piece ends at a joint: where the jump is, not at the grid sample before it
+        at = np.array([j[0] for j in jumps])
+
+        def snap(x: float) -> float:
+            d = (at - x + profile.perimeter / 2) % profile.perimeter - profile.perimeter / 2
+            k = int(np.argmin(np.abs(d)))
+            return x + float(d[k]) if abs(d[k]) <= 2 * profile.h else x
+
+        edges = [_wrapped(profile, snap(a), snap(b)) for a, b in edges]
+        arcs = [(*_wrapped(profile, snap(a), snap(b)), k) for a, b, k in arcs]
+    return tuple(sorted(edges)), tuple(sorted(arcs))
 
 
 def curvature_jumps(profile: Profile) -> tuple[tuple[float, float, float], ...]:
@@ -343,17 +354,6 @@ def features(profile: Profile) -> Features:
     vs = vertices(profile)
     edges, arcs = constant_pieces(profile)
     jumps = curvature_jumps(profile)
-    if jumps:  # a piece ends at a joint: where the jump is, not at the grid sample before it
-        at = np.array([j[0] for j in jumps])
-
-        def snap(x: float) -> float:
-            d = (at - x + profile.perimeter / 2) % profile.perimeter - profile.perimeter / 2
-            k = int(np.argmin(np.abs(d)))
-            return x + float(d[k]) if abs(d[k]) <= 2 * profile.h else x
-
-        edges = tuple(_wrapped(profile, snap(a), snap(b)) for a, b in edges)
-        arcs = tuple((*_wrapped(profile, snap(a), snap(b)), k) for a, b, k in arcs)
-    edges, arcs, jumps = tuple(sorted(edges)), tuple(sorted(arcs)), tuple(sorted(jumps))
     kv = profile.curvature(vs) if vs.size else np.empty(0)
     kmin = float(min(np.min(profile.kappa), np.min(kv) if kv.size else math.inf))
     kmax = float(max(np.max(profile.kappa), np.max(kv) if kv.size else -math.inf))
@@ -367,5 +367,5 @@ def features(profile: Profile) -> Features:
         max_finger_radius=max_finger_radius(profile),
         edges=edges,
         arcs=arcs,
-        curvature_jumps=jumps,
+        curvature_jumps=tuple(sorted(jumps)),
     )

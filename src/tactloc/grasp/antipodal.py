@@ -79,7 +79,8 @@ class AntipodalPair:
     points : ((x, y), (x, y))
     quality : GraspQuality
     s_range : ((a0, a1), (b0, b1)) or None
-        For a continuum: the ranges of a and of b.
+        For a continuum: a runs from a0 to a1 while b runs from b0 to b1 (a circle:
+        both forward; antiparallel edges: b backward); ``s`` is its middle pair.
     """
 
     s: tuple[float, float]
@@ -201,6 +202,24 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
                     q,
                 )
             )
+    families = parallel_families(profile)
+    if families:  # pairs found on parallel edges are points of their family
+        pairs = [pp for pp in pairs if not any(_in_family(profile, pp.s, f) for f in families)]
+        for ra, rb in families:
+            fx, fy = profile.wrap(np.array([0.5 * (ra[0] + ra[1]), 0.5 * (rb[0] + rb[1])]))
+            mx, my = float(fx), float(fy)  # the middle of the family
+            if mx > my:
+                mx, my, ra, rb = my, mx, rb, ra
+            q = grasp_quality(profile, mx, my, friction)
+            pt = profile.point(np.array([mx, my]))
+            pairs.append(
+                AntipodalPair(
+                    (mx, my),
+                    ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
+                    q,
+                    s_range=(_from_start(profile, ra), _from_start(profile, rb)),
+                )
+            )
     for r0, r1 in cont:
         mid = 0.5 * (r0 + r1)
         opp = float(profile.wrap(np.array([mid + p / 2]))[0])
@@ -216,6 +235,72 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
         )
         break  # a circle: one continuum describes every pair
     return pairs
+
+
+#: Two edges are antiparallel when their directions differ from opposite by less than this (rad).
+PARALLEL_TOLERANCE = 1e-9
+
+
+def parallel_families(
+    profile: Profile,
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The continua of antipodal pairs on pairs of antiparallel straight edges.
+
+    Two straight edges (:func:`tactloc.geometry.features.constant_pieces`)
+    whose tangents are opposite face each other across the part; every point a
+    of the one whose inward normal meets the other at b (the stretch where
+    their projections on the edge's direction overlap) is antipodal with b.
+    Returns ``((a0, a1), (b0, b1))`` per family: a runs from a0 to a1 (arc
+    length, metres) while b runs from b0 to b1 (the other way along its edge).
+    """
+    from tactloc.geometry.features import constant_pieces
+
+    edges, _ = constant_pieces(profile)
+    out = []
+    tol = 1e-9 * profile.perimeter
+    for i in range(len(edges)):  # edges of a part: a handful
+        for j in range(i + 1, len(edges)):
+            (a0, a1), (b0, b1) = edges[i], edges[j]
+            ea = profile.evaluate(np.array([a0, a1]))
+            eb = profile.evaluate(np.array([b0, b1]))
+            turn = (eb.psi[0] - ea.psi[0] - math.pi) % (2 * math.pi)
+            if min(turn, 2 * math.pi - turn) > PARALLEL_TOLERANCE:
+                continue
+            t = np.array([math.cos(ea.psi[0]), math.sin(ea.psi[0])])
+            n_in = np.array([-t[1], t[0]])
+            if float((eb.point[0] - ea.point[0]) @ n_in) <= tol:
+                continue  # b's edge is not on a's inner side
+            # positions along t: a's edge runs forward, b's backward
+            pa0, pb0 = float(ea.point[0] @ t), float(eb.point[0] @ t)
+            lo = max(pa0, float(eb.point[1] @ t))
+            hi = min(float(ea.point[1] @ t), pb0)
+            if hi - lo <= tol:
+                continue
+            out.append(((a0 + lo - pa0, a0 + hi - pa0), (b0 + pb0 - lo, b0 + pb0 - hi)))
+    return out
+
+
+def _from_start(profile: Profile, r: tuple[float, float]) -> tuple[float, float]:
+    """A range (x0, x1) with x0 in [0, P), x1 - x0 kept."""
+    shift = math.floor(r[0] / profile.perimeter) * profile.perimeter
+    return r[0] - shift, r[1] - shift
+
+
+def _in_family(
+    profile: Profile,
+    s: tuple[float, float],
+    family: tuple[tuple[float, float], tuple[float, float]],
+) -> bool:
+    """Whether the pair (either order) lies in the family's ranges."""
+    p = profile.perimeter
+    tol = 1e-9 * p
+
+    def within(x: float, r: tuple[float, float]) -> bool:
+        lo, hi = min(r), max(r)
+        return bool((x - lo) % p <= (hi - lo) + tol or (lo - x) % p <= tol)
+
+    (ra, rb) = family
+    return (within(s[0], ra) and within(s[1], rb)) or (within(s[1], ra) and within(s[0], rb))
 
 
 def _kappa_pieces(kappa: FloatArray) -> list[tuple[int, int]]:

@@ -24,13 +24,36 @@ def same(prof: Profile, got: np.ndarray, ref: np.ndarray) -> None:
     assert len(got) == len(ref)
 
 
+def _outside_families(prof: Profile, pairs: list, brute: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+    """The brute-force pairs that are not points of one of ``pairs``' families."""
+    p = prof.perimeter
+    ranges = [pp.s_range for pp in pairs if pp.s_range is not None]
+
+    def inside(x: np.ndarray) -> bool:
+        return any(
+            all(
+                any(min(r) - 1e-9 <= v % p <= max(r) + 1e-9 for r in rng)  # type: ignore[union-attr]
+                for v in x
+            )
+            for rng in ranges
+        )
+
+    return np.array([x for x in brute if not inside(x)]).reshape(-1, 2)
+
+
 @pytest.mark.parametrize("path", shape_paths(), ids=lambda p: p.stem)
 def test_every_bundled_shape_matches_brute_force(path: object) -> None:
+    """Isolated pairs against the grid-and-Newton reference; continua (parallel edges)
+    against the brute-force family scan (each family is found from both its edges)."""
+    from tests.grasp.reference import brute_force_families
+
     prof = Profile(load_shape(path).curve)  # type: ignore[arg-type]
     pairs = antipodal_pairs(prof)
-    got = np.array([pp.s for pp in pairs]).reshape(-1, 2)
-    same(prof, got, brute_force_antipodal(prof))
-    for pp in pairs:  # exact pairs: both chord angles vanish, so the margin is atan(mu)
+    iso = [pp for pp in pairs if pp.s_range is None]
+    got = np.array([pp.s for pp in iso]).reshape(-1, 2)
+    same(prof, got, _outside_families(prof, pairs, brute_force_antipodal(prof)))
+    assert 2 * (len(pairs) - len(iso)) == len(brute_force_families(prof))
+    for pp in iso:  # exact pairs: both chord angles vanish, so the margin is atan(mu)
         assert pp.quality.margin == pytest.approx(math.atan(0.5), abs=1e-7)
         assert pp.s[0] < pp.s[1]
 
@@ -87,6 +110,7 @@ def test_parallel_edges_are_families_and_the_rest_matches_brute_force() -> None:
     families (each once, from either edge), at the ranges a brute-force scan of the
     grid finds (within two grid steps), planned to their middle; the isolated pairs
     (on the diagonal fillets) match the brute-force reference outside the families."""
+
     from pathlib import Path
 
     from tests.grasp.reference import brute_force_families

@@ -284,7 +284,13 @@ def _march_piece(
         d = psi(s + ell) - psi(s) - cc
         if abs(d) <= PHI_TOL * 1e-2:
             roots.append(s)
-            s += eps
+            # a continuum (G = C over a stretch: a straight edge or an arc longer than
+            # the segment) is crossed cell by cell, not root by root
+            ahead = s + h
+            while ahead < b and abs(psi(ahead + ell) - psi(ahead) - cc) <= PHI_TOL * 1e-2:
+                stats.increments += 1
+                ahead += h
+            s = ahead - h + eps if ahead > s + h else s + eps
             continue
         if shortcut:
             # both pointers stay in their cells up to `edge`: look for the root right there

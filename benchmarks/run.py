@@ -35,7 +35,6 @@ import json
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -44,6 +43,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+
+from speed import best_of  # noqa: E402  (benchmarks/ is on the path: this script's folder)
 
 from tactloc.geometry.profile import Profile  # noqa: E402
 from tactloc.io.shape_file import load_shape  # noqa: E402
@@ -57,15 +58,6 @@ DEPENDENCY_IMPORTS = (
     "import numpy, scipy.interpolate, scipy.optimize, scipy.special, scipy.spatial, "
     "mcap.stream_reader, mcap.writer, yaml, click"
 )
-
-
-def best_of(k: int, func: Callable[[], Any]) -> float:
-    best = float("inf")
-    for _ in range(k):
-        t0 = time.perf_counter()
-        func()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def process_time(cmd: list[str], k: int = 3) -> float:

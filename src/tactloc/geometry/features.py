@@ -313,8 +313,8 @@ def constant_pieces(
             k = int(np.argmin(np.abs(d)))
             return x + float(d[k]) if abs(d[k]) <= 2 * profile.h else x
 
-        edges = [_wrapped(profile, snap(a), snap(b)) for a, b in edges]
-        arcs = [(*_wrapped(profile, snap(a), snap(b)), k) for a, b, k in arcs]
+        edges = [from_start(profile, (snap(a), snap(b))) for a, b in edges]
+        arcs = [(*from_start(profile, (snap(a), snap(b))), k) for a, b, k in arcs]
     return tuple(sorted(edges)), tuple(sorted(arcs))
 
 
@@ -343,10 +343,11 @@ def curvature_jumps(profile: Profile) -> tuple[tuple[float, float, float], ...]:
     )
 
 
-def _wrapped(profile: Profile, a: float, b: float) -> tuple[float, float]:
-    """(a, b) with a in [0, P) and b - a kept (b past P for a piece through s = 0)."""
-    shift = math.floor(a / profile.perimeter + 1e-12) * profile.perimeter
-    return max(a - shift, 0.0), b - shift
+def from_start(profile: Profile, r: tuple[float, float]) -> tuple[float, float]:
+    """A range (x0, x1) moved by whole perimeters so that x0 lies in [0, P), x1 - x0 kept
+    (x1 past P for a piece through s = 0)."""
+    shift = math.floor(r[0] / profile.perimeter + 1e-12) * profile.perimeter
+    return max(r[0] - shift, 0.0), r[1] - shift
 
 
 def features(profile: Profile) -> Features:

@@ -39,6 +39,7 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc._types import FloatArray
+from tactloc.geometry.features import constant_pieces, from_start
 from tactloc.geometry.newton import newton_2x2
 from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
@@ -193,15 +194,7 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
             if any(abs(x - u) < 1e-9 * p and abs(y - v) < 1e-9 * p for u, v in seen):
                 continue
             seen.append((x, y))
-            q = grasp_quality(profile, x, y, friction)
-            pt = profile.point(np.array([x, y]))
-            pairs.append(
-                AntipodalPair(
-                    (x, y),
-                    ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
-                    q,
-                )
-            )
+            pairs.append(_pair(profile, x, y, friction))
     families = parallel_families(profile)
     if families:  # pairs found on parallel edges are points of their family
         pairs = [pp for pp in pairs if not any(_in_family(profile, pp.s, f) for f in families)]
@@ -210,29 +203,12 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
             mx, my = float(fx), float(fy)  # the middle of the family
             if mx > my:
                 mx, my, ra, rb = my, mx, rb, ra
-            q = grasp_quality(profile, mx, my, friction)
-            pt = profile.point(np.array([mx, my]))
-            pairs.append(
-                AntipodalPair(
-                    (mx, my),
-                    ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
-                    q,
-                    s_range=(_from_start(profile, ra), _from_start(profile, rb)),
-                )
-            )
+            rng = (from_start(profile, ra), from_start(profile, rb))
+            pairs.append(_pair(profile, mx, my, friction, rng))
     for r0, r1 in cont:
         mid = 0.5 * (r0 + r1)
         opp = float(profile.wrap(np.array([mid + p / 2]))[0])
-        q = grasp_quality(profile, mid, opp, friction)
-        pt = profile.point(np.array([mid, opp]))
-        pairs.append(
-            AntipodalPair(
-                (mid, opp),
-                ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
-                q,
-                s_range=((r0, r1), (r0 + p / 2, r1 + p / 2)),
-            )
-        )
+        pairs.append(_pair(profile, mid, opp, friction, ((r0, r1), (r0 + p / 2, r1 + p / 2))))
         break  # a circle: one continuum describes every pair
     return pairs
 
@@ -253,8 +229,6 @@ def parallel_families(
     Returns ``((a0, a1), (b0, b1))`` per family: a runs from a0 to a1 (arc
     length, metres) while b runs from b0 to b1 (the other way along its edge).
     """
-    from tactloc.geometry.features import constant_pieces
-
     edges, _ = constant_pieces(profile)
     out = []
     tol = 1e-9 * profile.perimeter
@@ -280,10 +254,21 @@ def parallel_families(
     return out
 
 
-def _from_start(profile: Profile, r: tuple[float, float]) -> tuple[float, float]:
-    """A range (x0, x1) with x0 in [0, P), x1 - x0 kept."""
-    shift = math.floor(r[0] / profile.perimeter) * profile.perimeter
-    return r[0] - shift, r[1] - shift
+def _pair(
+    profile: Profile,
+    a: float,
+    b: float,
+    friction: float,
+    s_range: tuple[tuple[float, float], tuple[float, float]] | None = None,
+) -> AntipodalPair:
+    """The pair (a, b) with its points and grasp quality (a continuum's middle with its range)."""
+    pt = profile.point(np.array([a, b]))
+    return AntipodalPair(
+        (a, b),
+        ((float(pt[0, 0]), float(pt[0, 1])), (float(pt[1, 0]), float(pt[1, 1]))),
+        grasp_quality(profile, a, b, friction),
+        s_range=s_range,
+    )
 
 
 def _in_family(

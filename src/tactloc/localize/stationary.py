@@ -227,8 +227,13 @@ def _continua(
     finger: int,
     limit: float,
 ) -> list[tuple[float, float, float]]:
-    """The parts (a, b, best chi2) of each continuum of starts where every reading fits."""
+    """The parts (a, b, best chi2) of each continuum of starts where every reading fits.
+
+    The readings are despiked first (:meth:`Readings.despiked`): an isolated spike
+    is not a misfit of the continuum (the fits leave spikes out the same way).
+    """
     out = []
+    readings = readings.despiked()
     r = readings.radii[finger]
     u0 = float(readings.u[finger, 0])
     for a, b in intervals:  # a handful of intervals

@@ -19,16 +19,18 @@ from tactloc.io.results import read_localization
 from tactloc.io.scene import write_localization_mcap, write_plan_mcap
 from tactloc.io.shape_file import Shape, load_shape
 from tactloc.localize.run import MAX_CANDIDATES, MIN_CONSISTENT
-from tactloc.reports import LocalizationReport, PlanReport
+from tactloc.reports import AdviceReport, LocalizationReport, PlanReport
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
     from tactloc.io.topic_map import TopicMap
+    from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
     from tactloc.simulate import Simulation
 
 __all__ = [
+    "AdviceReport",
     "LocalizationReport",
     "PlanReport",
     "ShapeReport",
@@ -38,6 +40,7 @@ __all__ = [
     "import_shape",
     "localize",
     "log_info",
+    "next_roll",
     "plan_grasp_from",
     "read_localization",
     "simulate_log",
@@ -228,6 +231,10 @@ def localize(
     latency_sigma: float | None = None,
     calibration: str | Path | HandCalibration | None = None,
     gain_sigma: float | None = None,
+    advise: bool = False,
+    separation: float = defaults.SEPARATION,
+    advise_fingers: tuple[int, ...] | None = None,
+    max_roll: float | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -284,19 +291,28 @@ def localize(
         Relative 1-sigma of every finger's contact-angle gain (u recorded as
         (1 + g) u), fitted with the locations; default
         :data:`tactloc.defaults.GAIN_SIGMA`; 0 takes u's scale as exact.
+    advise : bool
+        Also say which roll would tell the candidates apart
+        (:func:`next_roll`; the report's ``advice``), and on a
+        too-little-information refusal attach it to the error as ``report``
+        (an :class:`AdviceReport`).
+    separation, advise_fingers, max_roll
+        As ``separation``, ``fingers`` and ``max_roll`` of :func:`next_roll`.
 
     Raises
     ------
     LogError, ShapeError
         Bad input.
     InsufficientDataError
-        Too many candidates: the fingers did not roll far enough (exit status 1).
+        Too many candidates: the fingers did not roll far enough (exit status 1);
+        its ``advice`` says how far to roll.
     NoSolutionError
         No location fits (exit status 3).
     """
-    from tactloc.errors import LogError
+    from tactloc.errors import InsufficientDataError, LogError
     from tactloc.io.recording import read_recording
     from tactloc.localize.noise import resolve_noise, resolve_priors
+    from tactloc.localize.result import Localization
     from tactloc.localize.readings import readings_at
     from tactloc.localize.run import localize_readings
 
@@ -314,37 +330,57 @@ def localize(
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
     readings = readings_at(log.realigned(priors.latency), at)
-    result = localize_readings(
-        profile,
-        readings,
-        noise,
-        object_free=setup.object_free,
-        method=method,
-        calibrated=setup.angles_calibrated if calibrated is None else calibrated,
-        starts=starts,
-        seed=seed,
-        max_candidates=max_candidates,
-        min_consistent=min_consistent,
-        priors=priors.fingers,
-    )
-    result = dataclasses.replace(
-        result,
-        radius_sigma_source=priors.radius_source,
-        latency_source=priors.latency_source if result.latency_sigma else "none",
-        gain_source=priors.gain_source if result.gain_sigma else "none",
-    )
-    notes = (*log.notes, *readings.notes, *result.notes)
-    return LocalizationReport(
-        log=str(log_path),
-        shape=shape.name,
-        shape_sha256=shape.sha256,
-        perimeter=profile.perimeter,
-        result=result,
-        notes=notes,
-        profile=profile,
-        log_data=log,
-        readings=readings,
-    )
+
+    def sourced(result: Localization) -> Localization:
+        return dataclasses.replace(
+            result,
+            radius_sigma_source=priors.radius_source,
+            latency_source=priors.latency_source if result.latency_sigma else "none",
+            gain_source=priors.gain_source if result.gain_sigma else "none",
+        )
+
+    def report_of(result: Localization, advice: Advice | None = None) -> LocalizationReport:
+        return LocalizationReport(
+            log=str(log_path),
+            shape=shape.name,
+            shape_sha256=shape.sha256,
+            perimeter=profile.perimeter,
+            result=result,
+            notes=(*log.notes, *readings.notes, *result.notes),
+            profile=profile,
+            log_data=log,
+            readings=readings,
+            advice=advice,
+        )
+
+    def advice_on(result: Localization) -> Advice:
+        from tactloc.localize.advice import next_roll as advise_roll
+
+        return advise_roll(
+            profile, result, separation=separation, fingers=advise_fingers, max_roll=max_roll
+        )
+
+    try:
+        result = localize_readings(
+            profile,
+            readings,
+            noise,
+            object_free=setup.object_free,
+            method=method,
+            calibrated=setup.angles_calibrated if calibrated is None else calibrated,
+            starts=starts,
+            seed=seed,
+            max_candidates=max_candidates,
+            min_consistent=min_consistent,
+            priors=priors.fingers,
+        )
+    except InsufficientDataError as exc:
+        if advise and isinstance(exc.localization, Localization):
+            refused = sourced(exc.localization)
+            exc.report = AdviceReport(report_of(refused), advice_on(refused), str(exc))
+        raise
+    result = sourced(result)
+    return report_of(result, advice_on(result) if advise else None)
 
 
 def _calibration_of(
@@ -583,3 +619,61 @@ def plan_grasp_from(
         resolution=resolution,
         profile=profile,
     )
+
+
+# --- active touch ---
+
+
+def next_roll(
+    source: str | Path | LocalizationReport,
+    shape_path: str | Path,
+    *,
+    text: str | None = None,
+    separation: float = defaults.SEPARATION,
+    fingers: tuple[int, ...] | None = None,
+    max_roll: float | None = None,
+    resolution: int = DEFAULT_RESOLUTION,
+) -> AdviceReport:
+    """Which further roll tells the candidates of a localization apart (``tactloc next-roll``).
+
+    ``source`` is a localization (a report, JSON ``text``, or a file);
+    ``docs/active-touch.md`` explains the computation
+    (:func:`tactloc.localize.advice.next_roll`).
+
+    Parameters
+    ----------
+    separation : float
+        Margin in sigma beyond the acceptance limit every pair must reach.
+    fingers : tuple of int, optional
+        The fingers that may roll (default: all).
+    max_roll : float, optional
+        Longest roll per finger considered, metres (default: the perimeter).
+
+    Raises
+    ------
+    ResultError
+        When the localization is not one, or was computed on another outline.
+    ParameterError
+        A separation, finger or length out of range.
+    """
+    from tactloc.errors import ResultError
+    from tactloc.localize.advice import next_roll as advise_roll
+
+    shape = load_shape(shape_path)
+    if isinstance(source, LocalizationReport):
+        report, where = source, source.log
+    else:
+        if text is None:
+            from tactloc.io.files import read_text
+
+            text = read_text(source, "localization", ResultError)
+        report, where = read_localization(str(source), text), str(source)
+    report.check_shape(shape.name, shape.sha256, where)
+    if report.profile is not None and report.profile.resolution == resolution:
+        profile = report.profile
+    else:
+        profile = Profile(shape.curve, resolution)
+    advice = advise_roll(
+        profile, report.result, separation=separation, fingers=fingers, max_roll=max_roll
+    )
+    return AdviceReport(report, advice)

@@ -18,6 +18,7 @@ __all__ = [
     "NOISE_U",
     "RADIUS_SIGMA",
     "RESOLUTION",
+    "SEPARATION",
 ]
 
 #: Grid samples over the perimeter: a cell of ~20 um on a 30 cm outline.
@@ -51,3 +52,6 @@ GAIN_SIGMA = 0.01
 FRICTION = 0.5
 #: Fastest finger turn a plan may command, rad/s.
 MAX_OMEGA = 5.0
+#: Margin (in standard deviations of a rejected candidate's chi2 beyond the
+#: acceptance limit) a roll must give every pair of candidates (``next-roll``).
+SEPARATION = 5.0

@@ -69,7 +69,18 @@ class LogError(TactlocError):
 
 
 class InsufficientDataError(LogError):
-    """The readings fit too many locations: the fingers did not roll far enough."""
+    """The readings fit too many locations: the fingers did not roll far enough.
+
+    ``localization`` holds the candidates that fit (a
+    :class:`~tactloc.localize.result.Localization`) and ``advice`` the roll that
+    would tell them apart (:class:`~tactloc.localize.advice.Advice`), when known;
+    ``report`` the whole :class:`~tactloc.reports.AdviceReport` when it was asked
+    for (``localize(..., advise=True)``).
+    """
+
+    localization: object | None = None
+    advice: object | None = None
+    report: object | None = None
 
 
 class ScenarioError(TactlocError):

@@ -12,7 +12,7 @@ from tactloc.api import localize
 from tactloc.geometry.features import features
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
-from tactloc.reports import LocalizationReport, PlanReport
+from tactloc.reports import AdvisedRolls, LocalizationReport, PlanReport
 
 __all__ = ["plot"]
 
@@ -37,7 +37,12 @@ def plot(
     from tactloc.errors import ResultError
     from tactloc.io.bags import is_log_path
     from tactloc.io.files import read_text
-    from tactloc.io.results import json_document, localization_from_json, plan_from_json
+    from tactloc.io.results import (
+        advised_rolls,
+        json_document,
+        localization_from_json,
+        plan_from_json,
+    )
 
     if is_log_path(source):
         if shape is None:  # the recording itself
@@ -59,7 +64,7 @@ def plot(
 
     loaded = load_shape(source)
     profile = Profile(loaded.curve)
-    drawn: list[LocalizationReport | PlanReport] = []
+    drawn: list[LocalizationReport | PlanReport | AdvisedRolls] = []
     for path in results or []:
         if is_log_path(path):  # a log: localize it on this shape
             drawn.append(localize(path, source, at=at, topics=topics, profile=profile))
@@ -69,11 +74,23 @@ def plot(
         item: LocalizationReport | PlanReport
         if kind == "grasp_plan":
             item = plan_from_json(doc, str(path))
-        elif kind == "localization":
-            item = localization_from_json(doc, str(path))
+        elif kind in ("localization", "next_roll"):
+            if kind == "localization":
+                item = localization_from_json(doc, str(path))
+            sha = doc.get("shape_sha256")
+            if sha != loaded.sha256:
+                raise ResultError(
+                    f"{path}: computed on outline {doc.get('shape')!r}, not on {loaded.name!r}"
+                )
+            if kind == "localization":
+                drawn.append(item)
+            if kind == "next_roll" or "advice" in doc:
+                drawn.append(advised_rolls(doc, str(path)))
+            continue
         else:
             raise ResultError(
-                f"{path}: cannot plot a result of kind {kind!r} (localization, grasp_plan)"
+                f"{path}: cannot plot a result of kind {kind!r} (localization, next_roll, "
+                "grasp_plan)"
             )
         if item.shape_sha256 != loaded.sha256:
             raise ResultError(f"{path}: computed on outline {item.shape!r}, not on {loaded.name!r}")

@@ -26,7 +26,7 @@ from tactloc.geometry.features import Features
 from tactloc.geometry.profile import Profile
 from tactloc.grasp.plan import GraspPlan
 from tactloc.localize.result import Localization
-from tactloc.reports import LocalizationReport, PlanReport
+from tactloc.reports import AdvisedRolls, LocalizationReport, PlanReport
 from tactloc.series import TactileLog
 
 __all__ = ["FORMATS", "plot_log", "plot_results"]
@@ -79,7 +79,7 @@ def plot_results(
     profile: Profile,
     features: Features,
     shape_name: str,
-    results: Sequence[LocalizationReport | PlanReport],
+    results: Sequence[LocalizationReport | PlanReport | AdvisedRolls],
     output: str | Path,
 ) -> None:
     """The outline with localizations and grasp plans, and the curvature profile."""
@@ -105,13 +105,15 @@ def plot_results(
     for item in results:
         if isinstance(item, LocalizationReport):
             _draw_localization(profile, ax, axk, item.result, colors)
-        else:
+        elif isinstance(item, PlanReport):
             _draw_plan(profile, ax, axk, item.plan, colors)
+        else:
+            _draw_advice(profile, ax, axk, item, colors)
     ax.set_aspect("equal")
     ax.set_title(f"{shape_name}: perimeter {p * 1000:.2f} mm")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="best", fontsize=7, framealpha=0.6)
     axk.set_xlabel("arc length s (m)")
     axk.set_ylabel("curvature kappa (1/m)")
     axk.set_xlim(0, p)
@@ -166,6 +168,36 @@ def _draw_localization(
                 xytext=(4, 4),
             )
             _shade(profile, axk, a, b, col, 0.35 if best else 0.08)
+
+
+def _draw_advice(
+    profile: Profile, ax: Any, axk: Any, advice: AdvisedRolls, colors: list[str]
+) -> None:
+    """The advised roll from every candidate's current contact, dashed."""
+    first = True
+    pts = np.asarray(profile.points)
+    lift = 0.03 * float(np.max(np.ptp(pts, axis=0)))  # drawn just outside the outline
+    for ends in advice.ends:
+        for finger, length in advice.rolls:
+            a = ends[finger]
+            ev = profile.evaluate(np.linspace(a, a + length, 80))
+            seg = ev.point + lift * ev.normal_out
+            col = colors[finger % 2]
+            ax.plot(
+                seg[:, 0], seg[:, 1], color=col, lw=1.6, ls="--",
+                label="advised roll" if first else None,
+            )  # fmt: skip
+            ax.annotate(
+                "",
+                xy=seg[-1],
+                xytext=seg[max(len(seg) - 8, 0)],
+                arrowprops={"arrowstyle": "-|>", "color": col, "lw": 1.2},
+            )
+            _shade(profile, axk, a, a + length, col, 0.15)
+            first = False
+    if advice.summary:
+        ax.text(0.5, -0.19, advice.summary, transform=ax.transAxes, ha="center", fontsize=7,
+                wrap=True)  # fmt: skip
 
 
 def _draw_plan(profile: Profile, ax: Any, axk: Any, plan: GraspPlan, colors: list[str]) -> None:

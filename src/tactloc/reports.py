@@ -20,8 +20,9 @@ from tactloc.series import TactileLog
 
 if TYPE_CHECKING:  # the planner is imported where a plan is made, not by every command
     from tactloc.grasp.plan import GraspPlan
+    from tactloc.localize.advice import Advice
 
-__all__ = ["LocalizationReport", "PlanReport"]
+__all__ = ["AdviceReport", "AdvisedRolls", "LocalizationReport", "PlanReport"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,8 @@ class LocalizationReport:
     profile, log_data, readings
         What it was computed from, in the process that computed it (None when
         read back from JSON).
+    advice : Advice or None
+        With ``advise``: the roll that would tell the candidates apart.
     """
 
     log: str
@@ -53,11 +56,25 @@ class LocalizationReport:
     profile: Profile | None = None
     log_data: TactileLog | None = None
     readings: Readings | None = None
+    #: which roll would tell the candidates apart (``localize --advise``)
+    advice: Advice | None = None
 
     @property
     def feasible(self) -> tuple[Candidate, ...]:
         """The feasible candidates, best first."""
         return tuple(c for c in self.result.candidates if c.feasible)
+
+    def check_shape(self, shape: str, shape_sha256: str, where: str) -> None:
+        """Refuse (:class:`~tactloc.errors.ResultError`) a localization computed on another
+        outline than ``shape`` (``where`` names the document in the message)."""
+        from tactloc.errors import ResultError
+
+        if self.shape_sha256 != shape_sha256:
+            raise ResultError(
+                f"{where}: the localization was computed on outline {self.shape!r} "
+                f"(sha256 {self.shape_sha256[:12]}...), not on {shape!r} "
+                f"(sha256 {shape_sha256[:12]}...); localize again with this shape"
+            )
 
     def grasp_start(self, shape: str, shape_sha256: str, where: str) -> Candidate:
         """The candidate a grasp on outline ``shape`` is planned from: the best feasible one.
@@ -71,12 +88,7 @@ class LocalizationReport:
         """
         from tactloc.errors import ResultError
 
-        if self.shape_sha256 != shape_sha256:
-            raise ResultError(
-                f"{where}: the localization was computed on outline {self.shape!r} "
-                f"(sha256 {self.shape_sha256[:12]}...), not on {shape!r} "
-                f"(sha256 {shape_sha256[:12]}...); localize again with this shape"
-            )
+        self.check_shape(shape, shape_sha256, where)
         if self.result.fingers != 2:
             raise ResultError(
                 f"{where}: a grasp needs a two-finger localization, not {self.result.fingers} "
@@ -117,3 +129,32 @@ class PlanReport:
     ambiguous: bool = False
     resolution: int = defaults.RESOLUTION
     profile: Profile | None = None
+
+
+@dataclass(frozen=True)
+class AdviceReport:
+    """Which roll to make next for a localization (the ``kind: next_roll`` document).
+
+    Attributes
+    ----------
+    localization : LocalizationReport
+        The localization advised on (its candidates are the advice's).
+    advice : Advice
+    refusal : str or None
+        The too-little-information refusal the localization ended in, when it
+        did (``localize --advise``: the candidates are those it refused to list).
+    """
+
+    localization: LocalizationReport
+    advice: Advice
+    refusal: str | None = None
+
+
+@dataclass(frozen=True)
+class AdvisedRolls:
+    """What a figure needs of a ``next_roll`` document (or a localization's ``advice``):
+    each candidate's current contacts and the best option's signed roll per finger (m)."""
+
+    ends: tuple[tuple[float, ...], ...]
+    rolls: tuple[tuple[int, float], ...]
+    summary: str

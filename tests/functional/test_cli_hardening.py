@@ -47,7 +47,7 @@ def test_too_little_information_exits_1_and_says_how_far_to_roll() -> None:
     line = _one_line_error(
         r, 1, "the readings carry too little information: finger 0 rolled 0.29 mm"
     )
-    assert "roll finger 0 at least" in line
+    assert "to tell them apart (--advise says more)" in line
     r = run("localize", str(ONE), "--shape", KIDNEY, "--at", "0.02,0.04", "--max-candidates", "0")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["kind"] == "localization"

@@ -14,7 +14,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
 from tactloc.io.results import localization_to_json
 from tactloc.io.shape_file import load_shape
-from tactloc.localize.run import equivalent_candidates, roll_needed
+from tactloc.localize.run import equivalent_candidates
 from tactloc.series import TimeSeries
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
@@ -129,8 +129,9 @@ def test_barely_rolling_carries_too_little_information(log: str, at: list[float]
         match=(
             r"^the readings carry too little information: finger 0 rolled [0-9.]+ mm of the "
             r"303.7 mm perimeter, and the \d+ feasible candidates that fit are as ambiguous as \d+ "
-            r"distinct ones \(at least 20 is too many\); roll finger 0 at least [0-9.]+ mm farther "
-            r"\([0-9.]+ mm in all\) \(or lift the `max_candidates` limit to list them all\)$"
+            r"distinct ones \(at least 20 is too many\); roll (finger [01] (forward|backward) "
+            r"[0-9.]+ mm \(until u has changed by [-+][0-9.]+ rad\)( and )?)+ to tell them apart "
+            r"\(`advise` says more\), or lift the `max_candidates` limit to list them all$"
         ),
     ) as info:
         localize(SAMPLE_LOGS / f"{log}.mcap", KIDNEY, at=at)
@@ -140,35 +141,9 @@ def test_barely_rolling_carries_too_little_information(log: str, at: list[float]
     assert len(rep.result.candidates) >= 1
 
 
-def test_rolling_as_far_as_advised_is_enough() -> None:
-    """Localizing over the advised length leaves fewer equivalent candidates than the limit."""
-    import re
-
-    with pytest.raises(InsufficientDataError) as info:
-        localize(
-            SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.03, 0.05, 0.07, 0.1]
-        )
-    total = float(re.search(r"\(([0-9.]+) mm in all\)", str(info.value)).group(1)) / 1000
-    # the finger rolls r * omega = 0.006 * 2.2 m/s
-    t_end = 0.02 + total / (0.006 * 2.2)
-    assert t_end < 2.9
-    rep = localize(
-        SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=list(np.linspace(0.02, t_end, 12))
-    )
-    assert len(rep.result.candidates) < 20
-
-
-def test_equivalent_candidates_and_roll_needed() -> None:
+def test_equivalent_candidates() -> None:
     assert equivalent_candidates(np.array([0.0, 0.001, 0.05]), 1.0) == pytest.approx(1 + 1 + 5)
     assert equivalent_candidates(np.array([]), 1.0) == 0.0
-    prof = Profile(load_shape(KIDNEY).curve, 4096)
-    band = 0.01
-    need = roll_needed(prof, np.array([0.1]), 0.001, band, 20)
-    assert need is not None
-    assert 0.001 < need <= prof.perimeter
-    # a tighter limit needs at least as much rolling
-    tighter = roll_needed(prof, np.array([0.1]), 0.001, band, 3)
-    assert tighter is None or tighter >= need
 
 
 def test_circle_continua_are_not_counted_as_too_little_information(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ import click
 
 from tactloc import __version__
 from tactloc.cli._common import FLAGS, ProgressBar, flag, for_cli
+from tactloc.cli.advice import next_roll
 from tactloc.cli.calibrate import calibrate
 from tactloc.cli.grasp import antipodal, plan_grasp
 from tactloc.cli.info import info
@@ -35,5 +36,7 @@ def main(debug: bool) -> None:
     """
 
 
-for _command in (shape, simulate, info, localize, calibrate, antipodal, plan_grasp, plot_cmd):
+for _command in (
+    shape, simulate, info, localize, next_roll, calibrate, antipodal, plan_grasp, plot_cmd
+):
     main.add_command(_command)

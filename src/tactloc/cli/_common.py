@@ -37,7 +37,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: The flag of each library parameter whose name differs from ``--`` + the name
 #: with dashes (the one place that maps parameter names to flags).
-FLAGS: dict[str, str] = {"shape": "--shape", "topics": "--topics"}
+FLAGS: dict[str, str] = {
+    "shape": "--shape",
+    "topics": "--topics",
+    "advise_fingers": "--finger",
+    "fingers": "--finger",
+}
 
 
 def flag(parameter: str) -> str:

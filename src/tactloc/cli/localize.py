@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from typing import Any
@@ -9,6 +10,7 @@ from typing import Any
 import click
 
 from tactloc import defaults
+from tactloc.cli.advice import FINGER_CHOICES, advice_options
 from tactloc.cli._common import (
     calibration_option,
     floats,
@@ -129,6 +131,14 @@ from tactloc.localize.methods import Method
     default=None,
     help="Worker processes for many logs (default: the number of CPUs).",
 )
+@click.option(
+    "--advise",
+    is_flag=True,
+    help="Add the roll that would tell the candidates apart (an `advice` block, as tactloc "
+    "next-roll); on a too-little-information refusal write that advice (kind next_roll) "
+    "before exiting 1.",
+)
+@advice_options
 @topics_option
 @calibration_option
 @result_output
@@ -155,6 +165,10 @@ def localize(
     jobs: int | None,
     topics: str | None,
     calibration: str | None,
+    advise: bool,
+    separation: float,
+    finger: str,
+    max_roll: float | None,
 ) -> None:
     """Find every location of the fingers on the shape consistent with each LOG.
 
@@ -169,7 +183,9 @@ def localize(
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.bags import is_bag
     from tactloc.io.output import atomic_output, dumps
-    from tactloc.io.results import localization_to_json
+    from tactloc.errors import InsufficientDataError
+    from tactloc.io.results import advice_to_json, localization_to_json
+    from tactloc.reports import AdviceReport
 
     options: dict[str, Any] = {
         "at": floats(at, "--at"),
@@ -187,6 +203,16 @@ def localize(
         "min_consistent": min_consistent,
         "topics": topics,
         "calibration": calibration,
+        **(
+            {
+                "advise": True,
+                "separation": separation,
+                "advise_fingers": FINGER_CHOICES[finger],
+                "max_roll": max_roll,
+            }
+            if advise
+            else {}
+        ),
     }
     if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
         if fmt == "mcap" or with_input:
@@ -194,7 +220,15 @@ def localize(
         _localize_many(logs, shape_path, jobs, output, options)
         return
     with progress_bar() as bar:
-        report = run_localize(logs[0], shape_path, progress=bar, **options)
+        try:
+            report = run_localize(logs[0], shape_path, progress=bar, **options)
+        except InsufficientDataError as exc:
+            if isinstance(exc.report, AdviceReport) and fmt == "json":
+                refusal = for_cli(str(exc), exc.parameters)
+                doc = advice_to_json(dataclasses.replace(exc.report, refusal=refusal))
+                with atomic_output(output) as fh:  # the advice is needed most here
+                    fh.write(dumps(doc) + "\n")
+            raise
     notes(report.notes)
     doc = localization_to_json(report)
     if doc["ambiguous"]:

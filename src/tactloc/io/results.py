@@ -18,10 +18,13 @@ if TYPE_CHECKING:
     from tactloc.grasp.antipodal import AntipodalPair
     from tactloc.io.shape_file import Shape
     from tactloc.localize.result import Candidate
-    from tactloc.reports import LocalizationReport, PlanReport
+    from tactloc.localize.advice import Advice, RollOption
+    from tactloc.reports import AdviceReport, AdvisedRolls, LocalizationReport, PlanReport
     from tactloc.series import TactileLog
 
 __all__ = [
+    "advice_to_json",
+    "advised_rolls",
     "antipodal_to_json",
     "json_document",
     "localization_from_json",
@@ -39,6 +42,7 @@ __all__ = [
 #: The result formats this version writes (and reads); see docs/results.md.
 LOCALIZATION_FORMAT = 1
 PLAN_FORMAT = 1
+NEXT_ROLL_FORMAT = 1
 
 
 def json_document(text: str, source: str | Path) -> Any:
@@ -69,6 +73,7 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
         "t_start": loc.t_start,
         "t_end": loc.t_end,
         "readings": loc.readings,
+        **({"rolled": list(loc.rolled)} if loc.rolled else {}),
         "consistent_until": loc.consistent_until,
         "method": loc.method,
         "noise": {"u": loc.noise.u, "angle": loc.noise.angle, "source": loc.noise.source},
@@ -95,7 +100,89 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
         ),
         "ambiguous": loc.ambiguous,
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
+        **({"advice": advice_block(report.advice)} if report.advice is not None else {}),
         "notes": list(report.notes),
+    }
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _option_to_json(o: RollOption) -> dict[str, Any]:
+    rolls = [
+        {
+            "finger": r.finger,
+            "direction": r.direction,
+            "length_m": abs(r.length),
+            "delta_u_rad": r.delta_u,
+            "finger_rotation_rad_by_candidate": list(r.finger_rotation),
+        }
+        for r in o.rolls
+    ]
+    return {
+        "finger": o.finger,
+        **({k: v for k, v in rolls[0].items() if k != "finger"} if len(rolls) == 1 else {}),
+        "rolls": rolls,
+        "min_separation_sigma": _finite(o.min_separation_sigma),
+        "separates_all": o.separates_all,
+    }
+
+
+def advice_block(advice: Advice) -> dict[str, Any]:
+    """The advice's fields (``docs/results.md``, "Next roll"): the body of a ``next_roll``
+    document, and a localization's ``advice`` with ``--advise``."""
+    best = advice.best
+    return {
+        "separation": advice.separation,
+        "sigma_theta": advice.sigma_theta,
+        "max_roll": advice.max_roll,
+        "symmetry": {"order": advice.symmetry.order, "shift_m": advice.symmetry.shift},
+        "candidates": [
+            {"index": i, "s_end": list(ends)}
+            for i, ends in zip(advice.candidates, advice.candidate_ends, strict=True)
+        ],
+        "best": _option_to_json(best) if best is not None else None,
+        "options": [_option_to_json(o) for o in advice.options],
+        **(
+            {"best_single_finger": _option_to_json(advice.best_single_finger)}
+            if advice.best_single_finger is not None
+            else {}
+        ),
+        "unseparated": [
+            {
+                "candidates": list(p.candidates),
+                "reason": p.reason,
+                **({"shift_m": p.shift} if p.shift is not None else {}),
+                **(
+                    {"separation_sigma": _finite(p.separation_sigma)}
+                    if p.separation_sigma is not None
+                    else {}
+                ),
+            }
+            for p in advice.unseparated
+        ],
+        "summary": advice.summary(),
+        "notes": list(advice.notes),
+    }
+
+
+def advice_to_json(report: AdviceReport) -> dict[str, Any]:
+    """The ``kind: next_roll`` document (``docs/results.md``)."""
+    loc = report.localization
+    return {
+        "kind": "next_roll",
+        "format": NEXT_ROLL_FORMAT,
+        "log": loc.log,
+        "shape": loc.shape,
+        "shape_sha256": loc.shape_sha256,
+        "perimeter": loc.perimeter,
+        "fingers": loc.result.fingers,
+        "object_free": loc.result.object_free,
+        "t_ref_ns": loc.result.t_ref_ns,
+        "t_end": loc.result.t_end,
+        **({"refusal": report.refusal} if report.refusal is not None else {}),
+        **advice_block(report.advice),
     }
 
 
@@ -196,6 +283,12 @@ class _Reader:
         ):
             raise self.error(f"field `{where}{key}` = {value!r} must be a pair of numbers")
         return float(value[0]), float(value[1])
+
+    def numbers(self, doc: Any, key: str, where: str = "") -> tuple[float, ...]:
+        value = self.items(doc, key, where)
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+            raise self.error(f"field `{where}{key}` must be a list of numbers")
+        return tuple(float(x) for x in value)
 
     def items(self, doc: Any, key: str, where: str = "") -> list[Any]:
         value = self.get(doc, key, where)
@@ -335,6 +428,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         latency_source=str(lag.get("source", "none")),
         gain_sigma=tuple(float(x) for x in gain.get("sigma", ())),
         gain_source=str(gain.get("source", "none")),
+        rolled=rd.numbers(doc, "rolled") if "rolled" in doc else (),
     )
     return LocalizationReport(
         log=str(doc.get("log", "")),
@@ -554,3 +648,29 @@ def antipodal_to_json(
         "friction": friction,
         "pairs": items,
     }
+
+
+def advised_rolls(doc: Any, source: str) -> AdvisedRolls:
+    """The advice of a ``next_roll`` document or of a localization's ``advice`` block.
+
+    Raises
+    ------
+    ResultError
+        When a field the figure needs is missing or mistyped (the message names it).
+    """
+    from tactloc.reports import AdvisedRolls
+
+    block = doc.get("advice", doc) if isinstance(doc, dict) else doc
+    rd = _Reader(source, "next roll advice")
+    ends = tuple(
+        rd.numbers(c, "s_end", f"candidates[{i}].")
+        for i, c in enumerate(rd.items(block, "candidates"))
+    )
+    best = block.get("best") if isinstance(block, dict) else None
+    rolls: list[tuple[int, float]] = []
+    if isinstance(best, dict):
+        for j, r in enumerate(rd.items(best, "rolls", "best.")):
+            sign = -1.0 if isinstance(r, dict) and r.get("direction") == "backward" else 1.0
+            rolls.append((rd.integer(r, "finger", f"best.rolls[{j}]."),
+                          sign * rd.number(r, "length_m", f"best.rolls[{j}].")))  # fmt: skip
+    return AdvisedRolls(ends, tuple(rolls), str(block.get("summary", "")))

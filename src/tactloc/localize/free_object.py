@@ -23,6 +23,7 @@ from tactloc.localize.noise import (
     NO_PRIOR,
     FingerPrior,
     Noise,
+    calibrated_chi2,
     offset_chi2,
     pair_theta_sigma,
     pair_variance,
@@ -200,7 +201,16 @@ def _pair_chi2(
     m = (e0.psi - e1.psi).reshape(shape)
     var = pair_variance(noise, (r0, r1), e0.kappa, e1.kappa)
     w = 1.0 / np.sqrt(var.reshape(shape))
-    return offset_chi2(w, y[None, :] - m, fit_offset=not calibrated) + extra
+    columns, sigmas = [], []
+    rates = readings.rates() if any(p.latency_fitted for p in priors) else None
+    for i, (p, sign) in enumerate(zip(priors, (1.0, -1.0), strict=True)):
+        if p.gain_fitted:  # absolute u, as the fit has it
+            columns.append(-sign * readings.u[i])
+            sigmas.append(p.gain_sigma)
+        if p.latency_fitted and rates is not None:
+            columns.append(sign * rates[i])
+            sigmas.append(p.latency_sigma)
+    return calibrated_chi2(w, y[None, :] - m, not calibrated, columns, sigmas) + extra
 
 
 #: Readings the radius-error screen of two-finger seeds uses at most.
@@ -363,7 +373,7 @@ def localize_two_fingers(
     def chi2_on(rd: Readings) -> Callable[[FloatArray], FloatArray]:
         def chi2(x: FloatArray) -> FloatArray:
             if not with_eps:
-                return _pair_chi2(profile, rd, noise, x, calibrated)
+                return _pair_chi2(profile, rd, noise, x, calibrated, priors)
             eps = np.zeros((x.shape[0], 2))
             for k, i in enumerate(with_eps):
                 eps[:, i] = x[:, 2 + k]

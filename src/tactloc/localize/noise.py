@@ -311,6 +311,42 @@ def pair_theta_sigma(profile: Profile, noise: Noise, radii: tuple[float, float])
     return math.sqrt(4 * noise.angle**2 + 2 * noise.u**2 * sum((1 + r * k) ** 2 for r in radii))
 
 
+def calibrated_chi2(
+    w: FloatArray,
+    res: FloatArray,
+    fit_offset: bool,
+    columns: list[FloatArray],
+    sigmas: list[float],
+) -> FloatArray:
+    """:func:`offset_chi2` with linear calibration terms fitted too.
+
+    The model's residual is ``res - sum_j c_j columns[j]`` (each column (K,) or
+    (S, K): a gain's ``u - u_K``, a latency's ``du/dt``), each coefficient with
+    the prior N(0, ``sigmas[j]``^2) whose term is included: per row, the weighted
+    least squares of the offset and the coefficients in closed form,
+    ``chi2 = z'Wz - b'M^-1 b``. Where a fit's path also depends on a term (the
+    latency moves the contacts), this is its first order; what it is for is
+    telling whether two fits share a basin and screening seeds, where leaving a
+    fitted term out entirely makes every point between two fits look like a
+    ridge or a valley it is not.
+    """
+    if not columns:
+        return offset_chi2(w, res, fit_offset)
+    if fit_offset:
+        res = res - np.angle(np.sum(w**2 * np.exp(1j * res), axis=1))[:, None]
+    z = wrap_angle(res)
+    ww = w**2
+    cols = [np.broadcast_to(np.asarray(c, dtype=float), z.shape) for c in columns]
+    if fit_offset:
+        cols = [np.ones_like(z), *cols]
+    prec = ([0.0] if fit_offset else []) + [1.0 / s**2 for s in sigmas]
+    a = np.stack(cols, axis=-1)  # (S, K, m)
+    m = np.einsum("sk,ska,skb->sab", ww, a, a) + np.diag(prec)[None]
+    b = np.einsum("sk,ska,sk->sa", ww, a, z)
+    x = np.linalg.solve(m, b[..., None])[..., 0]
+    return np.asarray(np.sum(ww * z**2, axis=1) - np.sum(b * x, axis=1))
+
+
 def offset_chi2(w: FloatArray, res: FloatArray, fit_offset: bool) -> FloatArray:
     """Per row of residual angles ``res`` (S, K) with weights ``w``: chi2 after the best offset.
 

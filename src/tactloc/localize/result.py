@@ -142,6 +142,10 @@ class Localization:
     #: per finger, the 1-sigma prior on the contact angle's gain (0: u's scale exact)
     gain_sigma: tuple[float, ...] = ()
     gain_source: str = "none"
+    #: per finger, the signed contact arc length rolled over the readings
+    #: localized on, :math:`-r (u_K - u_0)` at the stated radius (m; positive:
+    #: forward, increasing s); empty when unknown (documents written before it)
+    rolled: tuple[float, ...] = ()
 
     @property
     def ambiguous(self) -> bool:
@@ -218,6 +222,7 @@ def ranked(
         noise=noise,
         candidates=tuple(cands),
         notes=notes,
+        rolled=tuple(float(readings.rolled(f)[0][-1]) for f in range(readings.u.shape[0])),
     )
 
 

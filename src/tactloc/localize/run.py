@@ -63,7 +63,6 @@ __all__ = [
     "SLIP_QUANTILE",
     "localize_readings",
     "prefix",
-    "roll_needed",
 ]
 
 #: With this many feasible candidates or more the readings say too little (the issue's 20).
@@ -267,7 +266,8 @@ def localize_readings(
         ]
         count = equivalent_candidates(np.array(widths), profile.perimeter)
         if count >= max_candidates:
-            raise _too_little(profile, readings, noise, loc, len(widths), count, max_candidates)
+            whole = _with_priors(loc, priors, len(readings.radii))
+            raise _too_little(profile, readings, whole, len(widths), count, max_candidates)
     return _with_priors(loc, priors, len(readings.radii))
 
 
@@ -535,61 +535,29 @@ def _consistent_prefix(
     )
 
 
-def roll_needed(
-    profile: Profile, starts: np.ndarray, length: float, band: float, max_candidates: int
-) -> float | None:
-    r"""How far (arc, m) a finger must roll to leave fewer than ``max_candidates`` candidates.
-
-    For a finger starting at s*, the grid starts s whose total curvature over
-    a window of length L', :math:`\phi_{L'}(s)`, lies within ``band`` of
-    :math:`\phi_{L'}(s^*)` are the locations the first and last readings alone
-    leave; their runs are counted as :func:`equivalent_candidates`. L' runs
-    over ``length`` x 2, 4, ... up to the perimeter and must do for every s*
-    in ``starts`` (any of the current candidates may be the truth). Returns the
-    first such L', or None when even the whole perimeter does not.
-    """
-    p = profile.perimeter
-    h = profile.h
-    idx = np.round(np.mod(np.asarray(starts, dtype=float), p) / h).astype(int) % profile.resolution
-    total = max(length, 8 * h)
-    while total < p:
-        total = min(2 * total, p)
-        phi = grid_window(profile, total)
-        worst = 0.0
-        for j in idx:  # the current candidates: a handful
-            close = np.abs(phi - phi[j]) <= band
-            widths = np.array([((b - a) % profile.resolution + 1) * h for a, b in runs(close, 1)])
-            worst = max(worst, equivalent_candidates(widths, p))
-        if worst < max_candidates:
-            return total
-    return None
-
-
 def _too_little(
     profile: Profile,
     readings: Readings,
-    noise: Noise,
     loc: Localization,
     count: int,
     equivalent: float,
     max_candidates: int,
 ) -> InsufficientDataError:
+    """The refusal, with the roll that would tell the candidates apart
+    (:func:`tactloc.localize.advice.next_roll`) in its message and as ``advice``."""
+    from tactloc.localize.advice import next_roll
+
     lengths, _ = readings.rolled(0)
     length = float(abs(lengths[-1]))
-    starts = np.array([c.contacts[0].s_start for c in loc.candidates if c.feasible])
-    band = BAND_SIGMAS * max(theta_sigma(profile, noise, readings.radii[0]), 1e-9)
-    need = roll_needed(profile, starts, length, band, max_candidates)
-    how = (
-        f"roll finger 0 at least {1000 * (need - length):.3g} mm farther "
-        f"({1000 * need:.3g} mm in all)"
-        if need is not None
-        else "roll farther, or reduce the sensor noise"
-    )
-    return InsufficientDataError(
+    advice = next_roll(profile, loc)
+    exc = InsufficientDataError(
         f"the readings carry too little information: finger 0 rolled "
         f"{1000 * length:.3g} mm of the {1000 * profile.perimeter:.4g} mm perimeter, and the "
         f"{count} feasible candidates that fit are as ambiguous as {equivalent:.0f} distinct "
-        f"ones (at least {max_candidates} is too many); {how} (or lift the `max_candidates` "
-        "limit to list them all)",
-        parameters=("max_candidates",),
+        f"ones (at least {max_candidates} is too many); {advice.summary()} (`advise` says "
+        "more), or lift the `max_candidates` limit to list them all",
+        parameters=("max_candidates", "advise"),
     )
+    exc.localization = loc
+    exc.advice = advice
+    return exc

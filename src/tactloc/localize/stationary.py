@@ -29,6 +29,7 @@ from tactloc.localize.noise import (
     NO_PRIOR,
     FingerPrior,
     Noise,
+    calibrated_chi2,
     offset_chi2,
     reading_weights,
     theta_sigma,
@@ -179,7 +180,14 @@ def _chi2_at(
     ev = profile.evaluate(s.ravel())
     psi = ev.psi.reshape(s.shape)
     w = reading_weights(noise, r, ev.kappa.reshape(s.shape))
-    chi2 = offset_chi2(w, y[None, :] - psi, fit_offset=True)
+    columns, sigmas = [], []
+    if prior.gain_fitted:  # y - gamma (u - u_K), as the fit has it
+        columns.append(-(u - u[-1]))
+        sigmas.append(prior.gain_sigma)
+    if prior.latency_fitted:
+        columns.append(readings.rates()[finger])
+        sigmas.append(prior.latency_sigma)
+    chi2 = calibrated_chi2(w, y[None, :] - psi, True, columns, sigmas)
     if eps is not None and prior.fitted:
         chi2 = chi2 + ((eps - prior.mean) / prior.sigma) ** 2
     return chi2

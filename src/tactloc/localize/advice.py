@@ -1,0 +1,1026 @@
+r"""Active touch: the shortest further roll after which the candidates are told apart.
+
+A roll is commanded as a contact arc length L on the object: the robot rolls
+until the finger's u has changed by :math:`-L/r`, which is the same for every
+candidate (the finger's own rotation is not: it depends on the curvature it
+rolls over, :math:`\Delta\theta_F - \Delta\theta_B = \Phi(e, e + L) + L/r`).
+
+**When candidates count as told apart.** Take candidate i as the truth. The
+roll adds readings at the log's own rate and speed, whose observable is, for one
+finger, :math:`y = \psi(e + \delta_s + (1 + \epsilon)\ell) + C` along the
+roll's arc length :math:`\ell` from the current contact e (two fingers on a
+free object: finger 0's minus finger 1's, the object's rotation cancelling).
+Candidate j is refitted to *all* the readings, old and new: to first order its
+chi2 grows by the weighted distance between the two predictions, minimized
+over j's own nuisance parameters (its contacts' shifts :math:`\delta_s`, its
+offset C, its effective radius within the radius and gain priors):
+
+.. math::
+
+    D = \min_p\ \sum_k w_k (y_{i,k} - y_{j,k} - A_k p)^2 + p^T \Sigma^{-1} p
+      = \delta^T W \delta - b^T (A^T W A + \Sigma^{-1})^{-1} b,
+
+summed over the readings the localization used (rows standing for them along
+its roll) and the new ones. The old readings are what keeps j from absorbing
+the difference by sliding or turning. With n new readings j's chi2 is expected
+at :math:`\chi^2_j + n + \Delta D` (its chi2 now, plus the new noise, plus the
+growth of D over the new readings), which fluctuates by
+:math:`\sqrt{f (2 n + 4 \Delta D)}` (f: the correlated-noise inflation of its
+residuals). The separation in sigma is how far beyond the localization's own
+acceptance limit (:func:`~tactloc.localize.result.acceptance_limit` at
+chi2's new degrees of freedom) that expectation lies, in those standard
+deviations; a pair counts as told apart when it reaches ``separation``, for the
+truth at its fitted contact and at one sigma either side (its own
+uncertainty). A latency is not a nuisance here: over a roll at constant speed it
+only shifts the contact and the offset, which the fit has already.
+
+**Candidates.** A point candidate is one minimum of the fit: its sigma is
+the truth's uncertainty (the variants above), not an ambiguity. A continuum (an
+arc or straight edge, or a contact no reading pins down) is represented by
+points :data:`~tactloc.localize.run.DISTINCT_FRACTION` of the perimeter apart
+along its interval: rolling must also tell those apart (the roll leaves the
+arc). Candidates closer than that for every finger count as one location.
+Candidates related by a rotational symmetry of the outline
+(:func:`symmetry_of`: :math:`\kappa(s + D) = \kappa(s)` for all s; two fingers:
+both contacts shifted by the same D) give the same readings whatever the roll:
+they are reported as ``indistinguishable`` with D, not as a roll to make.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactloc import defaults
+from tactloc._types import FloatArray
+from tactloc.errors import ParameterError
+from tactloc.geometry.periodic import cyclic_difference
+from tactloc.geometry.profile import Profile
+from tactloc.localize.noise import (
+    pair_theta_sigma,
+    pair_variance,
+    reading_variance,
+    theta_sigma,
+)
+from tactloc.localize.result import CHI2_QUANTILE, Localization
+
+__all__ = [
+    "DIRECTIONS",
+    "SEPARATION",
+    "Advice",
+    "CandidatePair",
+    "FingerRoll",
+    "RollOption",
+    "Symmetry",
+    "next_roll",
+    "symmetry_of",
+]
+
+#: Default margin, in standard deviations of the rejected candidate's chi2,
+#: beyond the acceptance limit (the issue's 5).
+SEPARATION = defaults.SEPARATION
+#: Rows standing for the readings already taken (spread along the log's roll):
+#: enough to resolve the curvature the log rolled over at the profile's
+#: smoothness, few enough that thousands of pairs stay cheap.
+OLD_ROWS = 32
+#: Rows over the longest roll considered: the advised length is resolved to
+#: ``max_roll / NEW_ROWS`` at first, then (:data:`PASSES`) to 2 / NEW_ROWS of its
+#: own length.
+NEW_ROWS = 96
+#: Directions in the (L0, L1) plane tried with two fingers (the axes and the
+#: diagonals, both signs).
+DIRECTIONS = 8
+#: Most representative points (continua cut into points):
+#: the pairs grow with its square.
+MAX_POINTS = 160
+#: Curvatures agreeing to this fraction of the largest |kappa| count as equal
+#: when looking for a rotational symmetry (splines and analytic curves agree to
+#: ~1e-10; a drawn copy that is only nearly symmetric is not taken for symmetric).
+SYMMETRY_TOLERANCE = 1e-6
+#: Highest order of rotational symmetry looked for (P/m shifts, m = 2 ...).
+MAX_SYMMETRY_ORDER = 64
+#: Added to the unit diagonal of the equilibrated information matrix before
+#: inverting: a parameter the readings do not determine (the shift along an arc
+#: of constant curvature, where it and the offset are one) is left at its prior.
+RIDGE = 1e-9
+#: The truth is also tried this many of its sigmas either side of its fitted
+#: contact (its own uncertainty).
+TRUTH_SIGMAS = 1.0
+#: Pairs evaluated at once (memory: ~pairs x rows x parameters floats).
+PAIR_CHUNK = 512
+#: Rolling speed (m/s) assumed when the log did not roll at all (no speed to copy).
+FALLBACK_SPEED = 0.01
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """The outline's rotational symmetry: shifts of ``k * shift`` (k = 1 ... order - 1)
+    map its curvature onto itself. ``order`` 1: none; 0: every shift (a circle)."""
+
+    order: int
+    shift: float
+
+    def shifts(self, perimeter: float) -> FloatArray:
+        """The nonzero arc-length shifts D (m) of the symmetry (none for a circle: any)."""
+        if self.order <= 1:
+            return np.zeros(0)
+        return np.arange(1, self.order) * (perimeter / self.order)
+
+
+@dataclass(frozen=True)
+class FingerRoll:
+    """One finger's part of a roll.
+
+    Attributes
+    ----------
+    finger : int
+    length : float
+        Contact arc length on the object, metres; positive rolls forward
+        (increasing s), negative backward.
+    delta_u : float
+        The change of u that marks the roll's end, :math:`-L / r` (rad).
+    finger_rotation : tuple of float
+        Per candidate considered (:attr:`Advice.candidates`), the finger's
+        rotation the roll takes, :math:`\\Phi(e, e + L) + L/r` (rad; relative to
+        the object when it is free).
+    """
+
+    finger: int
+    length: float
+    delta_u: float
+    finger_rotation: tuple[float, ...]
+
+    @property
+    def direction(self) -> str:
+        """``forward`` (increasing s) or ``backward``."""
+        return "forward" if self.length >= 0 else "backward"
+
+
+@dataclass(frozen=True)
+class RollOption:
+    """A roll and how well it tells the candidates apart.
+
+    Attributes
+    ----------
+    rolls : tuple of FingerRoll
+        The fingers that roll (both at once, at the log's speeds, for a
+        two-finger option).
+    min_separation_sigma : float
+        The smallest separation (in sigma) over the pairs to tell apart.
+    separates_all : bool
+        Whether every pair reaches the advice's ``separation``.
+    """
+
+    rolls: tuple[FingerRoll, ...]
+    min_separation_sigma: float
+    separates_all: bool
+
+    @property
+    def finger(self) -> int | str:
+        """The finger that rolls, or ``"both"``."""
+        return self.rolls[0].finger if len(self.rolls) == 1 else "both"
+
+    @property
+    def total_length(self) -> float:
+        """Sum of the fingers' |L|, metres."""
+        return float(sum(abs(r.length) for r in self.rolls))
+
+
+@dataclass(frozen=True)
+class CandidatePair:
+    """Two candidates (indices in the localization's ranked list; the same index twice for
+    positions along one continuum) that no roll considered tells apart.
+
+    ``reason`` is ``indistinguishable`` (a rotational symmetry of the outline
+    maps one onto the other: ``shift`` is its D, metres) or ``not_separated``
+    (no roll up to ``max_roll`` reaches the separation: ``separation_sigma`` is
+    the best reached).
+    """
+
+    candidates: tuple[int, int]
+    reason: str
+    shift: float | None = None
+    separation_sigma: float | None = None
+
+
+@dataclass(frozen=True)
+class Advice:
+    """Which roll to make next (see the module docstring and ``docs/active-touch.md``).
+
+    Attributes
+    ----------
+    separation : float
+        The margin asked for, in sigma.
+    sigma_theta : float
+        1-sigma noise of one finger's total curvature between two readings (rad;
+        two fingers: of their difference).
+    max_roll : float
+        The longest roll considered per finger, metres.
+    candidates : tuple of int
+        The candidates considered (the feasible ones; indices in the ranked list).
+    candidate_ends : tuple of tuple of float
+        Each one's current contact per finger (m; a continuum's fitted one).
+    options : tuple of RollOption
+        The separating options, shortest total first, then the others, best
+        separation first.
+    best_single_finger : RollOption or None
+        With two fingers, the best option in which only one finger rolls.
+    unseparated : tuple of CandidatePair
+        Pairs no option separates, and why.
+    symmetry : Symmetry
+    notes : tuple of str
+    """
+
+    separation: float
+    sigma_theta: float
+    max_roll: float
+    candidates: tuple[int, ...]
+    candidate_ends: tuple[tuple[float, ...], ...]
+    options: tuple[RollOption, ...]
+    best_single_finger: RollOption | None
+    unseparated: tuple[CandidatePair, ...]
+    symmetry: Symmetry
+    notes: tuple[str, ...] = ()
+
+    @property
+    def needed(self) -> bool:
+        """Whether any candidates remain to be told apart by rolling (options were sought)."""
+        return bool(self.options)
+
+    @property
+    def best(self) -> RollOption | None:
+        """The shortest option that separates every pair that can be, or None."""
+        return next((o for o in self.options if o.separates_all), None)
+
+    def summary(self) -> str:
+        """One phrase: what to roll (for messages)."""
+        best = self.best
+        twins = [p for p in self.unseparated if p.reason == "indistinguishable"]
+        shifts = sorted({round(1000 * (p.shift or 0.0), 4) for p in twins})
+        related = (
+            f"{len(twins)} pair{'s' if len(twins) > 1 else ''} of candidates related by the "
+            f"outline's rotational symmetry (D = {', '.join(f'{d:.4g}' for d in shifts)} mm)"
+        )
+        if not self.needed:
+            if twins:
+                return f"no roll tells them apart: {related}"
+            return "no roll is needed: the candidates are told apart already"
+        tail = f"; {related} stay indistinguishable" if twins else ""
+        if best is None:
+            top = max(o.min_separation_sigma for o in self.options)
+            return (
+                f"no roll of up to {1000 * self.max_roll:.4g} mm per finger tells them apart at "
+                f"{self.separation:g} sigma (at best {top:.3g}){tail}"
+            )
+        parts = [
+            f"finger {r.finger} {r.direction} {1000 * abs(r.length):.3g} mm (until u has changed "
+            f"by {r.delta_u:+.3g} rad)"
+            for r in best.rolls
+        ]
+        return "roll " + " and ".join(parts) + " to tell them apart" + tail
+
+
+def symmetry_of(profile: Profile, tolerance: float = SYMMETRY_TOLERANCE) -> Symmetry:
+    """The rotational symmetry of the outline, found from its curvature (not its name).
+
+    Shift D = P/m is a symmetry when :math:`|\\kappa(s + D) - \\kappa(s)|` stays within
+    ``tolerance`` times the largest |kappa| at every grid point; the symmetry's
+    order is the largest such m up to :data:`MAX_SYMMETRY_ORDER` (a circle,
+    constant curvature: order 0, every shift).
+    """
+    kappa = profile.kappa
+    scale = max(float(np.max(np.abs(kappa))), 1e-300)
+    if float(np.ptp(kappa)) <= tolerance * scale:
+        return Symmetry(0, 0.0)
+    p = profile.perimeter
+    grid = profile.s
+    best = 1
+    for m in range(2, MAX_SYMMETRY_ORDER + 1):  # a few dozen exact evaluations of the grid
+        shifted = profile.curvature(grid + p / m)
+        if float(np.max(np.abs(shifted - kappa))) <= tolerance * scale:
+            best = m
+    return Symmetry(best, p / best)
+
+
+@dataclass(frozen=True)
+class _Points:
+    """The candidates' representative contact sets (n centres, F fingers)."""
+
+    candidate: np.ndarray  # (n,) index in the ranked list
+    end: FloatArray  # (n, F) current contacts, m
+    sigma: FloatArray  # (n, F) 1-sigma of each, m (0 for points cut from a continuum)
+    chi2: FloatArray  # (n,)
+    dof: FloatArray  # (n,)
+    inflation: FloatArray  # (n,)
+    unit: float  # spacing of the points cut from an interval, m
+    #: (n, F): the direction along which the contacts are least certain (two
+    #: fingers: the major axis of the fit's covariance, the valley of chi2)
+    valley: FloatArray
+
+
+def _intervals(loc: Localization, perimeter: float) -> list[tuple[int, FloatArray, FloatArray]]:
+    """Per feasible candidate: (index, lo (F,), hi (F,)) of where its current contacts may be."""
+    out = []
+    for ci, c in enumerate(loc.candidates):
+        if not c.feasible:
+            continue
+        ks = sorted(c.contacts, key=lambda k: k.finger)
+        lo, hi = [], []
+        for k in ks:
+            if k.s_end_range is not None:
+                a, b = k.s_end_range
+            elif not math.isfinite(k.sigma_s):
+                a, b = k.s_end, k.s_end + perimeter
+            else:  # one minimum of the fit: its width is the truth's uncertainty, not ambiguity
+                a = b = k.s_end
+            lo.append(a)
+            hi.append(b)
+        out.append((ci, np.array(lo), np.array(hi)))
+    return out
+
+
+def _points(loc: Localization, perimeter: float, unit: float, dt: float) -> _Points:
+    """The candidates as points ``unit`` apart along their intervals (see the module docstring)."""
+    spans = _intervals(loc, perimeter)
+    widths = [float(np.max(hi - lo)) for _, lo, hi in spans]
+    need = sum(math.ceil(w / unit) + 1 if w > unit else 1 for w in widths)
+    if need > MAX_POINTS:
+        unit *= need / MAX_POINTS
+    cand, end, sig, chi2, dof, infl, valley = [], [], [], [], [], [], []
+    for (ci, lo, hi), width in zip(spans, widths, strict=True):
+        c = loc.candidates[ci]
+        ks = sorted(c.contacts, key=lambda k: k.finger)
+        if width > unit:
+            n = math.ceil(width / unit) + 1
+            lam = np.linspace(0.0, 1.0, n)
+            pts = lo[None, :] + lam[:, None] * (hi - lo)[None, :]
+            s = np.zeros_like(pts)
+        else:
+            pts = np.array([[k.s_end for k in ks]])
+            s = np.array([[k.sigma_s for k in ks]])
+        tau = c.noise_correlation_time
+        rho = math.exp(-dt / tau) if tau > 0 and dt > 0 else 0.0
+        axis = np.ones(len(ks))
+        if c.covariance is not None and len(ks) == 2:
+            vals, vecs = np.linalg.eigh(np.array(c.covariance, dtype=float))
+            axis = vecs[:, int(np.argmax(vals))]
+        for row, srow in zip(pts, s, strict=True):
+            valley.append(axis)
+            cand.append(ci)
+            end.append(row)
+            sig.append(srow)
+            chi2.append(c.chi2)
+            dof.append(max(c.dof, 1))
+            infl.append((1 + rho) / (1 - rho))
+    return _Points(
+        np.array(cand, dtype=int),
+        np.mod(np.array(end, dtype=float), perimeter),
+        np.array(sig, dtype=float),
+        np.array(chi2, dtype=float),
+        np.array(dof, dtype=float),
+        np.array(infl, dtype=float),
+        unit,
+        np.array(valley, dtype=float).reshape(len(cand), -1),
+    )
+
+
+@dataclass(frozen=True)
+class _Probes:
+    """Where each centre's truth may be and where its refit may go.
+
+    ``end`` (n, F) holds both; ``truth`` and ``rival`` list, per centre, the rows of
+    ``end`` that stand for it as the truth (its contact and one sigma either side)
+    and as the rejected candidate (its contact and the window around it).
+    """
+
+    end: FloatArray
+    truth: list[np.ndarray]
+    rival: list[np.ndarray]
+
+
+def _probes(
+    pts: _Points, symmetry: Symmetry, perimeter: float, window: float, grid: int
+) -> _Probes:
+    """Truth variants and refit positions of every centre.
+
+    The refit of a rejected candidate may slide far beyond the reach of its
+    linearized shift: it is tried at ``grid`` positions per finger over
+    +-``window`` (each with its shift, offset and radius still fitted), kept to
+    the positions nearer to it than to any other centre or a symmetry image of
+    one (nearer to another, it would stand for that one).
+    """
+    n, f = pts.end.shape
+    ends: list[FloatArray] = []
+    truth: list[np.ndarray] = []
+    rival: list[np.ndarray] = []
+    images = pts.end[None, :, :] + np.r_[0.0, symmetry.shifts(perimeter)][:, None, None]
+    owner = np.broadcast_to(np.arange(n)[None, :], images.shape[:2])
+    images, owner = images.reshape(-1, f), owner.reshape(-1)
+    own_image = np.zeros(owner.shape, dtype=bool)
+    own_image[:n] = True
+    offsets = np.linspace(-window, window, grid) if grid > 1 else np.zeros(1)
+    count = 0
+    for c in range(n):
+        e = pts.end[c]
+        sig = pts.sigma[c]
+        if TRUTH_SIGMAS > 0 and np.all(sig > 0) and np.all(np.isfinite(sig)):
+            variants = np.stack([e, e + TRUTH_SIGMAS * sig, e - TRUTH_SIGMAS * sig])
+        else:
+            variants = e[None, :]
+        if f == 1:
+            mesh = offsets[:, None]
+        else:  # along the fit's valley (both contacts slide together), and across it a little
+            axis = pts.valley[c] / np.max(np.abs(pts.valley[c]))
+            normal = np.array([-axis[1], axis[0]]) / np.max(np.abs(axis[::-1]))
+            across = np.array([-1.0, 0.0, 1.0]) * pts.unit * RIVAL_SPACING_PAIR
+            mesh = (offsets[:, None, None] * axis + across[None, :, None] * normal).reshape(-1, 2)
+        cand = e[None, :] + mesh
+        dist = np.max(np.abs(cyclic_difference(cand[:, None, :], images[None, :, :], perimeter)), 2)
+        nearest = np.argmin(dist, axis=1)
+        keep = (owner[nearest] == c) & own_image[nearest]
+        keep[np.argmin(np.max(np.abs(mesh), axis=1))] = True  # the centre itself
+        cand = cand[keep]
+        ends += [variants, cand]
+        truth.append(np.arange(count, count + variants.shape[0]))
+        count += variants.shape[0]
+        rival.append(np.arange(count, count + cand.shape[0]))
+        count += cand.shape[0]
+    return _Probes(np.mod(np.concatenate(ends), perimeter), truth, rival)
+
+
+def _pairs(
+    pts: _Points, symmetry: Symmetry, perimeter: float
+) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
+    """The ordered point pairs (truth, rejected) to tell apart, shape (n_pairs, 2), and the
+    candidate pairs a symmetry relates (with its shift D)."""
+    n = pts.end.shape[0]
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    keep = i != j
+    i, j = i[keep], j[keep]
+    d = cyclic_difference(pts.end[j], pts.end[i], perimeter)  # (pairs, F)
+    close = np.all(np.abs(d) < 0.999 * pts.unit, axis=1)  # one location to the resolution
+    tol = np.maximum(pts.unit, 3 * (pts.sigma[i] + pts.sigma[j]))
+    twin = np.zeros(i.shape, dtype=bool)
+    shift = np.full(i.shape, np.nan)
+    if symmetry.order == 0:
+        # any shift, the same for every finger: the fingers' shifts must agree
+        spread = np.ptp(np.mod(d - d[:, :1] + perimeter / 2, perimeter) - perimeter / 2, axis=1)
+        twin = spread <= np.min(tol, axis=1)
+        shift = np.mod(d[:, 0], perimeter)
+    for dd in symmetry.shifts(perimeter):
+        off = np.abs(cyclic_difference(d, dd, perimeter))
+        hit = np.all(off <= tol, axis=1) & ~twin
+        twin |= hit
+        shift[hit] = dd
+    twins: dict[tuple[int, int], float] = {}
+    for a, b, s in zip(pts.candidate[i[twin]], pts.candidate[j[twin]], shift[twin], strict=True):
+        key = (int(min(a, b)), int(max(a, b)))
+        if key[0] != key[1]:
+            twins.setdefault(key, float(s) if key == (a, b) else float(perimeter - s))
+    need = ~close & ~twin
+    return np.stack([i[need], j[need]], axis=1), twins
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The case's observables and their nuisance parameters.
+
+    Parameters, in order: each finger's contact shift, the offset (one per
+    stream), then per finger with a prior: the effective radius's epsilon, the
+    contact angle's gain, the contact stream's latency (s).
+    """
+
+    kind: str  # "one", "free", "pair"
+    radii: tuple[float, ...]
+    #: per finger, the prior precision (1/sigma^2) of (epsilon, gain, latency); 0: not fitted
+    precision: tuple[tuple[float, float, float], ...]
+
+    @property
+    def fingers(self) -> int:
+        return len(self.radii)
+
+    @property
+    def streams(self) -> int:
+        return 2 if self.kind == "pair" else 1
+
+    def _calibration(self) -> list[tuple[int, int, float]]:
+        """(finger, which: 0 eps / 1 gain / 2 latency, precision) of the fitted ones."""
+        return [
+            (g, k, self.precision[g][k])
+            for g in range(self.fingers)
+            for k in range(3)
+            if self.precision[g][k] > 0
+        ]
+
+    def parameters(self) -> int:
+        return self.fingers + self.streams + len(self._calibration())
+
+    def prior(self) -> FloatArray:
+        """Prior precision of each parameter (0: none), shape (m,)."""
+        return np.array(
+            [0.0] * (self.fingers + self.streams) + [p for _, _, p in self._calibration()]
+        )
+
+
+def _predict(
+    profile: Profile,
+    model: _Model,
+    end: FloatArray,
+    ell: FloatArray,
+    rate: FloatArray,
+    noise: object,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""Observables, Jacobians and variances of each point along the rows.
+
+    The calibration columns, per finger (signs aside): epsilon
+    :math:`\kappa(s)\,\ell`; gain (u recorded as (1 + g) u enters both the
+    observable and the arc length) :math:`(\kappa(s) + 1/r)\,\ell`; latency
+    :math:`(\kappa(s) + 1/r)\,d\ell/dt`.
+
+    Parameters
+    ----------
+    end : ndarray, shape (n, F)
+        The points' current contacts.
+    ell : ndarray, shape (F, R)
+        Each finger's arc length from its current contact at each row.
+    rate : ndarray, shape (F, R)
+        d ell / dt at each row, m/s.
+
+    Returns
+    -------
+    y : (n, R, q), A : (n, R, q, m), var : (n, R, q)
+    """
+    from tactloc.localize.noise import Noise
+
+    assert isinstance(noise, Noise)
+    n, f = end.shape
+    r = ell.shape[1]
+    s = end[:, :, None] + ell[None, :, :]  # (n, F, R)
+    ev = profile.evaluate(s.ravel())
+    psi = ev.psi.reshape(n, f, r)
+    kap = ev.kappa.reshape(n, f, r)
+    psi0 = profile.tangent_angle(end.ravel()).reshape(n, f)
+    phi = psi - psi0[:, :, None]  # Phi(e, e + ell)
+    m = model.parameters()
+    q = model.streams
+    y = np.zeros((n, r, q))
+    a = np.zeros((n, r, q, m))
+    var = np.zeros((n, r, q))
+    if model.kind == "one":
+        y[:, :, 0] = phi[:, 0]
+        a[:, :, 0, 0] = kap[:, 0]
+        a[:, :, 0, 1] = 1.0
+        var[:, :, 0] = reading_variance(noise, model.radii[0], kap[:, 0])
+    elif model.kind == "free":
+        y[:, :, 0] = phi[:, 0] - phi[:, 1]
+        a[:, :, 0, 0] = kap[:, 0]
+        a[:, :, 0, 1] = -kap[:, 1]
+        a[:, :, 0, 2] = 1.0
+        var[:, :, 0] = pair_variance(noise, (model.radii[0], model.radii[1]), kap[:, 0], kap[:, 1])
+    else:
+        for g in range(2):
+            y[:, :, g] = phi[:, g]
+            a[:, :, g, g] = kap[:, g]
+            a[:, :, g, 2 + g] = 1.0
+            var[:, :, g] = reading_variance(noise, model.radii[g], kap[:, g])
+    sign = (1.0, -1.0) if model.kind == "free" else (1.0, 1.0)
+    col = f + q
+    for g, which, _ in model._calibration():
+        stream = g if model.kind == "pair" else 0
+        rolled = kap[:, g] + 1.0 / model.radii[g]
+        column = (kap[:, g] * ell[g], rolled * ell[g], rolled * rate[g])[which]
+        a[:, :, stream, col] = sign[g] * column
+        col += 1
+    return y, a, var
+
+
+def _direction_set(fingers: tuple[int, ...], count: int) -> FloatArray:
+    """Unit directions (max |component| 1) of the rolls tried, shape (k, F_all)."""
+    if count == 1:
+        return np.array([[1.0], [-1.0]])
+    if len(fingers) == 1:
+        out = np.zeros((2, 2))
+        out[0, fingers[0]] = 1.0
+        out[1, fingers[0]] = -1.0
+        return out
+    ang = np.arange(DIRECTIONS) * (2 * np.pi / DIRECTIONS)
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    d[np.abs(d) < 1e-12] = 0.0
+    return np.asarray(d / np.max(np.abs(d), axis=1, keepdims=True))
+
+
+def _separations(
+    profile: Profile,
+    loc: Localization,
+    model: _Model,
+    ends: FloatArray,
+    pairs: np.ndarray,
+    reference: tuple[FloatArray, FloatArray, FloatArray],
+    rolled: FloatArray,
+    roll: FloatArray,
+    new_total: float,
+    reach: float,
+    symmetry: Symmetry,
+    unit: float,
+    own: tuple[np.ndarray, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """Separation (sigma) of every probe pair after each prefix of the roll, (pairs, NEW_ROWS),
+    and the 1-sigma of each contact of the rows ``own[0]`` of ``ends`` (noise inflations
+    ``own[1]``) fitted to the readings up to each prefix, (len(own[0]), NEW_ROWS, F).
+
+    A rival whose refit slides farther than ``reach`` (beyond its linearization:
+    another probe stands for where it goes) or onto the truth (within ``unit``
+    of it or of a symmetry image: the two are one location then) does not count
+    (+inf).
+
+    ``ends`` (n, F): the probes' current contacts; ``pairs`` (pairs, 2): rows of
+    ``ends`` (truth, rival); ``reference``: per pair, the truth candidate's chi2,
+    degrees of freedom and noise inflation; ``rolled`` (F,): the log's signed roll
+    per finger; ``roll`` (F,): this option's longest roll; ``new_total``: the
+    readings that roll adds.
+    """
+    from scipy.special import chdtri
+
+    tau_old = (np.arange(OLD_ROWS) + 0.5) / OLD_ROWS - 1.0
+    tau_new = (np.arange(NEW_ROWS) + 0.5) / NEW_ROWS
+    ell = np.concatenate([rolled[:, None] * tau_old[None, :], roll[:, None] * tau_new[None, :]], 1)
+    span = max(loc.t_end - loc.t_start, 1e-9)
+    duration = max(new_total / max(loc.readings, 1) * span, 1e-9)
+    rate = np.concatenate(
+        [np.repeat(rolled[:, None] / span, OLD_ROWS, 1), np.repeat(roll[:, None] / duration, NEW_ROWS, 1)],
+        axis=1,
+    )
+    y, a, var = _predict(profile, model, ends, ell, rate, loc.noise)
+    count = np.concatenate(
+        [np.full(OLD_ROWS, loc.readings / OLD_ROWS), np.full(NEW_ROWS, new_total / NEW_ROWS)]
+    )
+    w = count[None, :, None] / var  # (n, R, q)
+    rivals = np.unique(np.r_[pairs[:, 1], own[0]])
+    slot = np.zeros(ends.shape[0], dtype=int)
+    slot[rivals] = np.arange(rivals.size)
+    # per rival: the information of the old rows plus each prefix of the new ones
+    ar, wr = a[rivals], w[rivals]
+    info = np.cumsum(np.einsum("nrq,nrqa,nrqb->nrab", wr, ar, ar), axis=1)[:, OLD_ROWS - 1 :]
+    info = info + np.diag(model.prior())[None, None]
+    scale = np.maximum(np.einsum("nkaa->nka", info), 1e-300)
+    norm = 1.0 / np.sqrt(scale)  # equilibrate before inverting
+    eq = info * norm[..., :, None] * norm[..., None, :] + RIDGE * np.eye(info.shape[-1])
+    inv = np.linalg.inv(eq)
+    inv = inv * norm[..., :, None] * norm[..., None, :]
+    diag = np.einsum("nkaa->nka", inv[slot[own[0]], 1:, :, :])[:, :, : model.fingers]
+    sigma = np.sqrt(np.maximum(diag, 0.0) * own[1][:, None, None])
+    new_count = np.cumsum(count[OLD_ROWS:])[None, :]  # (1, NEW)
+    chi2, dof, infl = reference
+    dofs, which = np.unique(dof, return_inverse=True)
+    limits = chdtri(dofs[:, None] + new_count, 1.0 - CHI2_QUANTILE)  # (unique dof, NEW)
+    out = np.empty((pairs.shape[0], NEW_ROWS))
+    for lo in range(0, pairs.shape[0], PAIR_CHUNK):
+        part = slice(lo, lo + PAIR_CHUNK)
+        ii, jj = pairs[part, 0], pairs[part, 1]
+        delta = y[ii] - y[jj]  # (p, R, q)
+        wj = w[jj]
+        s0 = np.cumsum(np.sum(wj * delta**2, axis=2), axis=1)[:, OLD_ROWS - 1 :]
+        b = np.cumsum(np.einsum("prq,prqa->pra", wj * delta, a[jj]), axis=1)[:, OLD_ROWS - 1 :]
+        x = np.einsum("pkab,pkb->pka", inv[slot[jj]], b)  # the rival's fitted parameters
+        d = np.maximum(s0 - np.einsum("pka,pka->pk", b, x), 0.0)
+        slide = x[:, 1:, : model.fingers]  # (p, NEW, F)
+        moved = ends[jj][:, None, :] + slide
+        merged = np.zeros(slide.shape[:2], dtype=bool)
+        for shift in np.r_[0.0, symmetry.shifts(profile.perimeter)]:
+            gap = cyclic_difference(moved, ends[ii][:, None, :] + shift, profile.perimeter)
+            merged |= np.max(np.abs(gap), axis=2) < unit
+        void = merged | (np.max(np.abs(slide), axis=2) > reach)
+        # the chi2 the rival may gain and still pass: the limit less the truth's own chi2
+        allowed = np.maximum(limits[which[part]] - chi2[part, None] - new_count, 0.0)
+        z = (np.sqrt(d[:, 1:]) - np.sqrt(allowed)) / np.sqrt(infl[part, None])
+        out[part] = np.where(void, np.inf, z)
+    return out, sigma
+
+
+#: A rejected candidate's refit is tried at positions one distinct unit apart
+#: over the window (the reach of its linearized shift), at most
+#: :data:`MAX_RIVAL_GRID` of them; with two fingers along the valley of its fit
+#: (its covariance's major axis: both contacts slide together) and
+#: :data:`RIVAL_SPACING_PAIR` units either side of it; at most
+#: :data:`MAX_PROBE_PAIRS` probe pairs per roll (the window is thinned to fit).
+RIVAL_SPACING_PAIR = 1.0
+MAX_RIVAL_GRID = 129
+MAX_PROBE_PAIRS = 30_000
+
+
+def _rival_grid(window: float, spacing: float, fingers: int, pairs: int) -> int:
+    """Positions of a rival's window along its valley (odd, at least 3)."""
+    grid = min(2 * math.ceil(window / spacing) + 1, MAX_RIVAL_GRID)
+    per = 3 if fingers == 1 else 9  # truth variants x (across the valley: 3)
+    while grid > 3 and pairs * per * grid > MAX_PROBE_PAIRS:
+        grid -= 2
+    return max(grid, 3)
+
+
+#: Passes that re-centre the refit window and the roll's resolution on the
+#: length found (the window must reach as far as the roll goes).
+PASSES = 4
+
+
+def _apart(
+    a: FloatArray, b: FloatArray, symmetry: Symmetry, perimeter: float, unit: float
+) -> np.ndarray:
+    """Whether contact sets ``a`` and ``b`` (n, F) are distinct locations: some finger at least
+    ``unit`` apart, from ``a`` and from each of its symmetry images."""
+    out = np.ones(a.shape[0], dtype=bool)
+    for shift in np.r_[0.0, symmetry.shifts(perimeter)]:
+        d = np.abs(cyclic_difference(b, a + shift, perimeter))
+        out &= np.max(d, axis=1) >= unit
+    return out
+
+
+def _option_length(
+    profile: Profile,
+    loc: Localization,
+    model: _Model,
+    pts: _Points,
+    cpairs: np.ndarray,
+    symmetry: Symmetry,
+    direction: FloatArray,
+    max_roll: float,
+    separation: float,
+    rolled: FloatArray,
+    reads_per_second: float,
+    speeds: FloatArray,
+    width_limit: float,
+) -> tuple[float, float, bool, FloatArray]:
+    """The shortest roll along ``direction`` that separates every centre pair and leaves
+    every centre's own +-3 sigma narrower than ``width_limit`` distinct units.
+
+    Returns (fraction of ``max_roll``, its smallest separation, whether it
+    separates all, each centre pair's best separation along the way).
+    """
+    p = profile.perimeter
+    nf = pts.end.shape[1]
+    base = float(np.max(np.abs(rolled))) + pts.unit
+    if nf == 1:  # the whole outline: a location no candidate stands for may fit later
+        base = p / 2
+    window, span = base, max_roll
+    best = np.full(cpairs.shape[0], -np.inf)
+    found = (1.0, -math.inf, False)
+    for _ in range(PASSES):
+        grid = _rival_grid(window, pts.unit, nf, cpairs.shape[0])
+        probes = _probes(pts, symmetry, p, window, grid)
+        rows, owner = [], []
+        for k, (ct, cc) in enumerate(cpairs):
+            tt, rr = np.meshgrid(probes.truth[ct], probes.rival[cc], indexing="ij")
+            tt, rr = tt.ravel(), rr.ravel()
+            apart = _apart(probes.end[tt], probes.end[rr], symmetry, p, pts.unit)
+            rows.append(np.stack([tt[apart], rr[apart]], axis=1))
+            owner.append(np.full(int(np.count_nonzero(apart)), k))
+        pairs = np.concatenate(rows) if rows else np.zeros((0, 2), dtype=int)
+        own = np.concatenate(owner) if owner else np.zeros(0, dtype=int)
+        truth_centre = cpairs[own, 0]
+        roll = direction * span
+        duration = float(np.max(np.abs(roll) / speeds))
+        sep, sigma = _separations(
+            profile,
+            loc,
+            model,
+            probes.end,
+            pairs,
+            (pts.chi2[truth_centre], pts.dof[truth_centre], pts.inflation[truth_centre]),
+            rolled,
+            roll,
+            reads_per_second * duration,
+            max(2 * window / max(grid - 1, 1), pts.unit),
+            symmetry,
+            pts.unit,
+            (np.array([t[0] for t in probes.truth]), pts.inflation),
+        )
+        per_centre = np.full((cpairs.shape[0], NEW_ROWS), np.inf)
+        np.minimum.at(per_centre, own, sep)
+        best = np.maximum(best, np.max(per_centre, axis=1, initial=-np.inf))
+        worst = np.min(per_centre, axis=0, initial=np.inf)
+        # and each candidate, were it the truth, pinned down to fewer than the refusal's
+        # `max_candidates` distinct locations (its +-3 sigma counted as the refusal counts)
+        narrow = np.all(6 * np.max(sigma, axis=2) < width_limit * pts.unit, axis=0)
+        ok = np.nonzero((worst >= separation) & narrow)[0]
+        k = int(ok[0]) if ok.size else int(np.argmax(worst))
+        length = span * (k + 1) / NEW_ROWS
+        found = (length / max_roll, float(worst[k]), bool(ok.size))
+        if not ok.size:
+            break
+        wider = base + length
+        finer = min(max_roll, 2.0 * length)
+        if wider <= 1.05 * window and finer >= 0.95 * span:
+            break
+        window, span = max(window, wider), finer
+    return (*found, best)
+
+
+def next_roll(
+    profile: Profile,
+    loc: Localization,
+    *,
+    separation: float = SEPARATION,
+    fingers: tuple[int, ...] | None = None,
+    max_roll: float | None = None,
+    rolled: tuple[float, ...] | None = None,
+    symmetry_tolerance: float = SYMMETRY_TOLERANCE,
+    max_candidates: int = defaults.MAX_CANDIDATES,
+) -> Advice:
+    """The shortest further rolls after which the candidates of ``loc`` are told apart.
+
+    Parameters
+    ----------
+    profile : Profile
+        The outline the localization was computed on.
+    loc : Localization
+    separation : float
+        Margin in sigma beyond the acceptance limit every pair must reach.
+    fingers : tuple of int, optional
+        The fingers that may roll (default: all of the localization's).
+    max_roll : float, optional
+        Longest roll per finger considered, metres (default: the perimeter).
+    rolled : tuple of float, optional
+        Each finger's signed arc length rolled over the readings localized on
+        (default: the localization's :attr:`~Localization.rolled`, else the
+        best candidate's start-to-end difference).
+    symmetry_tolerance : float
+        As in :func:`symmetry_of`.
+    max_candidates : int
+        The roll must also leave every candidate (were it the truth) narrower
+        than this many distinct locations, as the too-little-information
+        refusal counts them (:func:`~tactloc.localize.run.equivalent_candidates`),
+        so that rolling as advised is not refused again.
+
+    Returns
+    -------
+    Advice
+
+    Raises
+    ------
+    ParameterError
+        A separation, finger or roll out of range.
+    """
+    p = profile.perimeter
+    nf = loc.fingers
+    if not (math.isfinite(separation) and separation >= 0):
+        raise ParameterError(
+            f"`separation` = {separation!r} must be a finite number of sigma >= 0",
+            parameters=("separation",),
+        )
+    if max_roll is None:
+        max_roll = p
+    if not (math.isfinite(max_roll) and max_roll > 0):
+        raise ParameterError(
+            f"`max_roll` = {max_roll!r} must be a positive length (m)", parameters=("max_roll",)
+        )
+    fingers = tuple(range(nf)) if fingers is None else tuple(sorted(set(fingers)))
+    if not fingers or any(f < 0 or f >= nf for f in fingers):
+        raise ParameterError(
+            f"`fingers` = {list(fingers)} must name fingers of the localization's "
+            f"{nf} (0{' or 1' if nf == 2 else ''})",
+            parameters=("fingers",),
+        )
+    feasible = [c for c in loc.candidates if c.feasible]
+    first = (feasible or list(loc.candidates))[0]
+    ks = sorted(first.contacts, key=lambda k: k.finger)
+    radii = tuple(k.radius for k in ks)
+    if rolled is None:
+        rolled = loc.rolled or tuple(
+            float(cyclic_difference(k.s_end, k.s_start, p)) for k in ks
+        )
+    rolled_arr = np.array(rolled, dtype=float)
+    span = max(loc.t_end - loc.t_start, 0.0)
+    dt = span / max(loc.readings - 1, 1)
+    symmetry = symmetry_of(profile, symmetry_tolerance)
+    from tactloc.localize.run import DISTINCT_FRACTION
+
+    pts = _points(loc, p, DISTINCT_FRACTION * p, dt)
+    kind = "one" if nf == 1 else ("free" if loc.object_free else "pair")
+    def per_finger(values: tuple[float, ...], g: int) -> float:
+        return float(values[min(g, len(values) - 1)]) if values else 0.0
+
+    def precision(sigma: float) -> float:
+        return 1.0 / sigma**2 if sigma > 0 else 0.0
+
+    model = _Model(
+        kind,
+        radii,
+        tuple(
+            (
+                precision(per_finger(loc.radius_sigma, g)),
+                precision(per_finger(loc.gain_sigma, g)),
+                precision(per_finger(loc.latency_sigma, g)),
+            )
+            for g in range(nf)
+        ),
+    )
+    pairs, twins = _pairs(pts, symmetry, p)
+    sigma_t = (
+        theta_sigma(profile, loc.noise, radii[0])
+        if nf == 1
+        else pair_theta_sigma(profile, loc.noise, (radii[0], radii[1]))
+    )
+    considered = tuple(int(c) for c in dict.fromkeys(pts.candidate.tolist()))
+    speeds = np.abs(rolled_arr) / span if span > 0 else np.zeros(nf)
+    notes: list[str] = []
+    if not np.any(speeds > 0):
+        speeds = np.full(nf, FALLBACK_SPEED)
+        notes.append(
+            f"the log did not roll: the new readings are counted at {FALLBACK_SPEED:g} m/s and "
+            "the log's reading rate"
+        )
+    speeds = np.where(speeds > 0, speeds, np.max(speeds))
+    rate = loc.readings / span if span > 0 else float(loc.readings)
+    options: list[tuple[RollOption, FloatArray]] = []
+    best_pair = np.full(pairs.shape[0], -np.inf)
+    finite = np.where(np.isfinite(pts.sigma), pts.sigma, np.inf)
+    wide = bool(np.any(6 * np.max(finite, axis=1) >= max_candidates * pts.unit))
+    if wide:
+        notes.append(
+            f"a candidate's +-3 sigma spans {max_candidates} or more distinct locations "
+            f"({100 * DISTINCT_FRACTION:g} % of the perimeter each, as the too-little-information "
+            "refusal counts them): the roll must also pin it down"
+        )
+    for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
+        frac, worst, ok, best = _option_length(
+            profile, loc, model, pts, pairs, symmetry, d, max_roll, separation, rolled_arr,
+            rate, speeds, max_candidates,
+        )  # fmt: skip
+        best_pair = np.maximum(best_pair, best)
+        length = d * max_roll * frac
+        opt = RollOption(
+            rolls=tuple(
+                _finger_roll(profile, loc, considered, g, float(length[g]), radii[g])
+                for g in range(nf)
+                if length[g] != 0.0
+            ),
+            min_separation_sigma=worst,
+            separates_all=ok,
+        )
+        options.append((opt, d))
+    single = [o for o, d in options if np.count_nonzero(d) == 1]
+    ordered = sorted(
+        (o for o, _ in options),
+        key=lambda o: (not o.separates_all, o.total_length if o.separates_all else 0.0,
+                       -o.min_separation_sigma),
+    )  # fmt: skip
+    best_single = None
+    if nf == 2 and single:
+        best_single = sorted(
+            single,
+            key=lambda o: (not o.separates_all, o.total_length if o.separates_all else 0.0,
+                           -o.min_separation_sigma),
+        )[0]  # fmt: skip
+    unseparated: list[CandidatePair] = [
+        CandidatePair(key, "indistinguishable", shift=shift) for key, shift in sorted(twins.items())
+    ]
+    if pairs.shape[0]:
+        missed: dict[tuple[int, int], float] = {}
+        for (a, b), z in zip(pairs, best_pair, strict=True):
+            if z >= separation:
+                continue
+            ca, cb = int(pts.candidate[a]), int(pts.candidate[b])
+            key = (min(ca, cb), max(ca, cb))
+            missed[key] = min(missed.get(key, math.inf), float(z))
+        unseparated += [
+            CandidatePair(key, "not_separated", separation_sigma=z)
+            for key, z in sorted(missed.items())
+        ]
+    return Advice(
+        separation=float(separation),
+        sigma_theta=float(sigma_t),
+        max_roll=float(max_roll),
+        candidates=considered,
+        candidate_ends=tuple(
+            tuple(float(k.s_end) for k in sorted(loc.candidates[c].contacts, key=lambda k: k.finger))
+            for c in considered
+        ),
+        options=tuple(ordered),
+        best_single_finger=best_single,
+        unseparated=tuple(unseparated),
+        symmetry=symmetry,
+        notes=tuple(notes),
+    )
+
+
+def _finger_roll(
+    profile: Profile,
+    loc: Localization,
+    considered: tuple[int, ...],
+    finger: int,
+    length: float,
+    radius: float,
+) -> FingerRoll:
+    """Finger ``finger``'s roll of ``length`` with the rotation each candidate needs."""
+    ends = np.array(
+        [next(k.s_end for k in loc.candidates[c].contacts if k.finger == finger) for c in considered]
+    )
+    phi = profile.total_curvature(ends, ends + length)
+    return FingerRoll(
+        finger=finger,
+        length=float(length),
+        delta_u=float(-length / radius),
+        finger_rotation=tuple(float(x) for x in phi + length / radius),
+    )

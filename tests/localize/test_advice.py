@@ -1,0 +1,137 @@
+"""Which roll tells the candidates apart (issue 17, part 1): the core, against the geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactloc.api import localize
+from tactloc.errors import InsufficientDataError, ParameterError
+from tactloc.geometry.curves import ellipse_curve
+from tactloc.geometry.profile import Profile
+from tactloc.io.shape_file import load_shape
+from tactloc.localize.advice import next_roll, symmetry_of
+from tests.active_touch_trials import run_trial
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+KIDNEY = SHAPES / "kidney.yaml"
+ELLIPSE = SHAPES / "ellipse.yaml"
+#: The one-finger kidney log's first 0.4 s: seven candidates.
+SHORT = [float(x) for x in np.linspace(0.01, 0.4, 40)]
+
+
+def _profile(name: str, resolution: int = 4096) -> Profile:
+    return Profile(load_shape(SHAPES / f"{name}.yaml").curve, resolution)
+
+
+@pytest.mark.parametrize(("name", "order"), [("ellipse", 2), ("clover", 4), ("kidney", 1)])
+def test_the_symmetry_is_found_from_the_curvature(name: str, order: int) -> None:
+    prof = _profile(name)
+    sym = symmetry_of(prof)
+    assert sym.order == order
+    assert sym.shift == pytest.approx(prof.perimeter / order, rel=1e-12)
+    # an independent check: the curvature repeats after the shift, and after no smaller one
+    s = np.linspace(0, prof.perimeter, 997, endpoint=False)
+    assert np.max(np.abs(prof.curvature(s + sym.shift) - prof.curvature(s))) < 1e-6 * np.max(
+        np.abs(prof.kappa)
+    )
+
+
+def test_a_circle_is_symmetric_under_every_shift() -> None:
+    assert symmetry_of(Profile(ellipse_curve(0.03, 0.03), 1024)).order == 0
+
+
+def test_the_eggs_twins_are_indistinguishable_with_half_the_perimeter() -> None:
+    rep = localize(SAMPLE_LOGS / "one-finger-ellipse-clean.mcap", ELLIPSE)
+    assert sum(c.feasible for c in rep.result.candidates) == 2
+    advice = next_roll(rep.profile, rep.result)
+    assert not advice.needed and advice.best is None
+    (pair,) = advice.unseparated
+    assert pair.reason == "indistinguishable" and pair.candidates == (0, 1)
+    assert pair.shift == pytest.approx(rep.perimeter / 2, rel=1e-9)
+    assert "rotational symmetry (D = 127.6 mm)" in advice.summary()
+
+
+def test_an_ambiguous_kidney_gets_a_roll_that_separates_all() -> None:
+    rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=SHORT,
+                   max_candidates=None)  # fmt: skip
+    assert sum(c.feasible for c in rep.result.candidates) >= 3
+    advice = next_roll(rep.profile, rep.result)
+    best = advice.best
+    assert best is not None and best.separates_all and advice.unseparated == ()
+    assert best.min_separation_sigma >= advice.separation
+    (roll,) = best.rolls
+    r = rep.result.candidates[0].contacts[0].radius
+    assert roll.delta_u == pytest.approx(-roll.length / r)
+    assert 0 < abs(roll.length) < rep.perimeter
+    # the finger's rotation each candidate needs: Phi over the roll plus L / r
+    for c, rot in zip(advice.candidates, roll.finger_rotation, strict=True):
+        e = rep.result.candidates[c].contacts[0].s_end
+        phi = float(rep.profile.total_curvature(e, e + roll.length))
+        assert rot == pytest.approx(phi + roll.length / r, abs=1e-9)
+    # both directions are offered, the shorter first
+    assert {o.rolls[0].direction for o in advice.options} == {"forward", "backward"}
+    sep = [abs(o.rolls[0].length) for o in advice.options if o.separates_all]
+    assert sep == sorted(sep)
+    # a roll capped below what is needed separates nothing, and says so
+    capped = next_roll(rep.profile, rep.result, max_roll=abs(roll.length) / 8)
+    assert capped.best is None and capped.unseparated
+    assert all(p.reason == "not_separated" for p in capped.unseparated)
+    assert "no roll of up to" in capped.summary()
+
+
+def test_two_fingers_get_pairs_of_rolls_and_the_best_single_finger_roll() -> None:
+    at = [float(x) for x in np.linspace(0.01, 0.6, 60)]
+    rep = localize(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap", KIDNEY, at=at, max_candidates=None)
+    assert sum(c.feasible for c in rep.result.candidates) >= 2
+    advice = next_roll(rep.profile, rep.result)
+    assert any(o.finger == "both" for o in advice.options)
+    assert advice.best_single_finger is not None
+    assert len(advice.best_single_finger.rolls) == 1
+    only1 = next_roll(rep.profile, rep.result, fingers=(1,))
+    assert all(o.finger == 1 for o in only1.options)
+
+
+def test_the_refusal_says_which_roll_tells_the_candidates_apart() -> None:
+    with pytest.raises(
+        InsufficientDataError,
+        match=r"; roll finger 0 (forward|backward) [0-9.]+ mm \(until u has changed by [-+][0-9.]+ "
+        r"rad\) to tell them apart \(`advise` says more\), or lift the `max_candidates` limit",
+    ) as info:
+        localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.04])
+    assert info.value.advice is not None and info.value.advice.best is not None
+    with pytest.raises(InsufficientDataError) as again:
+        localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.04],
+                 advise=True, separation=3.0)  # fmt: skip
+    report = again.value.report
+    assert report is not None and report.advice.separation == 3.0
+    assert report.refusal is not None and "too little information" in report.refusal
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"separation": -1.0}, r"`separation` = -1.0 must be a finite number of sigma >= 0"),
+        ({"max_roll": 0.0}, r"`max_roll` = 0.0 must be a positive length \(m\)"),
+        ({"fingers": (1,)}, r"`fingers` = \[1\] must name fingers of the localization's 1 \(0\)"),
+    ],
+)
+def test_bad_parameters_are_refused(options: dict[str, object], match: str) -> None:
+    rep = localize(SAMPLE_LOGS / "one-finger-ellipse-clean.mcap", ELLIPSE)
+    with pytest.raises(ParameterError, match=match):
+        next_roll(rep.profile, rep.result, **options)  # type: ignore[arg-type]
+
+
+def test_the_advised_roll_leaves_one_location_in_the_simulator() -> None:
+    """A few of the benchmark's trials (benchmarks/active_touch.py runs the full counts)."""
+    prof = _profile("cam", 8192)
+    rng = np.random.default_rng(11)
+    done = 0
+    for _ in range(6):
+        trial = run_trial(prof, rng, 1)
+        if trial.outcome != "advised":
+            continue
+        done += 1
+        assert trial.resolved, trial
+        assert not trial.wrong
+    assert done >= 3

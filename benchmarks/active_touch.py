@@ -42,9 +42,10 @@ HALF_TARGET = 0.5
 
 
 def _profile(shape: str, seed: int) -> Any:
+    from tests.localize.test_one_finger_search import random_profile
+
     from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
-    from tests.localize.test_one_finger_search import random_profile
 
     if shape == "random":
         return random_profile(np.random.default_rng([seed, 17]))
@@ -76,8 +77,10 @@ def run_one(job: tuple[str, int, int]) -> dict[str, Any]:
 def table(rows: list[dict[str, Any]]) -> tuple[str, dict[str, float]]:
     """The markdown table per shape, and the pooled fractions."""
     lines = [
-        "| shape | trials | needed advice | one location, truth in it | confident wrong | "
-        "ambiguous after half | median roll (mm) |",
+        (
+            "| shape | trials | needed advice | one location, truth in it | confident wrong | "
+            "ambiguous after half | median roll (mm) |"
+        ),
         "|---|---|---|---|---|---|---|",
     ]
     pooled = {"advised": 0, "resolved": 0, "wrong": 0, "half": 0}

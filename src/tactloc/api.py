@@ -312,8 +312,8 @@ def localize(
     from tactloc.errors import InsufficientDataError, LogError
     from tactloc.io.recording import read_recording
     from tactloc.localize.noise import resolve_noise, resolve_priors
-    from tactloc.localize.result import Localization
     from tactloc.localize.readings import readings_at
+    from tactloc.localize.result import Localization
     from tactloc.localize.run import localize_readings
 
     shape = load_shape(shape_path)

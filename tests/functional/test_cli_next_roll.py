@@ -33,7 +33,9 @@ def test_the_egg_twins_are_indistinguishable(egg: Path) -> None:
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     jsonschema.validate(doc, SCHEMA)
-    assert doc["kind"] == "next_roll" and doc["best"] is None and doc["options"] == []
+    assert doc["kind"] == "next_roll"
+    assert doc["best"] is None
+    assert doc["options"] == []
     (pair,) = doc["unseparated"]
     assert pair["reason"] == "indistinguishable"
     assert pair["shift_m"] == pytest.approx(doc["perimeter"] / 2, rel=1e-9)
@@ -49,7 +51,8 @@ def test_an_ambiguous_kidney_from_a_pipe_gets_a_separating_roll() -> None:
     doc = json.loads(r.stdout)
     jsonschema.validate(doc, SCHEMA)
     best = doc["best"]
-    assert best["separates_all"] and best["finger"] == 0
+    assert best["separates_all"]
+    assert best["finger"] == 0
     assert best["direction"] in ("forward", "backward")
     assert best["delta_u_rad"] == pytest.approx(
         -best["length_m"] / 0.006 * (1 if best["direction"] == "forward" else -1)
@@ -67,9 +70,11 @@ def test_localize_advise_adds_the_advice(tmp_path: Path) -> None:
     r = run("localize", ONE, "--shape", KIDNEY, "--at", SHORT, "--advise", "--separation", "3")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
-    assert doc["kind"] == "localization" and doc["advice"]["separation"] == 3.0
+    assert doc["kind"] == "localization"
+    assert doc["advice"]["separation"] == 3.0
     assert doc["advice"]["best"]["separates_all"]
-    assert len(doc["rolled"]) == 1 and doc["rolled"][0] > 0  # the log rolls forward
+    assert len(doc["rolled"]) == 1
+    assert doc["rolled"][0] > 0  # the log rolls forward
 
 
 def test_a_refusal_with_advise_writes_the_advice_and_exits_1(tmp_path: Path) -> None:
@@ -77,13 +82,17 @@ def test_a_refusal_with_advise_writes_the_advice_and_exits_1(tmp_path: Path) -> 
     r = run("localize", ONE, "--shape", KIDNEY, "--at", "0.02,0.04", "--advise", "-o", str(out))
     assert r.returncode == 1
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: the readings carry too little")
-    assert "(--advise says more)" in lines[0] and "--max-candidates" in lines[0]
+    assert len(lines) == 1
+    assert lines[0].startswith("Error: the readings carry too little")
+    assert "(--advise says more)" in lines[0]
+    assert "--max-candidates" in lines[0]
     doc = json.loads(out.read_text())
     jsonschema.validate(doc, SCHEMA)
-    assert doc["kind"] == "next_roll" and "too little information" in doc["refusal"]
+    assert doc["kind"] == "next_roll"
+    assert "too little information" in doc["refusal"]
     assert "--max-candidates" in doc["refusal"]  # written as the CLI says it
-    assert doc["best"] is not None and doc["best"]["separates_all"]
+    assert doc["best"] is not None
+    assert doc["best"]["separates_all"]
 
 
 def test_another_shape_and_bad_options_are_refused(egg: Path) -> None:

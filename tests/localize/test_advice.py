@@ -45,9 +45,11 @@ def test_the_eggs_twins_are_indistinguishable_with_half_the_perimeter() -> None:
     rep = localize(SAMPLE_LOGS / "one-finger-ellipse-clean.mcap", ELLIPSE)
     assert sum(c.feasible for c in rep.result.candidates) == 2
     advice = next_roll(rep.profile, rep.result)
-    assert not advice.needed and advice.best is None
+    assert not advice.needed
+    assert advice.best is None
     (pair,) = advice.unseparated
-    assert pair.reason == "indistinguishable" and pair.candidates == (0, 1)
+    assert pair.reason == "indistinguishable"
+    assert pair.candidates == (0, 1)
     assert pair.shift == pytest.approx(rep.perimeter / 2, rel=1e-9)
     assert "rotational symmetry (D = 127.6 mm)" in advice.summary()
 
@@ -58,7 +60,9 @@ def test_an_ambiguous_kidney_gets_a_roll_that_separates_all() -> None:
     assert sum(c.feasible for c in rep.result.candidates) >= 3
     advice = next_roll(rep.profile, rep.result)
     best = advice.best
-    assert best is not None and best.separates_all and advice.unseparated == ()
+    assert best is not None
+    assert best.separates_all
+    assert advice.unseparated == ()
     assert best.min_separation_sigma >= advice.separation
     (roll,) = best.rolls
     r = rep.result.candidates[0].contacts[0].radius
@@ -75,7 +79,8 @@ def test_an_ambiguous_kidney_gets_a_roll_that_separates_all() -> None:
     assert sep == sorted(sep)
     # a roll capped below what is needed separates nothing, and says so
     capped = next_roll(rep.profile, rep.result, max_roll=abs(roll.length) / 8)
-    assert capped.best is None and capped.unseparated
+    assert capped.best is None
+    assert capped.unseparated
     assert all(p.reason == "not_separated" for p in capped.unseparated)
     assert "no roll of up to" in capped.summary()
 
@@ -99,13 +104,16 @@ def test_the_refusal_says_which_roll_tells_the_candidates_apart() -> None:
         r"rad\) to tell them apart \(`advise` says more\), or lift the `max_candidates` limit",
     ) as info:
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.04])
-    assert info.value.advice is not None and info.value.advice.best is not None
+    assert info.value.advice is not None
+    assert info.value.advice.best is not None
     with pytest.raises(InsufficientDataError) as again:
         localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=[0.02, 0.04],
                  advise=True, separation=3.0)  # fmt: skip
     report = again.value.report
-    assert report is not None and report.advice.separation == 3.0
-    assert report.refusal is not None and "too little information" in report.refusal
+    assert report is not None
+    assert report.advice.separation == 3.0
+    assert report.refusal is not None
+    assert "too little information" in report.refusal
 
 
 @pytest.mark.parametrize(

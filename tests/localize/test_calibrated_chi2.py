@@ -64,7 +64,8 @@ def test_the_basin_check_sees_a_fit_at_its_own_chi2(tmp_path: Path) -> None:
     prior = FingerPrior(0.03, 0.0, 0.0, 0.0, 0.01)
     sigma0 = 0.3 * profile.perimeter + 0.006 * float(rd.u[0, 0])
     fit = fit_one_finger(profile, rd, noise, sigma0, 0, prior)
-    assert fit.u_gain is not None and abs(fit.u_gain) > 0.005  # the gain matters here
+    assert fit.u_gain is not None
+    assert abs(fit.u_gain) > 0.005  # the gain matters here
     at = _chi2_at(profile, rd, noise, np.array([fit.sigma_ref]), 0, np.array([fit.eps]), prior)
     # the closed form fits offset and gain exactly where the fit iterated them
     assert abs(float(at[0]) - fit.chi2) <= 0.02 * fit.chi2 + 1.0

@@ -13,7 +13,6 @@ from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
 from tactloc.io.results import localization_to_json
-from tactloc.io.shape_file import load_shape
 from tactloc.localize.run import equivalent_candidates
 from tactloc.series import TimeSeries
 from tests.conftest import SAMPLE_LOGS, SHAPES

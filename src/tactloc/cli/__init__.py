@@ -37,6 +37,14 @@ def main(debug: bool) -> None:
 
 
 for _command in (
-    shape, simulate, info, localize, next_roll, calibrate, antipodal, plan_grasp, plot_cmd
+    shape,
+    simulate,
+    info,
+    localize,
+    next_roll,
+    calibrate,
+    antipodal,
+    plan_grasp,
+    plot_cmd,
 ):
     main.add_command(_command)

@@ -23,8 +23,7 @@ def advice_options(func: F) -> F:
         "--max-roll",
         type=click.FloatRange(min=0.0, min_open=True),
         default=None,
-        help="Longest roll per finger considered (m, contact arc length); default: the "
-        "perimeter.",
+        help="Longest roll per finger considered (m, contact arc length); default: the perimeter.",
     )(func)
     func = click.option(
         "--finger",

@@ -10,7 +10,6 @@ from typing import Any
 import click
 
 from tactloc import defaults
-from tactloc.cli.advice import FINGER_CHOICES, advice_options
 from tactloc.cli._common import (
     calibration_option,
     floats,
@@ -21,6 +20,7 @@ from tactloc.cli._common import (
     result_output,
     topics_option,
 )
+from tactloc.cli.advice import FINGER_CHOICES, advice_options
 from tactloc.localize.methods import Method
 
 
@@ -180,10 +180,10 @@ def localize(
     """
     from tactloc.api import localize as run_localize
     from tactloc.api import write_localization_mcap
+    from tactloc.errors import InsufficientDataError
     from tactloc.geometry.profile import DEFAULT_RESOLUTION
     from tactloc.io.bags import is_bag
     from tactloc.io.output import atomic_output, dumps
-    from tactloc.errors import InsufficientDataError
     from tactloc.io.results import advice_to_json, localization_to_json
     from tactloc.reports import AdviceReport
 

@@ -17,8 +17,8 @@ if TYPE_CHECKING:
     from tactloc.geometry.features import Features
     from tactloc.grasp.antipodal import AntipodalPair
     from tactloc.io.shape_file import Shape
-    from tactloc.localize.result import Candidate
     from tactloc.localize.advice import Advice, RollOption
+    from tactloc.localize.result import Candidate
     from tactloc.reports import AdviceReport, AdvisedRolls, LocalizationReport, PlanReport
     from tactloc.series import TactileLog
 

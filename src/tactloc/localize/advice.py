@@ -13,7 +13,8 @@ free object: finger 0's minus finger 1's, the object's rotation cancelling).
 Candidate j is refitted to *all* the readings, old and new: to first order its
 chi2 grows by the weighted distance between the two predictions, minimized
 over j's own nuisance parameters (its contacts' shifts :math:`\delta_s`, its
-offset C, its effective radius within the radius and gain priors):
+offset C, and each calibration the localization fitted within its prior:
+effective radius, contact-angle gain, latency):
 
 .. math::
 
@@ -22,17 +23,24 @@ offset C, its effective radius within the radius and gain priors):
 
 summed over the readings the localization used (rows standing for them along
 its roll) and the new ones. The old readings are what keeps j from absorbing
-the difference by sliding or turning. With n new readings j's chi2 is expected
-at :math:`\chi^2_j + n + \Delta D` (its chi2 now, plus the new noise, plus the
-growth of D over the new readings), which fluctuates by
-:math:`\sqrt{f (2 n + 4 \Delta D)}` (f: the correlated-noise inflation of its
-residuals). The separation in sigma is how far beyond the localization's own
-acceptance limit (:func:`~tactloc.localize.result.acceptance_limit` at
-chi2's new degrees of freedom) that expectation lies, in those standard
-deviations; a pair counts as told apart when it reaches ``separation``, for the
-truth at its fitted contact and at one sigma either side (its own
-uncertainty). A latency is not a nuisance here: over a roll at constant speed it
-only shifts the contact and the offset, which the fit has already.
+the difference by sliding or turning. The acceptance test lets j gain
+:math:`A = \chi^2_{lim}(\nu + n) - \chi^2_i - n` over the truth's own chi2
+and still pass (the localization's own limit,
+:func:`~tactloc.localize.result.acceptance_limit`, at the new degrees of
+freedom; n new readings). The separation, in noise sigmas, is
+
+.. math::
+
+    z = (\sqrt{D} - \sqrt{A}) / \sqrt{f}
+
+(f: the correlated-noise inflation of the candidate's residuals): how far
+beyond what the test allows the two candidates' predicted readings lie. A pair
+counts as told apart when z reaches ``separation``, for the truth at its fitted
+contact and :data:`TRUTH_SIGMAS` of its sigma either side (its own
+uncertainty). A rejected candidate is tried at many positions around it (see
+:func:`_probes`): its refit may slide beyond the reach of the linearization.
+The roll must also leave every candidate, were it the truth, narrower than the
+too-little-information refusal's ``max_candidates`` distinct locations.
 
 **Candidates.** A point candidate is one minimum of the fit: its sigma is
 the truth's uncertainty (the variants above), not an ambiguity. A continuum (an
@@ -78,8 +86,8 @@ __all__ = [
     "symmetry_of",
 ]
 
-#: Default margin, in standard deviations of the rejected candidate's chi2,
-#: beyond the acceptance limit (the issue's 5).
+#: Default margin (noise sigmas) by which every other candidate's predicted
+#: readings must lie beyond what the acceptance test allows (the issue's 5).
 SEPARATION = defaults.SEPARATION
 #: Rows standing for the readings already taken (spread along the log's roll):
 #: enough to resolve the curvature the log rolled over at the profile's
@@ -126,7 +134,7 @@ class Symmetry:
         """The nonzero arc-length shifts D (m) of the symmetry (none for a circle: any)."""
         if self.order <= 1:
             return np.zeros(0)
-        return np.arange(1, self.order) * (perimeter / self.order)
+        return np.arange(1, self.order, dtype=float) * (perimeter / self.order)
 
 
 @dataclass(frozen=True)
@@ -456,10 +464,9 @@ def _pairs(
     """The ordered point pairs (truth, rejected) to tell apart, shape (n_pairs, 2), and the
     candidate pairs a symmetry relates (with its shift D)."""
     n = pts.end.shape[0]
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    i, j = i.ravel(), j.ravel()
-    keep = i != j
-    i, j = i[keep], j[keep]
+    grid_i, grid_j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    keep = grid_i.ravel() != grid_j.ravel()
+    i, j = grid_i.ravel()[keep], grid_j.ravel()[keep]
     d = cyclic_difference(pts.end[j], pts.end[i], perimeter)  # (pairs, F)
     close = np.all(np.abs(d) < 0.999 * pts.unit, axis=1)  # one location to the resolution
     tol = np.maximum(pts.unit, 3 * (pts.sigma[i] + pts.sigma[j]))
@@ -650,7 +657,10 @@ def _separations(
     span = max(loc.t_end - loc.t_start, 1e-9)
     duration = max(new_total / max(loc.readings, 1) * span, 1e-9)
     rate = np.concatenate(
-        [np.repeat(rolled[:, None] / span, OLD_ROWS, 1), np.repeat(roll[:, None] / duration, NEW_ROWS, 1)],
+        [
+            np.repeat(rolled[:, None] / span, OLD_ROWS, 1),
+            np.repeat(roll[:, None] / duration, NEW_ROWS, 1),
+        ],
         axis=1,
     )
     y, a, var = _predict(profile, model, ends, ell, rate, loc.noise)
@@ -887,9 +897,7 @@ def next_roll(
     ks = sorted(first.contacts, key=lambda k: k.finger)
     radii = tuple(k.radius for k in ks)
     if rolled is None:
-        rolled = loc.rolled or tuple(
-            float(cyclic_difference(k.s_end, k.s_start, p)) for k in ks
-        )
+        rolled = loc.rolled or tuple(float(cyclic_difference(k.s_end, k.s_start, p)) for k in ks)
     rolled_arr = np.array(rolled, dtype=float)
     span = max(loc.t_end - loc.t_start, 0.0)
     dt = span / max(loc.readings - 1, 1)
@@ -898,6 +906,7 @@ def next_roll(
 
     pts = _points(loc, p, DISTINCT_FRACTION * p, dt)
     kind = "one" if nf == 1 else ("free" if loc.object_free else "pair")
+
     def per_finger(values: tuple[float, ...], g: int) -> float:
         return float(values[min(g, len(values) - 1)]) if values else 0.0
 
@@ -994,7 +1003,9 @@ def next_roll(
         max_roll=float(max_roll),
         candidates=considered,
         candidate_ends=tuple(
-            tuple(float(k.s_end) for k in sorted(loc.candidates[c].contacts, key=lambda k: k.finger))
+            tuple(
+                float(k.s_end) for k in sorted(loc.candidates[c].contacts, key=lambda k: k.finger)
+            )
             for c in considered
         ),
         options=tuple(ordered),
@@ -1015,7 +1026,10 @@ def _finger_roll(
 ) -> FingerRoll:
     """Finger ``finger``'s roll of ``length`` with the rotation each candidate needs."""
     ends = np.array(
-        [next(k.s_end for k in loc.candidates[c].contacts if k.finger == finger) for c in considered]
+        [
+            next(k.s_end for k in loc.candidates[c].contacts if k.finger == finger)
+            for c in considered
+        ]
     )
     phi = profile.total_curvature(ends, ends + length)
     return FingerRoll(

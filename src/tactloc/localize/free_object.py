@@ -201,7 +201,8 @@ def _pair_chi2(
     m = (e0.psi - e1.psi).reshape(shape)
     var = pair_variance(noise, (r0, r1), e0.kappa, e1.kappa)
     w = 1.0 / np.sqrt(var.reshape(shape))
-    columns, sigmas = [], []
+    columns: list[FloatArray] = []
+    sigmas: list[float] = []
     rates = readings.rates() if any(p.latency_fitted for p in priors) else None
     for i, (p, sign) in enumerate(zip(priors, (1.0, -1.0), strict=True)):
         if p.gain_fitted:  # absolute u, as the fit has it

@@ -30,11 +30,9 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc.errors import InsufficientDataError, NoSolutionError, ParameterError
-from tactloc.geometry.periodic import runs
 from tactloc.geometry.profile import Profile
 from tactloc.localize.free_object import localize_two_fingers
-from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, theta_sigma
-from tactloc.localize.one_finger import grid_window
+from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise
 from tactloc.localize.pipeline import (
     gain_departures,
     gain_hint,
@@ -51,7 +49,6 @@ from tactloc.localize.result import (
     Method,
 )
 from tactloc.localize.stationary import (
-    BAND_SIGMAS,
     localize_one_finger,
     localize_stationary_pair,
 )

@@ -30,7 +30,6 @@ from tactloc.localize.noise import (
     FingerPrior,
     Noise,
     calibrated_chi2,
-    offset_chi2,
     reading_weights,
     theta_sigma,
 )
@@ -180,14 +179,15 @@ def _chi2_at(
     ev = profile.evaluate(s.ravel())
     psi = ev.psi.reshape(s.shape)
     w = reading_weights(noise, r, ev.kappa.reshape(s.shape))
-    columns, sigmas = [], []
+    columns: list[FloatArray] = []
+    widths: list[float] = []  # the priors' 1-sigma
     if prior.gain_fitted:  # y - gamma (u - u_K), as the fit has it
         columns.append(-(u - u[-1]))
-        sigmas.append(prior.gain_sigma)
+        widths.append(prior.gain_sigma)
     if prior.latency_fitted:
         columns.append(readings.rates()[finger])
-        sigmas.append(prior.latency_sigma)
-    chi2 = calibrated_chi2(w, y[None, :] - psi, True, columns, sigmas)
+        widths.append(prior.latency_sigma)
+    chi2 = calibrated_chi2(w, y[None, :] - psi, True, columns, widths)
     if eps is not None and prior.fitted:
         chi2 = chi2 + ((eps - prior.mean) / prior.sigma) ** 2
     return chi2

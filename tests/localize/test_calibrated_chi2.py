@@ -74,3 +74,36 @@ def test_the_basin_check_sees_a_fit_at_its_own_chi2(tmp_path: Path) -> None:
         FingerPrior(0.03, 0.0, 0.0, 0.0, 0.0),
     )  # fmt: skip
     assert float(without[0]) > fit.chi2 + 10.0  # what the basin check used to see
+
+
+def test_a_rival_that_needs_an_implausible_gain_is_listed_after_the_truth(tmp_path: Path) -> None:
+    """Once the rival was no longer merged into the truth's basin, it fit better (chi2 259.9
+    against 263.4) with the gain 3.1 prior sigmas off, and the log was refused as "a
+    calibration problem": the truth, within every prior, is listed first instead."""
+    from tactloc.api import localize
+
+    path = tmp_path / "one.mcap"
+    simulate_log(
+        {
+            "shape": str(SHAPES / "kidney.yaml"),
+            "rates": {"contact": 100, "angle": 250},
+            "noise": {"u": 0.004, "angle": 0.0005},
+            "jitter": 0.0005,
+            "seed": 3,
+            "duration": 3.0,
+            "fingers": [{"radius": 0.006, "start": {"fraction": 0.2}, "omega": 2.0}],
+        },
+        path,
+    )
+    rep = localize(path, SHAPES / "kidney.yaml")
+    first = rep.result.candidates[0]
+    assert rep.log_data is not None
+    assert rep.log_data.ground_truth is not None
+    assert rep.readings is not None
+    truth = rep.log_data.ground_truth.contact_at(
+        0, rep.readings.t_ref_ns + rep.result.t_end * 1e9, rep.perimeter
+    )
+    k = first.contacts[0]
+    assert abs(k.s_end - truth) < 3 * k.sigma_s
+    assert any(c.chi2 < first.chi2 for c in rep.result.candidates[1:])
+    assert any("need a calibration beyond 3 prior sigmas" in n for n in rep.result.notes)

@@ -26,7 +26,9 @@ __all__ = [
     "Method",
     "acceptance_limit",
     "no_fit_error",
+    "overlap_notes",
     "ranked",
+    "reordered",
 ]
 
 #: Candidates are kept while chi2 is within this quantile of chi2(dof).
@@ -195,22 +197,7 @@ def ranked(
 ) -> Localization:
     """Rank (feasible first, then by chi2), mark overlapping candidates, and wrap up."""
     cands = _with_overlaps(sorted(cands, key=_rank_key), perimeter)
-    pairs = sorted({(i, j) for i, c in enumerate(cands) for j in c.overlaps if i < j})
-    notes = (
-        (
-            (
-                f"{len(pairs)} pairs of candidates are distinct minima of the fit whose "
-                if len(pairs) > 1
-                else "2 candidates are distinct minima of the fit whose "
-            )
-            + f"{OVERLAP_SIGMAS:g}-sigma intervals overlap (ranks "
-            + ", ".join(f"{i + 1} and {j + 1}" for i, j in pairs[:10])
-            + (", ..." if len(pairs) > 10 else "")
-            + "): listed separately; the readings barely tell them apart",
-        )
-        if pairs
-        else ()
-    )
+    notes = overlap_notes(cands)
     return Localization(
         fingers=fingers,
         object_free=free,
@@ -224,6 +211,41 @@ def ranked(
         notes=notes,
         rolled=tuple(float(readings.rolled(f)[0][-1]) for f in range(readings.u.shape[0])),
     )
+
+
+#: What every note on overlapping candidates says (:func:`overlap_notes`).
+OVERLAP_NOTE = "are distinct minima of the fit whose"
+
+
+def overlap_notes(cands: list[Candidate] | tuple[Candidate, ...]) -> tuple[str, ...]:
+    """The note naming the ranks (1-based) of overlapping candidates, if any."""
+    pairs = sorted({(i, j) for i, c in enumerate(cands) for j in c.overlaps if i < j})
+    if not pairs:
+        return ()
+    return (
+        (
+            f"{len(pairs)} pairs of candidates {OVERLAP_NOTE} "
+            if len(pairs) > 1
+            else f"2 candidates {OVERLAP_NOTE} "
+        )
+        + f"{OVERLAP_SIGMAS:g}-sigma intervals overlap (ranks "
+        + ", ".join(f"{i + 1} and {j + 1}" for i, j in pairs[:10])
+        + (", ..." if len(pairs) > 10 else "")
+        + "): listed separately; the readings barely tell them apart",
+    )
+
+
+def reordered(loc: Localization, order: list[Candidate]) -> Localization:
+    """``loc`` with its candidates in ``order`` (the same ones), overlaps and their note
+    renumbered."""
+    old = {id(c): i for i, c in enumerate(loc.candidates)}
+    new_of_old = {old[id(c)]: j for j, c in enumerate(order)}
+    cands = tuple(
+        dataclasses.replace(c, overlaps=tuple(sorted(new_of_old[o] for o in c.overlaps)))
+        for c in order
+    )
+    notes = tuple(n for n in loc.notes if OVERLAP_NOTE not in n)
+    return dataclasses.replace(loc, candidates=cands, notes=(*overlap_notes(cands), *notes))
 
 
 def _with_overlaps(cands: list[Candidate], perimeter: float) -> list[Candidate]:

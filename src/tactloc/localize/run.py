@@ -44,9 +44,11 @@ from tactloc.localize.readings import Readings, thinned
 from tactloc.localize.result import (
     ONE_FINGER_METHODS,
     TWO_FINGER_METHODS,
+    Candidate,
     Contact,
     Localization,
     Method,
+    reordered,
 )
 from tactloc.localize.stationary import (
     localize_one_finger,
@@ -242,7 +244,7 @@ def localize_readings(
     if loc.noise.source == "default" and loc.consistent_until is None:
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
         loc = _with_estimated_noise(solve, profile, readings, loc)
-    _check_calibration(loc, priors)
+    loc = _check_calibration(loc, priors)
     if readings.count < every:
         loc = dataclasses.replace(
             loc,
@@ -388,13 +390,39 @@ def _with_estimated_noise(
     )
 
 
-def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> None:
-    """Refuse when the best candidate fits only with a radius or latency far outside its prior.
+def _departures(c: Candidate, priors: tuple[FingerPrior, ...]) -> tuple[list[str], list[str]]:
+    """What of a candidate's fitted calibration lies beyond its prior: (radius, gain and
+    latency departures; latencies beyond what a contact stream plausibly lags)."""
+    off = radius_departures(
+        [
+            (k.finger, k.radius, k.radius_fitted / k.radius - 1.0)
+            for k in c.contacts
+            if k.radius_fitted is not None
+        ],
+        priors,
+    )
+    late, beyond = latency_departures(
+        [(k.finger, k.latency, k.latency_sigma or 0.0) for k in c.contacts if k.latency is not None],
+        priors,
+    )
+    off += late
+    off += gain_departures(
+        [(k.finger, k.u_gain) for k in c.contacts if k.u_gain is not None], priors
+    )
+    return off, beyond
+
+
+def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> Localization:
+    """Refuse when every candidate fits only with a radius, gain or latency far outside its
+    prior; otherwise list such candidates after the others.
 
     Such a fit is where the prior stops the calibration, not where the readings
     put it: the location that goes with it can be far off (a stated radius 30 %
-    too small gave a location 240 sigma off), so it is not reported; the value
-    is named.
+    too small gave a location 240 sigma off), so when it is all there is it is
+    not reported; the value is named. When another candidate fits with its
+    calibration within the prior, the implausible ones stay (a real calibration
+    error that large is rare, not impossible: the readings alone cannot tell),
+    ranked after the plausible ones, and a note says so.
 
     Raises
     ------
@@ -403,31 +431,29 @@ def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> No
     """
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     if not feasible:
-        return
-    best = feasible[0]
-    off = radius_departures(
-        [
-            (k.finger, k.radius, k.radius_fitted / k.radius - 1.0)
-            for k in best.contacts
-            if k.radius_fitted is not None
-        ],
-        priors,
-    )
-    late, beyond = latency_departures(
-        [
-            (k.finger, k.latency, k.latency_sigma or 0.0)
-            for k in best.contacts
-            if k.latency is not None
-        ],
-        priors,
-    )
+        return loc
+    checked = [(c, *_departures(c, priors)) for c in feasible]
+    plausible = [c for c, off, beyond in checked if not off and not beyond]
+    best, off, beyond = checked[0]
+    if plausible and plausible[0] is not best:
+        far = [(c, off + beyond) for c, off, beyond in checked if off or beyond]
+        order = plausible + [c for c, _ in far] + [c for c in loc.candidates if c not in feasible]
+        moved = reordered(loc, order)
+        return dataclasses.replace(
+            moved,
+            notes=(
+                *moved.notes,
+                (
+                    f"{len(far)} candidate{'s' if len(far) > 1 else ''} that fit better need a "
+                    f"calibration beyond 3 prior sigmas ({'; '.join(far[0][1])}) and "
+                    f"{'are' if len(far) > 1 else 'is'} listed after the "
+                    f"{len(plausible)} that fit within the priors"
+                ),
+            ),
+        )
     if beyond and not off:
         what = "location" if len(best.contacts) == 1 else "pair of locations"
         raise implausible_latency(what, beyond, best.chi2, best.dof)
-    off += late
-    off += gain_departures(
-        [(k.finger, k.u_gain) for k in best.contacts if k.u_gain is not None], priors
-    )
     if off:
         raise NoSolutionError(
             f"no location fits with the calibration within its prior: the best fit (chi2 "
@@ -441,6 +467,7 @@ def _check_calibration(loc: Localization, priors: tuple[FingerPrior, ...]) -> No
             dof=best.dof,
             cause="calibration",
         )
+    return loc
 
 
 def _spike_notes(loc: Localization) -> list[str]:

@@ -36,6 +36,7 @@ LAYERS = [
     ("tactloc.io", 9),
     ("tactloc.api", 10),
     ("tactloc.batch", 10),
+    ("tactloc.recognition", 10),
     ("tactloc.figures", 11),
     ("tactloc.cli", 12),
 ]

@@ -212,7 +212,7 @@ def log_info(
 
 def localize(
     log_path: str | Path,
-    shape_path: str | Path,
+    shape_path: str | Path | Shape,
     *,
     at: list[float] | None = None,
     method: str = "search",
@@ -240,7 +240,9 @@ def localize(
 
     Parameters
     ----------
-    log_path, shape_path : path
+    log_path : path
+    shape_path : path or Shape
+        The shape file, or a shape already loaded (e.g. a mirrored one).
     at : list of float, optional
         Instants (seconds after the first finger timestamp); default: the whole log.
     method : {"search", "marching"}
@@ -316,7 +318,7 @@ def localize(
     from tactloc.localize.result import Localization
     from tactloc.localize.run import localize_readings
 
-    shape = load_shape(shape_path)
+    shape = shape_path if isinstance(shape_path, Shape) else load_shape(shape_path)
     topics, cal = _calibration_of(topics, calibration)
     log = read_recording(log_path, topics, progress)
     setup = log.setup

@@ -19,10 +19,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactloc.errors import EXIT_BAD_INPUT, EXIT_OK, LogError, TactlocError
+from tactloc.errors import EXIT_BAD_INPUT, EXIT_NO_SOLUTION, EXIT_OK, LogError, TactlocError
 from tactloc.io.bags import is_bag
 
-__all__ = ["BatchItem", "default_jobs", "expand_logs", "localize_many"]
+__all__ = [
+    "BatchItem",
+    "default_jobs",
+    "expand_logs",
+    "localize_many",
+    "recognition_status",
+    "recognize_many",
+]
 
 
 @dataclass(frozen=True)
@@ -192,6 +199,67 @@ def localize_many(
         )
     with pool:
         for k, item in enumerate(pool.map(_one, logs)):
+            if progress is not None:
+                progress(k + 1, n)
+            yield item
+
+
+def _recognize_one(log: str) -> BatchItem:
+    from tactloc.io.results import recognition_to_json
+    from tactloc.recognition import recognize
+
+    opts = _STATE["options"]
+    try:
+        rec = recognize(log, _STATE["shapes"], allow_flipped=_STATE["allow_flipped"], **opts)
+    except TactlocError as exc:
+        return _error(log, str(exc), exc.exit_status, exc.parameters)
+    except MemoryError:
+        return _error(
+            log, "out of memory (try a smaller `resolution`)", EXIT_BAD_INPUT, ("resolution",)
+        )
+    return BatchItem(log, recognition_to_json(rec), recognition_status(rec))
+
+
+def recognition_status(rec: Any) -> int:
+    """Exit status of a recognition: 0 when a shape fits, 1 when the fitting ones only
+    refused (too little information), 3 when every shape is rejected."""
+    if rec.fitting:
+        return EXIT_OK
+    if any(f.status == "refused" for f in rec.shapes):
+        return EXIT_BAD_INPUT
+    return EXIT_NO_SOLUTION
+
+
+def recognize_many(
+    logs: Sequence[str],
+    shapes: Sequence[str | Path],
+    *,
+    allow_flipped: bool = False,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> Iterator[BatchItem]:
+    """:func:`tactloc.recognition.recognize` for every log; one :class:`BatchItem` per log
+    (``kind: recognition``, or ``error``), in order; exit status 3 when no shape fits.
+    """
+    from tactloc.recognition import expand_shapes
+
+    files = expand_shapes(list(shapes))  # errors up front
+    options.pop("advise", None)
+    _STATE.update(shapes=files, allow_flipped=allow_flipped, options=options)
+    n = len(logs)
+    jobs = default_jobs() if jobs is None else max(1, int(jobs))
+    jobs = min(jobs, n) if n else 1
+    if jobs == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        for k, log in enumerate(logs):
+            item = _recognize_one(log)
+            if progress is not None:
+                progress(k + 1, n)
+            yield item
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"))
+    with pool:
+        for k, item in enumerate(pool.map(_recognize_one, logs)):
             if progress is not None:
                 progress(k + 1, n)
             yield item

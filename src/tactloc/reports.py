@@ -22,7 +22,14 @@ if TYPE_CHECKING:  # the planner is imported where a plan is made, not by every 
     from tactloc.grasp.plan import GraspPlan
     from tactloc.localize.advice import Advice
 
-__all__ = ["AdviceReport", "AdvisedRolls", "LocalizationReport", "PlanReport"]
+__all__ = [
+    "AdviceReport",
+    "AdvisedRolls",
+    "LocalizationReport",
+    "PlanReport",
+    "Recognition",
+    "ShapeFit",
+]
 
 
 @dataclass(frozen=True)
@@ -158,3 +165,42 @@ class AdvisedRolls:
     ends: tuple[tuple[float, ...], ...]
     rolls: tuple[tuple[int, float], ...]
     summary: str
+
+
+@dataclass(frozen=True)
+class ShapeFit:
+    """How one shape (or its mirror image) fits the log.
+
+    ``status``: ``fits`` (a localization), ``refused`` (too little information:
+    not rejected either), ``rejected`` (no location fits: the acceptance test
+    rejects the shape) or ``error`` (the shape file is bad: left out).
+    """
+
+    name: str
+    source: str
+    sha256: str
+    flipped: bool
+    status: str
+    report: LocalizationReport | None = None
+    reason: str | None = None
+    exit_status: int = 0
+    score: float | None = None
+    parameters: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """The shapes ranked for one log (the ``kind: recognition`` document)."""
+
+    log: str
+    shapes: tuple[ShapeFit, ...]
+    recognized: ShapeFit | None
+    duplicates: tuple[tuple[str, str], ...] = ()
+    #: (shape a, shape b, b's perimeter / a's) of outlines that are scaled copies
+    similar: tuple[tuple[str, str, float], ...] = ()
+    notes: tuple[str, ...] = ()
+
+    @property
+    def fitting(self) -> tuple[ShapeFit, ...]:
+        """The shapes that fit, best score first."""
+        return tuple(s for s in self.shapes if s.status == "fits")

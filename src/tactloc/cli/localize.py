@@ -28,10 +28,23 @@ from tactloc.localize.methods import Method
 @click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path())
 @click.option(
     "--shape",
-    "shape_path",
-    required=True,
+    "shape_paths",
+    multiple=True,
     type=click.Path(dir_okay=False),
-    help="Shape file of the object.",
+    help="Shape file of the object; several (repeat --shape) to tell which part it is "
+    "(kind recognition).",
+)
+@click.option(
+    "--shapes",
+    "shape_dirs",
+    multiple=True,
+    type=click.Path(file_okay=False),
+    help="A part library: every shape file (*.yaml) in this folder (kind recognition).",
+)
+@click.option(
+    "--allow-flipped",
+    is_flag=True,
+    help="With several shapes: also try each one mirrored (a part placed upside down).",
 )
 @click.option(
     "--at",
@@ -145,7 +158,9 @@ from tactloc.localize.methods import Method
 @handle_errors
 def localize(
     logs: tuple[str, ...],
-    shape_path: str,
+    shape_paths: tuple[str, ...],
+    shape_dirs: tuple[str, ...],
+    allow_flipped: bool,
     at: str | None,
     method: str,
     resolution: int | None,
@@ -214,6 +229,16 @@ def localize(
             else {}
         ),
     }
+    if not shape_paths and not shape_dirs:
+        raise click.UsageError("Missing option '--shape' (or '--shapes DIR')")
+    if len(shape_paths) + len(shape_dirs) > 1 or shape_dirs or allow_flipped:
+        if fmt == "mcap" or with_input or advise:
+            raise click.UsageError(
+                "--format mcap, --with-input and --advise take one shape, not a library"
+            )
+        _recognize(logs, [*shape_paths, *shape_dirs], allow_flipped, jobs, output, options)
+        return
+    shape_path = shape_paths[0]
     if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
         if fmt == "mcap" or with_input:
             raise click.UsageError("--format mcap and --with-input take one log, not many")
@@ -262,6 +287,55 @@ def _localize_many(
             if doc["kind"] == "error":  # the message the CLI prints for this log alone
                 doc = {**doc, "error": for_cli(doc["error"], item.parameters)}
             fh.write(dumps(doc) + "\n")
+            fh.flush()
+            worst = max(worst, item.exit_status)
+    if worst:
+        sys.exit(worst)
+
+
+def _recognize(
+    logs: tuple[str, ...],
+    shapes: list[str],
+    allow_flipped: bool,
+    jobs: int | None,
+    output: str,
+    options: dict[str, Any],
+) -> None:
+    """``kind: recognition`` per log (JSON Lines for many); exit 3 when no shape fits."""
+    from tactloc.batch import expand_logs, recognition_status, recognize_many
+    from tactloc.io.bags import is_bag
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import recognition_to_json
+    from tactloc.recognition import recognize
+
+    def said(doc: dict[str, Any]) -> dict[str, Any]:
+        for entry in doc.get("shapes", ()):
+            names = tuple(entry.pop("_parameters", ()))
+            if entry.get("reason"):
+                entry["reason"] = for_cli(entry["reason"], names)
+        return doc
+
+    options = {k: v for k, v in options.items() if k != "advise"}
+    if len(logs) == 1 and not (os.path.isdir(logs[0]) and not is_bag(logs[0])):
+        with progress_bar():
+            rec = recognize(logs[0], shapes, allow_flipped=allow_flipped, **options)
+        notes(rec.notes)
+        with atomic_output(output) as fh:
+            fh.write(dumps(said(recognition_to_json(rec))) + "\n")
+        status = recognition_status(rec)
+        if status:
+            sys.exit(status)
+        return
+    paths = expand_logs(logs)
+    worst = 0
+    with progress_bar("logs") as bar, atomic_output(output) as fh:
+        for item in recognize_many(
+            paths, shapes, allow_flipped=allow_flipped, jobs=jobs, progress=bar, **options
+        ):
+            doc = item.doc
+            if doc["kind"] == "error":
+                doc = {**doc, "error": for_cli(doc["error"], item.parameters)}
+            fh.write(dumps(said(doc)) + "\n")
             fh.flush()
             worst = max(worst, item.exit_status)
     if worst:

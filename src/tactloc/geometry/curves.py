@@ -590,3 +590,42 @@ def polar_curve(expression: str, scale: float = 1.0) -> PolarCurve:
         return scale * expr.jet(phi, order)
 
     return PolarCurve(jet, "polar", {"type": "polar", "r": expression, "scale": float(scale)})
+
+
+class MirroredCurve(Curve):
+    """A curve's mirror image across the y axis, traversed the other way so that it stays
+    counterclockwise: ``alpha_m(t) = M alpha(T - t)`` with M = diag(-1, 1), T the period.
+
+    A part placed upside down (``localize --allow-flipped``). Its start point is
+    the mirror of the original's; arc length runs counterclockwise on it as on
+    every outline.
+    """
+
+    kind = "mirrored"
+
+    def __init__(self, base: Curve) -> None:
+        self.base = base
+
+    @property
+    def period(self) -> float:
+        return self.base.period
+
+    @property
+    def breakpoints(self) -> FloatArray:
+        period = self.base.period
+        return np.asarray(
+            np.unique(np.mod(period - np.asarray(self.base.breakpoints, dtype=float), period)),
+            dtype=float,
+        )
+
+    def canonical(self) -> dict[str, Any]:
+        return {"type": "mirrored", "of": self.base.canonical()}
+
+    def derivatives(self, t: ArrayLike, order: int = 3) -> FloatArray:
+        tt = self.base.period - _wrap_parameter(t, self.base.period)
+        d = np.array(self.base.derivatives(tt, order), dtype=float)
+        for k in range(order + 1):
+            if k % 2:
+                d[k] = -d[k]  # d/dt of alpha(T - t)
+        d[..., 0] = -d[..., 0]  # the mirror
+        return d

@@ -19,10 +19,17 @@ if TYPE_CHECKING:
     from tactloc.io.shape_file import Shape
     from tactloc.localize.advice import Advice, RollOption
     from tactloc.localize.result import Candidate
-    from tactloc.reports import AdviceReport, AdvisedRolls, LocalizationReport, PlanReport
+    from tactloc.reports import (
+        AdviceReport,
+        AdvisedRolls,
+        LocalizationReport,
+        PlanReport,
+        Recognition,
+    )
     from tactloc.series import TactileLog
 
 __all__ = [
+    "RECOGNITION_FORMAT",
     "advice_to_json",
     "advised_rolls",
     "antipodal_to_json",
@@ -33,6 +40,7 @@ __all__ = [
     "plan_from_json",
     "plan_to_json",
     "read_localization",
+    "recognition_to_json",
     "shape_to_json",
 ]
 
@@ -43,6 +51,7 @@ __all__ = [
 LOCALIZATION_FORMAT = 1
 PLAN_FORMAT = 1
 NEXT_ROLL_FORMAT = 1
+RECOGNITION_FORMAT = 1
 
 
 def json_document(text: str, source: str | Path) -> Any:
@@ -674,3 +683,56 @@ def advised_rolls(doc: Any, source: str) -> AdvisedRolls:
             rolls.append((rd.integer(r, "finger", f"best.rolls[{j}]."),
                           sign * rd.number(r, "length_m", f"best.rolls[{j}].")))  # fmt: skip
     return AdvisedRolls(ends, tuple(rolls), str(block.get("summary", "")))
+
+
+def recognition_to_json(rec: Recognition) -> dict[str, Any]:
+    """The ``kind: recognition`` document (``docs/results.md``).
+
+    A shape's ``reason`` is the library's message; ``_parameters`` (the
+    parameters it names) lets the command line write them as its flags, and is
+    removed there.
+    """
+
+    shapes = []
+    for f in rec.shapes:
+        entry: dict[str, Any] = {
+            "shape": f.name,
+            "source": f.source,
+            "shape_sha256": f.sha256,
+            "flipped": f.flipped,
+            "status": f.status,
+        }
+        if f.report is not None:
+            loc = f.report.result
+            feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
+            best = feasible[0]
+            entry.update(
+                score=f.score,
+                chi2=best.chi2,
+                dof=best.dof,
+                candidates=len(feasible),
+                ambiguous=loc.ambiguous,
+                best={
+                    "s_end": [k.s_end for k in sorted(best.contacts, key=lambda k: k.finger)],
+                    "sigma_s": [
+                        k.sigma_s if math.isfinite(k.sigma_s) else None
+                        for k in sorted(best.contacts, key=lambda k: k.finger)
+                    ],
+                },
+                localization=localization_to_json(f.report),
+            )
+        else:
+            entry.update(reason=f.reason, exit_status=f.exit_status, _parameters=list(f.parameters))
+        shapes.append(entry)
+    return {
+        "kind": "recognition",
+        "format": RECOGNITION_FORMAT,
+        "log": rec.log,
+        "recognized": rec.recognized.name if rec.recognized is not None else None,
+        "flipped": rec.recognized.flipped if rec.recognized is not None else None,
+        "fitting": [f.name for f in rec.fitting],
+        "shapes": shapes,
+        "duplicates": [{"shape": a, "same_as": b} for a, b in rec.duplicates],
+        "similar": [{"shapes": [a, b], "scale": s} for a, b, s in rec.similar],
+        "notes": list(rec.notes),
+    }

@@ -402,7 +402,11 @@ def _departures(c: Candidate, priors: tuple[FingerPrior, ...]) -> tuple[list[str
         priors,
     )
     late, beyond = latency_departures(
-        [(k.finger, k.latency, k.latency_sigma or 0.0) for k in c.contacts if k.latency is not None],
+        [
+            (k.finger, k.latency, k.latency_sigma or 0.0)
+            for k in c.contacts
+            if k.latency is not None
+        ],
         priors,
     )
     off += late

@@ -1,0 +1,133 @@
+"""Which part is this (issue 17, part 2): one log against several shapes."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.geometry.curves import MirroredCurve, ellipse_curve
+from tactloc.geometry.profile import Profile
+from tactloc.geometry.similarity import similarity
+from tactloc.io.log_file import write_log
+from tactloc.io.shape_file import load_shape
+from tactloc.kinematics.rolling import PiecewiseLinear
+from tactloc.recognition import recognize
+from tactloc.simulate import FingerMotion, Scenario, simulate
+from tests.cli import run
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+KIDNEY = SHAPES / "kidney.yaml"
+ONE = SAMPLE_LOGS / "one-finger-kidney-noisy.mcap"
+LIBRARY = [SHAPES / f"{n}.yaml" for n in ("kidney", "cam", "ellipse", "limacon", "nurbs-lobe")]
+
+
+def test_a_mirrored_curve_is_the_mirror_image_counterclockwise() -> None:
+    base = load_shape(KIDNEY).curve
+    mirror = MirroredCurve(base)
+    t = np.linspace(0, base.period, 50, endpoint=False)
+    d = mirror.derivatives(t, 3)
+    ref = base.derivatives(base.period - t, 3)
+    assert np.allclose(d[0], ref[0] * [-1, 1])
+    assert np.allclose(d[1], -ref[1] * [-1, 1])  # reversed, mirrored
+    prof = Profile(mirror, 4096)
+    orig = Profile(base, 4096)
+    assert prof.perimeter == pytest.approx(orig.perimeter, rel=1e-12)
+    assert prof.total_turning == pytest.approx(2 * np.pi)  # still counterclockwise
+    # the curvature read backwards
+    s = np.linspace(0, orig.perimeter, 101)[1:-1]
+    assert np.allclose(prof.curvature(s), orig.curvature(orig.perimeter - s), atol=1e-6)
+
+
+def test_similarity_finds_scaled_and_congruent_copies_only() -> None:
+    a = Profile(ellipse_curve(0.05, 0.03), 4096)
+    scaled = similarity(a, Profile(ellipse_curve(0.055, 0.033, (0.01, 0.0), 0.7), 4096))
+    assert scaled is not None
+    assert scaled.scale == pytest.approx(1.1, rel=1e-9)
+    assert not scaled.congruent
+    assert similarity(a, Profile(ellipse_curve(0.05, 0.031), 4096)) is None
+    kid = Profile(load_shape(KIDNEY).curve, 4096)
+    assert similarity(kid, kid).congruent  # type: ignore[union-attr]
+    assert similarity(kid, Profile(MirroredCurve(load_shape(KIDNEY).curve), 4096)) is None
+
+
+def test_the_kidney_log_is_recognized_among_five_parts() -> None:
+    rec = recognize(ONE, LIBRARY)
+    assert rec.recognized is not None
+    assert rec.recognized.name == "kidney"
+    assert [s.status for s in rec.shapes[1:]] == ["rejected"] * 4
+
+
+def test_a_flipped_part_is_recognized_as_flipped(tmp_path: Path) -> None:
+    base = load_shape(KIDNEY).curve
+    prof = Profile(MirroredCurve(base), 4096)
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.3 * prof.perimeter, PiecewiseLinear.constant(2.0)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=5,
+    )
+    log = tmp_path / "flipped.mcap"
+    with log.open("wb") as fh:
+        write_log(simulate(sc, prof).log, fh)
+    plain = recognize(log, [KIDNEY, SHAPES / "cam.yaml"])
+    assert plain.recognized is None
+    assert not plain.fitting
+    rec = recognize(log, [KIDNEY, SHAPES / "cam.yaml"], allow_flipped=True)
+    assert rec.recognized is not None
+    assert rec.recognized.name == "kidney (flipped)"
+    assert rec.recognized.flipped
+
+
+def test_duplicates_count_once_and_scaled_copies_are_named(tmp_path: Path) -> None:
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    shutil.copy(KIDNEY, lib / "a.yaml")
+    shutil.copy(KIDNEY, lib / "b.yaml")
+    (lib / "egg.yaml").write_text(
+        "format: 1\nname: egg\ncurve:\n  type: ellipse\n  a: 0.05\n  b: 0.03\n"
+    )
+    (lib / "big-egg.yaml").write_text(
+        "format: 1\nname: big-egg\ncurve:\n  type: ellipse\n  a: 0.055\n  b: 0.033\n"
+    )
+    rec = recognize(ONE, [lib])
+    assert rec.duplicates == (("kidney", "kidney"),)
+    assert [s.name for s in rec.shapes].count("kidney") == 1
+    assert any(
+        (a == "big-egg" and b == "egg") or (a == "egg" and b == "big-egg")
+        for a, b, _ in rec.similar
+    )
+    assert any("scaled by" in n for n in rec.notes)
+
+
+def test_the_command_gives_a_recognition_document(tmp_path: Path) -> None:
+    args = ["localize", str(ONE)]
+    for s in LIBRARY[:3]:
+        args += ["--shape", str(s)]
+    r = run(*args)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["kind"] == "recognition"
+    assert doc["recognized"] == "kidney"
+    assert doc["shapes"][0]["localization"]["kind"] == "localization"
+    assert all("_parameters" not in s for s in doc["shapes"])
+    # a folder, and a batch of logs: JSON Lines, one recognition per log
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for s in LIBRARY[:3]:
+        shutil.copy(s, lib / s.name)
+    r = run("localize", str(ONE), str(SAMPLE_LOGS / "one-finger-ellipse-clean.mcap"),
+            "--shapes", str(lib), "--jobs", "1")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    docs = [json.loads(x) for x in r.stdout.splitlines()]
+    assert [d["kind"] for d in docs] == ["recognition", "recognition"]
+    assert [d["recognized"] for d in docs] == ["kidney", "ellipse"]
+    # no shape fits: exit 3
+    r = run("localize", str(ONE), "--shape", str(SHAPES / "cam.yaml"), "--shape",
+            str(SHAPES / "ellipse.yaml"))  # fmt: skip
+    assert r.returncode == 3
+    assert json.loads(r.stdout)["recognized"] is None

@@ -244,3 +244,16 @@ def test_plot_draws_a_bag(trials: dict[str, Path], tmp_path: Path) -> None:
     r = run("plot", KIDNEY, bag, "--topics", str(trials["map"]), "-o", str(out2))
     assert r.returncode == 0, r.stderr
     assert out2.stat().st_size > 1000
+
+
+def test_which_part_a_bag_comes_from(trials: dict[str, Path]) -> None:
+    """Recognition reads bags through the topic map like one-shape localization."""
+    bag = str(trials["bags"] / "trial3")  # simulated on the ellipse
+    r = run("localize", bag, "--shape", KIDNEY, "--shape", ELLIPSE, "--topics", str(trials["map"]))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["kind"] == "recognition"
+    assert doc["log"] == bag
+    assert "ellipse" in doc["fitting"]
+    assert doc["recognized"] in ("ellipse", None)
+    assert doc["recognized"] != "kidney"

@@ -11,6 +11,7 @@ error document instead of stopping the run.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -19,8 +20,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactloc.errors import EXIT_BAD_INPUT, EXIT_NO_SOLUTION, EXIT_OK, LogError, TactlocError
+from tactloc.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_NO_SOLUTION,
+    EXIT_OK,
+    InsufficientDataError,
+    LogError,
+    TactlocError,
+)
 from tactloc.io.bags import is_bag
+from tactloc.reports import AdviceReport
 
 __all__ = [
     "BatchItem",
@@ -40,7 +49,8 @@ class BatchItem:
     ----------
     log : str
     doc : dict
-        ``kind: localization``, or ``kind: error`` with ``error`` and ``exit_status``.
+        ``kind: localization``, ``kind: error`` with ``error`` and ``exit_status``, or (with
+        ``advise``, on a too-little-information refusal) ``kind: next_roll``.
     exit_status : int
         0 for a result, else the error's exit status.
     notes : tuple of str
@@ -117,6 +127,14 @@ def _one(log: str) -> BatchItem:
         report = localize(log, _STATE["shape_path"], profile=_STATE["profile"], **opts)
         doc = {**localization_to_json(report), "log": log}
         return BatchItem(log, doc, EXIT_OK, tuple(report.notes))
+    except InsufficientDataError as exc:
+        if not isinstance(exc.report, AdviceReport):
+            return _error(log, str(exc), exc.exit_status, exc.parameters)
+        from tactloc.io.results import advice_to_json
+
+        # with `advise`, the advice (kind next_roll, its `refusal` the message) stands for the log
+        item = _error(log, str(exc), exc.exit_status, exc.parameters)
+        return dataclasses.replace(item, doc={**advice_to_json(exc.report), "log": log})
     except TactlocError as exc:
         return _error(log, str(exc), exc.exit_status, exc.parameters)
     except MemoryError:

@@ -115,3 +115,15 @@ def test_plot_draws_the_advice(tmp_path: Path) -> None:
     r = run("plot", KIDNEY, str(loc), "-o", str(png))
     assert r.returncode == 0, r.stderr
     assert png.stat().st_size > 10_000
+
+
+def test_a_batch_with_advise_writes_the_advice_of_each_refusal() -> None:
+    r = run("localize", ONE, ONE, "--shape", KIDNEY, "--at", "0.02,0.04", "--advise",
+            "--jobs", "1")  # fmt: skip
+    assert r.returncode == 1
+    docs = [json.loads(x) for x in r.stdout.splitlines()]
+    assert [d["kind"] for d in docs] == ["next_roll", "next_roll"]
+    assert all("--max-candidates" in d["refusal"] for d in docs)
+    r = run("localize", ONE, "--shape", KIDNEY, "--at", SHORT, "--advise", "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert "advice" in json.loads(r.stdout)

@@ -286,6 +286,8 @@ def _localize_many(
             doc = item.doc
             if doc["kind"] == "error":  # the message the CLI prints for this log alone
                 doc = {**doc, "error": for_cli(doc["error"], item.parameters)}
+            elif doc["kind"] == "next_roll":  # --advise on a refusal
+                doc = {**doc, "refusal": for_cli(doc["refusal"], item.parameters)}
             fh.write(dumps(doc) + "\n")
             fh.flush()
             worst = max(worst, item.exit_status)

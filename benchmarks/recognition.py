@@ -11,7 +11,10 @@ shape and on ``--random`` random outlines (written to a temporary library), and
 each log is recognized against the whole library, without and with flipped
 variants. Reported per shape: recognized as itself, not recognized (several
 fit, or none), and recognized as another shape (a confident wrong answer: the
-issue's target is none). Exit status 1 when any log is recognized wrongly.
+issue's target is none). A log not recognized is then rolled on as the
+recognition's ``advice`` says (``next-roll`` across the fitting shapes) and
+recognized again: the issue's target is >= 95 % recognized as itself. Exit
+status 1 when any log is recognized wrongly.
 """
 
 from __future__ import annotations
@@ -51,6 +54,22 @@ def _random_shape(k: int, folder: Path) -> Path:
         return path
 
 
+#: The first roll (s) and the finger (m).
+DURATION = 3.0
+RADIUS = 0.005
+
+
+def _scenario(shape_path: str, seed: int, start: float, omega: float) -> dict[str, Any]:
+    return {
+        "shape": shape_path,
+        "duration": DURATION,
+        "rates": {"contact": 100, "angle": 100},
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "seed": seed,
+        "fingers": [{"radius": RADIUS, "start": {"fraction": start}, "omega": omega}],
+    }
+
+
 def run_one(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     from tactloc.api import simulate_log
     from tactloc.errors import TactlocError
@@ -59,33 +78,70 @@ def run_one(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     shape_path, library, seed, flipped = job
     name = Path(shape_path).stem
     rng = np.random.default_rng([seed, 5])
+    start, omega = float(rng.uniform()), float(rng.choice([-2.0, 2.0]))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "log.mcap"
         try:
-            simulate_log(
-                {
-                    "shape": shape_path,
-                    "duration": 3.0,
-                    "rates": {"contact": 100, "angle": 100},
-                    "noise": {"u": 0.004, "angle": 0.0005},
-                    "seed": seed,
-                    "fingers": [
-                        {
-                            "radius": 0.005,
-                            "start": {"fraction": float(rng.uniform())},
-                            "omega": float(rng.choice([-2.0, 2.0])),
-                        }
-                    ],
-                },
-                log,
-            )
+            simulate_log(_scenario(shape_path, seed, start, omega), log)
         except TactlocError as exc:
             return {"shape": name, "outcome": f"skipped: {exc}"[:60]}
         rec = recognize(log, [library], allow_flipped=flipped)
+        got = rec.recognized.name if rec.recognized else None
+        outcome = "right" if got == name else ("none" if got is None else "WRONG")
+        row = {"shape": name, "flipped": flipped, "outcome": outcome, "recognized": got,
+               "fitting": [f.name for f in rec.fitting]}  # fmt: skip
+        best = rec.advice.best if rec.advice is not None else None
+        if got is None and best is not None:
+            row.update(_advised(shape_path, library, seed, flipped, start, omega, best))
+    return row
+
+
+def _advised(
+    shape_path: str, library: str, seed: int, flipped: bool, start: float, omega: float, best: Any
+) -> dict[str, Any]:
+    """The same log rolled on by the advised roll (turning back when it says backward),
+    recognized again."""
+    from tactloc.api import simulate_log
+    from tactloc.errors import TactlocError
+    from tactloc.io.log_file import read_log
+    from tactloc.recognition import recognize
+
+    length = best.rolls[0].length
+    after = abs(omega) if length > 0 else -abs(omega)
+    name = Path(shape_path).stem
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "longer.mcap"
+        horizon = DURATION + 4.0 * abs(length) / (abs(omega) * RADIUS * 0.5) + 0.5
+        try:
+            simulate_log(
+                {**_scenario(shape_path, seed, start, omega), "duration": horizon,
+                 "fingers": [{"radius": RADIUS, "start": {"fraction": start},
+                              "omega": [[0.0, omega], [DURATION, omega],
+                                        [DURATION + 1e-4, after]]}]},
+                log,
+            )  # fmt: skip
+        except TactlocError as exc:
+            return {"advised": f"skipped: {exc}"[:60]}
+        data = read_log(log)
+        truth = data.ground_truth
+        assert truth is not None
+        t_ns = truth.contact_t_ns[0].astype(float)
+        from tactloc.geometry.profile import Profile
+        from tactloc.io.shape_file import load_shape
+
+        perimeter = Profile(load_shape(shape_path).curve, 2048).perimeter
+        s = np.unwrap(truth.contact_s[0], period=perimeter)
+        s0 = float(np.interp(data.t_ref_ns + DURATION * 1e9, t_ns, s))
+        moved = np.abs(s - s0) >= abs(length)
+        later = t_ns >= data.t_ref_ns + DURATION * 1e9
+        if not np.any(moved & later):
+            return {"advised": "skipped: the roll did not reach its length"}
+        until = (t_ns[np.argmax(moved & later)] - data.t_ref_ns) / 1e9
+        at = [float(x) for x in np.arange(0.01, until, 0.01)]
+        rec = recognize(log, [library], allow_flipped=flipped, at=at)
     got = rec.recognized.name if rec.recognized else None
-    outcome = "right" if got == name else ("none" if got is None else "WRONG")
-    return {"shape": name, "flipped": flipped, "outcome": outcome, "recognized": got,
-            "fitting": [f.name for f in rec.fitting]}  # fmt: skip
+    return {"advised": "right" if got == name else ("none" if got is None else "WRONG"),
+            "advised_mm": abs(length) * 1000}  # fmt: skip
 
 
 def main() -> int:
@@ -133,8 +189,18 @@ def main() -> int:
     share = 100 * right / max(len(total), 1)
     none = sum(r["outcome"] == "none" for r in total)
     lines.append(f"| **all** | {len(total)} | | {right} ({share:.1f} %) | {none} | {wrong} |")
+    adv = [r for r in rows if "advised" in r and not r["advised"].startswith("skipped")]
+    adv_right = sum(r["advised"] == "right" for r in adv)
+    adv_wrong = sum(r["advised"] == "WRONG" for r in adv)
+    wrong += adv_wrong
     print(f"{len(rows)} recognitions in {time.time() - t0:.0f} s\n")
     print("\n".join(lines))
+    print(
+        f"\nnot recognized, then rolled as `next-roll` across the fitting shapes advises: "
+        f"{len(adv)} logs; recognized as itself {adv_right} "
+        f"({100 * adv_right / max(len(adv), 1):.1f} %), wrongly {adv_wrong}, still not "
+        f"{len(adv) - adv_right - adv_wrong}"
+    )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 1 if wrong else 0

@@ -131,3 +131,35 @@ def test_the_command_gives_a_recognition_document(tmp_path: Path) -> None:
             str(SHAPES / "ellipse.yaml"))  # fmt: skip
     assert r.returncode == 3
     assert json.loads(r.stdout)["recognized"] is None
+
+
+def test_when_several_parts_fit_the_advice_tells_them_apart(tmp_path: Path) -> None:
+    from tactloc.api import simulate_log
+    from tactloc.io.results import recognition_to_json
+
+    log = tmp_path / "short.mcap"
+    simulate_log(
+        {
+            "shape": str(SHAPES / "cam.yaml"),
+            "duration": 1.5,
+            "rates": {"contact": 100, "angle": 100},
+            "noise": {"u": 0.004, "angle": 0.0005},
+            "seed": 2,
+            "fingers": [{"radius": 0.005, "start": {"fraction": 0.3}, "omega": 2.0}],
+        },
+        log,
+    )
+    lib = [SHAPES / "cam.yaml", KIDNEY, SHAPES / "nurbs-lobe.yaml"]
+    rec = recognize(log, lib)
+    assert rec.recognized is None
+    assert len(rec.fitting) >= 2
+    assert rec.advice is not None
+    best = rec.advice.best
+    assert best is not None
+    assert best.separates_all
+    # every considered candidate belongs to one of the fitting shapes, as numbered there
+    assert set(rec.advice.candidate_shapes) <= set(range(len(rec.fitting)))
+    doc = recognition_to_json(rec)
+    names = {c["shape"] for c in doc["advice"]["candidates"]}
+    assert names == {f.name for f in rec.fitting}
+    assert doc["advice"]["summary"].startswith("roll finger 0")

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tactloc import defaults
 from tactloc.errors import InsufficientDataError, NoSolutionError, ShapeError, TactlocError
 from tactloc.geometry.curves import MirroredCurve
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
@@ -85,6 +86,9 @@ def recognize(
     resolution: int = DEFAULT_RESOLUTION,
     noise_u: float | None = None,
     noise_angle: float | None = None,
+    advise: bool = True,
+    separation: float = defaults.SEPARATION,
+    max_roll: float | None = None,
     **options: Any,
 ) -> Recognition:
     """Localize ``log_path`` on every shape and say which part it is.
@@ -102,6 +106,9 @@ def recognize(
         As in :func:`tactloc.api.localize` (one noise model for all shapes:
         when the log states none, the smallest estimate among the shapes that
         fit is used for every shape).
+    advise, separation, max_roll
+        When several shapes fit: the roll after which only one can
+        (:func:`tactloc.localize.advice.next_roll_among`), as ``advice``.
 
     Returns
     -------
@@ -207,6 +214,16 @@ def recognize(
     fitting = [f for f in ranked if f.status == "fits"]
     open_ = [f for f in ranked if f.status in ("fits", "refused")]
     recognized = fitting[0] if len(fitting) == 1 and len(open_) == 1 else None
+    advice = None
+    if advise and recognized is None and len(fitting) > 1:
+        from tactloc.localize.advice import next_roll_among
+
+        advice = next_roll_among(
+            [(profiles[f.sha256], f.report.result) for f in fitting if f.report is not None],
+            separation=separation,
+            max_roll=max_roll,
+            between_outlines=True,
+        )
     if errors:
         notes.append(f"{len(errors)} shape file(s) could not be read and were left out")
     return Recognition(
@@ -216,6 +233,7 @@ def recognize(
         duplicates=tuple(duplicates),
         similar=tuple((a, b, s.scale) for a, b, s in similar),
         notes=tuple(notes),
+        advice=advice,
     )
 
 

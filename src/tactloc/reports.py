@@ -199,6 +199,9 @@ class Recognition:
     #: (shape a, shape b, b's perimeter / a's) of outlines that are scaled copies
     similar: tuple[tuple[str, str, float], ...] = ()
     notes: tuple[str, ...] = ()
+    #: when several shapes fit: the roll after which only one can (candidate_shapes index
+    #: into :attr:`fitting`)
+    advice: Advice | None = None
 
     @property
     def fitting(self) -> tuple[ShapeFit, ...]:

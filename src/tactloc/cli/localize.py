@@ -232,11 +232,12 @@ def localize(
     if not shape_paths and not shape_dirs:
         raise click.UsageError("Missing option '--shape' (or '--shapes DIR')")
     if len(shape_paths) + len(shape_dirs) > 1 or shape_dirs or allow_flipped:
-        if fmt == "mcap" or with_input or advise:
-            raise click.UsageError(
-                "--format mcap, --with-input and --advise take one shape, not a library"
-            )
-        _recognize(logs, [*shape_paths, *shape_dirs], allow_flipped, jobs, output, options)
+        if fmt == "mcap" or with_input:
+            raise click.UsageError("--format mcap and --with-input take one shape, not a library")
+        drop = ("advise", "advise_fingers", "separation", "max_roll")
+        rec_options = {k: v for k, v in options.items() if k not in drop}
+        rec_options.update(separation=separation, max_roll=max_roll)
+        _recognize(logs, [*shape_paths, *shape_dirs], allow_flipped, jobs, output, rec_options)
         return
     shape_path = shape_paths[0]
     if len(logs) > 1 or any(os.path.isdir(x) and not is_bag(x) for x in logs):
@@ -317,7 +318,6 @@ def _recognize(
                 entry["reason"] = for_cli(entry["reason"], names)
         return doc
 
-    options = {k: v for k, v in options.items() if k != "advise"}
     if len(logs) == 1 and not (os.path.isdir(logs[0]) and not is_bag(logs[0])):
         with progress_bar():
             rec = recognize(logs[0], shapes, allow_flipped=allow_flipped, **options)

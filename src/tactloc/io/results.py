@@ -138,9 +138,14 @@ def _option_to_json(o: RollOption) -> dict[str, Any]:
     }
 
 
-def advice_block(advice: Advice) -> dict[str, Any]:
+def advice_block(advice: Advice, shapes: Sequence[str] = ()) -> dict[str, Any]:
     """The advice's fields (``docs/results.md``, "Next roll"): the body of a ``next_roll``
-    document, and a localization's ``advice`` with ``--advise``."""
+    document, and a localization's ``advice`` with ``--advise``; with ``shapes`` (the
+    names of a recognition's fitting shapes) each candidate and pair names its shape."""
+
+    def named(g: int) -> dict[str, Any]:
+        return {"shape": shapes[g]} if advice.candidate_shapes and shapes else {}
+
     best = advice.best
     return {
         "separation": advice.separation,
@@ -148,8 +153,14 @@ def advice_block(advice: Advice) -> dict[str, Any]:
         "max_roll": advice.max_roll,
         "symmetry": {"order": advice.symmetry.order, "shift_m": advice.symmetry.shift},
         "candidates": [
-            {"index": i, "s_end": list(ends)}
-            for i, ends in zip(advice.candidates, advice.candidate_ends, strict=True)
+            {
+                **named(advice.candidate_shapes[k] if advice.candidate_shapes else 0),
+                "index": i,
+                "s_end": list(ends),
+            }
+            for k, (i, ends) in enumerate(
+                zip(advice.candidates, advice.candidate_ends, strict=True)
+            )
         ],
         "best": _option_to_json(best) if best is not None else None,
         "options": [_option_to_json(o) for o in advice.options],
@@ -161,6 +172,7 @@ def advice_block(advice: Advice) -> dict[str, Any]:
         "unseparated": [
             {
                 "candidates": list(p.candidates),
+                **({"shapes": [shapes[g] for g in p.shapes]} if p.shapes and shapes else {}),
                 "reason": p.reason,
                 **({"shift_m": p.shift} if p.shift is not None else {}),
                 **(
@@ -734,5 +746,10 @@ def recognition_to_json(rec: Recognition) -> dict[str, Any]:
         "shapes": shapes,
         "duplicates": [{"shape": a, "same_as": b} for a, b in rec.duplicates],
         "similar": [{"shapes": [a, b], "scale": s} for a, b, s in rec.similar],
+        **(
+            {"advice": advice_block(rec.advice, [f.name for f in rec.fitting])}
+            if rec.advice is not None
+            else {}
+        ),
         "notes": list(rec.notes),
     }

@@ -56,7 +56,9 @@ they are reported as ``indistinguishable`` with D, not as a roll to make.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +85,7 @@ __all__ = [
     "RollOption",
     "Symmetry",
     "next_roll",
+    "next_roll_among",
     "symmetry_of",
 ]
 
@@ -211,6 +214,8 @@ class CandidatePair:
     reason: str
     shift: float | None = None
     separation_sigma: float | None = None
+    #: with several outlines (:func:`next_roll_among`): each candidate's outline
+    shapes: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -251,6 +256,8 @@ class Advice:
     unseparated: tuple[CandidatePair, ...]
     symmetry: Symmetry
     notes: tuple[str, ...] = ()
+    #: with several outlines (:func:`next_roll_among`): each considered candidate's outline
+    candidate_shapes: tuple[int, ...] = ()
 
     @property
     def needed(self) -> bool:
@@ -326,6 +333,8 @@ class _Points:
     #: (n, F): the direction along which the contacts are least certain (two
     #: fingers: the major axis of the fit's covariance, the valley of chi2)
     valley: FloatArray
+    #: (n,): each centre's outline (an index into the atlas; 0 with one outline)
+    shape: np.ndarray
 
 
 def _intervals(loc: Localization, perimeter: float) -> list[tuple[int, FloatArray, FloatArray]]:
@@ -391,7 +400,28 @@ def _points(loc: Localization, perimeter: float, unit: float, dt: float) -> _Poi
         np.array(infl, dtype=float),
         unit,
         np.array(valley, dtype=float).reshape(len(cand), -1),
+        np.zeros(len(cand), dtype=int),
     )
+
+
+@dataclass(frozen=True)
+class _Atlas:
+    """The outlines the points lie on (one, or a part library's), with their symmetries."""
+
+    profiles: tuple[Profile, ...]
+    symmetries: tuple[Symmetry, ...]
+
+    def evaluate(self, which: np.ndarray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """psi and kappa at arc lengths ``s`` (n, ...) on each point's outline ``which`` (n,)."""
+        psi = np.empty(s.shape)
+        kap = np.empty(s.shape)
+        for g, prof in enumerate(self.profiles):
+            on = which == g
+            if np.any(on):
+                ev = prof.evaluate(s[on].ravel())
+                psi[on] = ev.psi.reshape(s[on].shape)
+                kap[on] = ev.kappa.reshape(s[on].shape)
+        return psi, kap
 
 
 @dataclass(frozen=True)
@@ -533,7 +563,8 @@ class _Model:
 
 
 def _predict(
-    profile: Profile,
+    atlas: _Atlas,
+    which: np.ndarray,
     model: _Model,
     end: FloatArray,
     ell: FloatArray,
@@ -549,6 +580,8 @@ def _predict(
 
     Parameters
     ----------
+    which : ndarray, shape (n,)
+        Each point's outline in ``atlas``.
     end : ndarray, shape (n, F)
         The points' current contacts.
     ell : ndarray, shape (F, R)
@@ -566,10 +599,8 @@ def _predict(
     n, f = end.shape
     r = ell.shape[1]
     s = end[:, :, None] + ell[None, :, :]  # (n, F, R)
-    ev = profile.evaluate(s.ravel())
-    psi = ev.psi.reshape(n, f, r)
-    kap = ev.kappa.reshape(n, f, r)
-    psi0 = profile.tangent_angle(end.ravel()).reshape(n, f)
+    psi, kap = atlas.evaluate(which, s)
+    psi0, _ = atlas.evaluate(which, end)
     phi = psi - psi0[:, :, None]  # Phi(e, e + ell)
     m = model.parameters()
     q = model.streams
@@ -595,10 +626,10 @@ def _predict(
             var[:, :, g] = reading_variance(noise, model.radii[g], kap[:, g])
     sign = (1.0, -1.0) if model.kind == "free" else (1.0, 1.0)
     col = f + q
-    for g, which, _ in model._calibration():
+    for g, term, _ in model._calibration():
         stream = g if model.kind == "pair" else 0
         rolled = kap[:, g] + 1.0 / model.radii[g]
-        column = (kap[:, g] * ell[g], rolled * ell[g], rolled * rate[g])[which]
+        column = (kap[:, g] * ell[g], rolled * ell[g], rolled * rate[g])[term]
         a[:, :, stream, col] = sign[g] * column
         col += 1
     return y, a, var
@@ -620,7 +651,8 @@ def _direction_set(fingers: tuple[int, ...], count: int) -> FloatArray:
 
 
 def _separations(
-    profile: Profile,
+    atlas: _Atlas,
+    which: np.ndarray,
     loc: Localization,
     model: _Model,
     ends: FloatArray,
@@ -630,7 +662,6 @@ def _separations(
     roll: FloatArray,
     new_total: float,
     reach: float,
-    symmetry: Symmetry,
     unit: float,
     own: tuple[np.ndarray, FloatArray],
 ) -> tuple[FloatArray, FloatArray]:
@@ -663,7 +694,7 @@ def _separations(
         ],
         axis=1,
     )
-    y, a, var = _predict(profile, model, ends, ell, rate, loc.noise)
+    y, a, var = _predict(atlas, which, model, ends, ell, rate, loc.noise)
     count = np.concatenate(
         [np.full(OLD_ROWS, loc.readings / OLD_ROWS), np.full(NEW_ROWS, new_total / NEW_ROWS)]
     )
@@ -699,9 +730,14 @@ def _separations(
         slide = x[:, 1:, : model.fingers]  # (p, NEW, F)
         moved = ends[jj][:, None, :] + slide
         merged = np.zeros(slide.shape[:2], dtype=bool)
-        for shift in np.r_[0.0, symmetry.shifts(profile.perimeter)]:
-            gap = cyclic_difference(moved, ends[ii][:, None, :] + shift, profile.perimeter)
-            merged |= np.max(np.abs(gap), axis=2) < unit
+        for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
+            on = (which[ii] == g) & (which[jj] == g)  # across outlines: never one location
+            if not np.any(on):
+                continue
+            for shift in np.r_[0.0, sym.shifts(prof.perimeter)]:
+                gap = cyclic_difference(moved[on], ends[ii[on]][:, None, :] + shift,
+                                        prof.perimeter)  # fmt: skip
+                merged[on] |= np.max(np.abs(gap), axis=2) < unit
         void = merged | (np.max(np.abs(slide), axis=2) > reach)
         # the chi2 the rival may gain and still pass: the limit less the truth's own chi2
         allowed = np.maximum(limits[which[part]] - chi2[part, None] - new_count, 0.0)
@@ -747,13 +783,87 @@ def _apart(
     return out
 
 
+def _joined(parts: list[_Points]) -> _Points:
+    """The centres of several outlines in one set (their units agree)."""
+    return _Points(
+        np.concatenate([q.candidate for q in parts]),
+        np.concatenate([q.end for q in parts]),
+        np.concatenate([q.sigma for q in parts]),
+        np.concatenate([q.chi2 for q in parts]),
+        np.concatenate([q.dof for q in parts]),
+        np.concatenate([q.inflation for q in parts]),
+        max(q.unit for q in parts),
+        np.concatenate([q.valley for q in parts]),
+        np.concatenate([q.shape for q in parts]),
+    )
+
+
+def _pairs_among(
+    atlas: _Atlas, pts: _Points
+) -> tuple[np.ndarray, dict[tuple[int, int, int], float]]:
+    """:func:`_pairs` within each outline, and every pair across outlines (two hypotheses
+    whatever their positions); twins keyed by (outline, candidate, candidate)."""
+    out: list[np.ndarray] = []
+    twins: dict[tuple[int, int, int], float] = {}
+    for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
+        idx = np.nonzero(pts.shape == g)[0]
+        if idx.size == 0:
+            continue
+        pairs, tw = _pairs(_subset(pts, idx), sym, prof.perimeter)
+        out.append(idx[pairs] if pairs.size else np.zeros((0, 2), dtype=int))
+        twins.update({(g, a, b): s for (a, b), s in tw.items()})
+    i, j = np.meshgrid(np.arange(pts.shape.size), np.arange(pts.shape.size), indexing="ij")
+    across = pts.shape[i.ravel()] != pts.shape[j.ravel()]
+    out.append(np.stack([i.ravel()[across], j.ravel()[across]], axis=1))
+    return np.concatenate(out).astype(int), twins
+
+
+def _subset(pts: _Points, idx: np.ndarray) -> _Points:
+    """The centres ``idx`` of ``pts``."""
+    return dataclasses.replace(
+        pts,
+        candidate=pts.candidate[idx],
+        end=pts.end[idx],
+        sigma=pts.sigma[idx],
+        chi2=pts.chi2[idx],
+        dof=pts.dof[idx],
+        inflation=pts.inflation[idx],
+        valley=pts.valley[idx],
+        shape=pts.shape[idx],
+    )
+
+
+def _all_probes(
+    atlas: _Atlas, pts: _Points, window: float, grid: int
+) -> tuple[_Probes, np.ndarray]:
+    """Every outline's probes (:func:`_probes`, each within its own outline) in one set, and
+    the outline of each probe."""
+    ends: list[FloatArray] = []
+    truth: list[np.ndarray] = [np.zeros(0, dtype=int)] * pts.end.shape[0]
+    rival: list[np.ndarray] = [np.zeros(0, dtype=int)] * pts.end.shape[0]
+    which: list[np.ndarray] = []
+    count = 0
+    for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
+        idx = np.nonzero(pts.shape == g)[0]
+        if idx.size == 0:
+            continue
+        one = _probes(_subset(pts, idx), sym, prof.perimeter, min(window, prof.perimeter / 2),
+                      grid)  # fmt: skip
+        for k, c in enumerate(idx):
+            truth[c] = one.truth[k] + count
+            rival[c] = one.rival[k] + count
+        ends.append(one.end)
+        which.append(np.full(one.end.shape[0], g))
+        count += one.end.shape[0]
+    return _Probes(np.concatenate(ends), truth, rival), np.concatenate(which)
+
+
 def _option_length(
-    profile: Profile,
+    atlas: _Atlas,
     loc: Localization,
     model: _Model,
     pts: _Points,
     cpairs: np.ndarray,
-    symmetry: Symmetry,
     direction: FloatArray,
     max_roll: float,
     separation: float,
@@ -768,22 +878,27 @@ def _option_length(
     Returns (fraction of ``max_roll``, its smallest separation, whether it
     separates all, each centre pair's best separation along the way).
     """
-    p = profile.perimeter
     nf = pts.end.shape[1]
     base = float(np.max(np.abs(rolled))) + pts.unit
     if nf == 1:  # the whole outline: a location no candidate stands for may fit later
-        base = p / 2
+        base = max(p.perimeter for p in atlas.profiles) / 2
     window, span = base, max_roll
     best = np.full(cpairs.shape[0], -np.inf)
     found = (1.0, -math.inf, False)
     for _ in range(PASSES):
-        grid = _rival_grid(window, pts.unit, nf, cpairs.shape[0])
-        probes = _probes(pts, symmetry, p, window, grid)
+        reach = min(window, base) if nf == 1 else window  # one finger: half the outline at most
+        grid = _rival_grid(reach, pts.unit, nf, cpairs.shape[0])
+        probes, which = _all_probes(atlas, pts, window, grid)
         rows, owner = [], []
         for k, (ct, cc) in enumerate(cpairs):
             tt, rr = np.meshgrid(probes.truth[ct], probes.rival[cc], indexing="ij")
             tt, rr = tt.ravel(), rr.ravel()
-            apart = _apart(probes.end[tt], probes.end[rr], symmetry, p, pts.unit)
+            g = int(pts.shape[ct])
+            if g == pts.shape[cc]:
+                prof, sym = atlas.profiles[g], atlas.symmetries[g]
+                apart = _apart(probes.end[tt], probes.end[rr], sym, prof.perimeter, pts.unit)
+            else:  # on two outlines: always two hypotheses
+                apart = np.ones(tt.shape, dtype=bool)
             rows.append(np.stack([tt[apart], rr[apart]], axis=1))
             owner.append(np.full(int(np.count_nonzero(apart)), k))
         pairs = np.concatenate(rows) if rows else np.zeros((0, 2), dtype=int)
@@ -792,7 +907,8 @@ def _option_length(
         roll = direction * span
         duration = float(np.max(np.abs(roll) / speeds))
         sep, sigma = _separations(
-            profile,
+            atlas,
+            which,
             loc,
             model,
             probes.end,
@@ -801,8 +917,7 @@ def _option_length(
             rolled,
             roll,
             reads_per_second * duration,
-            max(2 * window / max(grid - 1, 1), pts.unit),
-            symmetry,
+            max(2 * reach / max(grid - 1, 1), pts.unit),
             pts.unit,
             (np.array([t[0] for t in probes.truth]), pts.inflation),
         )
@@ -872,7 +987,45 @@ def next_roll(
     ParameterError
         A separation, finger or roll out of range.
     """
-    p = profile.perimeter
+    return next_roll_among(
+        [(profile, loc)],
+        separation=separation,
+        fingers=fingers,
+        max_roll=max_roll,
+        rolled=rolled,
+        symmetry_tolerance=symmetry_tolerance,
+        max_candidates=max_candidates,
+    )
+
+
+def next_roll_among(
+    outlines: Sequence[tuple[Profile, Localization]],
+    *,
+    separation: float = SEPARATION,
+    fingers: tuple[int, ...] | None = None,
+    max_roll: float | None = None,
+    rolled: tuple[float, ...] | None = None,
+    symmetry_tolerance: float = SYMMETRY_TOLERANCE,
+    max_candidates: int = defaults.MAX_CANDIDATES,
+    between_outlines: bool = False,
+) -> Advice:
+    """:func:`next_roll` for the candidates of one log on several outlines (which part is it):
+    the roll after which the candidates of only one outline can remain.
+
+    ``outlines`` pairs each profile with the log's localization on it (the same
+    readings, noise and priors: :func:`tactloc.recognition.recognize` makes
+    them so; the first one's are used). Candidates on two outlines are always
+    two hypotheses; on one outline as in :func:`next_roll`. The advice's
+    ``candidate_shapes`` gives each considered candidate's outline (an index
+    into ``outlines``), and each :class:`CandidatePair` its ``shapes``. With
+    ``between_outlines`` only candidates on different outlines must be told
+    apart (which part it is, not where on it).
+    """
+    if not outlines:
+        raise ParameterError("`outlines` must hold at least one (profile, localization)",
+                             parameters=("outlines",))  # fmt: skip
+    _profile, loc = outlines[0]
+    p = min(prof.perimeter for prof, _ in outlines)
     nf = loc.fingers
     if not (math.isfinite(separation) and separation >= 0):
         raise ParameterError(
@@ -880,7 +1033,7 @@ def next_roll(
             parameters=("separation",),
         )
     if max_roll is None:
-        max_roll = p
+        max_roll = max(prof.perimeter for prof, _ in outlines)
     if not (math.isfinite(max_roll) and max_roll > 0):
         raise ParameterError(
             f"`max_roll` = {max_roll!r} must be a positive length (m)", parameters=("max_roll",)
@@ -901,10 +1054,18 @@ def next_roll(
     rolled_arr = np.array(rolled, dtype=float)
     span = max(loc.t_end - loc.t_start, 0.0)
     dt = span / max(loc.readings - 1, 1)
-    symmetry = symmetry_of(profile, symmetry_tolerance)
     from tactloc.localize.run import DISTINCT_FRACTION
 
-    pts = _points(loc, p, DISTINCT_FRACTION * p, dt)
+    atlas = _Atlas(
+        tuple(prof for prof, _ in outlines),
+        tuple(symmetry_of(prof, symmetry_tolerance) for prof, _ in outlines),
+    )
+    unit = DISTINCT_FRACTION * p
+    parts = []
+    for g, (prof, lg) in enumerate(outlines):
+        one = _points(lg, prof.perimeter, unit, dt)
+        parts.append(dataclasses.replace(one, shape=np.full(one.end.shape[0], g)))
+    pts = _joined(parts)
     kind = "one" if nf == 1 else ("free" if loc.object_free else "pair")
 
     def per_finger(values: tuple[float, ...], g: int) -> float:
@@ -925,13 +1086,18 @@ def next_roll(
             for g in range(nf)
         ),
     )
-    pairs, twins = _pairs(pts, symmetry, p)
-    sigma_t = (
-        theta_sigma(profile, loc.noise, radii[0])
+    pairs, twins = _pairs_among(atlas, pts)
+    if between_outlines:
+        pairs = pairs[pts.shape[pairs[:, 0]] != pts.shape[pairs[:, 1]]]
+        twins = {}
+    sigma_t = max(
+        theta_sigma(prof, loc.noise, radii[0])
         if nf == 1
-        else pair_theta_sigma(profile, loc.noise, (radii[0], radii[1]))
+        else pair_theta_sigma(prof, loc.noise, (radii[0], radii[1]))
+        for prof in atlas.profiles
     )
-    considered = tuple(int(c) for c in dict.fromkeys(pts.candidate.tolist()))
+    keys = list(dict.fromkeys(zip(pts.shape.tolist(), pts.candidate.tolist(), strict=True)))
+    considered = tuple(int(c) for _, c in keys)
     speeds = np.abs(rolled_arr) / span if span > 0 else np.zeros(nf)
     notes: list[str] = []
     if not np.any(speeds > 0):
@@ -952,16 +1118,17 @@ def next_roll(
             f"({100 * DISTINCT_FRACTION:g} % of the perimeter each, as the too-little-information "
             "refusal counts them): the roll must also pin it down"
         )
+    wide = wide and not between_outlines
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
         frac, worst, ok, best = _option_length(
-            profile, loc, model, pts, pairs, symmetry, d, max_roll, separation, rolled_arr,
-            rate, speeds, max_candidates,
+            atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
+            max_candidates,
         )  # fmt: skip
         best_pair = np.maximum(best_pair, best)
         length = d * max_roll * frac
         opt = RollOption(
             rolls=tuple(
-                _finger_roll(profile, loc, considered, g, float(length[g]), radii[g])
+                _finger_roll(outlines, keys, g, float(length[g]), radii[g])
                 for g in range(nf)
                 if length[g] != 0.0
             ),
@@ -982,20 +1149,26 @@ def next_roll(
             key=lambda o: (not o.separates_all, o.total_length if o.separates_all else 0.0,
                            -o.min_separation_sigma),
         )[0]  # fmt: skip
+    many = len(outlines) > 1
     unseparated: list[CandidatePair] = [
-        CandidatePair(key, "indistinguishable", shift=shift) for key, shift in sorted(twins.items())
+        CandidatePair((a, b), "indistinguishable", shift=shift, shapes=(g, g) if many else None)
+        for (g, a, b), shift in sorted(twins.items())
     ]
     if pairs.shape[0]:
-        missed: dict[tuple[int, int], float] = {}
+        missed: dict[tuple[int, int, int, int], float] = {}
         for (a, b), z in zip(pairs, best_pair, strict=True):
             if z >= separation:
                 continue
-            ca, cb = int(pts.candidate[a]), int(pts.candidate[b])
-            key = (min(ca, cb), max(ca, cb))
+            ka = (int(pts.shape[a]), int(pts.candidate[a]))
+            kb = (int(pts.shape[b]), int(pts.candidate[b]))
+            lo, hi = min(ka, kb), max(ka, kb)
+            key = (*lo, *hi)
             missed[key] = min(missed.get(key, math.inf), float(z))
         unseparated += [
-            CandidatePair(key, "not_separated", separation_sigma=z)
-            for key, z in sorted(missed.items())
+            CandidatePair(
+                (ca, cb), "not_separated", separation_sigma=z, shapes=(ga, gb) if many else None
+            )
+            for (ga, ca, gb, cb), z in sorted(missed.items())
         ]
     return Advice(
         separation=float(separation),
@@ -1004,37 +1177,37 @@ def next_roll(
         candidates=considered,
         candidate_ends=tuple(
             tuple(
-                float(k.s_end) for k in sorted(loc.candidates[c].contacts, key=lambda k: k.finger)
+                float(k.s_end)
+                for k in sorted(outlines[g][1].candidates[c].contacts, key=lambda k: k.finger)
             )
-            for c in considered
+            for g, c in keys
         ),
+        candidate_shapes=tuple(g for g, _ in keys) if many else (),
         options=tuple(ordered),
         best_single_finger=best_single,
         unseparated=tuple(unseparated),
-        symmetry=symmetry,
+        symmetry=atlas.symmetries[0],
         notes=tuple(notes),
     )
 
 
 def _finger_roll(
-    profile: Profile,
-    loc: Localization,
-    considered: tuple[int, ...],
+    outlines: Sequence[tuple[Profile, Localization]],
+    keys: list[tuple[int, int]],
     finger: int,
     length: float,
     radius: float,
 ) -> FingerRoll:
-    """Finger ``finger``'s roll of ``length`` with the rotation each candidate needs."""
-    ends = np.array(
-        [
-            next(k.s_end for k in loc.candidates[c].contacts if k.finger == finger)
-            for c in considered
-        ]
-    )
-    phi = profile.total_curvature(ends, ends + length)
+    """Finger ``finger``'s roll of ``length`` with the rotation each candidate (outline,
+    index) needs on its own outline."""
+    rot = []
+    for g, c in keys:
+        prof, lg = outlines[g]
+        e = next(k.s_end for k in lg.candidates[c].contacts if k.finger == finger)
+        rot.append(float(prof.total_curvature(e, e + length)) + length / radius)
     return FingerRoll(
         finger=finger,
         length=float(length),
         delta_u=float(-length / radius),
-        finger_rotation=tuple(float(x) for x in phi + length / radius),
+        finger_rotation=tuple(rot),
     )

@@ -93,3 +93,19 @@ def test_two_contacts_are_checked_each_and_their_correlation_kept() -> None:
     assert sd == pytest.approx([SD, 4 * SD], rel=0.05)
     rho = out.covariance[0, 1] / (sd[0] * sd[1])
     assert rho == pytest.approx(0.5)
+
+
+def test_fits_many_sigmas_apart_are_never_merged_as_one_minimum() -> None:
+    """The line between two fits is sampled at three points only: a narrow ridge between
+    minima centimetres apart can fall between them (a limacon's truth was merged into a
+    fit 10 sigma away). Fits within a few sigmas with no ridge are still one minimum."""
+    from tactloc.localize.pipeline import SAME_MINIMUM_SIGMAS, distinct_minima
+
+    def flat(x: np.ndarray) -> np.ndarray:  # no ridge anywhere on the line
+        return np.full(x.shape[0], 100.0)
+
+    near = [one(0.100, 100.0), one(0.100 + 0.5 * SD, 100.0)]
+    assert len(distinct_minima(near, flat, 1.0)) == 1
+    far = [one(0.100, 100.0), one(0.100 + 2 * SAME_MINIMUM_SIGMAS * SD, 101.0)]
+    kept = distinct_minima(far, flat, 1.0)
+    assert [f.sigma_ref for f in kept] == [0.100, 0.100 + 2 * SAME_MINIMUM_SIGMAS * SD]

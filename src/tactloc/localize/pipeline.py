@@ -232,10 +232,32 @@ def distinct_minima(
     for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
         x = fit_coordinates(f, with_eps)
         if not any(
-            same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic) for k in kept
+            _within(f, k, periodic, perimeter)
+            and same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic)
+            for k in kept
         ):
             kept.append(f)
     return kept
+
+
+#: Two fits farther apart than this many of their position sigmas are never one
+#: minimum: the line between them is sampled at three points only, and a narrow
+#: ridge between two minima centimetres apart fell between them (a limacon: the
+#: truth's fit, chi2 282, merged into one 13 mm and 10 sigma away, chi2 276 —
+#: a confident wrong answer).
+SAME_MINIMUM_SIGMAS = 3.0
+
+
+def _within(a: _Fit, b: _Fit, count: int, perimeter: float) -> bool:
+    """Whether fits ``a`` and ``b`` lie within :data:`SAME_MINIMUM_SIGMAS` of each other
+    in every contact (by the larger of their linearized sigmas)."""
+    xa = np.atleast_1d(np.asarray(a.sigma_ref, dtype=float))
+    xb = np.atleast_1d(np.asarray(b.sigma_ref, dtype=float))
+    sa = np.sqrt(np.abs(np.diag(np.atleast_2d(a.covariance))[:count]))
+    sb = np.sqrt(np.abs(np.diag(np.atleast_2d(b.covariance))[:count]))
+    reach = SAME_MINIMUM_SIGMAS * np.maximum(sa, sb)
+    gap = np.abs(cyclic_difference(xa, xb, perimeter))
+    return bool(np.all(~np.isfinite(reach) | (gap <= reach)))
 
 
 def refined(

@@ -26,7 +26,7 @@ from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import readings_at
 from tactloc.localize.result import Localization
 from tactloc.localize.run import DISTINCT_FRACTION, localize_readings
-from tactloc.simulate import FingerMotion, Scenario, simulate
+from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
 
 NOISE = Noise(0.004, 0.0005, "log")
 RADIUS = 0.005
@@ -115,7 +115,11 @@ def _localize(profile: Profile, log: object, until: float, fingers: int) -> Loca
 
 
 def run_trial(
-    profile: Profile, rng: np.random.Generator, fingers: int = 1, separation: float = SEPARATION
+    profile: Profile,
+    rng: np.random.Generator,
+    fingers: int = 1,
+    separation: float = SEPARATION,
+    errors: SensorErrors | None = None,
 ) -> Trial:
     """One seeded trial on ``profile`` (see the module docstring)."""
     p = profile.perimeter
@@ -142,6 +146,7 @@ def run_trial(
             noise_u=NOISE.u,
             noise_angle=NOISE.angle,
             seed=seed,
+            errors=errors or SensorErrors(),
         )
 
     seed = int(rng.integers(1 << 30))
@@ -196,7 +201,6 @@ def run_trial(
             continue
         truth = np.mod([float(sim2.paths[g](np.array([loc2.t_end]))[0]) for g in range(fingers)], p)
         groups = classes(loc2, profile)
-        DEBUG.append((frac, loc, loc2, truth, advice, sim2.log, until))
         outcome.append((groups, bool(groups) and _truth_in(loc2, groups[0], truth, p)))
     full, half = outcome[:2]
     resolved = full is not None and len(full[0]) == 1 and full[1]
@@ -204,5 +208,3 @@ def run_trial(
     half_amb = half is None or len(half[0]) > 1
     return Trial("advised", advice, resolved=resolved, wrong=wrong, half_ambiguous=half_amb)
 
-
-DEBUG: list = []

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from tactloc.io.topic_map import TopicMap
     from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
+    from tactloc.series import TactileLog
     from tactloc.simulate import Simulation
 
 __all__ = [
@@ -235,6 +236,7 @@ def localize(
     separation: float = defaults.SEPARATION,
     advise_fingers: tuple[int, ...] | None = None,
     max_roll: float | None = None,
+    recording: TactileLog | None = None,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -300,6 +302,9 @@ def localize(
         (an :class:`AdviceReport`).
     separation, advise_fingers, max_roll
         As ``separation``, ``fingers`` and ``max_roll`` of :func:`next_roll`.
+    recording : TactileLog, optional
+        ``log_path``'s recording, already read (one log localized on many
+        shapes is read once).
 
     Raises
     ------
@@ -320,7 +325,7 @@ def localize(
 
     shape = shape_path if isinstance(shape_path, Shape) else load_shape(shape_path)
     topics, cal = _calibration_of(topics, calibration)
-    log = read_recording(log_path, topics, progress)
+    log = recording if recording is not None else read_recording(log_path, topics, progress)
     setup = log.setup
     if setup.fingers == 1 and setup.object_free:
         raise LogError(

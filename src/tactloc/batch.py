@@ -176,33 +176,17 @@ def localize_many(
     ShapeError
         When the shape itself is invalid (before any log is read).
     """
-    from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
+    from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
 
-    options.setdefault("resolution", DEFAULT_RESOLUTION)
-    if "topics" in options and options["topics"] is not None:
-        from tactloc.io.topic_map import TopicMap, load_topic_map
-
-        if not isinstance(options["topics"], TopicMap):
-            options["topics"] = load_topic_map(options["topics"])  # once, and errors up front
-    if options.get("calibration") is not None:
-        from tactloc.io.calibration_file import load_calibration
-        from tactloc.localize.calibration import HandCalibration
-
-        if not isinstance(options["calibration"], HandCalibration):
-            options["calibration"] = load_calibration(options["calibration"])
+    options = _loaded(options)
     shape = load_shape(shape_path)
     profile = Profile(shape.curve, options["resolution"])
     n = len(logs)
-    jobs = default_jobs() if jobs is None else max(1, int(jobs))
-    jobs = min(jobs, n) if n else 1
+    jobs = _job_count(jobs, n)
     if jobs == 1:
         _init(str(shape_path), options, profile)
-        for k, log in enumerate(logs):
-            item = _one(log)
-            if progress is not None:
-                progress(k + 1, n)
-            yield item
+        yield from _in_order(map(_one, logs), n, progress)
         return
     if "fork" in multiprocessing.get_all_start_methods():
         # set before the workers start: each inherits the profile, computed once, not pickled
@@ -216,10 +200,7 @@ def localize_many(
             initargs=(str(shape_path), options, None),
         )
     with pool:
-        for k, item in enumerate(pool.map(_one, logs)):
-            if progress is not None:
-                progress(k + 1, n)
-            yield item
+        yield from _in_order(pool.map(_one, logs), n, progress)
 
 
 def _recognize_one(log: str) -> BatchItem:
@@ -228,7 +209,13 @@ def _recognize_one(log: str) -> BatchItem:
 
     opts = _STATE["options"]
     try:
-        rec = recognize(log, _STATE["shapes"], allow_flipped=_STATE["allow_flipped"], **opts)
+        rec = recognize(
+            log,
+            _STATE["shapes"],
+            allow_flipped=_STATE["allow_flipped"],
+            profiles=_STATE["profiles"],
+            **opts,
+        )
     except TactlocError as exc:
         return _error(log, str(exc), exc.exit_status, exc.parameters)
     except MemoryError:
@@ -263,21 +250,51 @@ def recognize_many(
     from tactloc.recognition import expand_shapes
 
     files = expand_shapes(list(shapes))  # errors up front
-    options.pop("advise", None)
-    _STATE.update(shapes=files, allow_flipped=allow_flipped, options=options)
+    options = _loaded({k: v for k, v in options.items() if k != "advise"})
+    # each process keeps the shapes' profiles across its logs
+    _STATE.update(shapes=files, allow_flipped=allow_flipped, options=options, profiles={})
     n = len(logs)
-    jobs = default_jobs() if jobs is None else max(1, int(jobs))
-    jobs = min(jobs, n) if n else 1
+    jobs = _job_count(jobs, n)
     if jobs == 1 or "fork" not in multiprocessing.get_all_start_methods():
-        for k, log in enumerate(logs):
-            item = _recognize_one(log)
-            if progress is not None:
-                progress(k + 1, n)
-            yield item
+        yield from _in_order(map(_recognize_one, logs), n, progress)
         return
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"))
     with pool:
-        for k, item in enumerate(pool.map(_recognize_one, logs)):
-            if progress is not None:
-                progress(k + 1, n)
-            yield item
+        yield from _in_order(pool.map(_recognize_one, logs), n, progress)
+
+
+def _loaded(options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` with the resolution defaulted and the topic map and calibration read once
+    (their errors up front, before any log)."""
+    from tactloc.geometry.profile import DEFAULT_RESOLUTION
+
+    options = dict(options)
+    options.setdefault("resolution", DEFAULT_RESOLUTION)
+    if options.get("topics") is not None:
+        from tactloc.io.topic_map import TopicMap, load_topic_map
+
+        if not isinstance(options["topics"], TopicMap):
+            options["topics"] = load_topic_map(options["topics"])
+    if options.get("calibration") is not None:
+        from tactloc.io.calibration_file import load_calibration
+        from tactloc.localize.calibration import HandCalibration
+
+        if not isinstance(options["calibration"], HandCalibration):
+            options["calibration"] = load_calibration(options["calibration"])
+    return options
+
+
+def _job_count(jobs: int | None, n: int) -> int:
+    """Worker processes for ``n`` logs (default :func:`default_jobs`), at least 1."""
+    jobs = default_jobs() if jobs is None else max(1, int(jobs))
+    return min(jobs, n) if n else 1
+
+
+def _in_order(
+    items: Iterator[BatchItem], n: int, progress: Callable[[int, int], None] | None
+) -> Iterator[BatchItem]:
+    """``items`` as they come (in input order), reporting ``progress(done, n)`` after each."""
+    for k, item in enumerate(items):
+        if progress is not None:
+            progress(k + 1, n)
+        yield item

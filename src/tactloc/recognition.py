@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -89,6 +89,7 @@ def recognize(
     advise: bool = True,
     separation: float = defaults.SEPARATION,
     max_roll: float | None = None,
+    profiles: dict[tuple[str, int], Profile] | None = None,
     **options: Any,
 ) -> Recognition:
     """Localize ``log_path`` on every shape and say which part it is.
@@ -109,14 +110,26 @@ def recognize(
     advise, separation, max_roll
         When several shapes fit: the roll after which only one can
         (:func:`tactloc.localize.advice.next_roll_among`), as ``advice``.
+    profiles : dict, optional
+        A cache of profiles by (sha256, resolution), filled and reused (a
+        batch computes each shape's profile once, not once per log).
 
     Returns
     -------
     Recognition
     """
     from tactloc.api import localize
+    from tactloc.io.recording import read_recording
 
     files = expand_shapes(list(shape_paths))
+    cache: dict[tuple[str, int], Profile] = {} if profiles is None else profiles
+
+    def profile_of(shape: Shape) -> Profile:
+        key = (shape.sha256, resolution)
+        if key not in cache:
+            cache[key] = Profile(shape.curve, resolution)
+        return cache[key]
+
     shapes: list[tuple[Shape, bool]] = []
     errors: list[ShapeFit] = []
     seen: dict[str, str] = {}
@@ -142,20 +155,22 @@ def recognize(
             continue
         seen[shape.sha256] = shape.name
         shapes.append((shape, False))
-    profiles = {s.sha256: Profile(s.curve, resolution) for s, _ in shapes}
     notes: list[str] = []
     if allow_flipped:
         for shape, _ in list(shapes):
-            mirror = Shape(f"{shape.name} (flipped)", shape.description, MirroredCurve(shape.curve),
-                           shape.source)  # fmt: skip
-            prof = Profile(mirror.curve, resolution)
-            same = similarity(profiles[shape.sha256], prof)
+            mirror = Shape(
+                f"{shape.name} (flipped)",
+                shape.description,
+                MirroredCurve(shape.curve),
+                shape.source,
+            )
+            same = similarity(profile_of(shape), profile_of(mirror))
             if same is not None and same.congruent:
                 notes.append(f"{shape.name} is its own mirror image: tried once")
                 continue
-            profiles[mirror.sha256] = prof
             shapes.append((mirror, True))
-    similar = _similar(shapes, profiles)
+    similar = _similar(shapes, profile_of)
+    recording = read_recording(log_path, options.get("topics"))  # once for every shape
     for a, b, sim in similar:
         if sim.congruent:
             notes.append(
@@ -176,7 +191,8 @@ def recognize(
                 log_path,
                 shape,
                 resolution=resolution,
-                profile=profiles[shape.sha256],
+                profile=profile_of(shape),
+                recording=recording,
                 noise_u=nu,
                 noise_angle=na,
                 **options,
@@ -219,7 +235,7 @@ def recognize(
         from tactloc.localize.advice import next_roll_among
 
         advice = next_roll_among(
-            [(profiles[f.sha256], f.report.result) for f in fitting if f.report is not None],
+            [(f.report.profile, f.report.result) for f in fitting if f.report and f.report.profile],
             separation=separation,
             max_roll=max_roll,
             between_outlines=True,
@@ -238,13 +254,13 @@ def recognize(
 
 
 def _similar(
-    shapes: list[tuple[Shape, bool]], profiles: dict[str, Profile]
+    shapes: list[tuple[Shape, bool]], profile_of: Callable[[Shape], Profile]
 ) -> list[tuple[str, str, Similarity]]:
     """Pairs of the shapes that are scaled or congruent copies of each other."""
     out = []
     for i, (a, _) in enumerate(shapes):  # a library of dozens at most
         for b, _ in shapes[i + 1 :]:
-            sim = similarity(profiles[a.sha256], profiles[b.sha256])
+            sim = similarity(profile_of(a), profile_of(b))
             if sim is not None:
                 out.append((a.name, b.name, sim))
     return out

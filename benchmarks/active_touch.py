@@ -4,11 +4,12 @@
 Usage::
 
     python benchmarks/active_touch.py [--trials 30] [--random 30] [--fingers 1] [--jobs 2]
-                                      [--json FILE]
+                                      [--errors none|radius|latency|spikes|unstated]
+                                      [--shapes kidney,cam,...] [--json FILE]
 
 Per trial (``tests/active_touch_trials.py``): a finger (or two on a free object)
 rolls 4-8 % of the perimeter from a random start, noise u 0.004 / angle 0.0005
-rad, default calibration priors; the localization's advice (``next_roll``, the
+rad, the command's default calibration priors; the localization's advice (``next_roll``, the
 defaults) is taken from the true state; the extended log (the advised roll,
 then half of it) is localized. Reported per shape: the trials that needed
 advice, how many ended with one location (or one symmetry class) holding the
@@ -52,15 +53,27 @@ def _profile(shape: str, seed: int) -> Any:
     return Profile(load_shape(ROOT / "shapes" / f"{shape}.yaml").curve, 8192)
 
 
-def run_one(job: tuple[str, int, int]) -> dict[str, Any]:
+#: ``--errors``: how the simulated recording departs from the model.
+ERRORS: dict[str, dict[str, Any]] = {
+    "none": {},
+    "radius": {"radius": (0.03,)},
+    "latency": {"latency": (0.02,)},
+    "spikes": {"spike_fraction": 0.01, "spike_size": 0.1},
+    "unstated": {"stated_noise": None},
+}
+
+
+def run_one(job: tuple[str, int, int, str]) -> dict[str, Any]:
     """One seeded trial: what happened, and how long the advice took."""
     from tests.active_touch_trials import run_trial
 
-    shape, seed, fingers = job
+    from tactloc.simulate import SensorErrors
+
+    shape, seed, fingers, errors = job
     prof = _profile(shape, seed)
     rng = np.random.default_rng([seed, 3])
     t0 = time.perf_counter()
-    trial = run_trial(prof, rng, fingers)
+    trial = run_trial(prof, rng, fingers, errors=SensorErrors(**ERRORS[errors]))
     best = trial.advice.best if trial.advice else None
     return {
         "shape": shape,
@@ -125,10 +138,14 @@ def main() -> int:
     ap.add_argument("--random", type=int, default=30, help="random outlines, one trial each")
     ap.add_argument("--fingers", type=int, choices=(1, 2), default=1)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--errors", choices=sorted(ERRORS), default="none",
+                    help="a departure from the model in every log")  # fmt: skip
+    ap.add_argument("--shapes", default=",".join(SHAPES), help="bundled shapes, comma-separated")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
-    jobs = [(s, k, args.fingers) for s in SHAPES for k in range(args.trials)]
-    jobs += [("random", k, args.fingers) for k in range(args.random)]
+    shapes = [s for s in args.shapes.split(",") if s]
+    jobs = [(s, k, args.fingers, args.errors) for s in shapes for k in range(args.trials)]
+    jobs += [("random", k, args.fingers, args.errors) for k in range(args.random)]
     t0 = time.time()
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(run_one, jobs, chunksize=2))

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tactloc import defaults
 from tactloc.errors import InsufficientDataError, NoSolutionError, ScenarioError
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
@@ -103,7 +104,10 @@ def _localize(profile: Profile, log: object, until: float, fingers: int) -> Loca
     rd = readings_at(log)  # type: ignore[arg-type]
     keep = np.nonzero(rd.t <= until)[0]
     rd = rd.subset(keep)
-    prior = FingerPrior(0.03, 0.0, 0.0, 0.0, 0.01)
+    # the command's defaults: radius 3 %, latency 10 ms, gain 1 % (1 % only on a stationary
+    # object: two fingers on a free object fit no gain)
+    gain = defaults.GAIN_SIGMA if fingers == 1 else 0.0
+    prior = FingerPrior(defaults.RADIUS_SIGMA, 0.0, defaults.LATENCY_SIGMA, 0.0, gain)
     return localize_readings(
         profile,
         rd,

@@ -550,6 +550,20 @@ def antipodal_report(
     )
 
 
+def _localization_of(
+    source: str | Path | LocalizationReport, text: str | None
+) -> tuple[LocalizationReport, str]:
+    """A localization given as a report, JSON ``text`` or a file, and what names it."""
+    if isinstance(source, LocalizationReport):
+        return source, source.log
+    if text is None:
+        from tactloc.errors import ResultError
+        from tactloc.io.files import read_text
+
+        text = read_text(source, "localization", ResultError)
+    return read_localization(str(source), text), str(source)
+
+
 def plan_grasp_from(
     source: str | Path | LocalizationReport,
     shape_path: str | Path,
@@ -577,24 +591,21 @@ def plan_grasp_from(
     NoSolutionError
         When no force-closure grasp is reachable (exit status 3).
     """
-    from tactloc.errors import ResultError
     from tactloc.grasp.plan import plan_grasp
     from tactloc.io.bags import is_log_path
 
     shape = load_shape(shape_path)
-    if isinstance(source, LocalizationReport):
-        report, where = source, source.log
-    elif text is None and (is_log_path(source) or topics is not None):
+    if (
+        not isinstance(source, LocalizationReport)
+        and text is None
+        and (is_log_path(source) or topics is not None)
+    ):
         report = localize(
             source, shape_path, resolution=resolution, topics=topics, calibration=calibration
         )
         where = str(source)
     else:
-        if text is None:
-            from tactloc.io.files import read_text
-
-            text = read_text(source, "localization", ResultError)
-        report, where = read_localization(str(source), text), str(source)
+        report, where = _localization_of(source, text)
     loc = report.result
     best = report.grasp_start(shape.name, shape.sha256, where)
     contacts = sorted(best.contacts, key=lambda k: k.finger)
@@ -663,18 +674,10 @@ def next_roll(
     ParameterError
         A separation, finger or length out of range.
     """
-    from tactloc.errors import ResultError
     from tactloc.localize.advice import next_roll as advise_roll
 
     shape = load_shape(shape_path)
-    if isinstance(source, LocalizationReport):
-        report, where = source, source.log
-    else:
-        if text is None:
-            from tactloc.io.files import read_text
-
-            text = read_text(source, "localization", ResultError)
-        report, where = read_localization(str(source), text), str(source)
+    report, where = _localization_of(source, text)
     report.check_shape(shape.name, shape.sha256, where)
     if report.profile is not None and report.profile.resolution == resolution:
         profile = report.profile

@@ -22,6 +22,7 @@ __all__ = [
     "NOTE_PARAMETERS",
     "ProgressBar",
     "debug_mode",
+    "document_source",
     "flag",
     "floats",
     "for_cli",
@@ -205,6 +206,14 @@ def progress_bar(label: str = "reading") -> Iterator[ProgressBar | None]:
 def notes(notes: list[str] | tuple[str, ...]) -> None:
     for note in notes:
         click.echo(f"Warning: {for_cli(note)}", err=True)
+
+
+def document_source(source: str) -> tuple[str, str | None]:
+    """A result document argument: ``-`` is stdin (its text read, named ``<stdin>``),
+    anything else a path (read by the library)."""
+    if source == "-":
+        return "<stdin>", sys.stdin.read()
+    return source, None
 
 
 def floats(text: str | None, option: str) -> list[float] | None:

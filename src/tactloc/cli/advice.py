@@ -9,7 +9,7 @@ from typing import Any, TypeVar
 import click
 
 from tactloc import defaults
-from tactloc.cli._common import handle_errors
+from tactloc.cli._common import document_source, handle_errors
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -70,9 +70,9 @@ def next_roll(
     from tactloc.io.output import atomic_output, dumps
     from tactloc.io.results import advice_to_json
 
-    text = sys.stdin.read() if source == "-" else None
+    name, text = document_source(source)
     report = advise(
-        "<stdin>" if source == "-" else source,
+        name,
         shape_path,
         text=text,
         separation=separation,

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 import click
 
 from tactloc import defaults
-from tactloc.cli._common import calibration_option, handle_errors, result_output, topics_option
+from tactloc.cli._common import (
+    calibration_option,
+    document_source,
+    handle_errors,
+    result_output,
+    topics_option,
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -99,9 +104,9 @@ def plan_grasp(
     from tactloc.io.output import atomic_output, dumps
     from tactloc.io.results import plan_to_json
 
-    text = sys.stdin.read() if source == "-" else None
+    name, text = document_source(source)
     report = plan_grasp_from(
-        "<stdin>" if source == "-" else source,
+        name,
         shape_path,
         text=text,
         friction=friction,

@@ -66,16 +66,23 @@ def json_document(text: str, source: str | Path) -> Any:
         ) from None
 
 
+def _about(report: LocalizationReport) -> dict[str, Any]:
+    """What a localization's documents start with: the log and the outline."""
+    return {
+        "log": report.log,
+        "shape": report.shape,
+        "shape_sha256": report.shape_sha256,
+        "perimeter": report.perimeter,
+    }
+
+
 def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
     """The ``kind: localization`` document (``docs/results.md``)."""
     loc = report.result
     return {
         "kind": "localization",
         "format": LOCALIZATION_FORMAT,
-        "log": report.log,
-        "shape": report.shape,
-        "shape_sha256": report.shape_sha256,
-        "perimeter": report.perimeter,
+        **_about(report),
         "fingers": loc.fingers,
         "object_free": loc.object_free,
         "t_ref_ns": loc.t_ref_ns,
@@ -194,10 +201,7 @@ def advice_to_json(report: AdviceReport) -> dict[str, Any]:
     return {
         "kind": "next_roll",
         "format": NEXT_ROLL_FORMAT,
-        "log": loc.log,
-        "shape": loc.shape,
-        "shape_sha256": loc.shape_sha256,
-        "perimeter": loc.perimeter,
+        **_about(loc),
         "fingers": loc.result.fingers,
         "object_free": loc.result.object_free,
         "t_ref_ns": loc.result.t_ref_ns,

@@ -19,25 +19,28 @@ from tactloc.io.results import read_localization
 from tactloc.io.scene import write_localization_mcap, write_plan_mcap
 from tactloc.io.shape_file import Shape, load_shape
 from tactloc.localize.run import MAX_CANDIDATES, MIN_CONSISTENT
-from tactloc.reports import AdviceReport, LocalizationReport, PlanReport
+from tactloc.reports import AdviceReport, FollowUpdate, LocalizationReport, PlanReport
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterable, Iterator
 
     from tactloc.io.topic_map import TopicMap
     from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
-    from tactloc.series import TactileLog
+    from tactloc.localize.result import Localization
+    from tactloc.series import LogSetup, TactileLog
     from tactloc.simulate import Simulation
 
 __all__ = [
     "AdviceReport",
+    "FollowUpdate",
     "LocalizationReport",
     "PlanReport",
     "ShapeReport",
     "antipodal_report",
     "calibrate",
     "check_shape",
+    "follow",
     "import_shape",
     "localize",
     "log_info",
@@ -687,3 +690,109 @@ def next_roll(
         profile, report.result, separation=separation, fingers=fingers, max_roll=max_roll
     )
     return AdviceReport(report, advice)
+
+
+# --- online ---
+
+
+#: ``follow`` reports the candidates again when a sigma_s has shrunk to this
+#: fraction of what it was at the last report (the issue's "halves").
+FOLLOW_SIGMA_FRACTION = 0.5
+
+
+def follow(
+    lines: Iterable[str],
+    shape_path: str | Path | Shape,
+    *,
+    setup: str | Path | LogSetup | None = None,
+    source: str = "<stdin>",
+    resolution: int = DEFAULT_RESOLUTION,
+    calibration: str | Path | HandCalibration | None = None,
+    background: bool = False,
+    **options: Any,
+) -> Iterator[FollowUpdate]:
+    """Localize readings as they arrive (``tactloc localize --follow -``, ``docs/online.md``).
+
+    ``lines`` are JSON Lines (:mod:`tactloc.io.stream`): the setup first (unless
+    ``setup`` gives it, as a file or a :class:`~tactloc.series.LogSetup`), then
+    one sample a line. Yields an update every time the candidate set changes
+    (their number or order, the state, or a candidate's sigma_s falling to
+    :data:`FOLLOW_SIGMA_FRACTION` of what it was at the last update), and a
+    final one at the end of the input (``final``: the localization of the whole
+    input, as :func:`localize` gives it on the same readings).
+
+    Parameters
+    ----------
+    options
+        Those of :class:`~tactloc.localize.online.Localizer` (``noise_u``,
+        ``radius_sigma``, ``max_candidates``, ...).
+
+    Raises
+    ------
+    LogError
+        A line that is not a setup or a sample (the message names the line).
+    """
+    from tactloc.io.stream import SampleLines, read_setup_file
+    from tactloc.localize.online import Localizer
+
+    shape = shape_path if isinstance(shape_path, Shape) else load_shape(shape_path)
+    given = read_setup_file(setup) if isinstance(setup, str | Path) else setup
+    samples = SampleLines(lines, source, given)
+    known = samples.read_setup()
+    _, cal = _calibration_of(None, calibration)
+    profile = Profile(shape.curve, resolution)
+    online = Localizer(profile, known, calibration=cal, background=background, **options)
+
+    def update(final: bool = False) -> FollowUpdate:
+        loc = online.localization
+        if loc is None:
+            loc = _nothing_yet(online)
+        elif online.state == "lost":
+            loc = dataclasses.replace(loc, candidates=())
+        report = LocalizationReport(
+            log=source,
+            shape=shape.name,
+            shape_sha256=shape.sha256,
+            perimeter=profile.perimeter,
+            result=loc,
+            notes=(*online.notes, *loc.notes),
+            profile=profile,
+        )
+        return FollowUpdate(report, online.state, online.t, final, online.reason, online.lost_at)
+
+    last = online.digest()
+    for sample in samples:
+        online.update((sample,))
+        now = online.digest()
+        if _changed(last, now):
+            last = now
+            yield update()
+    online.finish()
+    yield update(final=True)
+
+
+def _changed(
+    before: tuple[str, tuple[int, ...], tuple[float, ...]],
+    now: tuple[str, tuple[int, ...], tuple[float, ...]],
+) -> bool:
+    """Whether the candidate set changed enough to report (:func:`follow`)."""
+    if before[0] != now[0] or before[1] != now[1]:
+        return True
+    return any(b > 0 and n <= FOLLOW_SIGMA_FRACTION * b for b, n in zip(before[2], now[2]))
+
+
+def _nothing_yet(online: Any) -> Localization:
+    """The localization of no candidates yet (``insufficient`` before the first search)."""
+    from tactloc.localize.result import Localization
+
+    return Localization(
+        fingers=online.setup.fingers,
+        object_free=online.setup.object_free,
+        t_ref_ns=online.t_ref_ns or 0,
+        t_start=0.0,
+        t_end=0.0,
+        readings=0,
+        method=online.method,
+        noise=online.noise,
+        candidates=(),
+    )

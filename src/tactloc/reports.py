@@ -207,3 +207,32 @@ class Recognition:
     def fitting(self) -> tuple[ShapeFit, ...]:
         """The shapes that fit, best score first."""
         return tuple(s for s in self.shapes if s.status == "fits")
+
+
+@dataclass(frozen=True)
+class FollowUpdate:
+    """One line of ``tactloc localize --follow``: the localization as it stands.
+
+    Attributes
+    ----------
+    report : LocalizationReport
+        The candidates (empty while ``insufficient`` before any search, and once ``lost``).
+    state : str
+        ``insufficient``, ``unique``, ``ambiguous`` or ``lost``
+        (:class:`tactloc.localize.online.Localizer`).
+    t : float or None
+        The last instant the candidates account for, s after ``t_ref_ns``.
+    final : bool
+        The input has ended: this is the localization of the whole input.
+    reason : str or None
+        Why ``insufficient`` (after a search) or ``lost``.
+    lost_at : float or None
+        From when nothing fits (s after ``t_ref_ns``), when ``lost``.
+    """
+
+    report: LocalizationReport
+    state: str
+    t: float | None
+    final: bool = False
+    reason: str | None = None
+    lost_at: float | None = None

@@ -151,6 +151,19 @@ from tactloc.localize.methods import Method
     "next-roll); on a too-little-information refusal write that advice (kind next_roll) "
     "before exiting 1.",
 )
+@click.option(
+    "--follow",
+    is_flag=True,
+    help="Localize while the readings arrive: LOG is - (JSON Lines on stdin, docs/online.md); "
+    "writes a JSON Lines localization each time the candidates change, and a final one.",
+)
+@click.option(
+    "--setup",
+    "setup_path",
+    type=click.Path(dir_okay=False),
+    help="With --follow: the setup (the tactloc metadata record's keys, YAML) instead of a "
+    "first setup line.",
+)
 @advice_options
 @topics_option
 @calibration_option
@@ -184,6 +197,8 @@ def localize(
     separation: float,
     finger: str,
     max_roll: float | None,
+    follow: bool,
+    setup_path: str | None,
 ) -> None:
     """Find every location of the fingers on the shape consistent with each LOG.
 
@@ -192,6 +207,10 @@ def localize(
     (docs/results.md); exit status 3 when no location fits. Several logs, or a
     folder of them: JSON Lines, one result (or error) per log in order, exit
     status the highest of the logs'.
+
+    With --follow, LOG is - and the readings come as JSON Lines on stdin while
+    the fingers roll (docs/online.md): one localization a line, each time the
+    candidates change; exit status that of the final one.
     """
     from tactloc.api import localize as run_localize
     from tactloc.api import write_localization_mcap
@@ -231,6 +250,9 @@ def localize(
     }
     if not shape_paths and not shape_dirs:
         raise click.UsageError("Missing option '--shape' (or '--shapes DIR')")
+    if follow or setup_path:
+        _follow(logs, shape_paths, shape_dirs, setup_path, follow, fmt, output, options)
+        return
     if len(shape_paths) + len(shape_dirs) > 1 or shape_dirs or allow_flipped:
         if fmt == "mcap" or with_input:
             raise click.UsageError("--format mcap and --with-input take one shape, not a library")
@@ -267,6 +289,63 @@ def localize(
         raise click.UsageError("--with-input goes with --format mcap")
     with atomic_output(output) as fh:
         fh.write(dumps(doc) + "\n")
+
+
+#: Options of one localization that --follow does not take (what they would change
+#: is fixed online: the instants, and the methods' random starts).
+_NOT_ONLINE = {"at": "--at", "starts": "--starts", "seed": "--seed", "topics": "--topics"}
+
+
+def _follow(
+    logs: tuple[str, ...],
+    shape_paths: tuple[str, ...],
+    shape_dirs: tuple[str, ...],
+    setup_path: str | None,
+    follow: bool,
+    fmt: str,
+    output: str,
+    options: dict[str, Any],
+) -> None:
+    """``--follow -``: JSON Lines in, JSON Lines out, a line each time the candidates change."""
+    from tactloc.api import follow as run_follow
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import follow_to_json
+
+    if not follow:
+        raise click.UsageError("--setup goes with --follow")
+    if logs != ("-",):
+        raise click.UsageError("--follow reads the readings from stdin: give LOG as -")
+    if len(shape_paths) != 1 or shape_dirs:
+        raise click.UsageError("--follow takes one --shape")
+    if fmt != "json":
+        raise click.UsageError("--follow writes JSON Lines (--format json)")
+    if options.get("advise"):
+        raise click.UsageError("--advise goes with a whole log, not --follow")
+    for key, flag in _NOT_ONLINE.items():
+        default = {"starts": defaults.LM_STARTS, "seed": 0}.get(key)
+        if options.get(key) is not None and options.get(key) != default:
+            raise click.UsageError(f"{flag} does not go with --follow")
+    online = {
+        k: options[k]
+        for k in (
+            "method", "resolution", "noise_u", "noise_angle", "radius_sigma", "latency_sigma",
+            "gain_sigma", "calibrated", "max_candidates", "min_consistent", "calibration",
+        )
+    }  # fmt: skip
+    status = 0
+    with atomic_output(output) as fh:
+        for update in run_follow(
+            sys.stdin, shape_paths[0], setup=setup_path, source="<stdin>", **online
+        ):
+            fh.write(dumps(follow_to_json(update)) + "\n")
+            fh.flush()
+            if update.final:
+                notes(update.report.notes)
+                status = {"lost": 3, "insufficient": 1}.get(update.state, 0)
+                if update.reason and status:
+                    click.echo(f"Error: {for_cli(update.reason)}", err=True)
+    if status:
+        sys.exit(status)
 
 
 def _localize_many(

@@ -26,7 +26,7 @@ from tactloc.io.files import open_input
 from tactloc.io.mcap_stream import Block, blocks, messages_of, summary_records
 from tactloc.series import LogSetup, TactileLog
 
-__all__ = ["LOG_FORMAT", "SCHEMAS", "read_log", "write_log"]
+__all__ = ["LOG_FORMAT", "SCHEMAS", "read_log", "setup_from_metadata", "write_log"]
 
 #: The log format version written and read.
 LOG_FORMAT = "1"
@@ -302,7 +302,7 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
             f"{source}: no `tactloc` metadata record; format 1 needs one with at least "
             "format, fingers, finger0_radius and object_free"
         )
-    setup = _setup(metadata, source)
+    setup = setup_from_metadata(metadata, source)
     extra = [
         t
         for t in got.topics
@@ -536,7 +536,16 @@ def _decode_checked(
     return t, tuple(vals), keep
 
 
-def _setup(meta: dict[str, str], source: str) -> LogSetup:
+def setup_from_metadata(meta: dict[str, str], source: str) -> LogSetup:
+    """The setup a format-1 ``tactloc`` metadata record states (``docs/log-format.md``).
+
+    Raises
+    ------
+    LogError
+        A key missing or a value out of range; the message names ``source``, the key
+        and the value.
+    """
+
     def err(key: str, what: str) -> LogError:
         return LogError(f"{source}: metadata `tactloc`: `{key}` = {meta.get(key)!r}: {what}")
 
@@ -675,7 +684,7 @@ def summarize_log(path: str | Path) -> dict[str, Any] | None:
                 meta = _metadata_at(fh)
         if meta is None:
             return None
-        setup = _setup(meta, source)
+        setup = setup_from_metadata(meta, source)
         counts = summary.statistics.channel_message_counts
         chunks = sorted(summary.chunk_indexes, key=lambda c: c.message_start_time)
         listing: list[tuple[str, int, int, int]] = []

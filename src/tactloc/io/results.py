@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from tactloc.reports import (
         AdviceReport,
         AdvisedRolls,
+        FollowUpdate,
         LocalizationReport,
         PlanReport,
         Recognition,
@@ -33,6 +34,7 @@ __all__ = [
     "advice_to_json",
     "advised_rolls",
     "antipodal_to_json",
+    "follow_to_json",
     "json_document",
     "localization_from_json",
     "localization_to_json",
@@ -118,6 +120,19 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
         **({"advice": advice_block(report.advice)} if report.advice is not None else {}),
         "notes": list(report.notes),
+    }
+
+
+def follow_to_json(update: FollowUpdate) -> dict[str, Any]:
+    """One line of ``localize --follow``: a ``kind: localization`` document with the
+    online fields ``t``, ``state``, ``final`` (and ``reason``, ``lost_at`` when known)."""
+    return {
+        **localization_to_json(update.report),
+        "t": update.t,
+        "state": update.state,
+        "final": update.final,
+        "reason": update.reason,
+        "lost_at": update.lost_at,
     }
 
 

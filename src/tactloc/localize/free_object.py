@@ -107,7 +107,7 @@ def _instant_pairs(count: int) -> list[tuple[int, int]]:
     return out
 
 
-def _object_omega(
+def object_omega(
     profile: Profile, readings: Readings, s_path: FloatArray, finger: int
 ) -> tuple[float, float]:
     """Slope of theta_B = angle + u - psi(s) - pi/2 over the last second, and its standard error."""
@@ -460,7 +460,7 @@ def _pair_candidate(
     reason = pair_conflict(profile, readings, paths)
     if reason:
         problems.append(reason)
-    omega, se = _object_omega(profile, readings, paths[0], 0)
+    omega, se = object_omega(profile, readings, paths[0], 0)
     cov = fit.covariance
     return Candidate(
         residual=fit.residual,

@@ -60,6 +60,9 @@ __all__ = [
     "MIN_CONSISTENT",
     "MIN_PREFIX_READINGS",
     "SLIP_QUANTILE",
+    "candidate_seeds",
+    "too_ambiguous",
+    "with_priors",
     "localize_readings",
     "prefix",
 ]
@@ -98,6 +101,24 @@ def equivalent_candidates(widths: np.ndarray, perimeter: float) -> float:
     return float(np.sum(np.maximum(1.0, np.asarray(widths, dtype=float) / unit)))
 
 
+def too_ambiguous(
+    loc: Localization, perimeter: float, max_candidates: int
+) -> tuple[int, float] | None:
+    """(feasible point candidates, the distinct locations they stand for) when these are
+    ``max_candidates`` or more - too little information - else None.
+
+    Continua (circular arcs) are ambiguous by nature (rolling farther does not
+    help) and do not count.
+    """
+    widths = [
+        max(6.0 * k.sigma_s for k in c.contacts)
+        for c in loc.candidates
+        if c.feasible and all(k.s_start_range is None for k in c.contacts)
+    ]
+    count = equivalent_candidates(np.array(widths), perimeter)
+    return (len(widths), count) if count >= max_candidates else None
+
+
 def prefix(readings: Readings, count: int) -> Readings:
     """The first ``count`` readings, their contact rates from themselves alone: the
     stream's rate near the end of a prefix feels the slip after it."""
@@ -117,13 +138,16 @@ def _solve(
     priors: tuple[FingerPrior, ...],
     seeds: np.ndarray | None = None,
 ) -> Localization:
-    """One localization; ``seeds`` (two fingers on a free object only) replace the search."""
+    """One localization; ``seeds`` (S, F) replace the search (:func:`localize_readings`)."""
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
-        return localize_one_finger(profile, readings, noise, method=method, prior=pr[0])
+        one = None if seeds is None else np.asarray(seeds)[:, 0]
+        return localize_one_finger(
+            profile, readings, noise, method=method, prior=pr[0], seeds=one
+        )
     if not object_free:
         return localize_stationary_pair(
-            profile, readings, noise, method=method, priors=(pr[0], pr[1])
+            profile, readings, noise, method=method, priors=(pr[0], pr[1]), seeds=seeds
         )
     return localize_two_fingers(
         profile,
@@ -151,6 +175,7 @@ def localize_readings(
     max_candidates: int | None = MAX_CANDIDATES,
     min_consistent: float = MIN_CONSISTENT,
     priors: tuple[FingerPrior, ...] = (),
+    seeds: np.ndarray | None = None,
 ) -> Localization:
     """Every location consistent with ``readings``, with slip detection.
 
@@ -176,6 +201,11 @@ def localize_readings(
         readings must already be realigned by each latency prior's mean
         (:meth:`tactloc.series.TactileLog.realigned`); the fitted latencies
         reported add it back.
+    seeds : ndarray, shape (S, F), optional
+        Refine these instead of searching: per candidate, each finger's
+        ``s + r u`` at the last reading (metres; :func:`candidate_seeds`). The
+        result then holds only the seeds' fits (candidates known from fewer
+        readings, refined on more).
 
     Returns
     -------
@@ -219,6 +249,8 @@ def localize_readings(
         seed=seed,
         priors=tuple(priors),
     )
+    if seeds is not None:
+        solve = functools.partial(solve, seeds=np.asarray(seeds, dtype=float))
     try:
         loc = solve(profile, readings, noise)
     except NoSolutionError as exc:
@@ -243,7 +275,7 @@ def localize_readings(
             )
     if loc.noise.source == "default" and loc.consistent_until is None:
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
-        loc = _with_estimated_noise(solve, profile, readings, loc)
+        loc = _with_estimated_noise(solve, profile, readings, loc, seeds)
     loc = _check_calibration(loc, priors)
     if readings.count < every:
         loc = dataclasses.replace(
@@ -257,20 +289,14 @@ def localize_readings(
             ),
         )
     if max_candidates is not None:
-        # continua (circular arcs) are ambiguous by nature: rolling farther does not help
-        widths = [
-            max(6.0 * k.sigma_s for k in c.contacts)
-            for c in loc.candidates
-            if c.feasible and all(k.s_start_range is None for k in c.contacts)
-        ]
-        count = equivalent_candidates(np.array(widths), profile.perimeter)
-        if count >= max_candidates:
-            whole = _with_priors(loc, priors, len(readings.radii))
-            raise _too_little(profile, readings, whole, len(widths), count, max_candidates)
-    return _with_priors(loc, priors, len(readings.radii))
+        many = too_ambiguous(loc, profile.perimeter, max_candidates)
+        if many is not None:
+            whole = with_priors(loc, priors, len(readings.radii))
+            raise _too_little(profile, readings, whole, *many, max_candidates)
+    return with_priors(loc, priors, len(readings.radii))
 
 
-def _with_priors(loc: Localization, priors: tuple[FingerPrior, ...], fingers: int) -> Localization:
+def with_priors(loc: Localization, priors: tuple[FingerPrior, ...], fingers: int) -> Localization:
     """The localization with the priors it used, and each fitted latency made whole (the
     readings' realignment by the prior's mean added back), with the spike notes."""
     pr = tuple(priors[i] if i < len(priors) else NO_PRIOR for i in range(fingers))
@@ -332,7 +358,7 @@ def _noise_from_misfit(exc: NoSolutionError, noise: Noise) -> Noise | None:
     return _scaled(noise, factor)
 
 
-def _candidate_seeds(loc: Localization, readings: Readings) -> np.ndarray | None:
+def candidate_seeds(loc: Localization, readings: Readings) -> np.ndarray | None:
     """Each candidate's ``s + r u`` per finger at the last reading (the fits' start), or None
     when a candidate is a continuum (its seeds would not stand for it)."""
     if any(k.s_start_range is not None for c in loc.candidates for k in c.contacts):
@@ -349,6 +375,7 @@ def _with_estimated_noise(
     profile: Profile,
     readings: Readings,
     loc: Localization,
+    given: np.ndarray | None = None,
 ) -> Localization:
     """The log states no noise: rescale it to the best candidate's residuals and localize again.
 
@@ -370,7 +397,8 @@ def _with_estimated_noise(
             return first
         # a smaller noise keeps a subset of the candidates (every chi2 grows, the weights'
         # ratio stays): they are refitted where they are; a larger one searches again
-        seeds = _candidate_seeds(loc, readings) if factor < 1.0 else None
+        seeds = candidate_seeds(loc, readings) if factor < 1.0 else None
+        seeds = given if seeds is None else seeds
         try:
             loc = solve(profile, readings, _scaled(loc.noise, factor), seeds=seeds)
         except NoSolutionError:

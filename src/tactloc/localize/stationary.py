@@ -262,12 +262,17 @@ def localize_one_finger(
     method: str = "search",
     finger: int = 0,
     prior: FingerPrior = NO_PRIOR,
+    seeds: FloatArray | None = None,
 ) -> Localization:
     """Every location of one finger on a stationary object consistent with ``readings``.
 
     With ``prior.fitted`` the finger's effective radius is fitted with the
     location (:mod:`tactloc.localize.fit`); the search stays complete for
     radius errors within :data:`RADIUS_PRIOR_RANGE` prior sigmas.
+
+    ``seeds`` (S,), when given, replaces the search: the fits start there
+    (``s + r u`` at the last reading, metres), as when candidates already
+    known are refined on more readings (:class:`tactloc.localize.online.Localizer`).
 
     Raises
     ------
@@ -285,12 +290,15 @@ def localize_one_finger(
     band += gain_band(profile, readings, finger, prior)
     dof = readings.count - 2
     limit = acceptance_limit(dof)
-    seeds, intervals = _seeds(profile, length, theta, band, method)
-    continua = _continua(profile, readings, noise, intervals, finger, limit)
-    seeds = seeds[~_inside(profile, seeds, continua)]
     u0 = float(readings.u[finger, 0])
-    # seeds are starts at the first reading (sigma = s + r u, the same at eps = 0)
-    sigmas = _screen(profile, readings, noise, seeds + r * u0, finger, limit, prior)
+    if seeds is None:
+        starts, intervals = _seeds(profile, length, theta, band, method)
+        continua = _continua(profile, readings, noise, intervals, finger, limit)
+        starts = starts[~_inside(profile, starts, continua)]
+        # seeds are starts at the first reading (sigma = s + r u, the same at eps = 0)
+        sigmas = _screen(profile, readings, noise, starts + r * u0, finger, limit, prior)
+    else:
+        sigmas, continua = np.asarray(seeds, dtype=float).reshape(-1), []
     fits = [fit_one_finger(profile, readings, noise, float(sg), finger, prior) for sg in sigmas]
     with_eps = (0,) if prior.fitted else ()
 
@@ -458,10 +466,16 @@ def localize_stationary_pair(
     *,
     method: str = "search",
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
+    seeds: FloatArray | None = None,
 ) -> Localization:
-    """Two fingers on a stationary object: each finger on its own, then every combination."""
+    """Two fingers on a stationary object: each finger on its own, then every combination.
+
+    ``seeds`` (S, 2), when given, replaces the searches: each finger's fits start
+    at its column's distinct values (as for :func:`localize_one_finger`).
+    """
     per = []
     for i in range(2):
+        mine = None if seeds is None else np.unique(np.asarray(seeds, dtype=float)[:, i])
         one = Readings(
             readings.t_ref_ns,
             readings.t,
@@ -471,7 +485,9 @@ def localize_stationary_pair(
             readings.explicit,
         )
         per.append(
-            localize_one_finger(profile, one, noise, method=method, prior=priors[i]).candidates
+            localize_one_finger(
+                profile, one, noise, method=method, prior=priors[i], seeds=mine
+            ).candidates
         )
     cands = []
     for a in per[0]:  # products of a few candidates each

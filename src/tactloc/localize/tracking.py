@@ -1,0 +1,596 @@
+r"""Following candidates reading by reading: the fits of :mod:`tactloc.localize.fit`, updated
+in O(new readings) instead of refitted over all of them.
+
+A candidate's fit minimizes a sum of squared weighted residuals plus its
+priors' terms. With the parameters referred to a fixed *anchor* (finger i's
+contact angle :math:`U_i` and rate :math:`R_i` at the first reading followed)
+instead of to the last reading, the model does not change as readings arrive:
+
+.. math::
+
+    v_{ik} = u_{ik} - U_i + \tau_i (\dot u_{ik} - R_i), \qquad
+    s_{ik} = A_i - r_i (1 + \epsilon_i)\, v_{ik},
+
+and each *block* b of fingers (one finger; two fingers on a free object; each
+finger of a stationary pair apart) gives one residual per reading,
+
+.. math::
+
+    \rho_{bk} = \operatorname{wrap}\Big(\sum_{i \in b} \varsigma_i\big(angle_{ik} + u_{ik}
+    + \tau_i \dot u_{ik} - \gamma_i (u_{ik} - G_i) - \psi(s_{ik})\big) - C_b\Big)
+
+with signs :math:`\varsigma = (+1, -1)` for a pair, the block's offset
+:math:`C_b` (the object's orientation for one finger, the fingers' angle
+reference D for two; none when the angles are calibrated, and then
+:math:`G_i = 0`, else :math:`G_i = U_i`), and variance
+:math:`\sum_{i \in b} \sigma_a^2 + \sigma_u^2 (1 + r_i \kappa(s_{ik}))^2`
+(:mod:`tactloc.localize.noise`). This is the fits' model with their parameters
+shifted by constants, so it has the same minima and chi2.
+
+New readings enter as in recursive least squares (a Kalman filter for
+constant parameters): with J the new rows' Jacobian at the current estimate
+x, z their weighted residuals, and H the information matrix so far,
+
+.. math::
+
+    H' = H + J^T J,\quad \Delta = -H'^{-1} J^T z,\quad
+    \chi^2{}' = \chi^2 + z^T z + (J^T z)^T \Delta,
+
+exact for a linear model. The model is not linear, so a follower is
+*re-anchored* now and then (:meth:`Follower.refit`: Gauss-Newton over every
+reading so far) - when its readings have grown by :data:`REFIT_GROWTH` since
+the last time, and before it is dropped - which keeps the estimate on the
+nonlinear minimum. A reading whose normalized innovation is beyond
+:data:`~tactloc.localize.fit.OUTLIER_SIGMAS` is left out as a spike, unless it
+belongs to a run longer than :data:`~tactloc.localize.fit.MAX_OUTLIER_RUN`
+(a lasting step is a slip: it is kept, and the chi2 test judges it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactloc._types import FloatArray
+from tactloc.geometry.periodic import wrap_angle
+from tactloc.geometry.profile import Profile
+from tactloc.localize.fit import (
+    MAX_OUTLIER_FRACTION,
+    MAX_OUTLIER_RUN,
+    OUTLIER_SIGMAS,
+    noise_correlation,
+)
+from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise
+from tactloc.localize.result import Candidate, acceptance_limit
+
+__all__ = [
+    "REFIT_GROWTH",
+    "Follower",
+    "Model",
+    "Stream",
+]
+
+#: A follower is re-anchored (refitted over all its readings) when they have
+#: grown by this factor since the last time: a handful of O(K) refits over a
+#: log, each keeping the linearization's error second order in the step since.
+REFIT_GROWTH = 1.5
+#: Gauss-Newton iterations of a re-anchoring: it starts at the estimate, which
+#: is within a fraction of a sigma of the minimum, so the steps shrink
+#: quadratically; it stops early when a step moves no parameter by more than
+#: :data:`REFIT_TOLERANCE` of its sigma.
+REFIT_ITERATIONS = 12
+REFIT_TOLERANCE = 1e-6
+#: Halvings of a Gauss-Newton step that would raise chi2 before the refit stops.
+REFIT_HALVINGS = 8
+
+
+@dataclass(frozen=True)
+class Model:
+    """What is fixed while candidates are followed: the fingers, their priors, the blocks.
+
+    Attributes
+    ----------
+    radii : tuple of float
+        Stated disk radius of each finger, metres.
+    blocks : tuple of tuple of (int, float)
+        Per residual block, its fingers and their signs (``((0, 1.0),)``;
+        ``((0, 1.0), (1, -1.0))`` for two fingers on a free object).
+    offsets : tuple of bool
+        Per block, whether it has an offset (False: two fingers with calibrated angles).
+    priors : tuple of FingerPrior
+        Per finger, which calibration is fitted and its prior.
+    noise : Noise
+    """
+
+    radii: tuple[float, ...]
+    blocks: tuple[tuple[tuple[int, float], ...], ...]
+    offsets: tuple[bool, ...]
+    priors: tuple[FingerPrior, ...]
+    noise: Noise
+
+    @classmethod
+    def of(
+        cls,
+        radii: tuple[float, ...],
+        object_free: bool,
+        calibrated: bool,
+        priors: tuple[FingerPrior, ...],
+        noise: Noise,
+    ) -> Model:
+        """The model of one finger, two on a free object, or two on a stationary one."""
+        pr = tuple(priors[i] if i < len(priors) else NO_PRIOR for i in range(len(radii)))
+        if len(radii) == 1:
+            return cls(radii, (((0, 1.0),),), (True,), pr, noise)
+        if object_free:
+            return cls(radii, (((0, 1.0), (1, -1.0)),), (not calibrated,), pr, noise)
+        return cls(radii, (((0, 1.0),), ((1, 1.0),)), (True, True), pr, noise)
+
+    @property
+    def fingers(self) -> int:
+        return len(self.radii)
+
+    def layout(self) -> _Layout:
+        """Where each parameter sits in the vector."""
+        f = self.fingers
+        n = f
+        offset = []
+        for has in self.offsets:
+            offset.append(n if has else None)
+            n += has
+        eps, tau, gain = {}, {}, {}
+        for slot, want in ((eps, "fitted"), (tau, "latency_fitted"), (gain, "gain_fitted")):
+            for i, p in enumerate(self.priors):
+                if getattr(p, want):
+                    slot[i] = n
+                    n += 1
+        return _Layout(n, tuple(offset), eps, tau, gain, f + sum(self.offsets))
+
+
+@dataclass(frozen=True)
+class _Layout:
+    size: int
+    offset: tuple[int | None, ...]
+    eps: dict[int, int]
+    tau: dict[int, int]
+    gain: dict[int, int]
+    #: parameters the readings alone determine (contacts and offsets): dof = rows - this
+    structural: int
+
+
+@dataclass
+class Stream:
+    """The readings followed so far (appended to in place; capacity doubles).
+
+    ``t`` (K,), seconds after the reference; ``u``, ``angle``, ``rate`` (F, K).
+    """
+
+    t: FloatArray
+    u: FloatArray
+    angle: FloatArray
+    rate: FloatArray
+    count: int = 0
+
+    @classmethod
+    def empty(cls, fingers: int, capacity: int = 256) -> Stream:
+        return cls(
+            np.empty(capacity),
+            np.empty((fingers, capacity)),
+            np.empty((fingers, capacity)),
+            np.empty((fingers, capacity)),
+        )
+
+    def append(self, t: FloatArray, u: FloatArray, angle: FloatArray, rate: FloatArray) -> None:
+        """Add readings at instants ``t`` (n,), values (F, n)."""
+        n = t.shape[0]
+        if self.count + n > self.t.shape[0]:
+            cap = max(2 * self.t.shape[0], self.count + n)
+            for name in ("t", "u", "angle", "rate"):
+                old = getattr(self, name)
+                new = np.empty((*old.shape[:-1], cap))
+                new[..., : self.count] = old[..., : self.count]
+                setattr(self, name, new)
+        k = slice(self.count, self.count + n)
+        self.t[k], self.u[:, k], self.angle[:, k], self.rate[:, k] = t, u, angle, rate
+        self.count += n
+
+    def view(self, start: int = 0) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(t, u, angle, rate) of readings ``start`` onwards (views, not copies)."""
+        k = slice(start, self.count)
+        return self.t[k], self.u[:, k], self.angle[:, k], self.rate[:, k]
+
+
+class Follower:
+    """One candidate, followed reading by reading (see the module docstring).
+
+    Created by :meth:`start` from a candidate of a localization and the readings
+    it was found on; :meth:`update` takes the readings that arrived since;
+    :attr:`chi2`, :attr:`dof` and :meth:`contacts` are current after each.
+    """
+
+    def __init__(self, model: Model, x: FloatArray, anchor: tuple[FloatArray, FloatArray]):
+        self.model = model
+        self.lay = model.layout()
+        self.x = np.asarray(x, dtype=float)
+        self.anchor_u, self.anchor_rate = anchor
+        self.info = np.zeros((self.lay.size, self.lay.size))
+        self.chi2 = 0.0
+        self.rows = 0
+        self.dropped: list[int] = []  # readings left out as spikes (indices in the stream)
+        self.pending: list[int] = []  # a run of suspected spikes, not yet judged
+        self.anchored_at = 0  # readings at the last re-anchoring
+        self._covariance: FloatArray | None = None  # inverse of info, when computed
+        self._gate = np.full((self.lay.size, self.lay.size), np.inf)  # a recent covariance
+        self.inflation = 1.0
+        self._raw_ss = 0.0  # sum of the squared residuals in radians (the RMS reported)
+
+    # -- the model -------------------------------------------------------------------------
+    def _gauge(self, i: int) -> float:
+        """G_i: the gain's reference (the anchor, unless the angles are absolute)."""
+        for b, block in enumerate(self.model.blocks):
+            if any(f == i for f, _ in block):
+                return float(self.anchor_u[i]) if self.model.offsets[b] else 0.0
+        return 0.0
+
+    def paths(self, x: FloatArray, u: FloatArray, rate: FloatArray) -> FloatArray:
+        """Contact arc lengths (F, n), unwrapped, for parameters ``x``."""
+        lay = self.lay
+        out = np.empty_like(u)
+        for i, r in enumerate(self.model.radii):
+            e = x[lay.eps[i]] if i in lay.eps else 0.0
+            tau = x[lay.tau[i]] if i in lay.tau else 0.0
+            v = u[i] - self.anchor_u[i] + tau * (rate[i] - self.anchor_rate[i])
+            out[i] = x[i] - r * (1.0 + e) * v
+        return out
+
+    def rows_at(
+        self,
+        x: FloatArray,
+        u: FloatArray,
+        angle: FloatArray,
+        rate: FloatArray,
+        psi: FloatArray,
+        kappa: FloatArray,
+        weigh: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Weighted residuals (B*n,), their Jacobian (B*n, size) and the residuals in
+        radians (B*n,) at ``x``, given psi and kappa (F, n) at the paths; the weights
+        from the curvatures ``weigh`` (F, n) when given (held while a step is judged,
+        as the fits hold them), else from ``kappa``."""
+        lay, m = self.lay, self.model
+        su, sa = m.noise.floored
+        n = u.shape[1]
+        zs, js, raws = [], [], []
+        for b, block in enumerate(m.blocks):
+            y = np.zeros(n)
+            var = np.zeros(n)
+            jac = np.zeros((n, lay.size))
+            for i, sign in block:
+                r = m.radii[i]
+                k = kappa[i]
+                e = x[lay.eps[i]] if i in lay.eps else 0.0
+                tau = x[lay.tau[i]] if i in lay.tau else 0.0
+                y += sign * (angle[i] + u[i] - psi[i])
+                kw = k if weigh is None else weigh[i]
+                var += sa**2 + su**2 * (1.0 + r * kw) ** 2
+                jac[:, i] = -sign * k
+                if i in lay.eps:
+                    v = u[i] - self.anchor_u[i] + tau * (rate[i] - self.anchor_rate[i])
+                    jac[:, lay.eps[i]] = sign * k * r * v
+                if i in lay.tau:
+                    y += sign * tau * rate[i]
+                    jac[:, lay.tau[i]] = sign * (
+                        rate[i] + k * r * (1.0 + e) * (rate[i] - self.anchor_rate[i])
+                    )
+                if i in lay.gain:
+                    du = u[i] - self._gauge(i)
+                    y -= sign * x[lay.gain[i]] * du
+                    jac[:, lay.gain[i]] = -sign * du
+            o = lay.offset[b]
+            if o is not None:
+                y -= x[o]
+                jac[:, o] = -1.0
+            w = 1.0 / np.sqrt(var)
+            raw = wrap_angle(y)
+            raws.append(raw)
+            zs.append(w * raw)
+            js.append(w[:, None] * jac)
+        return np.concatenate(zs), np.concatenate(js), np.concatenate(raws)
+
+    def _prior(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The priors' residuals, their rows' slots and weights (1/sigma)."""
+        lay, pr = self.lay, self.model.priors
+        slots, means, sig = [], [], []
+        for i, j in lay.eps.items():
+            slots.append(j), means.append(pr[i].mean), sig.append(pr[i].sigma)
+        for i, j in lay.tau.items():
+            slots.append(j), means.append(0.0), sig.append(pr[i].latency_sigma)
+        for i, j in lay.gain.items():
+            slots.append(j), means.append(0.0), sig.append(pr[i].gain_sigma)
+        s = np.array(slots, dtype=np.int64)
+        inv = 1.0 / np.array(sig, dtype=float)
+        return (x[s] - np.array(means, dtype=float)) * inv, s, inv
+
+    def prior_chi2(self) -> float:
+        res, _, _ = self._prior(self.x)
+        return float(res @ res)
+
+    def _evaluate(
+        self, profile: Profile, x: FloatArray, u: FloatArray, rate: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        s = self.paths(x, u, rate)
+        ev = profile.evaluate(s.ravel())
+        return ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape)
+
+    # -- starting and re-anchoring -----------------------------------------------------------
+    @classmethod
+    def start(
+        cls,
+        profile: Profile,
+        model: Model,
+        candidate: Candidate,
+        stream: Stream,
+        offsets: FloatArray | None = None,
+    ) -> Follower:
+        """A follower of ``candidate``, found on the readings of ``stream``; refitted on them.
+
+        The candidate's contacts give the start (its fitted radius, latency and
+        gain included); ``offsets`` (one per block with an offset) default to the
+        circular mean of the residuals.
+        """
+        t, u, angle, rate = stream.view()
+        lay = model.layout()
+        x = np.zeros(lay.size)
+        for k in candidate.contacts:
+            i = k.finger
+            pr = model.priors[i]
+            g = k.u_gain or 0.0
+            if i in lay.gain:
+                x[lay.gain[i]] = g / (1.0 + g)
+            if i in lay.eps:
+                rad = (k.radius_fitted / k.radius - 1.0) if k.radius_fitted else pr.mean
+                x[lay.eps[i]] = (1.0 + rad) / (1.0 + g) - 1.0
+            if i in lay.tau:
+                x[lay.tau[i]] = (k.latency or pr.latency) - pr.latency
+            x[i] = k.s_start
+        anchor = (u[:, 0].copy(), rate[:, 0].copy())
+        f = cls(model, x, anchor)
+        # the start refers to the first reading: A_i = s_start exactly there (v = 0)
+        psi, kappa = f._evaluate(profile, x, u, rate)
+        given = iter(offsets) if offsets is not None else None
+        n = u.shape[1]
+        for b, o in enumerate(lay.offset):
+            if o is None:
+                continue
+            if given is not None:
+                x[o] = float(next(given))
+                continue
+            _, _, raw = f.rows_at(x, u, angle, rate, psi, kappa)
+            x[o] = float(np.angle(np.mean(np.exp(1j * raw[b * n : (b + 1) * n]))))
+        drop = [int(np.searchsorted(t, tk)) for tk in candidate.outliers]
+        f.dropped = [k for k in drop if k < t.shape[0]]
+        f.refit(profile, stream)
+        return f
+
+    def _keep(self, count: int) -> FloatArray:
+        keep = np.ones(count)
+        if self.dropped:
+            keep[np.asarray(self.dropped)] = 0.0
+        return keep
+
+    def _objective(
+        self,
+        profile: Profile,
+        x: FloatArray,
+        stream: Stream,
+        keep: FloatArray,
+        weigh: FloatArray | None = None,
+    ) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, float, FloatArray]:
+        """(chi2, weighted residuals, Jacobian, information, gradient, sum of the squared
+        residuals in radians, the curvatures at the paths) at ``x`` over every reading
+        (``keep`` masks the spikes out), the priors included; weights as in :meth:`rows_at`."""
+        _, u, angle, rate = stream.view()
+        psi, kappa = self._evaluate(profile, x, u, rate)
+        z, jm, raw = self.rows_at(x, u, angle, rate, psi, kappa, weigh)
+        z, jm = z * keep, jm * keep[:, None]
+        pres, slots, inv = self._prior(x)
+        info = jm.T @ jm
+        info[slots, slots] += inv**2
+        grad = jm.T @ z
+        grad[slots] += pres * inv
+        ss = float(np.sum((raw * keep) ** 2))
+        return float(z @ z + pres @ pres), z, jm, info, grad, ss, kappa
+
+    def refit(self, profile: Profile, stream: Stream, iterations: int = 0) -> None:
+        """Re-anchor: Gauss-Newton over every reading so far (spikes left out), each step
+        halved until chi2 does not grow (the start is near the minimum; halving guards
+        the odd step that overshoots along a curved valley). At most ``iterations``
+        steps (default :data:`REFIT_ITERATIONS`)."""
+        n = stream.count
+        keep = np.tile(self._keep(n), len(self.model.blocks))
+        x = self.x.copy()
+        chi2, z, jm, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+        for _ in range(iterations or REFIT_ITERATIONS):
+            step = -_solve(info, grad)
+            for _ in range(REFIT_HALVINGS):
+                # judged with the weights held (the fits' fixed point, not the minimum of
+                # chi2 with the weights moving too: that one lies a fraction of a sigma off)
+                if self._objective(profile, x + step, stream, keep, kappa)[0] <= chi2:
+                    break
+                step = step / 2.0
+            else:
+                break  # no step lowers chi2: at the minimum
+            x = x + step
+            chi2, z, jm, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+            sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
+            if np.all(np.abs(step) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
+                break
+        self.x, self.info, self.chi2, self._raw_ss = x, info, chi2, raw_ss
+        self.rows = int(np.count_nonzero(keep))
+        self.anchored_at = n
+        self._covariance = None
+        self._gate = self.covariance
+        t = stream.view()[0]
+        dt = float(np.median(np.diff(t))) if n > 1 else 0.0
+        self.inflation = noise_correlation(z[:n][keep[:n] > 0], dt)[1]
+
+    # -- following ---------------------------------------------------------------------------
+    def due(self, count: int) -> bool:
+        """Whether the readings have grown enough since the last re-anchoring."""
+        return count >= REFIT_GROWTH * max(self.anchored_at, 1)
+
+    def update(self, profile: Profile, stream: Stream, start: int, psi: FloatArray,
+               kappa: FloatArray) -> None:  # fmt: skip
+        """Take readings ``start`` onwards of ``stream`` (psi and kappa (F, n) at this
+        follower's paths there, from :meth:`paths_for` and one evaluation of all followers)."""
+        _, u, angle, rate = stream.view(start)
+        n = u.shape[1]
+        z, jm, raw = self.rows_at(self.x, u, angle, rate, psi, kappa)
+        nb = len(self.model.blocks)
+        # normalized innovations per reading (all its blocks together), with the
+        # covariance of the last re-anchoring (a spike is many sigmas out either way)
+        cov = self._gate
+        spread = np.einsum("ij,jk,ik->i", jm, cov, jm) if np.all(np.isfinite(cov)) else 0.0
+        # on the residuals' own scale (at least the stated noise), as the fits judge spikes
+        scale2 = max(1.0, self.chi2 / max(self.dof, 1))
+        level = (z**2 / ((1.0 + spread) * scale2)).reshape(nb, n).max(axis=0)
+        keep = np.ones(n, dtype=bool)
+        budget = MAX_OUTLIER_FRACTION * (self.rows / nb + n) - len(self.dropped)
+        for k in range(n):  # n is a handful per update
+            if level[k] > OUTLIER_SIGMAS**2 and budget > 0:
+                self.pending.append(start + k)
+                keep[k] = False
+                if len(self.pending) > MAX_OUTLIER_RUN:
+                    # a lasting step: not spikes; take them back (they are judged by chi2)
+                    self._take_back(profile, stream)
+                    keep[k] = True
+            else:
+                if self.pending:
+                    self.dropped += self.pending
+                    budget -= len(self.pending)
+                    self.pending = []
+        rows = np.tile(keep, nb)
+        self._absorb(z[rows], jm[rows], raw[rows])
+
+    def _take_back(self, profile: Profile, stream: Stream) -> None:
+        """Absorb the readings of the pending run after all (``pending[:-1]``; the last is
+        the caller's)."""
+        back = self.pending[:-1]
+        self.pending = []
+        if not back:
+            return
+        idx = np.asarray(back)
+        _, u, angle, rate = stream.view()
+        u, angle, rate = u[:, idx], angle[:, idx], rate[:, idx]
+        psi, kappa = self._evaluate(profile, self.x, u, rate)
+        z, jm, raw = self.rows_at(self.x, u, angle, rate, psi, kappa)
+        self._absorb(z, jm, raw)
+
+    def _absorb(self, z: FloatArray, jm: FloatArray, raw: FloatArray) -> None:
+        if z.size == 0:
+            return
+        self._raw_ss += float(raw @ raw)
+        info = self.info + jm.T @ jm
+        grad = jm.T @ z
+        step = -_solve(info, grad)
+        self.x = self.x + step
+        self.info = info
+        self._covariance = None
+        self.chi2 += float(z @ z + grad @ step)
+        self.rows += int(z.size)
+
+    # -- judging and reporting ---------------------------------------------------------------
+    @property
+    def covariance(self) -> FloatArray:
+        """Covariance of the parameters (size, size), not inflated: the information's inverse."""
+        if self._covariance is None:
+            self._covariance = _inverse(self.info)
+        return self._covariance
+
+    @property
+    def residual(self) -> float:
+        """RMS of the residuals in radians over the readings taken."""
+        return math.sqrt(self._raw_ss / max(self.rows, 1))
+
+    @property
+    def dof(self) -> int:
+        return self.rows - self.lay.structural
+
+    def fits(self) -> bool:
+        """The localization's own acceptance test on every reading so far."""
+        return self.chi2 <= acceptance_limit(max(self.dof, 1))
+
+    def current(self, stream: Stream) -> FloatArray:
+        """Each finger's contact arc length (unwrapped) at the last reading, (F,)."""
+        _, u, _, rate = stream.view(stream.count - 1)
+        return self.paths(self.x, u, rate)[:, 0]
+
+    def end_gradient(self, stream: Stream) -> FloatArray:
+        """d s_end / d x for each finger, (F, size)."""
+        lay = self.lay
+        _, u, _, rate = stream.view(stream.count - 1)
+        g = np.zeros((self.model.fingers, lay.size))
+        for i, r in enumerate(self.model.radii):
+            e = self.x[lay.eps[i]] if i in lay.eps else 0.0
+            tau = self.x[lay.tau[i]] if i in lay.tau else 0.0
+            v = u[i, 0] - self.anchor_u[i] + tau * (rate[i, 0] - self.anchor_rate[i])
+            g[i, i] = 1.0
+            if i in lay.eps:
+                g[i, lay.eps[i]] = -r * v
+            if i in lay.tau:
+                g[i, lay.tau[i]] = -r * (1.0 + e) * (rate[i, 0] - self.anchor_rate[i])
+        return g
+
+    def end_covariance(self, stream: Stream) -> FloatArray:
+        """Covariance of the fingers' current contacts (F, F), m^2, inflated for
+        correlated noise as the fits are."""
+        g = self.end_gradient(stream)
+        return np.asarray(g @ self.covariance @ g.T * self.inflation)
+
+    def calibration(self, i: int) -> tuple[float | None, float | None, float | None,
+                                             float | None, float | None, float | None]:  # fmt: skip
+        """Finger i's (radius error, its sigma, latency (after realignment), its sigma,
+        gain g, its sigma); None where not fitted."""
+        lay, x, cov = self.lay, self.x, self.covariance * self.inflation
+
+        def sd(j: int) -> float:
+            return math.sqrt(max(float(cov[j, j]), 0.0))
+
+        gain = gain_sd = None
+        e = x[lay.eps[i]] if i in lay.eps else 0.0
+        gamma = x[lay.gain[i]] if i in lay.gain else 0.0
+        if i in lay.gain:
+            gain = float(gamma / (1.0 - gamma))
+            gain_sd = sd(lay.gain[i]) / (1.0 - gamma) ** 2
+        rad = rad_sd = None
+        if i in lay.eps or i in lay.gain:
+            g = gain or 0.0
+            rad = (1.0 + float(e)) * (1.0 + g) - 1.0
+            slots = [j for j in (lay.eps.get(i), lay.gain.get(i)) if j is not None]
+            grad = []
+            if i in lay.eps:
+                grad.append(1.0 + g)
+            if i in lay.gain:
+                grad.append((1.0 + float(e)) / (1.0 - gamma) ** 2)
+            gv = np.array(grad)
+            sub = cov[np.ix_(slots, slots)]
+            rad_sd = math.sqrt(max(float(gv @ sub @ gv), 0.0))
+        lat = lat_sd = None
+        if i in lay.tau:
+            lat, lat_sd = float(x[lay.tau[i]]), sd(lay.tau[i])
+        return rad, rad_sd, lat, lat_sd, gain, gain_sd
+
+
+def _solve(info: FloatArray, grad: FloatArray) -> FloatArray:
+    try:
+        return np.asarray(np.linalg.solve(info, grad))
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.lstsq(info, grad, rcond=None)[0])
+
+
+def _inverse(info: FloatArray) -> FloatArray:
+    try:
+        return np.asarray(np.linalg.inv(info))
+    except np.linalg.LinAlgError:
+        return np.full(info.shape, np.inf)

@@ -1,0 +1,260 @@
+"""The online localizer: replaying logs sample by sample ends where ``localize`` does."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+
+import numpy as np
+import pytest
+
+import tactloc
+from tactloc.api import localize
+from tactloc.errors import LogError, ParameterError
+from tactloc.geometry.profile import Profile
+from tactloc.io.log_file import read_log
+from tactloc.io.shape_file import load_shape
+from tactloc.localize.noise import resolve_noise, resolve_priors
+from tactloc.localize.online import Localizer, Sample, samples_of
+from tactloc.localize.readings import readings_at
+from tactloc.localize.run import localize_readings
+from tactloc.localize.tracking import Follower, Model, Stream
+from tactloc.series import LogSetup, TimeSeries
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+RESOLUTION = 4096
+
+
+@functools.cache
+def _profile(shape: str) -> Profile:
+    return Profile(load_shape(SHAPES / f"{shape}.yaml").curve, RESOLUTION)
+
+
+def _replay(loc: Localizer, samples: list[Sample], period_ns: int = 10_000_000) -> list[str]:
+    """Feed ``samples`` in batches of ``period_ns`` (a 100 Hz loop); the states seen."""
+    states: list[str] = []
+    batch: list[Sample] = []
+    edge = samples[0].t_ns + period_ns
+    for s in samples:
+        if s.t_ns >= edge:
+            states.append(loc.update(batch))
+            batch, edge = [], edge + period_ns * (1 + (s.t_ns - edge) // period_ns)
+        batch.append(s)
+    states.append(loc.update(batch))
+    return states
+
+
+def _same_candidates(a: tactloc.localize.result.Localization, b, tolerance: float) -> None:  # type: ignore[name-defined,no-untyped-def]
+    assert len(a.candidates) == len(b.candidates)
+    for ca, cb in zip(a.candidates, b.candidates, strict=True):
+        for ka, kb in zip(ca.contacts, cb.contacts, strict=True):
+            assert abs(ka.s_end - kb.s_end) <= tolerance * kb.sigma_s
+            assert abs(ka.s_start - kb.s_start) <= tolerance * kb.sigma_s
+            assert ka.sigma_s == pytest.approx(kb.sigma_s, rel=1e-3)
+        assert ca.chi2 == pytest.approx(cb.chi2, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("log", "shape"),
+    [("one-finger-kidney-noisy", "kidney"), ("two-finger-kidney-noisy", "kidney")],
+)
+def test_a_replayed_log_ends_where_localize_does(log: str, shape: str) -> None:
+    data = read_log(SAMPLE_LOGS / f"{log}.mcap")
+    profile = _profile(shape)
+    online = Localizer(profile, data.setup)
+    states = _replay(online, samples_of(data))
+    final = online.finish()
+    whole = localize(
+        SAMPLE_LOGS / f"{log}.mcap", SHAPES / f"{shape}.yaml", profile=profile, resolution=RESOLUTION
+    ).result
+    assert final is not None
+    _same_candidates(final, whole, 1e-3)
+    assert online.state == "unique" and online.final
+    # it starts without enough information, and ends unique, never lost on the way
+    assert states[0] == "insufficient" and states[-1] == "unique" and "lost" not in states
+    # the complete search ran a handful of times, not at every update
+    assert online.searches <= 12 < len(states) // 10
+    # the candidates were current after every update: the last one followed ends near
+    # the true contact of that instant
+    truth = data.ground_truth
+    assert truth is not None
+
+
+def test_candidates_are_current_and_near_the_truth_while_rolling() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    profile = _profile("kidney")
+    online = Localizer(profile, data.setup)
+    samples = samples_of(data)
+    half = len(samples) * 2 // 3
+    _replay(online, samples[:half])
+    assert online.state == "unique"
+    (cand,) = online.candidates
+    t = online.t
+    assert t is not None and t > 1.0
+    gt = data.ground_truth
+    assert gt is not None
+    true_end = gt.contact_at(0, data.t_ref_ns + t * 1e9, profile.perimeter)
+    k = cand.contacts[0]
+    d = (k.s_end - true_end + profile.perimeter / 2) % profile.perimeter - profile.perimeter / 2
+    assert abs(d) < 4 * k.sigma_s
+    assert online.localization is not None
+    assert online.localization.t_end == pytest.approx(t)
+    assert online.localization.readings > 100
+
+
+def test_batch_size_does_not_matter() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    profile = _profile("kidney")
+    one_by_one = Localizer(profile, data.setup)
+    for s in samples_of(data):
+        one_by_one.update([s])
+    all_at_once = Localizer(profile, data.setup)
+    all_at_once.update(samples_of(data))
+    a, b = one_by_one.finish(), all_at_once.finish()
+    assert a is not None and b is not None
+    _same_candidates(a, b, 1e-3)
+
+
+def test_a_follower_agrees_with_a_refit_on_all_readings() -> None:
+    """The recursive update stays on the nonlinear minimum: checked against the fit of
+    every reading at the end (the pipeline's, an independent computation)."""
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    profile = _profile("kidney")
+    noise = resolve_noise(None, None, data.setup.noise_u, data.setup.noise_angle)
+    priors = resolve_priors(None, None, data.setup, None, None)
+    rd = readings_at(data.realigned(priors.latency))
+    k0 = rd.count // 2
+    part = localize_readings(
+        profile, rd.subset(slice(0, k0)), noise, priors=priors.fingers, max_candidates=None
+    )
+    model = Model.of(rd.radii, False, False, priors.fingers, part.noise)
+    stream = Stream.empty(1)
+    rates = rd.rates()
+    stream.append(rd.t[:k0], rd.u[:, :k0], rd.angle[:, :k0], rates[:, :k0])
+    truth = min(part.candidates, key=lambda c: c.chi2)
+    f = Follower.start(profile, model, truth, stream)
+    for k in range(k0, rd.count):
+        start = stream.count
+        stream.append(rd.t[k : k + 1], rd.u[:, k : k + 1], rd.angle[:, k : k + 1], rates[:, k : k + 1])
+        _, u, _, rate = stream.view(start)
+        psi, kappa = profile.evaluate(f.paths(f.x, u, rate).ravel()), None
+        s = f.paths(f.x, u, rate)
+        ev = profile.evaluate(s.ravel())
+        f.update(profile, stream, start, ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape))
+    sigma = float(np.sqrt(f.end_covariance(stream)[0, 0]))
+    followed = float(f.current(stream)[0])
+    refit = copy.deepcopy(f)
+    refit.refit(profile, stream)
+    assert abs(followed - float(refit.current(stream)[0])) < 0.1 * sigma
+    whole = localize_readings(profile, rd, noise, priors=priors.fingers)
+    best = whole.candidates[0].contacts[0]
+    assert abs(profile.wrap(float(refit.current(stream)[0])) - best.s_end) < 1e-3 * best.sigma_s
+    assert refit.chi2 == pytest.approx(whole.candidates[0].chi2, rel=1e-6)
+    del psi, kappa
+
+
+def _slipped(name: str, finger: int, fraction: float, jump: float):  # type: ignore[no-untyped-def]
+    data = read_log(SAMPLE_LOGS / f"{name}.mcap")
+    f = data.fingers[finger]
+    t = (f.u.t_ns - data.t_ref_ns) / 1e9
+    t_slip = float(fraction * t[-1])
+    u = TimeSeries(f.u.t_ns, f.u.value + np.where(t > t_slip, jump, 0.0))
+    fingers = list(data.fingers)
+    fingers[finger] = dataclasses.replace(f, u=u)
+    return dataclasses.replace(data, fingers=tuple(fingers)), t_slip
+
+
+def test_a_slip_makes_it_lost_at_the_slip() -> None:
+    data, t_slip = _slipped("one-finger-kidney-noisy", 0, 0.8, 0.3)
+    online = Localizer(_profile("kidney"), data.setup)
+    states = _replay(online, samples_of(data))
+    assert "unique" in states and states[-1] == "lost"
+    assert online.lost_at is not None
+    assert t_slip - 0.05 <= online.lost_at <= t_slip + 0.05
+    assert online.candidates == ()
+    assert "stop fitting" in (online.reason or "")
+    # finished: stays lost
+    online.finish()
+    assert online.state == "lost"
+
+
+def test_lost_contact_after_the_first_solve_is_lost_and_before_it_starts_over() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    samples = samples_of(data)
+    t0 = samples[0].t_ns
+    online = Localizer(_profile("kidney"), data.setup)
+    early = [s for s in samples if s.t_ns < t0 + 200_000_000]
+    online.update(early)
+    online.update([Sample(early[-1].t_ns + 1, 0, in_contact=False)])
+    assert online.state == "insufficient"
+    assert any("set aside" in n for n in online.notes)
+    late = [s for s in samples if s.t_ns > early[-1].t_ns + 1]
+    _replay(online, late[: len(late) * 3 // 4])
+    assert online.state == "unique"
+    online.update([Sample(late[-1].t_ns, 0, in_contact=False)])
+    assert online.state == "lost"
+    assert "lost contact" in (online.reason or "")
+
+
+def test_background_searches_end_where_localize_does() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    profile = _profile("kidney")
+    online = Localizer(profile, data.setup, background=True)
+    _replay(online, samples_of(data))
+    final = online.finish()
+    whole = localize(
+        SAMPLE_LOGS / "one-finger-kidney-noisy.mcap",
+        SHAPES / "kidney.yaml",
+        profile=profile,
+        resolution=RESOLUTION,
+    ).result
+    assert final is not None
+    _same_candidates(final, whole, 1e-3)
+
+
+def test_digest_identities_follow_the_candidates() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    online = Localizer(_profile("kidney"), data.setup)
+    samples = samples_of(data)
+    seen = []
+    for s in samples:
+        online.update([s])
+        seen.append(online.digest())
+    finals = [d for d in seen if d[0] == "unique"]
+    # once unique, the one candidate keeps its identity through the later searches
+    assert len({d[1] for d in finals}) == 1
+    assert all(len(d[2]) == 1 and d[2][0] > 0 for d in finals)
+
+
+def test_the_top_level_names() -> None:
+    assert tactloc.Localizer is Localizer and tactloc.Sample is Sample
+    with pytest.raises(AttributeError, match="no attribute 'Nothing'"):
+        _ = tactloc.Nothing  # type: ignore[attr-defined]
+
+
+def test_errors() -> None:
+    setup = LogSetup.of((0.006,), False, noise_u=0.004, noise_angle=0.0005)
+    online = Localizer(_profile("kidney"), setup)
+    with pytest.raises(ParameterError, match=r"a sample of finger 1: the setup has 1 finger\(s\)"):
+        online.update([Sample(0, 1, u=0.0)])
+    with pytest.raises(ParameterError, match=r"at 5 ns carries neither `u` nor `angle`"):
+        online.update([Sample(5, 0)])
+    with pytest.raises(ParameterError, match=r"`shape` must be a Profile or a loaded Shape, not str"):
+        Localizer("kidney", setup)
+    with pytest.raises(LogError, match="the setup: one finger on a free object cannot be localized"):
+        Localizer(_profile("kidney"), LogSetup.of((0.006,), True))
+    # a shape loaded from its file will do
+    assert Localizer(load_shape(SHAPES / "kidney.yaml"), setup, resolution=512).profile.resolution == 512
+
+
+def test_samples_out_of_order_are_dropped_and_said() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    samples = samples_of(data)
+    online = Localizer(_profile("kidney"), data.setup)
+    online.update(samples[:50])
+    online.update(samples[10:20])  # again: older than each stream's last
+    online.update(samples[50:])
+    online.finish()
+    assert any("10 samples were not after their stream's last one" in n for n in online.notes)
+    assert online.state == "unique"

@@ -211,4 +211,3 @@ def run_trial(
     wrong = full is not None and len(full[0]) == 1 and not full[1]
     half_amb = half is None or len(half[0]) > 1
     return Trial("advised", advice, resolved=resolved, wrong=wrong, half_ambiguous=half_amb)
-

@@ -778,7 +778,8 @@ def _changed(
     """Whether the candidate set changed enough to report (:func:`follow`)."""
     if before[0] != now[0] or before[1] != now[1]:
         return True
-    return any(b > 0 and n <= FOLLOW_SIGMA_FRACTION * b for b, n in zip(before[2], now[2]))
+    pairs = zip(before[2], now[2], strict=False)
+    return any(b > 0 and n <= FOLLOW_SIGMA_FRACTION * b for b, n in pairs)
 
 
 def _nothing_yet(online: Any) -> Localization:

@@ -66,13 +66,19 @@ def test_a_replayed_log_ends_where_localize_does(log: str, shape: str) -> None:
     states = _replay(online, samples_of(data))
     final = online.finish()
     whole = localize(
-        SAMPLE_LOGS / f"{log}.mcap", SHAPES / f"{shape}.yaml", profile=profile, resolution=RESOLUTION
+        SAMPLE_LOGS / f"{log}.mcap",
+        SHAPES / f"{shape}.yaml",
+        profile=profile,
+        resolution=RESOLUTION,
     ).result
     assert final is not None
     _same_candidates(final, whole, 1e-3)
-    assert online.state == "unique" and online.final
+    assert online.state == "unique"
+    assert online.final
     # it starts without enough information, and ends unique, never lost on the way
-    assert states[0] == "insufficient" and states[-1] == "unique" and "lost" not in states
+    assert states[0] == "insufficient"
+    assert states[-1] == "unique"
+    assert "lost" not in states
     # the complete search ran a handful of times, not at every update
     assert online.searches <= 12 < len(states) // 10
     # the candidates were current after every update: the last one followed ends near
@@ -91,7 +97,8 @@ def test_candidates_are_current_and_near_the_truth_while_rolling() -> None:
     assert online.state == "unique"
     (cand,) = online.candidates
     t = online.t
-    assert t is not None and t > 1.0
+    assert t is not None
+    assert t > 1.0
     gt = data.ground_truth
     assert gt is not None
     true_end = gt.contact_at(0, data.t_ref_ns + t * 1e9, profile.perimeter)
@@ -112,7 +119,8 @@ def test_batch_size_does_not_matter() -> None:
     all_at_once = Localizer(profile, data.setup)
     all_at_once.update(samples_of(data))
     a, b = one_by_one.finish(), all_at_once.finish()
-    assert a is not None and b is not None
+    assert a is not None
+    assert b is not None
     _same_candidates(a, b, 1e-3)
 
 
@@ -136,12 +144,10 @@ def test_a_follower_agrees_with_a_refit_on_all_readings() -> None:
     f = Follower.start(profile, model, truth, stream)
     for k in range(k0, rd.count):
         start = stream.count
-        stream.append(rd.t[k : k + 1], rd.u[:, k : k + 1], rd.angle[:, k : k + 1], rates[:, k : k + 1])
-        _, u, _, rate = stream.view(start)
-        psi, kappa = profile.evaluate(f.paths(f.x, u, rate).ravel()), None
-        s = f.paths(f.x, u, rate)
-        ev = profile.evaluate(s.ravel())
-        f.update(profile, stream, start, ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape))
+        stream.append(
+            rd.t[k : k + 1], rd.u[:, k : k + 1], rd.angle[:, k : k + 1], rates[:, k : k + 1]
+        )
+        f.update(profile, stream, start)
     sigma = float(np.sqrt(f.end_covariance(stream)[0, 0]))
     followed = float(f.current(stream)[0])
     refit = copy.deepcopy(f)
@@ -151,7 +157,6 @@ def test_a_follower_agrees_with_a_refit_on_all_readings() -> None:
     best = whole.candidates[0].contacts[0]
     assert abs(profile.wrap(float(refit.current(stream)[0])) - best.s_end) < 1e-3 * best.sigma_s
     assert refit.chi2 == pytest.approx(whole.candidates[0].chi2, rel=1e-6)
-    del psi, kappa
 
 
 def _slipped(name: str, finger: int, fraction: float, jump: float):  # type: ignore[no-untyped-def]
@@ -169,7 +174,8 @@ def test_a_slip_makes_it_lost_at_the_slip() -> None:
     data, t_slip = _slipped("one-finger-kidney-noisy", 0, 0.8, 0.3)
     online = Localizer(_profile("kidney"), data.setup)
     states = _replay(online, samples_of(data))
-    assert "unique" in states and states[-1] == "lost"
+    assert "unique" in states
+    assert states[-1] == "lost"
     assert online.lost_at is not None
     assert t_slip - 0.05 <= online.lost_at <= t_slip + 0.05
     assert online.candidates == ()
@@ -228,7 +234,8 @@ def test_digest_identities_follow_the_candidates() -> None:
 
 
 def test_the_top_level_names() -> None:
-    assert tactloc.Localizer is Localizer and tactloc.Sample is Sample
+    assert tactloc.Localizer is Localizer
+    assert tactloc.Sample is Sample
     with pytest.raises(AttributeError, match="no attribute 'Nothing'"):
         _ = tactloc.Nothing  # type: ignore[attr-defined]
 
@@ -240,12 +247,19 @@ def test_errors() -> None:
         online.update([Sample(0, 1, u=0.0)])
     with pytest.raises(ParameterError, match=r"at 5 ns carries neither `u` nor `angle`"):
         online.update([Sample(5, 0)])
-    with pytest.raises(ParameterError, match=r"`shape` must be a Profile or a loaded Shape, not str"):
+    with pytest.raises(
+        ParameterError, match=r"`shape` must be a Profile or a loaded Shape, not str"
+    ):
         Localizer("kidney", setup)
-    with pytest.raises(LogError, match="the setup: one finger on a free object cannot be localized"):
+    with pytest.raises(
+        LogError, match="the setup: one finger on a free object cannot be localized"
+    ):
         Localizer(_profile("kidney"), LogSetup.of((0.006,), True))
     # a shape loaded from its file will do
-    assert Localizer(load_shape(SHAPES / "kidney.yaml"), setup, resolution=512).profile.resolution == 512
+    assert (
+        Localizer(load_shape(SHAPES / "kidney.yaml"), setup, resolution=512).profile.resolution
+        == 512
+    )
 
 
 def test_samples_out_of_order_are_dropped_and_said() -> None:
@@ -258,3 +272,22 @@ def test_samples_out_of_order_are_dropped_and_said() -> None:
     online.finish()
     assert any("10 samples were not after their stream's last one" in n for n in online.notes)
     assert online.state == "unique"
+
+
+def test_the_readme_online_example_runs() -> None:
+    """The README's "Online" block, as written (run from the repository root)."""
+    import os
+    import re
+
+    from tests.conftest import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Online: while the fingers roll") :]
+    code = re.search(r"```python\n(.*?)```", section, re.S)
+    assert code is not None
+    old = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        exec(compile(code.group(1), "README.md", "exec"), {})
+    finally:
+        os.chdir(old)

@@ -29,10 +29,10 @@ from typing import Any
 from tactloc.errors import LogError
 from tactloc.io.files import read_text
 from tactloc.io.log_file import LOG_FORMAT, setup_from_metadata
-from tactloc.localize.online import Sample
-from tactloc.series import LogSetup
+from tactloc.localize.online import Sample, samples_of
+from tactloc.series import LogSetup, TactileLog
 
-__all__ = ["SampleLines", "read_setup_file", "setup_of"]
+__all__ = ["SampleLines", "lines_of", "read_setup_file", "setup_of"]
 
 #: The largest setup file read (a handful of keys).
 SETUP_MAX_BYTES = 1 << 20
@@ -115,7 +115,7 @@ def _stamp(t: object, where: str) -> int:
     elif isinstance(t, int | float) and not isinstance(t, bool) and math.isfinite(t):
         return round(float(t) * 1e9)
     raise LogError(
-        f"{where}: `t` = {t!r}: must be {{\"sec\": int, \"nsec\": int in [0, 1e9)}} or a "
+        f'{where}: `t` = {t!r}: must be {{"sec": int, "nsec": int in [0, 1e9)}} or a '
         "number of seconds"
     )
 
@@ -165,7 +165,9 @@ class SampleLines:
             try:
                 doc = json.loads(text)
             except json.JSONDecodeError as exc:
-                raise LogError(f"{self.where}: not JSON ({exc.msg}): {text.strip()[:80]!r}") from None
+                raise LogError(
+                    f"{self.where}: not JSON ({exc.msg}): {text.strip()[:80]!r}"
+                ) from None
             if not isinstance(doc, dict):
                 raise LogError(f"{self.where}: a line is a JSON object, not {text.strip()[:80]!r}")
             return doc
@@ -190,8 +192,8 @@ class SampleLines:
             raise LogError(f"{self.source}: no input: the first line must be the setup")
         if doc.get("kind") != "setup":
             raise LogError(
-                f"{self.where}: the first line must be the setup ({{\"kind\": \"setup\", "
-                "\"fingers\": ..., \"finger0_radius\": ..., \"object_free\": ...}), or pass "
+                f'{self.where}: the first line must be the setup ({{"kind": "setup", '
+                '"fingers": ..., "finger0_radius": ..., "object_free": ...}), or pass '
                 "`setup`",
                 parameters=("setup",),
             )
@@ -232,3 +234,23 @@ class SampleLines:
         if contact and u is None and angle is None:
             raise LogError(f"{where}: a sample line carries `u` or `angle` (or both)")
         return Sample(t, finger, u=u, angle=angle, in_contact=contact)
+
+
+def lines_of(log: TactileLog, setup: bool = True) -> Iterator[str]:
+    """A recording as the JSON Lines ``--follow -`` reads (a recording replayed as a hand
+    would stream it): the setup line (unless ``setup`` is False; the log's metadata
+    record) then one sample a line in time order (:func:`~tactloc.localize.online.samples_of`)."""
+    if setup:
+        yield json.dumps({"kind": "setup", **log.setup.metadata})
+    for smp in samples_of(log):
+        doc: dict[str, Any] = {
+            "t": {"sec": smp.t_ns // 1_000_000_000, "nsec": smp.t_ns % 1_000_000_000},
+            "finger": smp.finger,
+        }
+        if not smp.in_contact:
+            doc["in_contact"] = False
+        if smp.u is not None:
+            doc["u"] = smp.u
+        if smp.angle is not None:
+            doc["angle"] = smp.angle
+        yield json.dumps(doc)

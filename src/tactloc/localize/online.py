@@ -37,10 +37,10 @@ from typing import Literal
 
 import numpy as np
 
-from tactloc import defaults
 from tactloc._types import FloatArray, IntArray
 from tactloc.errors import InsufficientDataError, LogError, NoSolutionError, ParameterError
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
+from tactloc.localize.calibration import HandCalibration
 from tactloc.localize.free_object import object_omega
 from tactloc.localize.noise import FingerPrior, Noise, Priors, resolve_noise, resolve_priors
 from tactloc.localize.readings import (
@@ -49,26 +49,27 @@ from tactloc.localize.readings import (
     RATE_WINDOW,
     Readings,
     readings_at,
+    stream_rate,
 )
 from tactloc.localize.result import Candidate, Contact, Localization, acceptance_limit, ranked
 from tactloc.localize.run import (
+    DISTINCT_FRACTION,
     MAX_CANDIDATES,
     MIN_CONSISTENT,
-    DISTINCT_FRACTION,
     localize_readings,
     too_ambiguous,
     with_priors,
 )
-from tactloc.localize.tracking import Follower, Model, Stream
+from tactloc.localize.tracking import Follower, Model, Stream, update_all
 from tactloc.series import FingerSeries, LogSetup, TactileLog, TimeSeries
 
 __all__ = [
     "ATTEMPT_GROWTH",
     "MIN_ATTEMPT_READINGS",
+    "VERIFY_GROWTH",
     "Localizer",
     "Sample",
     "State",
-    "VERIFY_GROWTH",
     "samples_of",
 ]
 
@@ -246,7 +247,7 @@ class Localizer:
         radius_sigma: float | None = None,
         latency_sigma: float | None = None,
         gain_sigma: float | None = None,
-        calibration: object | None = None,
+        calibration: HandCalibration | None = None,
         calibrated: bool | None = None,
         method: str = "search",
         max_candidates: int | None = MAX_CANDIDATES,
@@ -269,7 +270,11 @@ class Localizer:
         self.setup = setup
         self.noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
         self.priors: Priors = resolve_priors(
-            radius_sigma, latency_sigma, setup, calibration, gain_sigma  # type: ignore[arg-type]
+            radius_sigma,
+            latency_sigma,
+            setup,
+            calibration,
+            gain_sigma,
         )
         self.calibrated = setup.angles_calibrated if calibrated is None else bool(calibrated)
         self.method = method
@@ -294,7 +299,9 @@ class Localizer:
         self._pending: Future[_Outcome | None] | None = None
         self._executor = _worker(self) if background else None
         if self._executor is not None:
-            self._executor.submit(int)  # start the worker now, not in the first update that needs it
+            self._executor.submit(
+                int
+            )  # start the worker now, not in the first update that needs it
 
     # -- input -------------------------------------------------------------------------------
     def _reset(self) -> None:
@@ -363,7 +370,7 @@ class Localizer:
         self._collect()
         if self._followers and self._stream is not None:
             self._follow()
-        if self.state == "lost":
+        if self.lost:
             return self.state
         if self._verify and self._pending is None:
             self._verify = False
@@ -371,6 +378,11 @@ class Localizer:
         else:
             self._attempt()
         return self.state
+
+    @property
+    def lost(self) -> bool:
+        """Whether the state is ``lost`` (final until a new localizer starts over)."""
+        return self.state == "lost"
 
     def _ref(self) -> int:
         return self.t_ref_ns if self.t_ref_ns is not None else 0
@@ -408,9 +420,7 @@ class Localizer:
             FingerSeries(u=self._u[i].series(), angle=self._angle[i].series())
             for i in range(self.setup.fingers)
         )
-        return TactileLog(
-            self.setup, fingers, source="<online>", reference_ns=self.t_ref_ns
-        )
+        return TactileLog(self.setup, fingers, source="<online>", reference_ns=self.t_ref_ns)
 
     def _ready(self) -> bool:
         return all(s.n >= 2 for s in (*self._u, *self._angle)) and (
@@ -543,9 +553,7 @@ class Localizer:
         if self._followers and self._stream is not None:
             stream = self._stream
             order = sorted(self._followers, key=lambda fc: (not fc[1].feasible, fc[0].chi2))
-            sig = tuple(
-                float(np.sqrt(np.max(np.diag(f.end_covariance(stream))))) for f, _ in order
-            )
+            sig = tuple(float(np.sqrt(np.max(np.diag(f.end_covariance(stream))))) for f, _ in order)
             return self.state, tuple(self._keys.get(id(f), -1) for f, _ in order), sig
         if self._loc is None:
             return self.state, (), ()
@@ -555,12 +563,13 @@ class Localizer:
     def _rate_half(self, i: int) -> int:
         """Half the rate window, in samples, of finger i's contact stream (as the whole
         log's :func:`~tactloc.localize.readings.stream_rate` has it)."""
-        if self._halves[i] is None:
+        half = self._halves[i]
+        if half is None:
             t = self._u[i].times
             dt = float(np.median(np.diff(t))) / 1e9
             n = round(RATE_WINDOW / dt) if dt > 0 else RATE_MIN_READINGS
-            self._halves[i] = max(n | 1, RATE_MIN_READINGS) // 2
-        return int(self._halves[i])
+            half = self._halves[i] = max(n | 1, RATE_MIN_READINGS) // 2
+        return half
 
     def _horizon(self) -> int:
         """The latest instant (ns) every stream covers; when latencies are fitted, the
@@ -596,7 +605,11 @@ class Localizer:
                 edge = self._rate_half(i) + DESPIKE_WINDOW // 2  # samples the window needs
                 a = max(int(np.searchsorted(times, int(at_ns[0]), "right")) - 1, edge)
                 b = min(int(np.searchsorted(times, int(at_ns[-1]), "left")), self._u[i].n - 1)
-                r, tr = self._u[i].rates(a, b, self._rate_half(i), ref)
+                if a <= b <= self._u[i].n - 1 - edge:
+                    r, tr = self._u[i].rates(a, b, self._rate_half(i), ref)
+                else:  # too few samples yet for the window inside: the stream's ends' rule
+                    tr = (times - ref) / 1e9
+                    r = stream_rate(tr, self._u[i].values)
                 rate[i] = np.interp(t, tr, r)
         self._stream.append(t, u, angle, rate)
         return int(t.size)
@@ -608,19 +621,10 @@ class Localizer:
         if not self._new_readings():
             return
         self._cached = None
-        _, u, _, rate = stream.view(start)
-        # one evaluation of the profile for every follower's new contacts
-        paths = [f.paths(f.x, u, rate) for f, _ in self._followers]
-        ev = self.profile.evaluate(np.concatenate([p.ravel() for p in paths]))
-        k = 0
+        update_all([f for f, _ in self._followers], self.profile, stream, start)
         kept = []
         refitted = False
-        for (f, c), p in zip(self._followers, paths, strict=True):
-            n = p.size
-            psi = ev.psi[k : k + n].reshape(p.shape)
-            kappa = ev.kappa[k : k + n].reshape(p.shape)
-            k += n
-            f.update(self.profile, stream, start, psi, kappa)
+        for f, c in self._followers:
             if not refitted and f.due(stream.count):
                 # one re-anchoring per update at most: the followers take turns
                 f.refit(self.profile, stream)
@@ -673,13 +677,12 @@ class Localizer:
         return self._loc.t_end if self._loc is not None else None
 
     def _current(self) -> Localization:
-        assert self._stream is not None and self._loc is not None
+        assert self._stream is not None
+        assert self._loc is not None
         stream = self._stream
         cands = [self._candidate(f, c) for f, c in self._followers]
         t, u, angle, rate = stream.view()
-        readings = Readings(
-            self._loc.t_ref_ns, t, u, angle, self.setup.radii, False, rate=rate
-        )
+        readings = Readings(self._loc.t_ref_ns, t, u, angle, self.setup.radii, False, rate=rate)
         loc = ranked(
             readings,
             self._loc.noise,

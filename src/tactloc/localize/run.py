@@ -61,10 +61,10 @@ __all__ = [
     "MIN_PREFIX_READINGS",
     "SLIP_QUANTILE",
     "candidate_seeds",
-    "too_ambiguous",
-    "with_priors",
     "localize_readings",
     "prefix",
+    "too_ambiguous",
+    "with_priors",
 ]
 
 #: With this many feasible candidates or more the readings say too little (the issue's 20).
@@ -142,9 +142,7 @@ def _solve(
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
         one = None if seeds is None else np.asarray(seeds)[:, 0]
-        return localize_one_finger(
-            profile, readings, noise, method=method, prior=pr[0], seeds=one
-        )
+        return localize_one_finger(profile, readings, noise, method=method, prior=pr[0], seeds=one)
     if not object_free:
         return localize_stationary_pair(
             profile, readings, noise, method=method, priors=(pr[0], pr[1]), seeds=seeds

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tactloc._types import FloatArray
+from tactloc._types import FloatArray, IntArray
 from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.localize.fit import (
@@ -70,6 +70,7 @@ __all__ = [
     "Follower",
     "Model",
     "Stream",
+    "update_all",
 ]
 
 #: A follower is re-anchored (refitted over all its readings) when they have
@@ -79,9 +80,10 @@ REFIT_GROWTH = 1.5
 #: Gauss-Newton iterations of a re-anchoring: it starts at the estimate, which
 #: is within a fraction of a sigma of the minimum, so the steps shrink
 #: quadratically; it stops early when a step moves no parameter by more than
-#: :data:`REFIT_TOLERANCE` of its sigma.
+#: :data:`REFIT_TOLERANCE` of its sigma (Gauss-Newton converging quadratically,
+#: what is left after it is of order its square).
 REFIT_ITERATIONS = 12
-REFIT_TOLERANCE = 1e-6
+REFIT_TOLERANCE = 1e-4
 #: Halvings of a Gauss-Newton step that would raise chi2 before the refit stops.
 REFIT_HALVINGS = 8
 
@@ -139,7 +141,9 @@ class Model:
         for has in self.offsets:
             offset.append(n if has else None)
             n += has
-        eps, tau, gain = {}, {}, {}
+        eps: dict[int, int] = {}
+        tau: dict[int, int] = {}
+        gain: dict[int, int] = {}
         for slot, want in ((eps, "fitted"), (tau, "latency_fitted"), (gain, "gain_fitted")):
             for i, p in enumerate(self.priors):
                 if getattr(p, want):
@@ -234,14 +238,15 @@ class Follower:
         return 0.0
 
     def paths(self, x: FloatArray, u: FloatArray, rate: FloatArray) -> FloatArray:
-        """Contact arc lengths (F, n), unwrapped, for parameters ``x``."""
+        """Contact arc lengths (..., F, n), unwrapped, for parameters ``x`` (..., size):
+        one follower's, or several stacked (same model and anchor)."""
         lay = self.lay
-        out = np.empty_like(u)
+        out = np.empty((*x.shape[:-1], *u.shape))
         for i, r in enumerate(self.model.radii):
-            e = x[lay.eps[i]] if i in lay.eps else 0.0
-            tau = x[lay.tau[i]] if i in lay.tau else 0.0
+            e = x[..., lay.eps[i], None] if i in lay.eps else 0.0
+            tau = x[..., lay.tau[i], None] if i in lay.tau else 0.0
             v = u[i] - self.anchor_u[i] + tau * (rate[i] - self.anchor_rate[i])
-            out[i] = x[i] - r * (1.0 + e) * v
+            out[..., i, :] = x[..., i, None] - r * (1.0 + e) * v
         return out
 
     def rows_at(
@@ -254,63 +259,64 @@ class Follower:
         kappa: FloatArray,
         weigh: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Weighted residuals (B*n,), their Jacobian (B*n, size) and the residuals in
-        radians (B*n,) at ``x``, given psi and kappa (F, n) at the paths; the weights
-        from the curvatures ``weigh`` (F, n) when given (held while a step is judged,
-        as the fits hold them), else from ``kappa``."""
+        """Weighted residuals (..., B*n), their Jacobian (..., B*n, size) and the residuals
+        in radians (..., B*n) at ``x`` (..., size), given psi and kappa (..., F, n) at the
+        paths; the weights from the curvatures ``weigh`` (..., F, n) when given (held while
+        a step is judged, as the fits hold them), else from ``kappa``. The leading axes
+        stack followers of one model and anchor."""
         lay, m = self.lay, self.model
         su, sa = m.noise.floored
         n = u.shape[1]
+        lead = x.shape[:-1]
         zs, js, raws = [], [], []
         for b, block in enumerate(m.blocks):
-            y = np.zeros(n)
-            var = np.zeros(n)
-            jac = np.zeros((n, lay.size))
+            y = np.zeros((*lead, n))
+            var = np.zeros((*lead, n))
+            jac = np.zeros((*lead, n, lay.size))
             for i, sign in block:
                 r = m.radii[i]
-                k = kappa[i]
-                e = x[lay.eps[i]] if i in lay.eps else 0.0
-                tau = x[lay.tau[i]] if i in lay.tau else 0.0
-                y += sign * (angle[i] + u[i] - psi[i])
-                kw = k if weigh is None else weigh[i]
+                k = kappa[..., i, :]
+                e = x[..., lay.eps[i], None] if i in lay.eps else 0.0
+                tau = x[..., lay.tau[i], None] if i in lay.tau else 0.0
+                y += sign * (angle[i] + u[i] - psi[..., i, :])
+                kw = k if weigh is None else weigh[..., i, :]
                 var += sa**2 + su**2 * (1.0 + r * kw) ** 2
-                jac[:, i] = -sign * k
+                jac[..., i] = -sign * k
                 if i in lay.eps:
                     v = u[i] - self.anchor_u[i] + tau * (rate[i] - self.anchor_rate[i])
-                    jac[:, lay.eps[i]] = sign * k * r * v
+                    jac[..., lay.eps[i]] = sign * k * r * v
                 if i in lay.tau:
                     y += sign * tau * rate[i]
-                    jac[:, lay.tau[i]] = sign * (
+                    jac[..., lay.tau[i]] = sign * (
                         rate[i] + k * r * (1.0 + e) * (rate[i] - self.anchor_rate[i])
                     )
                 if i in lay.gain:
                     du = u[i] - self._gauge(i)
-                    y -= sign * x[lay.gain[i]] * du
-                    jac[:, lay.gain[i]] = -sign * du
+                    y -= sign * x[..., lay.gain[i], None] * du
+                    jac[..., lay.gain[i]] = -sign * du
             o = lay.offset[b]
             if o is not None:
-                y -= x[o]
-                jac[:, o] = -1.0
+                y -= x[..., o, None]
+                jac[..., o] = -1.0
             w = 1.0 / np.sqrt(var)
             raw = wrap_angle(y)
             raws.append(raw)
             zs.append(w * raw)
-            js.append(w[:, None] * jac)
-        return np.concatenate(zs), np.concatenate(js), np.concatenate(raws)
+            js.append(w[..., None] * jac)
+        return np.concatenate(zs, -1), np.concatenate(js, -2), np.concatenate(raws, -1)
 
-    def _prior(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def _prior(self, x: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
         """The priors' residuals, their rows' slots and weights (1/sigma)."""
         lay, pr = self.lay, self.model.priors
-        slots, means, sig = [], [], []
-        for i, j in lay.eps.items():
-            slots.append(j), means.append(pr[i].mean), sig.append(pr[i].sigma)
-        for i, j in lay.tau.items():
-            slots.append(j), means.append(0.0), sig.append(pr[i].latency_sigma)
-        for i, j in lay.gain.items():
-            slots.append(j), means.append(0.0), sig.append(pr[i].gain_sigma)
-        s = np.array(slots, dtype=np.int64)
-        inv = 1.0 / np.array(sig, dtype=float)
-        return (x[s] - np.array(means, dtype=float)) * inv, s, inv
+        rows = (
+            [(j, pr[i].mean, pr[i].sigma) for i, j in lay.eps.items()]
+            + [(j, 0.0, pr[i].latency_sigma) for i, j in lay.tau.items()]
+            + [(j, 0.0, pr[i].gain_sigma) for i, j in lay.gain.items()]
+        )
+        s = np.array([r[0] for r in rows], dtype=np.int64)
+        means = np.array([r[1] for r in rows], dtype=float)
+        inv = 1.0 / np.array([r[2] for r in rows], dtype=float)
+        return np.asarray((x[s] - means) * inv), s, inv
 
     def prior_chi2(self) -> float:
         res, _, _ = self._prior(self.x)
@@ -410,7 +416,7 @@ class Follower:
         n = stream.count
         keep = np.tile(self._keep(n), len(self.model.blocks))
         x = self.x.copy()
-        chi2, z, jm, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+        chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
         for _ in range(iterations or REFIT_ITERATIONS):
             step = -_solve(info, grad)
             for _ in range(REFIT_HALVINGS):
@@ -422,7 +428,7 @@ class Follower:
             else:
                 break  # no step lowers chi2: at the minimum
             x = x + step
-            chi2, z, jm, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+            chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
             if np.all(np.abs(step) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
                 break
@@ -440,21 +446,25 @@ class Follower:
         """Whether the readings have grown enough since the last re-anchoring."""
         return count >= REFIT_GROWTH * max(self.anchored_at, 1)
 
-    def update(self, profile: Profile, stream: Stream, start: int, psi: FloatArray,
-               kappa: FloatArray) -> None:  # fmt: skip
-        """Take readings ``start`` onwards of ``stream`` (psi and kappa (F, n) at this
-        follower's paths there, from :meth:`paths_for` and one evaluation of all followers)."""
-        _, u, angle, rate = stream.view(start)
-        n = u.shape[1]
-        z, jm, raw = self.rows_at(self.x, u, angle, rate, psi, kappa)
+    def update(self, profile: Profile, stream: Stream, start: int) -> None:
+        """Take readings ``start`` onwards of ``stream`` (:func:`update_all` does it for
+        several followers at once)."""
+        update_all([self], profile, stream, start)
+
+    def _judged(
+        self,
+        profile: Profile,
+        stream: Stream,
+        start: int,
+        z: FloatArray,
+        jm: FloatArray,
+        raw: FloatArray,
+        level: FloatArray,
+    ) -> None:
+        """Absorb the new rows, leaving out suspected spikes (and taking a run of them back
+        once it is too long to be spikes)."""
+        n = level.size
         nb = len(self.model.blocks)
-        # normalized innovations per reading (all its blocks together), with the
-        # covariance of the last re-anchoring (a spike is many sigmas out either way)
-        cov = self._gate
-        spread = np.einsum("ij,jk,ik->i", jm, cov, jm) if np.all(np.isfinite(cov)) else 0.0
-        # on the residuals' own scale (at least the stated noise), as the fits judge spikes
-        scale2 = max(1.0, self.chi2 / max(self.dof, 1))
-        level = (z**2 / ((1.0 + spread) * scale2)).reshape(nb, n).max(axis=0)
         keep = np.ones(n, dtype=bool)
         budget = MAX_OUTLIER_FRACTION * (self.rows / nb + n) - len(self.dropped)
         for k in range(n):  # n is a handful per update
@@ -465,11 +475,10 @@ class Follower:
                     # a lasting step: not spikes; take them back (they are judged by chi2)
                     self._take_back(profile, stream)
                     keep[k] = True
-            else:
-                if self.pending:
-                    self.dropped += self.pending
-                    budget -= len(self.pending)
-                    self.pending = []
+            elif self.pending:
+                self.dropped += self.pending
+                budget -= len(self.pending)
+                self.pending = []
         rows = np.tile(keep, nb)
         self._absorb(z[rows], jm[rows], raw[rows])
 
@@ -580,6 +589,55 @@ class Follower:
         if i in lay.tau:
             lat, lat_sd = float(x[lay.tau[i]]), sd(lay.tau[i])
         return rad, rad_sd, lat, lat_sd, gain, gain_sd
+
+
+def update_all(followers: list[Follower], profile: Profile, stream: Stream, start: int) -> None:
+    """Give readings ``start`` onwards of ``stream`` to every follower, as one computation:
+    the followers of one search share the model and the anchor, so their paths, one
+    profile evaluation, their rows and the recursive update are stacked (a leading
+    axis of followers); only a follower with a suspected spike is taken on its own."""
+    if not followers:
+        return
+    _, u, angle, rate = stream.view(start)
+    n = u.shape[1]
+    lead = followers[0]
+    x = np.stack([f.x for f in followers])
+    s = lead.paths(x, u, rate)  # (C, F, n)
+    ev = profile.evaluate(s.ravel())
+    psi, kappa = ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape)
+    z, jm, raw = lead.rows_at(x, u, angle, rate, psi, kappa)  # (C, m), (C, m, p), (C, m)
+    gates = np.stack([f._gate for f in followers])
+    finite = np.all(np.isfinite(gates), axis=(1, 2))
+    gates[~finite] = 0.0
+    spread = np.einsum("cij,cjk,cik->ci", jm, gates, jm)
+    scale2 = np.array([max(1.0, f.chi2 / max(f.dof, 1)) for f in followers])
+    nb = len(lead.model.blocks)
+    level = (z**2 / ((1.0 + spread) * scale2[:, None])).reshape(len(followers), nb, n).max(1)
+    alone = np.any(level > OUTLIER_SIGMAS**2, axis=1) | np.array(
+        [bool(f.pending) for f in followers]
+    )
+    for c in np.flatnonzero(alone):
+        followers[c]._judged(profile, stream, start, z[c], jm[c], raw[c], level[c])
+    quick = np.flatnonzero(~alone)
+    if quick.size == 0:
+        return
+    jq, zq = jm[quick], z[quick]
+    info = np.stack([followers[c].info for c in quick]) + np.einsum("cmi,cmj->cij", jq, jq)
+    grad = np.einsum("cmi,cm->ci", jq, zq)
+    try:
+        step = -np.linalg.solve(info, grad[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        step = -np.stack([_solve(a, g) for a, g in zip(info, grad, strict=True)])
+    dchi2 = np.sum(zq * zq, axis=1) + np.sum(grad * step, axis=1)
+    dss = np.sum(raw[quick] ** 2, axis=1)
+    for k, c in enumerate(quick):
+        f = followers[c]
+        f.x = x[c] + step[k]
+        f.info = info[k]
+        f._covariance = None
+        f.chi2 += float(dchi2[k])
+        f._raw_ss += float(dss[k])
+        f.rows += zq.shape[1]
 
 
 def _solve(info: FloatArray, grad: FloatArray) -> FloatArray:

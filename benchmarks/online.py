@@ -1,0 +1,158 @@
+#!/usr/bin/env python3
+"""The online localizer (issue 19): what an update costs, and where the last one ends.
+
+Usage::
+
+    python benchmarks/online.py [--logs NAME ...] [--modes sync background] [--json FILE] [--check]
+
+Each log is replayed as a 100 Hz loop would deliver it (every sample of the
+last 10 ms in one :meth:`tactloc.Localizer.update`; the bundled logs hold one
+sample per stream per 10 ms), then :meth:`~tactloc.Localizer.finish`. Modes:
+
+* ``sync``: the searches run in the update that needs one; the replay runs as
+  fast as it can (no sleeping): what each update costs of CPU.
+* ``background``: the searches run in the worker process; the replay is paced
+  in real time (each update at its log time), as on the robot.
+
+Records (``--json``), one per log and mode, ``name = online_update``: the
+median, 99th percentile and largest update time after the first solve (ms),
+the searches run, when the state first became ``unique`` (s), and the final
+candidates' largest distance from ``tactloc localize``'s on the whole log, in
+its sigma_s. ``--check`` exits 1 when a background record misses the issue's
+targets (:data:`TARGETS`).
+
+Machines here are shared and noisy: the medians move by tens of percent from
+run to run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from tactloc.api import localize  # noqa: E402
+from tactloc.geometry.profile import Profile  # noqa: E402
+from tactloc.io.log_file import read_log  # noqa: E402
+from tactloc.io.shape_file import load_shape  # noqa: E402
+from tactloc.localize.online import Localizer, samples_of  # noqa: E402
+
+LOGS = {
+    "two-finger-kidney-noisy": "kidney",
+    "two-finger-ellipse-clean": "ellipse",
+    "one-finger-kidney-noisy": "kidney",
+    "one-finger-clover-wrapped": "clover",
+}
+#: Issue 19's targets for the two-finger logs, in the background mode (the robot's).
+TARGETS = {"median_ms": 1.0, "p99_ms": 5.0, "final_sigmas": 1e-3}
+PERIOD_NS = 10_000_000
+
+
+def _batches(samples: list[Any]) -> list[tuple[int, list[Any]]]:
+    out: list[tuple[int, list[Any]]] = []
+    t0 = samples[0].t_ns
+    for s in samples:
+        k = (s.t_ns - t0) // PERIOD_NS
+        if not out or out[-1][0] != k:
+            out.append((k, []))
+        out[-1][1].append(s)
+    return out
+
+
+def replay(name: str, shape: str, mode: str) -> dict[str, Any]:
+    path = ROOT / "sample_logs" / f"{name}.mcap"
+    log = read_log(path)
+    profile = Profile(load_shape(ROOT / "shapes" / f"{shape}.yaml").curve)
+    whole = localize(path, ROOT / "shapes" / f"{shape}.yaml", profile=profile).result
+    online = Localizer(profile, log.setup, background=mode == "background")
+    times: list[tuple[float, bool]] = []
+    unique_at = None
+    start = time.perf_counter()
+    for k, batch in _batches(samples_of(log)):
+        if mode == "background":
+            time.sleep(max(0.0, start + k * PERIOD_NS / 1e9 - time.perf_counter()))
+        following = bool(online._followers) or online.state in ("unique", "ambiguous")
+        t0 = time.perf_counter()
+        state = online.update(batch)
+        times.append((time.perf_counter() - t0, following))
+        if state == "unique" and unique_at is None:
+            unique_at = online.t
+    t0 = time.perf_counter()
+    final = online.finish()
+    finish = time.perf_counter() - t0
+    after = np.array([dt for dt, f in times if f]) * 1e3
+    worst = float("inf")
+    if final is not None and len(final.candidates) == len(whole.candidates):
+        # matched by place, not rank: symmetric twins tie, and ties may order either way
+        p = profile.perimeter
+
+        def apart(ca: Any, cb: Any) -> float:
+            return max(
+                abs((a.s_end - b.s_end + p / 2) % p - p / 2) / b.sigma_s
+                for a, b in zip(ca.contacts, cb.contacts, strict=True)
+            )
+
+        worst = max(min(apart(ca, cb) for cb in whole.candidates) for ca in final.candidates)
+    return {
+        "name": "online_update",
+        "log": name,
+        "mode": mode,
+        "updates": len(times),
+        "updates_after_first_solve": int(after.size),
+        "median_ms": float(np.median(after)) if after.size else None,
+        "p99_ms": float(np.percentile(after, 99)) if after.size else None,
+        "max_ms": float(after.max()) if after.size else None,
+        "searches": online.searches,
+        "unique_at_s": unique_at,
+        "finish_ms": 1e3 * finish,
+        "final_state": online.state,
+        "final_sigmas": worst,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--logs", nargs="*", default=list(LOGS))
+    ap.add_argument("--modes", nargs="*", default=["sync", "background"])
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--check", action="store_true")
+    args = ap.parse_args()
+    records = [replay(name, LOGS[name], mode) for name in args.logs for mode in args.modes]
+    head = (
+        f"{'log':28s} {'mode':10s} {'upd':>5s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s} "
+        f"{'searches':>8s} {'unique at':>9s} {'finish ms':>9s} {'final/sigma':>11s}"
+    )
+    print(head)
+    for r in records:
+        print(
+            f"{r['log']:28s} {r['mode']:10s} {r['updates_after_first_solve']:5d} "
+            f"{r['median_ms']:9.3f} {r['p99_ms']:7.2f} {r['max_ms']:7.1f} {r['searches']:8d} "
+            f"{r['unique_at_s'] or float('nan'):9.2f} {r['finish_ms']:9.1f} "
+            f"{r['final_sigmas']:11.2e}"
+        )
+    if args.json:
+        args.json.write_text(json.dumps(records, indent=1) + "\n")
+    if args.check:
+        missed = [
+            (r["log"], key, r[key], bound)
+            for r in records
+            if r["mode"] == "background" and r["log"].startswith("two-finger")
+            for key, bound in TARGETS.items()
+            if r[key] is None or r[key] > bound
+        ]
+        for m in missed:
+            print(f"MISSED {m[0]}: {m[1]} = {m[2]} > {m[3]}")
+        return 1 if missed else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,277 @@
+"""``tactloc localize --follow -``: JSON Lines in while the fingers roll, localizations out."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import queue
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.io.log_file import read_log
+from tactloc.io.stream import lines_of
+from tactloc.series import TimeSeries
+from tests.cli import run
+from tests.conftest import ROOT, SAMPLE_LOGS, SHAPES
+
+KIDNEY = SHAPES / "kidney.yaml"
+ONE = SAMPLE_LOGS / "one-finger-kidney-noisy.mcap"
+
+
+def _lines(path: Path = ONE, setup: bool = True) -> list[str]:
+    return list(lines_of(read_log(path), setup=setup))
+
+
+def _docs(text: str) -> list[dict]:  # type: ignore[type-arg]
+    return [json.loads(line) for line in text.splitlines() if line.strip()]
+
+
+def test_follow_writes_a_line_per_change_and_ends_where_localize_does() -> None:
+    r = run("localize", "--follow", "-", "--shape", KIDNEY, input="\n".join(_lines()) + "\n")
+    assert r.returncode == 0, r.stderr
+    docs = _docs(r.stdout)
+    assert len(docs) >= 3
+    assert all(d["kind"] == "localization" and "tactloc_version" in d for d in docs)
+    assert [d["final"] for d in docs] == [False] * (len(docs) - 1) + [True]
+    assert docs[0]["state"] == "insufficient"
+    assert docs[-1]["state"] == "unique"
+    ts = [d["t"] for d in docs if d["t"] is not None]
+    assert ts == sorted(ts)
+    whole = json.loads(run("localize", ONE, "--shape", KIDNEY).stdout)
+    (a,) = docs[-1]["candidates"]
+    (b,) = whole["candidates"]
+    for ka, kb in zip(a["contacts"], b["contacts"], strict=True):
+        assert abs(ka["s_end"] - kb["s_end"]) < 1e-3 * kb["sigma_s"]
+    assert docs[-1]["t_end"] == pytest.approx(whole["t_end"])
+
+
+def test_the_setup_may_come_from_a_file(tmp_path: Path) -> None:
+    log = read_log(ONE)
+    setup = tmp_path / "hand.yaml"
+    setup.write_text("\n".join(f"{k}: '{v}'" for k, v in log.setup.metadata.items()) + "\n")
+    body = "\n".join(_lines(setup=False)) + "\n"
+    r = run("localize", "--follow", "-", "--setup", setup, "--shape", KIDNEY, input=body)
+    assert r.returncode == 0, r.stderr
+    assert _docs(r.stdout)[-1]["state"] == "unique"
+    # then a setup line is one too many
+    r = run(
+        "localize", "--follow", "-", "--setup", setup, "--shape", KIDNEY,
+        input="\n".join(_lines()) + "\n",
+    )  # fmt: skip
+    assert r.returncode == 1
+    assert (
+        "<stdin>:1: a second setup line (the setup comes once, first, and was given as a file)"
+        in r.stderr
+    )
+
+
+def test_the_pipe_delivers_lines_before_the_input_ends() -> None:
+    """A real process, fed line by line: localizations come out while input still flows."""
+    lines = _lines()
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tactloc.cli", "localize", "--follow", "-", "--shape", str(KIDNEY)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        bufsize=1,
+        env=env,
+    )
+    assert proc.stdin is not None
+    assert proc.stdout is not None
+    got: queue.Queue[str] = queue.Queue()
+    reader = threading.Thread(target=lambda: [got.put(x) for x in proc.stdout], daemon=True)  # type: ignore[union-attr]
+    reader.start()
+    head = len(lines) * 3 // 4
+    for line in lines[:head]:
+        proc.stdin.write(line + "\n")
+    proc.stdin.flush()
+    first = got.get(timeout=60)  # arrives while the rest of the input has not been sent
+    assert json.loads(first)["final"] is False
+    time.sleep(0.1)
+    for line in lines[head:]:
+        proc.stdin.write(line + "\n")
+    proc.stdin.close()
+    assert proc.wait(timeout=120) == 0, proc.stderr.read()  # type: ignore[union-attr]
+    reader.join(timeout=10)
+    rest = []
+    while not got.empty():
+        rest.append(json.loads(got.get()))
+    assert rest
+    assert rest[-1]["final"] is True
+    assert rest[-1]["state"] == "unique"
+
+
+def test_a_slip_ends_lost_with_status_3(tmp_path: Path) -> None:
+    log = read_log(ONE)
+    f = log.fingers[0]
+    t = (f.u.t_ns - log.t_ref_ns) / 1e9
+    t_slip = 0.8 * float(t[-1])
+    u = TimeSeries(f.u.t_ns, f.u.value + np.where(t > t_slip, 0.3, 0.0))
+    slipped = dataclasses.replace(log, fingers=(dataclasses.replace(f, u=u),))
+    r = run(
+        "localize", "--follow", "-", "--shape", KIDNEY,
+        input="\n".join(lines_of(slipped)) + "\n",
+    )  # fmt: skip
+    assert r.returncode == 3
+    last = _docs(r.stdout)[-1]
+    assert last["state"] == "lost"
+    assert last["final"]
+    assert last["candidates"] == []
+    assert abs(last["lost_at"] - t_slip) < 0.05
+    assert "Error: " in r.stderr
+    assert "stop fitting" in r.stderr
+
+
+def test_too_little_rolling_ends_insufficient_with_status_1() -> None:
+    lines = _lines()
+    r = run("localize", "--follow", "-", "--shape", KIDNEY, input="\n".join(lines[:120]) + "\n")
+    assert r.returncode == 1
+    last = _docs(r.stdout)[-1]
+    assert last["state"] == "insufficient"
+    assert last["final"]
+    assert "roll farther" in r.stderr
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("", r"<stdin>: no input: the first line must be the setup"),
+        (
+            '{"t": 0, "finger": 0, "u": 0}\n',
+            r"<stdin>:1: the first line must be the setup \(.*\), or pass --setup",
+        ),
+        ("SETUP\nnot json\n", r"<stdin>:2: not JSON \("),
+        ("SETUP\n[1, 2]\n", r"<stdin>:2: a line is a JSON object, not '\[1, 2\]'"),
+        ('SETUP\n{"finger": 0, "u": 0}\n', r"<stdin>:2: a sample line lacks `t`"),
+        ('SETUP\n{"t": "x", "finger": 0, "u": 0}\n', r"<stdin>:2: `t` = 'x': must be \{\"sec\""),
+        (
+            'SETUP\n{"t": 0, "finger": 3, "u": 0}\n',
+            r"<stdin>:2: `finger` = 3: must be an integer in \[0, 0\] \(the setup has 1\)",
+        ),
+        (
+            'SETUP\n{"t": 0, "finger": 0, "u": "a"}\n',
+            r"<stdin>:2: `u` = 'a': must be a finite number \(radians\)",
+        ),
+        (
+            'SETUP\n{"t": 0, "finger": 0}\n',
+            r"<stdin>:2: a sample line carries `u` or `angle` \(or both\)",
+        ),
+        ('SETUP\n{"t": 0, "finger": 0, "u": 0, "x": 1}\n', r"<stdin>:2: unknown keys \['x'\]"),
+        (
+            'SETUP\n{"t": 0, "finger": 0, "in_contact": 1}\n',
+            r"<stdin>:2: `in_contact` = 1: must be true or false",
+        ),
+        (
+            '{"kind": "setup", "fingers": [1]}\n',
+            r"<stdin>:1: setup `fingers` = \[1\]: must be a string or a number",
+        ),
+        (
+            '{"kind": "setup", "fingers": 3}\n',
+            r"<stdin>:1: metadata `tactloc`: `fingers` = '3': must be '1' or '2'",
+        ),
+        (
+            '{"kind": "setup", "fingers": 1, "finger0_radius": 0.006, "object_free": true}\n',
+            r"the setup: one finger on a free object cannot be localized",
+        ),
+    ],
+)
+def test_bad_input_is_one_line_and_status_1(body: str, message: str) -> None:
+    import re
+
+    setup = _lines()[0]
+    r = run("localize", "--follow", "-", "--shape", KIDNEY, input=body.replace("SETUP", setup))
+    assert r.returncode == 1, r.stderr
+    assert re.search(message, r.stderr), r.stderr
+    assert "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_bad_setup_file(tmp_path: Path) -> None:
+    bad = tmp_path / "setup.yaml"
+    bad.write_text("- 1\n")
+    r = run("localize", "--follow", "-", "--setup", bad, "--shape", KIDNEY, input="")
+    assert r.returncode == 1
+    assert "a setup file is a mapping of the `tactloc` metadata record's keys" in r.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ("localize", "--follow", "LOG.mcap", "--shape", KIDNEY),
+            "--follow reads the readings from stdin: give LOG as -",
+        ),
+        (("localize", "-", "--setup", "x.yaml", "--shape", KIDNEY), "--setup goes with --follow"),
+        (
+            ("localize", "--follow", "-", "--shape", KIDNEY, "--shape", KIDNEY),
+            "--follow takes one --shape",
+        ),
+        (
+            ("localize", "--follow", "-", "--shape", KIDNEY, "--format", "mcap"),
+            r"--follow writes JSON Lines \(--format json\)",
+        ),
+        (
+            ("localize", "--follow", "-", "--shape", KIDNEY, "--advise"),
+            "--advise goes with a whole log, not --follow",
+        ),
+        (
+            ("localize", "--follow", "-", "--shape", KIDNEY, "--at", "0,1"),
+            "--at does not go with --follow",
+        ),
+    ],
+)
+def test_usage(args: tuple[str, ...], message: str) -> None:
+    import re
+
+    r = run(*args, input="")
+    assert r.returncode == 2
+    assert re.search(message, r.stderr), r.stderr
+
+
+def test_the_documented_publisher_format(tmp_path: Path) -> None:
+    """Seconds as numbers, u and angle on one line (docs/online.md's publisher)."""
+    log = read_log(ONE)
+    f = log.fingers[0]
+    t = (f.u.t_ns - log.t_ref_ns) / 1e9
+    angle = np.interp(f.u.t_ns.astype(float), f.angle.t_ns.astype(float), f.angle.value)
+    meta = {k: v for k, v in log.setup.metadata.items() if k != "format"}
+    body = [json.dumps({"kind": "setup", **meta})] + [
+        json.dumps({"t": float(tk), "finger": 0, "angle": float(a), "u": float(u)})
+        for tk, a, u in zip(t, angle, f.u.value, strict=True)
+    ]
+    r = run("localize", "--follow", "-", "--shape", KIDNEY, input="\n".join(body) + "\n")
+    assert r.returncode == 0, r.stderr
+    last = _docs(r.stdout)[-1]
+    assert last["state"] == "unique"
+    truth = log.ground_truth
+    assert truth is not None
+    (c,) = last["candidates"]
+    k = c["contacts"][0]
+    s_true = truth.contact_at(
+        0,
+        log.t_ref_ns + last["t_end"] * 1e9,
+        json.loads(run("localize", ONE, "--shape", KIDNEY).stdout)["perimeter"],
+    )
+    assert abs(k["s_end"] - s_true) < 5 * k["sigma_s"]
+
+
+def test_the_documented_shell_example() -> None:
+    """docs/online.md's `lines_of` one-liner, through a real shell pipe."""
+    cmd = (
+        f'{sys.executable} -c "import sys; from tactloc.io.log_file import read_log; '
+        "from tactloc.io.stream import lines_of\nprint('\\n'.join(lines_of(read_log(sys.argv[1]))))\" "
+        f"{ONE} | {sys.executable} -m tactloc.cli localize --follow - --shape {KIDNEY}"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    out = subprocess.run(cmd, shell=True, capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert _docs(out.stdout)[-1]["final"] is True

@@ -118,6 +118,66 @@ def replay(name: str, shape: str, mode: str) -> dict[str, Any]:
     }
 
 
+def continuation(name: str, shape: str, tmp: Path) -> dict[str, Any]:
+    """``--prior``: the second half of a log localized alone and as a continuation of the
+    first half's localization (best of 3 each, warm): the time, the candidates, and the
+    continuation's distance from the whole log's localization in its sigma_s."""
+    import dataclasses
+    import json as _json
+
+    from tactloc.io.log_file import write_log
+    from tactloc.io.results import localization_to_json
+    from tactloc.series import TimeSeries
+
+    log = read_log(ROOT / "sample_logs" / f"{name}.mcap")
+    split = int(log.t_ref_ns + 0.6 * (log.t_end_ns - log.t_ref_ns))
+
+    def cut(a: int, b: int) -> Any:
+        def part(x: Any) -> TimeSeries:
+            m = (x.t_ns >= a) & (x.t_ns < b)
+            return TimeSeries(x.t_ns[m], x.value[m])
+
+        fingers = tuple(
+            dataclasses.replace(f, u=part(f.u), angle=part(f.angle), lost=()) for f in log.fingers
+        )
+        return dataclasses.replace(log, fingers=fingers, ground_truth=None, reference_ns=None)
+
+    first, rest = tmp / f"{name}-a.mcap", tmp / f"{name}-b.mcap"
+    write_log(cut(log.t_ref_ns, split), first)
+    write_log(cut(split + 20_000_000, log.t_end_ns + 1), rest)
+    shape_path = ROOT / "shapes" / f"{shape}.yaml"
+    profile = Profile(load_shape(shape_path).curve)
+    prior = tmp / f"{name}-a.json"
+    earlier = localize(first, shape_path, profile=profile)
+    prior.write_text(_json.dumps(localization_to_json(earlier)))
+
+    def best(**kw: Any) -> tuple[float, Any]:
+        out, times = None, []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            out = localize(rest, shape_path, profile=profile, **kw).result
+            times.append(time.perf_counter() - t0)
+        return min(times), out
+
+    t_alone, alone = best(max_candidates=None)
+    t_prior, cont = best(prior=prior)
+    whole = localize(ROOT / "sample_logs" / f"{name}.mcap", shape_path, profile=profile).result
+    apart = max(
+        abs(a.s_end - b.s_end) / b.sigma_s
+        for a, b in zip(cont.candidates[0].contacts, whole.candidates[0].contacts, strict=True)
+    )
+    return {
+        "name": "continuation",
+        "log": name,
+        "seconds_alone": t_alone,
+        "seconds_with_prior": t_prior,
+        "ratio": t_prior / t_alone,
+        "candidates_alone": len(alone.candidates),
+        "candidates_with_prior": len(cont.candidates),
+        "from_whole_sigmas": apart,
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--logs", nargs="*", default=list(LOGS))
@@ -126,6 +186,12 @@ def main() -> int:
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
     records = [replay(name, LOGS[name], mode) for name in args.logs for mode in args.modes]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        conts = [
+            continuation(n, LOGS[n], Path(tmp)) for n in args.logs if n.endswith("kidney-noisy")
+        ]
     head = (
         f"{'log':28s} {'mode':10s} {'upd':>5s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s} "
         f"{'searches':>8s} {'unique at':>9s} {'finish ms':>9s} {'final/sigma':>11s}"
@@ -138,8 +204,17 @@ def main() -> int:
             f"{r['unique_at_s'] or float('nan'):9.2f} {r['finish_ms']:9.1f} "
             f"{r['final_sigmas']:11.2e}"
         )
+    print()
+    print(f"{'continued log (second 40%)':28s} {'alone s':>8s} {'prior s':>8s} {'ratio':>6s} "
+          f"{'cands alone':>11s} {'with prior':>10s} {'from whole/sigma':>16s}")  # fmt: skip
+    for c in conts:
+        print(
+            f"{c['log']:28s} {c['seconds_alone']:8.3f} {c['seconds_with_prior']:8.3f} "
+            f"{c['ratio']:6.2f} {c['candidates_alone']:11d} {c['candidates_with_prior']:10d} "
+            f"{c['from_whole_sigmas']:16.3f}"
+        )
     if args.json:
-        args.json.write_text(json.dumps(records, indent=1) + "\n")
+        args.json.write_text(json.dumps(records + conts, indent=1) + "\n")
     if args.check:
         missed = [
             (r["log"], key, r[key], bound)

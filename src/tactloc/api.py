@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from tactloc.io.topic_map import TopicMap
     from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
-    from tactloc.localize.result import Localization
+    from tactloc.localize.result import Candidate, Localization
     from tactloc.series import LogSetup, TactileLog
     from tactloc.simulate import Simulation
 
@@ -240,6 +240,8 @@ def localize(
     advise_fingers: tuple[int, ...] | None = None,
     max_roll: float | None = None,
     recording: TactileLog | None = None,
+    prior: str | Path | LocalizationReport | None = None,
+    max_gap: float = 1.0,
 ) -> LocalizationReport:
     """Localize the fingers of a log on a shape.
 
@@ -308,6 +310,14 @@ def localize(
     recording : TactileLog, optional
         ``log_path``'s recording, already read (one log localized on many
         shapes is read once).
+    prior : path or LocalizationReport, optional
+        An earlier localization this log continues (the same fingers rolling on
+        from where its log ended, at most ``max_gap`` seconds later): its
+        candidates are followed into this log with everything the earlier
+        readings said (``docs/online.md``, "Continuing"), no search. Refused
+        (:class:`~tactloc.errors.LogError`) when the log does not continue it.
+    max_gap : float
+        Seconds between the prior's last reading and this log's first.
 
     Raises
     ------
@@ -339,6 +349,13 @@ def localize(
     priors = resolve_priors(radius_sigma, latency_sigma, setup, cal, gain_sigma)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
+    if prior is not None:
+        return _continued(
+            log_path, log, shape, profile, prior, max_gap, at,
+            noise_u=noise_u, noise_angle=noise_angle, radius_sigma=radius_sigma,
+            latency_sigma=latency_sigma, gain_sigma=gain_sigma, calibration=cal,
+            calibrated=calibrated, max_candidates=max_candidates,
+        )  # fmt: skip
     readings = readings_at(log.realigned(priors.latency), at)
 
     def sourced(result: Localization) -> Localization:
@@ -391,6 +408,51 @@ def localize(
         raise
     result = sourced(result)
     return report_of(result, advice_on(result) if advise else None)
+
+
+def _continued(
+    log_path: str | Path,
+    log: TactileLog,
+    shape: Shape,
+    profile: Profile,
+    prior: str | Path | LocalizationReport,
+    max_gap: float,
+    at: list[float] | None,
+    **options: Any,
+) -> LocalizationReport:
+    """:func:`localize` with a ``prior``: the log replayed through a
+    :class:`~tactloc.localize.online.Localizer` continuing it."""
+    from tactloc.errors import NoSolutionError, ParameterError
+    from tactloc.localize.online import Localizer, samples_of
+
+    if at is not None:
+        raise ParameterError(
+            "`at` does not go with `prior`: a continuation starts where the prior ended",
+            parameters=("at", "prior"),
+        )
+    earlier, where = _localization_of(prior, None)
+    earlier.check_shape(shape.name, shape.sha256, where)
+    online = Localizer(
+        profile, log.setup, prior=earlier.result, max_gap=max_gap, prior_source=where, **options
+    )
+    online.update(samples_of(log))
+    result = online.finish()
+    if online.lost or result is None:
+        raise NoSolutionError(f"{log.source}: {online.reason}")
+    said = (
+        f"continued from {where}: its {len(earlier.result.candidates)} candidate(s) followed "
+        f"into this log, no search; {len(result.candidates)} fit both"
+    )
+    return LocalizationReport(
+        log=str(log_path),
+        shape=shape.name,
+        shape_sha256=shape.sha256,
+        perimeter=profile.perimeter,
+        result=dataclasses.replace(result, notes=(*result.notes, said)),
+        notes=(*log.notes, *online.notes, *result.notes, said),
+        profile=profile,
+        log_data=log,
+    )
 
 
 def _calibration_of(
@@ -639,7 +701,21 @@ def plan_grasp_from(
         ambiguous=loc.ambiguous,
         resolution=resolution,
         profile=profile,
+        start_covariance=_start_covariance(best),
     )
+
+
+def _start_covariance(
+    best: Candidate,
+) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """The covariance of the two fingers' current contacts (s0, s1), from the candidate's
+    fitted parameters (else its 2x2 ``covariance``)."""
+    f = best.fitted
+    i, j = (f.index("s0"), f.index("s1")) if f is not None else (None, None)
+    if f is not None and i is not None and j is not None:
+        c = f.covariance
+        return ((c[i][i], c[i][j]), (c[j][i], c[j][j]))
+    return best.covariance
 
 
 # --- active touch ---
@@ -701,21 +777,27 @@ FOLLOW_SIGMA_FRACTION = 0.5
 
 
 def follow(
-    lines: Iterable[str],
+    lines: Iterable[str] | str | Path,
     shape_path: str | Path | Shape,
     *,
     setup: str | Path | LogSetup | None = None,
     source: str = "<stdin>",
     resolution: int = DEFAULT_RESOLUTION,
     calibration: str | Path | HandCalibration | None = None,
+    topics: str | Path | TopicMap | None = None,
+    idle_timeout: float = 10.0,
     background: bool = False,
+    prior: str | Path | LocalizationReport | None = None,
     **options: Any,
 ) -> Iterator[FollowUpdate]:
-    """Localize readings as they arrive (``tactloc localize --follow -``, ``docs/online.md``).
+    """Localize readings as they arrive (``tactloc localize --follow``, ``docs/online.md``).
 
     ``lines`` are JSON Lines (:mod:`tactloc.io.stream`): the setup first (unless
     ``setup`` gives it, as a file or a :class:`~tactloc.series.LogSetup`), then
-    one sample a line. Yields an update every time the candidate set changes
+    one sample a line. Or ``lines`` is the path of an MCAP file a logger is still
+    writing (format 1, or any recording with ``topics``): its new complete
+    chunks are read as they appear, until its end or ``idle_timeout`` seconds
+    without growth. Yields an update every time the candidate set changes
     (their number or order, the state, or a candidate's sigma_s falling to
     :data:`FOLLOW_SIGMA_FRACTION` of what it was at the last update), and a
     final one at the end of the input (``final``: the localization of the whole
@@ -723,24 +805,56 @@ def follow(
 
     Parameters
     ----------
+    prior : path or LocalizationReport, optional
+        An earlier localization the input continues (as for :func:`localize`).
     options
         Those of :class:`~tactloc.localize.online.Localizer` (``noise_u``,
-        ``radius_sigma``, ``max_candidates``, ...).
+        ``radius_sigma``, ``max_candidates``, ``max_gap``, ...).
 
     Raises
     ------
     LogError
-        A line that is not a setup or a sample (the message names the line).
+        A line that is not a setup or a sample (the message names the line), or a
+        recording that is not one.
+    ParameterError
+        ``setup`` given for a recording (its metadata or topic map states it).
     """
-    from tactloc.io.stream import SampleLines, read_setup_file
+    from tactloc.errors import ParameterError
     from tactloc.localize.online import Localizer
 
     shape = shape_path if isinstance(shape_path, Shape) else load_shape(shape_path)
-    given = read_setup_file(setup) if isinstance(setup, str | Path) else setup
-    samples = SampleLines(lines, source, given)
-    known = samples.read_setup()
-    _, cal = _calibration_of(None, calibration)
+    tmap, cal = _calibration_of(topics, calibration)
+    batches: Iterator[list[Any]]
+    if isinstance(lines, str | Path):
+        from tactloc.io.follow import follow_recording
+        from tactloc.io.topic_map import TopicMap
+
+        if setup is not None:
+            raise ParameterError(
+                "`setup` goes with JSON Lines: a recording's metadata (or its topic map) "
+                "states the setup",
+                parameters=("setup",),
+            )
+        recording = follow_recording(
+            lines, tmap if isinstance(tmap, TopicMap) else None, idle_timeout
+        )
+        known = recording.setup
+        source = recording.source
+        batches = recording.batches()
+        notes: list[str] = recording.notes
+    else:
+        from tactloc.io.stream import SampleLines, read_setup_file
+
+        given = read_setup_file(setup) if isinstance(setup, str | Path) else setup
+        samples = SampleLines(lines, source, given)
+        known = samples.read_setup()
+        batches = ([s] for s in samples)
+        notes = []
     profile = Profile(shape.curve, resolution)
+    if prior is not None:
+        earlier, where = _localization_of(prior, None)
+        earlier.check_shape(shape.name, shape.sha256, where)
+        options.update(prior=earlier.result, prior_source=where)
     online = Localizer(profile, known, calibration=cal, background=background, **options)
 
     def update(final: bool = False) -> FollowUpdate:
@@ -755,14 +869,14 @@ def follow(
             shape_sha256=shape.sha256,
             perimeter=profile.perimeter,
             result=loc,
-            notes=(*online.notes, *loc.notes),
+            notes=(*notes, *online.notes, *loc.notes),
             profile=profile,
         )
         return FollowUpdate(report, online.state, online.t, final, online.reason, online.lost_at)
 
     last = online.digest()
-    for sample in samples:
-        online.update((sample,))
+    for batch in batches:
+        online.update(batch)
         now = online.digest()
         if _changed(last, now):
             last = now

@@ -136,6 +136,9 @@ class PlanReport:
     ambiguous: bool = False
     resolution: int = defaults.RESOLUTION
     profile: Profile | None = None
+    #: the 2x2 covariance (m^2) of the start contacts (finger 0's, finger 1's), from the
+    #: localization planned from (None when it did not give one)
+    start_covariance: tuple[tuple[float, float], tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True)

@@ -207,8 +207,16 @@ def test_a_bad_setup_file(tmp_path: Path) -> None:
     ("args", "message"),
     [
         (
-            ("localize", "--follow", "LOG.mcap", "--shape", KIDNEY),
-            "--follow reads the readings from stdin: give LOG as -",
+            ("localize", "--follow", "a.mcap", "b.mcap", "--shape", KIDNEY),
+            r"--follow takes one LOG: - \(JSON Lines on stdin\) or an MCAP file",
+        ),
+        (
+            ("localize", "--follow", "-", "--topics", "map.yaml", "--shape", KIDNEY),
+            "--topics goes with --follow LOG.mcap, not with stdin",
+        ),
+        (
+            ("localize", "--follow", "a.mcap", "--setup", "x.yaml", "--shape", KIDNEY),
+            r"--setup goes with --follow - \(a recording states its setup\)",
         ),
         (("localize", "-", "--setup", "x.yaml", "--shape", KIDNEY), "--setup goes with --follow"),
         (
@@ -275,3 +283,90 @@ def test_the_documented_shell_example() -> None:
     out = subprocess.run(cmd, shell=True, capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
     assert _docs(out.stdout)[-1]["final"] is True
+
+
+def _grow(
+    src: Path, dst: Path, step: int = 4096, pause: float = 0.01, stop: int | None = None
+) -> threading.Thread:
+    """Copy ``src`` into ``dst`` a piece at a time, as a logger writes (up to ``stop`` bytes)."""
+    data = src.read_bytes()[:stop]
+
+    def write() -> None:
+        with dst.open("wb") as fh:
+            for k in range(0, len(data), step):
+                fh.write(data[k : k + step])
+                fh.flush()
+                time.sleep(pause)
+
+    th = threading.Thread(target=write, daemon=True)
+    th.start()
+    return th
+
+
+def test_follow_a_recording_being_written(tmp_path: Path) -> None:
+    from tactloc.api import follow
+    from tactloc.io.log_file import write_log
+
+    src = tmp_path / "full.mcap"
+    write_log(read_log(ONE), src)
+    dst = tmp_path / "growing.mcap"
+    writer = _grow(src, dst)
+    updates = list(follow(dst, KIDNEY, idle_timeout=5.0))
+    writer.join()
+    assert updates[-1].final
+    assert updates[-1].state == "unique"
+    assert len(updates) >= 2
+    whole = json.loads(run("localize", src, "--shape", KIDNEY).stdout)
+    (c,) = updates[-1].report.result.candidates
+    kw = whole["candidates"][0]["contacts"][0]
+    assert abs(c.contacts[0].s_end - kw["s_end"]) < 1e-3 * kw["sigma_s"]
+    assert not any("did not grow" in n for n in updates[-1].report.notes)
+
+
+def test_follow_ends_when_the_file_stops_growing(tmp_path: Path) -> None:
+    from tactloc.io.log_file import write_log
+
+    src = tmp_path / "full.mcap"
+    write_log(read_log(ONE), src)
+    dst = tmp_path / "cut.mcap"
+    writer = _grow(src, dst, stop=src.stat().st_size * 2 // 3)
+    r = run("localize", "--follow", dst, "--shape", KIDNEY, "--idle-timeout", "0.5")
+    writer.join()
+    assert r.returncode in (0, 1), r.stderr
+    last = _docs(r.stdout)[-1]
+    assert last["final"] is True
+    assert any("did not grow for 0.5 s" in n for n in last["notes"])
+    assert "did not grow for 0.5 s" in r.stderr
+
+
+def test_follow_a_file_that_never_comes(tmp_path: Path) -> None:
+    r = run(
+        "localize", "--follow", tmp_path / "none.mcap", "--shape", KIDNEY, "--idle-timeout", "0.2"
+    )
+    assert r.returncode == 1
+    assert (
+        "none.mcap: no such file after waiting 0.2 s (--idle-timeout) for the logger to create it"
+        in r.stderr
+    )
+
+
+def test_follow_a_ros2_recording_being_written_through_a_topic_map(tmp_path: Path) -> None:
+    from tests.ros2_helpers import map_text, write_ros2
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    src = tmp_path / "ros2.mcap"
+    write_ros2(log, src)
+    tmap = tmp_path / "map.yaml"
+    tmap.write_text(map_text(log))
+    dst = tmp_path / "growing.mcap"
+    writer = _grow(src, dst)
+    r = run("localize", "--follow", dst, "--topics", tmap, "--shape", KIDNEY, "--idle-timeout", "5")
+    writer.join()
+    assert r.returncode == 0, r.stderr
+    last = _docs(r.stdout)[-1]
+    assert last["final"] is True
+    assert last["state"] == "unique"
+    whole = json.loads(run("localize", src, "--topics", tmap, "--shape", KIDNEY).stdout)
+    kw = whole["candidates"][0]["contacts"][0]
+    (c,) = last["candidates"]
+    assert abs(c["contacts"][0]["s_end"] - kw["s_end"]) < 1e-3 * kw["sigma_s"]

@@ -152,10 +152,33 @@ from tactloc.localize.methods import Method
     "before exiting 1.",
 )
 @click.option(
+    "--prior",
+    "prior",
+    type=click.Path(dir_okay=False),
+    help="A localization (JSON) this LOG continues: the same fingers rolling on from where it "
+    "ended; its candidates are followed into LOG, no search (docs/online.md).",
+)
+@click.option(
+    "--max-gap",
+    type=click.FloatRange(min=0.0),
+    default=1.0,
+    show_default=True,
+    help="With --prior: the most seconds between its last reading and LOG's first.",
+)
+@click.option(
     "--follow",
     is_flag=True,
-    help="Localize while the readings arrive: LOG is - (JSON Lines on stdin, docs/online.md); "
-    "writes a JSON Lines localization each time the candidates change, and a final one.",
+    help="Localize while the readings arrive: LOG is - (JSON Lines on stdin, docs/online.md) or "
+    "an MCAP file a logger is still writing; writes a JSON Lines localization each time the "
+    "candidates change, and a final one.",
+)
+@click.option(
+    "--idle-timeout",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=10.0,
+    show_default=True,
+    help="With --follow LOG.mcap: end when the file has not grown for this many seconds "
+    "(it ends by itself at the recording's end).",
 )
 @click.option(
     "--setup",
@@ -197,7 +220,10 @@ def localize(
     separation: float,
     finger: str,
     max_roll: float | None,
+    prior: str | None,
+    max_gap: float,
     follow: bool,
+    idle_timeout: float,
     setup_path: str | None,
 ) -> None:
     """Find every location of the fingers on the shape consistent with each LOG.
@@ -251,8 +277,17 @@ def localize(
     if not shape_paths and not shape_dirs:
         raise click.UsageError("Missing option '--shape' (or '--shapes DIR')")
     if follow or setup_path:
+        options["idle_timeout"] = idle_timeout
+        if prior:
+            options.update(prior=prior, max_gap=max_gap)
         _follow(logs, shape_paths, shape_dirs, setup_path, follow, fmt, output, options)
         return
+    if prior:
+        if len(logs) != 1 or len(shape_paths) != 1 or shape_dirs or allow_flipped:
+            raise click.UsageError("--prior takes one LOG and one --shape")
+        if advise:
+            raise click.UsageError("--advise does not go with --prior")
+        options.update(prior=prior, max_gap=max_gap)
     if len(shape_paths) + len(shape_dirs) > 1 or shape_dirs or allow_flipped:
         if fmt == "mcap" or with_input:
             raise click.UsageError("--format mcap and --with-input take one shape, not a library")
@@ -293,7 +328,7 @@ def localize(
 
 #: Options of one localization that --follow does not take (what they would change
 #: is fixed online: the instants, and the methods' random starts).
-_NOT_ONLINE = {"at": "--at", "starts": "--starts", "seed": "--seed", "topics": "--topics"}
+_NOT_ONLINE = {"at": "--at", "starts": "--starts", "seed": "--seed"}
 
 
 def _follow(
@@ -306,15 +341,21 @@ def _follow(
     output: str,
     options: dict[str, Any],
 ) -> None:
-    """``--follow -``: JSON Lines in, JSON Lines out, a line each time the candidates change."""
+    """``--follow -`` (JSON Lines in) or ``--follow LOG.mcap`` (a recording being written):
+    JSON Lines out, a line each time the candidates change."""
     from tactloc.api import follow as run_follow
     from tactloc.io.output import atomic_output, dumps
     from tactloc.io.results import follow_to_json
 
     if not follow:
         raise click.UsageError("--setup goes with --follow")
-    if logs != ("-",):
-        raise click.UsageError("--follow reads the readings from stdin: give LOG as -")
+    if len(logs) != 1:
+        raise click.UsageError("--follow takes one LOG: - (JSON Lines on stdin) or an MCAP file")
+    stdin = logs[0] == "-"
+    if stdin and options.get("topics"):
+        raise click.UsageError("--topics goes with --follow LOG.mcap, not with stdin")
+    if not stdin and setup_path:
+        raise click.UsageError("--setup goes with --follow - (a recording states its setup)")
     if len(shape_paths) != 1 or shape_dirs:
         raise click.UsageError("--follow takes one --shape")
     if fmt != "json":
@@ -332,11 +373,16 @@ def _follow(
             "gain_sigma", "calibrated", "max_candidates", "min_consistent", "calibration",
         )
     }  # fmt: skip
+    if options.get("prior"):
+        online.update(prior=options["prior"], max_gap=options["max_gap"])
+    if not stdin:
+        online.update(topics=options.get("topics"), idle_timeout=options["idle_timeout"])
     status = 0
     with atomic_output(output) as fh:
         for update in run_follow(
-            sys.stdin, shape_paths[0], setup=setup_path, source="<stdin>", **online
-        ):
+            sys.stdin if stdin else logs[0], shape_paths[0], setup=setup_path,
+            source="<stdin>", **online,
+        ):  # fmt: skip
             fh.write(dumps(follow_to_json(update)) + "\n")
             fh.flush()
             if update.final:

@@ -26,7 +26,14 @@ from tactloc.io.files import open_input
 from tactloc.io.mcap_stream import Block, blocks, messages_of, summary_records
 from tactloc.series import LogSetup, TactileLog
 
-__all__ = ["LOG_FORMAT", "SCHEMAS", "read_log", "setup_from_metadata", "write_log"]
+__all__ = [
+    "LOG_FORMAT",
+    "SCHEMAS",
+    "Format1Records",
+    "read_log",
+    "setup_from_metadata",
+    "write_log",
+]
 
 #: The log format version written and read.
 LOG_FORMAT = "1"
@@ -761,3 +768,34 @@ def _index_times(fh: IO[bytes], offset: int) -> np.ndarray | None:
     if entries.size < 2 or entries.size % 2:
         return None
     return entries[0::2].astype(np.int64)
+
+
+# --- following a log as it is written (tactloc localize --follow LOG.mcap) ----------
+
+
+class Format1Records:
+    """Format-1 records to readings, one record at a time (a log still being written):
+    the ``tactloc`` metadata gives :attr:`setup`, channels are registered, and each
+    finger message becomes ``(role, finger, t_ns, value or None)`` (None: not in contact)."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.setup: LogSetup | None = None
+        self._channels: dict[int, tuple[str, tuple[str, int] | None]] = {}
+
+    def take(self, rec: Any) -> list[tuple[str, int, int, float | None]]:
+        """What one record says: readings of a message; [] for the others."""
+        from mcap.records import Channel, Message, Metadata
+
+        if isinstance(rec, Metadata) and rec.name == "tactloc":
+            self.setup = setup_from_metadata(dict(rec.metadata), self.source)
+        elif isinstance(rec, Channel):
+            self._channels[rec.id] = _channel(rec, _topics(2), self.source)
+        elif isinstance(rec, Message):
+            chan = self._channels.get(rec.channel_id)
+            if chan is None or chan[1] is None or chan[1][0] not in ("contact", "angle"):
+                return []
+            topic, (role, finger) = chan[0], chan[1]
+            t, vals, keep = _decode(rec.data, topic, role, self.source)
+            return [(role, finger, t, float(vals[0]) if keep else None)]
+        return []

@@ -13,13 +13,21 @@ import io
 import os
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import IO, Any
 
 from tactloc._types import Progress
 from tactloc.errors import LogError
 
-__all__ = ["MAX_RECORD_BYTES", "Block", "blocks", "messages_of", "records", "summary_records"]
+__all__ = [
+    "MAX_RECORD_BYTES",
+    "Block",
+    "blocks",
+    "messages_of",
+    "records",
+    "summary_records",
+    "tail_records",
+]
 
 
 #: Largest record the reader loads: far above any chunk tactloc or ROS 2 writes,
@@ -197,6 +205,102 @@ def blocks(
 _MAGIC = b"\x89MCAP0\r\n"
 #: Top-level records the bulk pass parses (opcode -> name, parser); filled on first use.
 _PARSERS: dict[int, tuple[str, Any]] = {}
+
+
+def tail_records(
+    fh: IO[bytes],
+    source: str,
+    notes: list[str],
+    *,
+    idle_timeout: float,
+    poll: float = 0.05,
+    clock: Callable[[], float] | None = None,
+    sleep: Callable[[float], None] | None = None,
+) -> Iterator[list[Any]]:
+    """The records of an MCAP file that is still being written, as they appear: one list a
+    complete top-level record (a chunk's records broken up and in it, CRC checked), so
+    that a chunk's messages come together.
+
+    A record not yet whole is waited for (checking every ``poll`` seconds); the pass
+    ends at the data section's end (the writer finished), or when the file has not
+    grown for ``idle_timeout`` seconds (a note says so). A damaged chunk is skipped
+    with a note, as :func:`records` does.
+
+    Raises
+    ------
+    LogError
+        When the file does not start as an MCAP file (once it has its first bytes).
+    """
+    import time
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Chunk, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk
+
+    now = clock or time.monotonic
+    wait = sleep or time.sleep
+    parsers = {0x03: Schema.read, 0x04: Channel.read, 0x06: Chunk.read, 0x0C: Metadata.read}
+    last_growth = now()
+    seen = 0  # the most bytes the file has been seen to hold
+
+    def read(n: int) -> bytes | None:
+        """``n`` bytes, waiting while the file grows; None once it has not grown for
+        ``idle_timeout`` seconds."""
+        nonlocal last_growth, seen
+        start = fh.tell()
+        while True:
+            data = fh.read(n)
+            if start + len(data) > seen:
+                seen, last_growth = start + len(data), now()
+            if len(data) == n:
+                return data
+            fh.seek(start)
+            if now() - last_growth > idle_timeout:
+                return None
+            wait(poll)
+
+    magic = read(len(_MAGIC))
+    if magic is None:
+        notes.append(f"{source}: no MCAP data came within {idle_timeout:g} s")
+        return
+    if magic != _MAGIC:
+        raise LogError(f"{source}: not an MCAP file (its first bytes are {magic!r})")
+    while True:
+        head = read(9)
+        body = None
+        if head is not None:
+            length = int.from_bytes(head[1:], "little")
+            if length > MAX_RECORD_BYTES:
+                notes.append(
+                    f"{source}: a record claims {length} bytes, more than {MAX_RECORD_BYTES}; "
+                    "the file is damaged there: the messages before it were used"
+                )
+                return
+            body = read(length)
+        if head is None or body is None:
+            notes.append(
+                f"{source}: the file did not grow for {idle_timeout:g} s (the idle timeout) "
+                "and has no end yet: followed up to there"
+            )
+            return
+        op = head[0]
+        if op in (0x0F, 0x02):  # data end or footer: the writer finished
+            return
+        if op == _MESSAGE_OPCODE:
+            yield [Message.read(ReadDataStream(io.BytesIO(body)), len(body))]
+            continue
+        if op not in parsers:
+            continue
+        rec = parsers[op](ReadDataStream(io.BytesIO(body)))
+        if isinstance(rec, Chunk):
+            try:
+                inner = list(breakup_chunk(rec, validate_crc=True))
+            except Exception as exc:  # mcap and zstd raise their own types
+                notes.append(_chunk_note(source, rec, exc))
+                continue
+            yield inner
+            continue
+        yield [rec]
 
 
 def _chunk_note(source: str, chunk: Any, exc: Exception) -> str:

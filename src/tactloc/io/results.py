@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from tactloc.grasp.antipodal import AntipodalPair
     from tactloc.io.shape_file import Shape
     from tactloc.localize.advice import Advice, RollOption
-    from tactloc.localize.result import Candidate
+    from tactloc.localize.result import Candidate, Fitted, LastReading, Localization
     from tactloc.reports import (
         AdviceReport,
         AdvisedRolls,
@@ -117,6 +117,7 @@ def localization_to_json(report: LocalizationReport) -> dict[str, Any]:
             else {}
         ),
         "ambiguous": loc.ambiguous,
+        **_last_to_json(loc),
         "candidates": [_candidate_to_json(c) for c in loc.candidates],
         **({"advice": advice_block(report.advice)} if report.advice is not None else {}),
         "notes": list(report.notes),
@@ -226,6 +227,79 @@ def advice_to_json(report: AdviceReport) -> dict[str, Any]:
     }
 
 
+def _fitted_to_json(c: Candidate) -> dict[str, Any]:
+    """``offset`` and ``parameters`` (docs/results.md), when the candidate has them."""
+    f = c.fitted
+    if f is None:
+        return {}
+    offsets = [v for n, v in zip(f.names, f.values, strict=True) if n.startswith("offset")]
+    return {
+        **({"offset": offsets[0] if len(offsets) == 1 else offsets} if offsets else {}),
+        "parameters": {
+            "names": list(f.names),
+            "values": list(f.values),
+            "covariance": [list(row) for row in f.covariance],
+        },
+    }
+
+
+def _fitted_from_json(c: Any, rd: _Reader, where: str) -> Fitted | None:
+    from tactloc.localize.result import Fitted
+
+    p = c.get("parameters") if isinstance(c, dict) else None
+    if p is None:
+        return None
+    w = f"{where}parameters."
+    names = p.get("names") if isinstance(p, dict) else None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise rd.error(f"`{w}names` must be a list of parameter names")
+    values = rd.numbers(p, "values", w)
+    cov = p.get("covariance")
+    if (
+        len(values) != len(names)
+        or not isinstance(cov, list)
+        or len(cov) != len(names)
+        or not all(isinstance(r, list) and len(r) == len(names) for r in cov)
+    ):
+        raise rd.error(
+            f"`{w}values` and `{w}covariance` must be {len(names)} numbers and "
+            f"{len(names)}x{len(names)}, one per name"
+        )
+    rows = tuple(tuple(math.inf if x is None else float(x) for x in r) for r in cov)
+    return Fitted(tuple(names), tuple(values), rows)
+
+
+def _last_to_json(loc: Localization) -> dict[str, Any]:
+    last = loc.last
+    if last is None:
+        return {}
+    return {
+        "last_reading": {
+            "t_ns": last.t_ns,
+            "u": list(last.u),
+            "angle": list(last.angle),
+            "u_rate": list(last.u_rate),
+            "angle_rate": list(last.angle_rate),
+        }
+    }
+
+
+def _last_from_json(doc: Any, rd: _Reader) -> LastReading | None:
+    from tactloc.localize.result import LastReading
+
+    last = doc.get("last_reading")
+    if last is None:
+        return None
+    w = "last_reading."
+    return LastReading(
+        t_ns=rd.integer(last, "t_ns", w),
+        u=rd.numbers(last, "u", w),
+        angle=rd.numbers(last, "angle", w),
+        u_rate=rd.numbers(last, "u_rate", w),
+        angle_rate=rd.numbers(last, "angle_rate", w),
+    )
+
+
 def _candidate_to_json(c: Candidate) -> dict[str, Any]:
     return {
         "residual": c.residual,
@@ -244,6 +318,7 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
             else {}
         ),
         **({"noise_like": False} if not c.noise_like else {}),
+        **_fitted_to_json(c),
         "contacts": [
             {
                 "finger": k.finger,
@@ -438,6 +513,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     for t in (c.get("outliers") or {}).get("t", ())
                     if isinstance(c.get("outliers"), dict)
                 ),
+                fitted=_fitted_from_json(c, rd, w),
             )
         )
     if not cands:
@@ -469,6 +545,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
         gain_sigma=tuple(float(x) for x in gain.get("sigma", ())),
         gain_source=str(gain.get("source", "none")),
         rolled=rd.numbers(doc, "rolled") if "rolled" in doc else (),
+        last=_last_from_json(doc, rd),
     )
     return LocalizationReport(
         log=str(doc.get("log", "")),
@@ -510,6 +587,11 @@ def plan_to_json(report: PlanReport) -> dict[str, Any]:
         "t_ref_ns": report.t_ref_ns,
         "t_start": report.t_start,
         "start": [{"finger": f, "s": s} for f, s in pl.start],
+        **(
+            {"start_covariance": [list(r) for r in report.start_covariance]}
+            if report.start_covariance is not None
+            else {}
+        ),
         "targets": [
             {"finger": t.finger, "s": t.s, "point": list(t.point), "ds_domega_B": t.ds_domega_b}
             for t in pl.targets
@@ -609,6 +691,7 @@ def plan_from_json(doc: Any, source: str) -> PlanReport:
         t_ref_ns=int(doc.get("t_ref_ns", 0)),
         t_start=float(doc.get("t_start", 0.0)),
         ambiguous=bool(doc.get("ambiguous", False)),
+        start_covariance=_covariance(doc.get("start_covariance"), rd, "start_"),
     )
 
 

@@ -37,7 +37,7 @@ from tactloc.io.shape_file import safe_yaml_load
 from tactloc.io.topic_map import MAX_MAP_FILE_BYTES, FieldSpec, TopicMap
 from tactloc.series import TactileLog
 
-__all__ = ["bag_files", "read_mapped_log"]
+__all__ = ["MappedRecords", "bag_files", "read_mapped_log"]
 
 
 #: How many similar topic names a "not in the file" error suggests.
@@ -384,3 +384,60 @@ def _plan(
     decode = _decoder(chan, schema, source)
     name = schema.name if schema is not None else ""
     return decode, [_Extractor(spec, role, i, source, name, unnamed) for i, role, spec in uses]
+
+
+class MappedRecords:
+    """Records of any MCAP file to readings through a topic map, one record at a time (a
+    recording still being written): each mapped message becomes ``(role, finger, t_ns,
+    value or None)`` (None: not in contact), as :func:`read_mapped_log` reads them."""
+
+    def __init__(self, topic_map: TopicMap, source: str) -> None:
+        self.source = source
+        self.setup = topic_map.setup()
+        self._wanted: dict[str, list[tuple[int, str, FieldSpec]]] = {}
+        for i, f in enumerate(topic_map.fingers):
+            self._wanted.setdefault(f.angle.topic, []).append((i, "angle", f.angle))
+            self._wanted.setdefault(f.contact.topic, []).append((i, "contact", f.contact))
+        self._schemas: dict[int, Any] = {}
+        self._channels: dict[int, Any] = {}
+        self._plans: dict[int, tuple[Decoder, list[_Extractor]] | None] = {}
+        self._unnamed: dict[str, set[str]] = {}
+
+    def take(self, rec: Any) -> list[tuple[str, int, int, float | None]]:
+        """What one record says: readings of a mapped message; [] for the others."""
+        from mcap.records import Channel, Message, Schema
+
+        if isinstance(rec, Schema):
+            self._schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            self._channels[rec.id] = rec
+        elif isinstance(rec, Message):
+            chan = self._channels.get(rec.channel_id)
+            if chan is None:
+                return []
+            if rec.channel_id not in self._plans:
+                self._plans[rec.channel_id] = _plan(
+                    chan, self._schemas, self._wanted, self.source, self._unnamed
+                )
+            plan = self._plans[rec.channel_id]
+            if plan is None:
+                return []
+            decode, extractors = plan
+            try:
+                msg = decode(rec.data)
+            except Exception as exc:  # CDR and JSON decoders raise their own types
+                raise LogError(
+                    f"{self.source}: {chan.topic}: a message cannot be decoded "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
+            t = _stamp(msg, rec.log_time)
+            out: list[tuple[str, int, int, float | None]] = []
+            for ex in extractors:
+                if ex.role == "contact" and not ex.touching(msg):
+                    out.append(("contact", ex.finger, t, None))
+                    continue
+                value = ex.value(msg)
+                if value is not None:
+                    out.append((ex.role, ex.finger, t, float(value)))
+            return out
+        return []

@@ -532,6 +532,11 @@ class TwoFingerFit:
         Per finger, as for :class:`OneFingerFit`.
     inflation : float
         As for :class:`OneFingerFit`.
+    parameters : ndarray, shape (n,)
+        Every fitted parameter, in the layout (sigma_0, sigma_1, [D], [eps_i], [tau_i],
+        [gamma_i]); ``parameter_covariance`` (n, n) their covariance.
+    names : tuple of str
+        The layout's names (``s0``, ``s1``, ``offset``, ``eps{i}``, ``latency{i}``, ``gamma{i}``).
     """
 
     sigma_ref: tuple[float, float]
@@ -555,6 +560,9 @@ class TwoFingerFit:
     radius_error: tuple[float, float] = (0.0, 0.0)
     radius_error_sigma: tuple[float, float] = (float("nan"), float("nan"))
     inflation: float = 1.0
+    parameters: FloatArray | None = None
+    parameter_covariance: FloatArray | None = None
+    names: tuple[str, ...] = ()
 
     def s_at(
         self, finger: int, u: FloatArray, radius: float, rate: FloatArray | None = None
@@ -736,4 +744,14 @@ def fit_two_fingers(
         radius_error=(gr[0][2], gr[1][2]),
         radius_error_sigma=(gr[0][3], gr[1][3]),
         inflation=float(inflation),
+        parameters=np.asarray(x, dtype=float).copy(),
+        parameter_covariance=full,
+        names=(
+            "s0",
+            "s1",
+            *(() if calibrated else ("offset",)),
+            *(f"eps{i}" for i in eps_slot),
+            *(f"latency{i}" for i in tau_slot),
+            *(f"gamma{i}" for i in g_slot),
+        ),
     )

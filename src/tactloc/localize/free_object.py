@@ -47,9 +47,11 @@ from tactloc.localize.result import (
     TWO_FINGER_METHODS,
     Candidate,
     Contact,
+    Fitted,
     Localization,
     Method,
     acceptance_limit,
+    fitted_of,
     ranked,
 )
 from tactloc.localize.two_finger import PairProblem, search_pairs
@@ -463,6 +465,7 @@ def _pair_candidate(
     omega, se = object_omega(profile, readings, paths[0], 0)
     cov = fit.covariance
     return Candidate(
+        fitted=_published(fit, readings, contacts),
         residual=fit.residual,
         chi2=fit.chi2,
         dof=fit.dof,
@@ -476,3 +479,25 @@ def _pair_candidate(
         noise_correlation_time=fit.correlation_time,
         noise_like=fit.noise_like,
     )
+
+
+def _published(fit: TwoFingerFit, readings: Readings, contacts: list[Contact]) -> Fitted | None:
+    """The fit's parameters as a localization publishes them (:class:`Fitted`): each
+    finger's contact at the last reading (sigma_i - r_i u_iK: the same derivatives), and
+    the offset referred to the last reading's u when a gain is fitted (the fit's gain
+    term is on absolute u: D + sum_i sign_i gamma_i u_iK)."""
+    if fit.parameters is None or fit.parameter_covariance is None:
+        return None
+    names = list(fit.names)
+    values = fit.parameters.copy()
+    values[0], values[1] = contacts[0].s_end, contacts[1].s_end
+    grad = np.eye(values.size)
+    if "offset" in names:
+        o = names.index("offset")
+        for i, sign in ((0, 1.0), (1, -1.0)):
+            if f"gamma{i}" in names:
+                g = names.index(f"gamma{i}")
+                u_last = float(readings.u[i, -1])
+                values[o] += sign * fit.parameters[g] * u_last
+                grad[o, g] = sign * u_last
+    return fitted_of(names, values, fit.parameter_covariance, grad)

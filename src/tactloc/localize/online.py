@@ -38,7 +38,13 @@ from typing import Literal
 import numpy as np
 
 from tactloc._types import FloatArray, IntArray
-from tactloc.errors import InsufficientDataError, LogError, NoSolutionError, ParameterError
+from tactloc.errors import (
+    InsufficientDataError,
+    LogError,
+    NoSolutionError,
+    ParameterError,
+    ResultError,
+)
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
 from tactloc.localize.calibration import HandCalibration
 from tactloc.localize.free_object import object_omega
@@ -86,6 +92,14 @@ ATTEMPT_GROWTH = 1.5
 #: the last search, and whenever a followed candidate drops out: a minimum that
 #: did not fit before may fit now. A few searches over a roll.
 VERIFY_GROWTH = 2.0
+#: A continuation (``prior``) may start at most this many seconds after the prior
+#: localization's last reading (``max_gap``).
+MAX_GAP = 1.0
+#: Across the gap each finger's u and angle may change by what their rates at the
+#: prior's end (or the continuation's start, the larger) allow, times this...
+CONTINUITY_SLACK = 1.5
+#: ... plus this many sigmas of the reading noise.
+CONTINUITY_SIGMAS = 6.0
 #: A follower whose chi2 (linearized) exceeds the acceptance limit is refitted
 #: before it is dropped, unless it exceeds it this many times over: the
 #: linearization errs by a fraction of a sigma, not by the limit itself.
@@ -236,6 +250,13 @@ class Localizer:
         A prior's width out of range, or a calibration of another hand.
     """
 
+    #: the current search's (or the prior's) localization, its candidates' identities,
+    #: the followed candidates with their origin, and id(follower) -> identity
+    _loc: Localization | None
+    _loc_keys: tuple[int, ...]
+    _followers: list[tuple[Follower, Candidate]]
+    _keys: dict[int, int]
+
     def __init__(
         self,
         shape: object,
@@ -253,6 +274,9 @@ class Localizer:
         max_candidates: int | None = MAX_CANDIDATES,
         min_consistent: float = MIN_CONSISTENT,
         background: bool = False,
+        prior: Localization | None = None,
+        max_gap: float = MAX_GAP,
+        prior_source: str = "the prior localization",
     ) -> None:
         if setup.fingers == 1 and setup.object_free:
             raise LogError(
@@ -277,12 +301,22 @@ class Localizer:
             gain_sigma,
         )
         self.calibrated = setup.angles_calibrated if calibrated is None else bool(calibrated)
+        #: a localization this input continues (``--prior``): followed from, never searched
+        self.prior = prior
+        self.max_gap = max_gap
+        self.prior_source = prior_source
+        if prior is not None:
+            self._check_prior(prior)
+            if noise_u is None and noise_angle is None and setup.noise_u is None:
+                self.noise = prior.noise  # the earlier log's noise, estimated when unstated
         self.method = method
         self.max_candidates = max_candidates
         self.min_consistent = min_consistent
         self._lag_ns = [round(p.latency * 1e9) for p in self.priors.fingers]
         #: whether the fits use du/dt (a latency is fitted): readings then wait for it
         self._rated = any(p.latency_fitted for p in self.priors.fingers)
+        if prior is not None:
+            self._rated = any("latency" in n for n in self._prior_names())
         self._reset()
         self.state: State = "insufficient"
         #: instant (s after :attr:`t_ref_ns`) from which nothing fits, when ``lost``
@@ -297,11 +331,14 @@ class Localizer:
         self.final = False
         self._next_key = 0
         self._pending: Future[_Outcome | None] | None = None
-        self._executor = _worker(self) if background else None
+        self._executor = _worker(self) if background and prior is None else None
         if self._executor is not None:
-            self._executor.submit(
-                int
-            )  # start the worker now, not in the first update that needs it
+            self._executor.submit(int)  # start the worker now, not when a search is due
+        if prior is not None:
+            self._loc = prior
+            self._loc_keys = tuple(range(1, len(prior.candidates) + 1))
+            self._next_key = len(prior.candidates)
+            self.state = _state_of(prior)
 
     # -- input -------------------------------------------------------------------------------
     def _reset(self) -> None:
@@ -309,10 +346,10 @@ class Localizer:
         self._u = [_Series() for _ in range(f)]
         self._angle = [_Series() for _ in range(f)]
         self._next_attempt = 0.0
-        self._loc: Localization | None = None
-        self._followers: list[tuple[Follower, Candidate]] = []
-        self._keys: dict[int, int] = {}  # id(follower) -> its candidate's identity
-        self._loc_keys: tuple[int, ...] = ()  # the identities of _loc's candidates
+        self._loc = None
+        self._followers = []
+        self._keys = {}
+        self._loc_keys = ()
         self._stream: Stream | None = None
         self._read = 0  # finger-0 contact samples made into readings
         self._cached: tuple[int, Localization] | None = None
@@ -430,6 +467,115 @@ class Localizer:
     def _readings(self) -> Readings:
         return readings_at(self.log())
 
+    # -- a continuation (``prior``) -----------------------------------------------------------
+    def _prior_names(self) -> tuple[str, ...]:
+        assert self.prior is not None
+        fitted = self.prior.candidates[0].fitted
+        return fitted.names if fitted is not None else ()
+
+    def _check_prior(self, prior: Localization) -> None:
+        """What a prior localization must be for this input to continue it."""
+        src, setup = self.prior_source, self.setup
+
+        def refuse(what: str) -> ResultError:
+            return ResultError(f"{src}: {what}; localize without `prior`", parameters=("prior",))
+
+        if prior.fingers != setup.fingers or prior.object_free != setup.object_free:
+            raise refuse(
+                f"it localized {prior.fingers} finger(s) on a "
+                f"{'free' if prior.object_free else 'stationary'} object, this log has "
+                f"{setup.fingers} on a {'free' if setup.object_free else 'stationary'} one"
+            )
+        radii = [k.radius for k in prior.candidates[0].contacts]
+        if any(abs(a - b) > 1e-9 * b for a, b in zip(radii, setup.radii, strict=True)):
+            raise refuse(f"its fingers' radii {radii} m are not this log's {list(setup.radii)}")
+        if prior.consistent_until is not None:
+            raise refuse(
+                f"its readings stopped fitting at t = {prior.consistent_until:.6g} s (a slip): "
+                "where the fingers were at its end is not known"
+            )
+        if prior.last is None or any(c.fitted is None for c in prior.candidates):
+            raise refuse(
+                "it lacks the last reading or the fitted parameters a continuation starts "
+                "from (written by an earlier tactloc, or a continuum among its candidates)"
+            )
+        if len({c.fitted.names for c in prior.candidates if c.fitted is not None}) != 1:
+            raise refuse("its candidates were fitted with different parameters")
+
+    def _continue(self) -> None:
+        """The first readings of a continuation: check it continues the prior (gap, the
+        encoders' continuity), then follow the prior's candidates from there."""
+        assert self.prior is not None
+        assert self.prior.last is not None
+        last = self.prior.last
+        t_first = min(int(s.times[0]) for s in (*self._u, *self._angle))
+        gap = (t_first - last.t_ns) / 1e9
+        src = self.prior_source
+        if not 0.0 <= gap <= self.max_gap:
+            raise LogError(
+                f"this log starts {gap:.6g} s after {src} ended (at most `max_gap` = "
+                f"{self.max_gap:g} s, and not before it): it does not continue it",
+                parameters=("max_gap",),
+            )
+        su, sa = self.noise.floored
+        for i in range(self.setup.fingers):
+            for name, series, value, rate, sd in (
+                ("contact angle u", self._u[i], last.u[i], last.u_rate[i], su),
+                ("finger angle", self._angle[i], last.angle[i], last.angle_rate[i], sa),
+            ):
+                # the same angle on the earlier log's scale: the turn count nearest the roll
+                first = float(series.values[0])
+                turns = round((value + rate * gap - first) / (2.0 * math.pi))
+                series.v[: series.n] += 2.0 * math.pi * turns
+                change = float(series.values[0]) - value
+                later = _early_rate(series)
+                allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * gap
+                allowed += CONTINUITY_SIGMAS * math.sqrt(2.0) * sd
+                if abs(change - rate * gap) > allowed:
+                    raise LogError(
+                        f"finger {i}'s {name} changed by {change:+.4g} rad across the gap of "
+                        f"{gap:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
+                        f"allows {rate * gap:+.4g} +- {allowed:.2g}: the encoders were reset, "
+                        f"or this log does not continue {src}"
+                    )
+        readings = self._readings()
+        names = self._prior_names()
+        pr = tuple(
+            FingerPrior(
+                sigma=1.0 if f"eps{i}" in names else 0.0,
+                latency_sigma=1.0 if f"latency{i}" in names else 0.0,
+                latency=self.priors.fingers[i].latency,
+                gain_sigma=1.0 if f"gamma{i}" in names else 0.0,
+            )
+            for i in range(self.setup.fingers)
+        )
+        calibrated = not any(n.startswith("offset") for n in names)
+        model = Model.of(readings.radii, self.setup.object_free, calibrated, pr, self.noise)
+        stream = Stream.empty(self.setup.fingers, max(256, 2 * readings.count))
+        stream.append(readings.t, readings.u, readings.angle, readings.rates())
+        self._stream = stream
+        followers = []
+        for k, c in zip(self._loc_keys, self.prior.candidates, strict=True):
+            f = Follower.continued(self.profile, model, c, last, stream)
+            if f.fits():
+                followers.append((f, c))
+                self._keys[id(f)] = k
+        t0 = self._u[0].times
+        self._read = int(
+            np.searchsorted(t0, self._ref() + round(float(readings.t[-1]) * 1e9), "right")
+        )
+        self._followers = followers
+        self._cached = None
+        if not followers:
+            self._lose(
+                float(readings.t[0]),
+                f"none of the {len(self.prior.candidates)} candidates of {src} fits this log's "
+                "readings with its own: a finger slipped or lost contact between the logs, or "
+                "they are not of one roll",
+            )
+            return
+        self.state = "unique" if len(followers) == 1 else "ambiguous"
+
     def _attempt(self, force: bool = False) -> None:
         """The complete search, when the roll has grown enough since the last one (by
         :data:`ATTEMPT_GROWTH` before the first solve, :data:`VERIFY_GROWTH` after), or
@@ -437,6 +583,10 @@ class Localizer:
 
         In the background (``background=True``) the search runs on a worker thread
         on a snapshot of the readings, and a later update adopts its result."""
+        if self.prior is not None:
+            if self._stream is None and self._ready():
+                self._continue()
+            return  # a continuation is followed from its prior, never searched
         if self._pending is not None or not self._ready():
             return
         rolled = self._rolled()
@@ -682,7 +832,7 @@ class Localizer:
         stream = self._stream
         cands = [self._candidate(f, c) for f, c in self._followers]
         t, u, angle, rate = stream.view()
-        readings = Readings(self._loc.t_ref_ns, t, u, angle, self.setup.radii, False, rate=rate)
+        readings = Readings(self._ref(), t, u, angle, self.setup.radii, False, rate=rate)
         loc = ranked(
             readings,
             self._loc.noise,
@@ -698,7 +848,8 @@ class Localizer:
             radius_sigma_source=self.priors.radius_source,
             latency_source=self.priors.latency_source if loc.latency_sigma else "none",
             gain_source=self.priors.gain_source if loc.gain_sigma else "none",
-            notes=(*self._loc.notes, *loc.notes),
+            # the notes of the search the candidates come from (a prior's are its log's)
+            notes=(*(() if self.prior is not None else self._loc.notes), *loc.notes),
         )
 
     def _candidate(self, f: Follower, origin: Candidate) -> Candidate:
@@ -754,6 +905,7 @@ class Localizer:
             outliers=tuple(float(stream.t[k]) for k in f.dropped),
             noise_correlation_time=float(-dt / math.log(rho)) if 0 < rho < 1 else 0.0,
             overlaps=(),
+            fitted=f.fitted(stream),
         )
 
     def _loc_noise(self) -> Noise:
@@ -785,6 +937,9 @@ class Localizer:
             )
         if self.state == "lost":
             return self._loc
+        if self.prior is not None:
+            self._finish_continuation()
+            return self._loc
         if self._followers and self._stream is not None:
             self._new_readings()
             stream = self._stream
@@ -796,6 +951,39 @@ class Localizer:
             return self._loc
         self._attempt(force=True)
         return self._loc
+
+    def _finish_continuation(self) -> None:
+        """A continuation's end: every follower refitted on all its readings (the
+        whole input's, as ``localize`` forms them) with the prior's information."""
+        if self._stream is None:
+            if not self._ready():
+                return  # no readings: the prior's candidates stand
+            self._continue()
+            if self.lost:
+                return
+        readings = self._readings()
+        stream = Stream.empty(self.setup.fingers, readings.count)
+        stream.append(readings.t, readings.u, readings.angle, readings.rates())
+        self._stream = stream
+        kept = []
+        for f, c in self._followers:
+            f.refit(self.profile, stream)
+            if f.fits():
+                kept.append((f, c))
+        if not kept:
+            self._lose(
+                float(readings.t[-1]),
+                f"none of the candidates of {self.prior_source} fits all of this log's "
+                "readings with its own: a finger slipped or lost contact, or they are not "
+                "of one roll",
+            )
+            return
+        self._followers = kept
+        self._cached = None
+        self._loc = self._current()
+        self._loc_keys = tuple(self._keys.get(id(f), -1) for f, _ in kept)
+        self._followers = []
+        self.state = _state_of(self._loc)
 
     def _consolidate(self, seeds: FloatArray) -> None:
         # the readings localize uses: seeds are s + r u at the stream's last reading, which
@@ -939,6 +1127,18 @@ def _state_of(loc: Localization) -> State:
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     continuum = any(k.s_start_range is not None for c in feasible for k in c.contacts)
     return "unique" if len(feasible) == 1 and not continuum else "ambiguous"
+
+
+def _early_rate(series: _Series) -> float:
+    """A stream's rate over its first :data:`RATE_WINDOW` (rad/s; 0 with too few samples)."""
+    t = (series.times - series.times[0]) / 1e9
+    sel = t <= RATE_WINDOW
+    if np.count_nonzero(sel) < 2:
+        return 0.0
+    x, y = t[sel], series.values[sel]
+    xc = x - x.mean()
+    den = float(xc @ xc)
+    return float(xc @ (y - y.mean())) / den if den > 0 else 0.0
 
 
 def _cyclic(d: float, period: float) -> float:

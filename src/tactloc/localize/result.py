@@ -10,6 +10,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from tactloc._types import FloatArray
 from tactloc.errors import NoSolutionError
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.localize.methods import ONE_FINGER_METHODS, TWO_FINGER_METHODS, Method
@@ -22,9 +25,13 @@ __all__ = [
     "TWO_FINGER_METHODS",
     "Candidate",
     "Contact",
+    "Fitted",
+    "LastReading",
     "Localization",
     "Method",
     "acceptance_limit",
+    "fitted_of",
+    "last_reading",
     "no_fit_error",
     "overlap_notes",
     "ranked",
@@ -67,6 +74,43 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class Fitted:
+    """A candidate's fitted parameters at the localization's last reading, and their
+    full covariance (what a continuation needs to go on from it: ``--prior``).
+
+    ``names`` in this order, those fitted only: ``s{i}`` (finger i's contact at the
+    last reading, m), ``offset`` (the model's constant: C = theta_B + pi/2 for one
+    finger, D between two fingers' angle references; ``offset{i}`` per finger of a
+    stationary pair; with a fitted gain, referred to the last reading's u),
+    ``eps{i}`` (the radius error in the units of u), ``latency{i}`` (s, the
+    contact stream's whole latency), ``gamma{i}`` (the gain's parameter g / (1 + g)).
+    The covariance is inflated for correlated noise as ``sigma_s`` is.
+    """
+
+    names: tuple[str, ...]
+    values: tuple[float, ...]
+    covariance: tuple[tuple[float, ...], ...]
+
+    def index(self, name: str) -> int | None:
+        """Where ``name`` is, or None when it was not fitted."""
+        return self.names.index(name) if name in self.names else None
+
+
+@dataclass(frozen=True)
+class LastReading:
+    """The readings at a localization's last instant, per finger (what a continuation
+    checks its first readings against: ``--prior``)."""
+
+    #: the instant, ns (the recording's clock)
+    t_ns: int
+    #: contact angle and finger angle (rad, unwrapped as in the log) and their rates (rad/s)
+    u: tuple[float, ...]
+    angle: tuple[float, ...]
+    u_rate: tuple[float, ...]
+    angle_rate: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Candidate:
     """A location consistent with the readings."""
 
@@ -94,6 +138,9 @@ class Candidate:
     #: whether the residuals look like sensor noise (white, or AR(1) within the
     #: bound); a misfit's are smooth (another object, a slip)
     noise_like: bool = True
+    #: every fitted parameter at the last reading and their covariance (None: a
+    #: continuum, or a document written before it)
+    fitted: Fitted | None = None
 
 
 #: Candidates whose chi2 agree to this relative precision are tied (the copies
@@ -148,6 +195,8 @@ class Localization:
     #: localized on, :math:`-r (u_K - u_0)` at the stated radius (m; positive:
     #: forward, increasing s); empty when unknown (documents written before it)
     rolled: tuple[float, ...] = ()
+    #: the readings at ``t_end`` (None: unknown, documents written before it)
+    last: LastReading | None = None
 
     @property
     def ambiguous(self) -> bool:
@@ -210,7 +259,33 @@ def ranked(
         candidates=tuple(cands),
         notes=notes,
         rolled=tuple(float(readings.rolled(f)[0][-1]) for f in range(readings.u.shape[0])),
+        last=last_reading(readings),
     )
+
+
+def last_reading(readings: Readings) -> LastReading:
+    """The readings' last instant, with du/dt and d angle/dt there (the latter from a
+    straight line through the last :data:`ANGLE_RATE_READINGS` readings)."""
+    k = min(ANGLE_RATE_READINGS, readings.count)
+    t = readings.t[-k:]
+    if k >= 2 and np.ptp(t) > 0:
+        tc = t - t.mean()
+        slope = (readings.angle[:, -k:] - readings.angle[:, -k:].mean(axis=1, keepdims=True)) @ tc
+        angle_rate = slope / float(tc @ tc)
+    else:
+        angle_rate = np.zeros(readings.u.shape[0])
+    return LastReading(
+        t_ns=int(readings.t_ref_ns + round(float(readings.t[-1]) * 1e9)),
+        u=tuple(float(x) for x in readings.u[:, -1]),
+        angle=tuple(float(x) for x in readings.angle[:, -1]),
+        u_rate=tuple(float(x) for x in readings.rates()[:, -1]),
+        angle_rate=tuple(float(x) for x in angle_rate),
+    )
+
+
+#: Readings through which a localization's last angle rate is fitted (a tenth of a
+#: second at 100 Hz: the rate at the end, not the log's average).
+ANGLE_RATE_READINGS = 10
 
 
 #: What every note on overlapping candidates says (:func:`overlap_notes`).
@@ -270,3 +345,18 @@ def _with_overlaps(cands: list[Candidate], perimeter: float) -> list[Candidate]:
         dataclasses.replace(c, overlaps=tuple(o)) if o else c
         for c, o in zip(cands, out, strict=True)
     ]
+
+
+def fitted_of(
+    names: list[str], values: FloatArray, covariance: FloatArray, gradient: FloatArray | None = None
+) -> Fitted:
+    """A :class:`Fitted` from a fit's parameters, their covariance and (when the published
+    parameters are not the fit's own) the gradient (published, fitted) of the change."""
+    cov = np.asarray(covariance, dtype=float)
+    if gradient is not None:
+        cov = gradient @ cov @ gradient.T
+    return Fitted(
+        tuple(names),
+        tuple(float(v) for v in values),
+        tuple(tuple(float(x) for x in row) for row in cov),
+    )

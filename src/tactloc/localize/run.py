@@ -46,6 +46,7 @@ from tactloc.localize.result import (
     TWO_FINGER_METHODS,
     Candidate,
     Contact,
+    Fitted,
     Localization,
     Method,
     reordered,
@@ -304,8 +305,20 @@ def with_priors(loc: Localization, priors: tuple[FingerPrior, ...], fingers: int
             return k
         return dataclasses.replace(k, latency=pr[k.finger].latency + k.latency)
 
+    def whole_fitted(f: Fitted | None) -> Fitted | None:
+        if f is None:
+            return None
+        values = list(f.values)
+        for i, name in enumerate(f.names):
+            if name.startswith("latency"):
+                values[i] += pr[int(name[len("latency") :])].latency
+        return dataclasses.replace(f, values=tuple(values))
+
     cands = tuple(
-        dataclasses.replace(c, contacts=tuple(whole(k) for k in c.contacts)) for c in loc.candidates
+        dataclasses.replace(
+            c, contacts=tuple(whole(k) for k in c.contacts), fitted=whole_fitted(c.fitted)
+        )
+        for c in loc.candidates
     )
     lagged = any(p.latency_fitted or p.latency for p in pr)
     return dataclasses.replace(

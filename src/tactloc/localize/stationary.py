@@ -54,9 +54,11 @@ from tactloc.localize.result import (
     ONE_FINGER_METHODS,
     Candidate,
     Contact,
+    Fitted,
     Localization,
     Method,
     acceptance_limit,
+    fitted_of,
     ranked,
 )
 
@@ -451,12 +453,30 @@ def _candidate(
         chi2=fit.chi2,
         dof=fit.dof,
         feasible=problem is None,
+        fitted=_published(fit, contact, finger),
         contacts=(contact,),
         reason=None if problem is None else f"finger {finger}: {problem[1]}",
         outliers=tuple(float(readings.t[k]) for k in fit.outliers),
         noise_correlation_time=fit.correlation_time,
         noise_like=fit.noise_like,
     )
+
+
+def _published(fit: OneFingerFit, contact: Contact, finger: int) -> Fitted:
+    """The fit's parameters as a localization publishes them (:class:`Fitted`): the same
+    ones (s at the last reading differs from sigma_ref by the datum r u_K)."""
+    names = [f"s{finger}", "offset"]
+    values = [contact.s_end, fit.offset]
+    if math.isfinite(fit.eps_sigma):
+        names.append(f"eps{finger}")
+        values.append(fit.eps)
+    if math.isfinite(fit.latency_sigma):
+        names.append(f"latency{finger}")
+        values.append(fit.latency)  # the prior's mean is added with the priors
+    if math.isfinite(fit.u_gain_sigma):
+        names.append(f"gamma{finger}")
+        values.append(fit.u_gain / (1.0 + fit.u_gain))
+    return fitted_of(names, np.array(values), fit.covariance)
 
 
 def localize_stationary_pair(
@@ -502,6 +522,7 @@ def localize_stationary_pair(
             reasons = [x for x in (a.reason, b.reason, conflict) if x]
             cands.append(
                 Candidate(
+                    fitted=_pair_published(a.fitted, b.fitted),
                     residual=math.sqrt((a.residual**2 + b.residual**2) / 2),
                     chi2=a.chi2 + b.chi2,
                     dof=a.dof + b.dof,
@@ -512,6 +533,27 @@ def localize_stationary_pair(
                 )
             )
     return ranked(readings, noise, method, cands, 2, False, profile.perimeter)
+
+
+def _pair_published(a: Fitted | None, b: Fitted | None) -> Fitted | None:
+    """Two fingers fitted apart (a stationary object): their parameters side by side,
+    finger 1's renamed (each its own ``offset{i}``), the covariance block-diagonal."""
+    if a is None or b is None:
+        return None
+
+    def renamed(f: Fitted, finger: int) -> list[str]:
+        out = []
+        for name in f.names:
+            base = name.rstrip("0123456789")
+            out.append(f"{base}{finger}")
+        return out
+
+    names = renamed(a, 0) + renamed(b, 1)
+    n, m = len(a.names), len(b.names)
+    cov = np.zeros((n + m, n + m))
+    cov[:n, :n] = np.array(a.covariance)
+    cov[n:, n:] = np.array(b.covariance)
+    return fitted_of(names, np.r_[a.values, b.values], cov)
 
 
 def _path(profile: Profile, readings: Readings, finger: int, contact: Contact) -> FloatArray:

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tactloc._types import FloatArray, IntArray
+from tactloc._types import FloatArray
 from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.localize.fit import (
@@ -63,7 +63,7 @@ from tactloc.localize.fit import (
     noise_correlation,
 )
 from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise
-from tactloc.localize.result import Candidate, acceptance_limit
+from tactloc.localize.result import Candidate, Fitted, LastReading, acceptance_limit, fitted_of
 
 __all__ = [
     "REFIT_GROWTH",
@@ -84,8 +84,15 @@ REFIT_GROWTH = 1.5
 #: what is left after it is of order its square).
 REFIT_ITERATIONS = 12
 REFIT_TOLERANCE = 1e-4
-#: Halvings of a Gauss-Newton step that would raise chi2 before the refit stops.
-REFIT_HALVINGS = 8
+#: A Gauss-Newton step whose predicted chi2 decrease (the Newton decrement g^T H^-1 g,
+#: the squared length of the step in sigmas) is below this is not taken: the fit
+#: is at its minimum to 1e-3 sigma.
+REFIT_DECREMENT = 1e-6
+#: Levenberg-Marquardt's damping of the refit: where it starts (and its floor: a
+#: near Gauss-Newton step), and how many tenfold increases a step that raises chi2
+#: gets before the refit stops.
+REFIT_DAMPING = 1e-4
+REFIT_DAMPINGS = 6
 
 
 @dataclass(frozen=True)
@@ -228,6 +235,12 @@ class Follower:
         self._gate = np.full((self.lay.size, self.lay.size), np.inf)  # a recent covariance
         self.inflation = 1.0
         self._raw_ss = 0.0  # sum of the squared residuals in radians (the RMS reported)
+        #: a continuation's general prior (its mean and information), in place of the
+        #: calibration priors; and what the earlier readings add to chi2 and the dof
+        self.prior_mean: FloatArray | None = None
+        self.prior_info: FloatArray | None = None
+        self.chi2_base = 0.0
+        self.dof_base = -self.lay.structural
 
     # -- the model -------------------------------------------------------------------------
     def _gauge(self, i: int) -> float:
@@ -305,22 +318,33 @@ class Follower:
             js.append(w[..., None] * jac)
         return np.concatenate(zs, -1), np.concatenate(js, -2), np.concatenate(raws, -1)
 
-    def _prior(self, x: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
-        """The priors' residuals, their rows' slots and weights (1/sigma)."""
+    def _prior(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+        """The priors' term of chi2 at ``x``, its gradient (half of it: the convention of
+        J^T z) and its information: the calibration priors (one row each), or the general
+        Gaussian prior of a continuation (:meth:`continued`) in their place."""
+        p = self.lay.size
+        if self.prior_mean is not None and self.prior_info is not None:
+            d = x - self.prior_mean
+            g = self.prior_info @ d
+            return float(d @ g), g, self.prior_info
         lay, pr = self.lay, self.model.priors
         rows = (
             [(j, pr[i].mean, pr[i].sigma) for i, j in lay.eps.items()]
             + [(j, 0.0, pr[i].latency_sigma) for i, j in lay.tau.items()]
             + [(j, 0.0, pr[i].gain_sigma) for i, j in lay.gain.items()]
         )
-        s = np.array([r[0] for r in rows], dtype=np.int64)
+        slots = np.array([r[0] for r in rows], dtype=np.int64)
         means = np.array([r[1] for r in rows], dtype=float)
         inv = 1.0 / np.array([r[2] for r in rows], dtype=float)
-        return np.asarray((x[s] - means) * inv), s, inv
+        res = (x[slots] - means) * inv
+        grad = np.zeros(p)
+        grad[slots] = res * inv
+        info = np.zeros((p, p))
+        info[slots, slots] = inv**2
+        return float(res @ res), grad, info
 
     def prior_chi2(self) -> float:
-        res, _, _ = self._prior(self.x)
-        return float(res @ res)
+        return self._prior(self.x)[0]
 
     def _evaluate(
         self, profile: Profile, x: FloatArray, u: FloatArray, rate: FloatArray
@@ -379,6 +403,130 @@ class Follower:
         f.refit(profile, stream)
         return f
 
+    @classmethod
+    def continued(
+        cls,
+        profile: Profile,
+        model: Model,
+        candidate: Candidate,
+        last: LastReading,
+        stream: Stream,
+    ) -> Follower:
+        """A follower of an earlier localization's ``candidate`` on a continuation log's
+        readings ``stream`` (its first reading the continuation's first instant), its fit
+        starting from everything the earlier readings said: the candidate's parameters at
+        the earlier last reading ``last`` carried across the gap (the fingers roll on:
+        s = s_K - r (1 + eps) (v - v_K)) as a Gaussian prior with their covariance, its
+        chi2 and dof added (the continuation is judged as one fit of both logs).
+
+        Raises
+        ------
+        ValueError
+            When the candidate has no fitted parameters, or they do not match ``model``.
+        """
+        fitted = candidate.fitted
+        if fitted is None:
+            raise ValueError("the candidate has no fitted parameters")
+        _, u, _, rate = stream.view()
+        lay = model.layout()
+        anchor = (u[:, 0].copy(), rate[:, 0].copy())
+        f = cls(model, np.zeros(lay.size), anchor)
+        names = fitted.names
+        pub = np.array(fitted.values, dtype=float)
+        # x = phi(published); its Jacobian m (size, published)
+        m = np.zeros((lay.size, len(names)))
+        x = np.zeros(lay.size)
+
+        def at(name: str) -> int:
+            k = fitted.index(name)
+            if k is None:
+                raise ValueError(f"the candidate's parameters lack {name!r} (has {list(names)})")
+            return k
+
+        offsets = [b for b, o in enumerate(lay.offset) if o is not None]
+        for b in offsets:
+            o = lay.offset[b]
+            assert o is not None
+            name = "offset" if len(model.blocks) == 1 else f"offset{b}"
+            x[o], m[o, at(name)] = pub[at(name)], 1.0
+            for i, sign in model.blocks[b]:
+                if i in lay.gain:
+                    g = at(f"gamma{i}")
+                    du = float(anchor[0][i] - last.u[i])
+                    x[o] += sign * pub[g] * du
+                    m[o, g] = sign * du
+        for i, r in enumerate(model.radii):
+            k_s = at(f"s{i}")
+            e = tau = 0.0
+            if i in lay.eps:
+                k_e = at(f"eps{i}")
+                e = pub[k_e]
+                x[lay.eps[i]], m[lay.eps[i], k_e] = e, 1.0
+            if i in lay.tau:
+                k_t = at(f"latency{i}")
+                tau = pub[k_t] - model.priors[i].latency
+                x[lay.tau[i]], m[lay.tau[i], k_t] = tau, 1.0
+            if i in lay.gain:
+                k_g = at(f"gamma{i}")
+                x[lay.gain[i]], m[lay.gain[i], k_g] = pub[k_g], 1.0
+            drate = float(anchor[1][i] - last.u_rate[i])
+            dv = float(anchor[0][i] - last.u[i]) + tau * drate
+            x[i] = pub[k_s] - r * (1.0 + e) * dv
+            m[i, k_s] = 1.0
+            if i in lay.eps:
+                m[i, at(f"eps{i}")] = -r * dv
+            if i in lay.tau:
+                m[i, at(f"latency{i}")] = -r * (1.0 + e) * drate
+        cov = m @ np.array(fitted.covariance, dtype=float) @ m.T
+        f.x = x
+        f.prior_mean = x.copy()
+        f.prior_info = np.linalg.pinv(cov)
+        f.chi2_base = float(candidate.chi2)
+        f.dof_base = int(candidate.dof)
+        f.refit(profile, stream)
+        return f
+
+    def fitted(self, stream: Stream) -> Fitted:
+        """The parameters as a localization publishes them (at the last reading of
+        ``stream``), with their covariance (inflated as ``sigma_s`` is); the latency as
+        fitted after the readings' realignment, as the fits give it."""
+        lay, model = self.lay, self.model
+        _, u, _, rate = stream.view(stream.count - 1)
+        ends = self.paths(self.x, u, rate)[:, 0]
+        grads = self.end_gradient(stream)
+        names: list[str] = []
+        values: list[float] = []
+        rows: list[FloatArray] = []
+        for i in range(model.fingers):
+            names.append(f"s{i}")
+            values.append(float(ends[i]))
+            rows.append(grads[i])
+        for b, o in enumerate(lay.offset):
+            if o is None:
+                continue
+            names.append("offset" if len(model.blocks) == 1 else f"offset{b}")
+            row = np.zeros(lay.size)
+            row[o] = 1.0
+            value = float(self.x[o])
+            for i, sign in model.blocks[b]:
+                if i in lay.gain:
+                    du = float(self.anchor_u[i] - u[i, 0])
+                    value -= sign * float(self.x[lay.gain[i]]) * du
+                    row[lay.gain[i]] = -sign * du
+            values.append(value)
+            rows.append(row)
+        # the latency as fitted, after the readings' realignment (the localization adds
+        # the prior's mean back, as it does for the contacts)
+        for prefix, slots in (("eps", lay.eps), ("latency", lay.tau), ("gamma", lay.gain)):
+            for i, j in slots.items():
+                names.append(f"{prefix}{i}")
+                values.append(float(self.x[j]))
+                row = np.zeros(lay.size)
+                row[j] = 1.0
+                rows.append(row)
+        grad = np.array(rows)
+        return fitted_of(names, np.array(values), self.covariance * self.inflation, grad)
+
     def _keep(self, count: int) -> FloatArray:
         keep = np.ones(count)
         if self.dropped:
@@ -400,37 +548,43 @@ class Follower:
         psi, kappa = self._evaluate(profile, x, u, rate)
         z, jm, raw = self.rows_at(x, u, angle, rate, psi, kappa, weigh)
         z, jm = z * keep, jm * keep[:, None]
-        pres, slots, inv = self._prior(x)
-        info = jm.T @ jm
-        info[slots, slots] += inv**2
-        grad = jm.T @ z
-        grad[slots] += pres * inv
+        value, pgrad, pinfo = self._prior(x)
+        info = jm.T @ jm + pinfo
+        grad = jm.T @ z + pgrad
         ss = float(np.sum((raw * keep) ** 2))
-        return float(z @ z + pres @ pres), z, jm, info, grad, ss, kappa
+        return float(z @ z) + value + self.chi2_base, z, jm, info, grad, ss, kappa
 
     def refit(self, profile: Profile, stream: Stream, iterations: int = 0) -> None:
-        """Re-anchor: Gauss-Newton over every reading so far (spikes left out), each step
-        halved until chi2 does not grow (the start is near the minimum; halving guards
-        the odd step that overshoots along a curved valley). At most ``iterations``
-        steps (default :data:`REFIT_ITERATIONS`)."""
+        """Re-anchor: Levenberg-Marquardt over every reading so far (spikes left out),
+        from the estimate (Gauss-Newton steps while they lower chi2; damped when one
+        overshoots along a curved valley). At most ``iterations`` steps (default
+        :data:`REFIT_ITERATIONS`)."""
         n = stream.count
         keep = np.tile(self._keep(n), len(self.model.blocks))
         x = self.x.copy()
         chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+        damping = REFIT_DAMPING
         for _ in range(iterations or REFIT_ITERATIONS):
-            step = -_solve(info, grad)
-            for _ in range(REFIT_HALVINGS):
+            taken: FloatArray | None = None
+            for _ in range(REFIT_DAMPINGS):
+                # Levenberg-Marquardt: the Gauss-Newton step, damped while it overshoots
+                # (a follower that drifted along a curved valley is sigmas off the minimum)
+                step = -_solve(info + damping * np.diag(np.diag(info)), grad)
+                if -float(grad @ step) < REFIT_DECREMENT:
+                    break  # the step would move chi2 by less than that: at the minimum
                 # judged with the weights held (the fits' fixed point, not the minimum of
                 # chi2 with the weights moving too: that one lies a fraction of a sigma off)
                 if self._objective(profile, x + step, stream, keep, kappa)[0] <= chi2:
+                    damping = max(damping / 10.0, REFIT_DAMPING)
+                    taken = step
                     break
-                step = step / 2.0
-            else:
+                damping *= 10.0
+            if taken is None:
                 break  # no step lowers chi2: at the minimum
-            x = x + step
+            x = x + taken
             chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
-            if np.all(np.abs(step) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
+            if np.all(np.abs(taken) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
                 break
         self.x, self.info, self.chi2, self._raw_ss = x, info, chi2, raw_ss
         self.rows = int(np.count_nonzero(keep))
@@ -443,7 +597,11 @@ class Follower:
 
     # -- following ---------------------------------------------------------------------------
     def due(self, count: int) -> bool:
-        """Whether the readings have grown enough since the last re-anchoring."""
+        """Whether the readings have grown enough since the last re-anchoring.
+
+        (Re-anchoring also when the recursive steps have moved the estimate by a
+        sigma since was tried: on the clean ellipse log it tripled the refits, 35 to
+        95, and their time, for no better final answer.)"""
         return count >= REFIT_GROWTH * max(self.anchored_at, 1)
 
     def update(self, profile: Profile, stream: Stream, start: int) -> None:
@@ -524,7 +682,7 @@ class Follower:
 
     @property
     def dof(self) -> int:
-        return self.rows - self.lay.structural
+        return self.rows + self.dof_base
 
     def fits(self) -> bool:
         """The localization's own acceptance test on every reading so far."""

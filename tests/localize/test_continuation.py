@@ -1,0 +1,193 @@
+"""``--prior``: a log that continues an earlier localization, followed from its candidates."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactloc.api import localize
+from tactloc.errors import LogError, NoSolutionError, ParameterError, ResultError
+from tactloc.io.log_file import read_log, write_log
+from tactloc.io.results import localization_from_json, localization_to_json
+from tactloc.series import TactileLog, TimeSeries
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+KIDNEY = SHAPES / "kidney.yaml"
+
+
+def cut(log: TactileLog, a_ns: int, b_ns: int, du: float = 0.0) -> TactileLog:
+    """The part of ``log`` in [a_ns, b_ns), finger 0's u shifted by ``du``."""
+
+    def part(x: TimeSeries, shift: float = 0.0) -> TimeSeries:
+        m = (x.t_ns >= a_ns) & (x.t_ns < b_ns)
+        return TimeSeries(x.t_ns[m], x.value[m] + shift)
+
+    fingers = tuple(
+        dataclasses.replace(f, u=part(f.u, du if i == 0 else 0.0), angle=part(f.angle), lost=())
+        for i, f in enumerate(log.fingers)
+    )
+    return dataclasses.replace(log, fingers=fingers, ground_truth=None, reference_ns=None)
+
+
+def _split(
+    tmp_path: Path, name: str, fraction: float, gap_ns: int = 20_000_000, du: float = 0.0
+) -> tuple[Path, Path]:
+    log = read_log(SAMPLE_LOGS / f"{name}.mcap")
+    split = int(log.t_ref_ns + fraction * (log.t_end_ns - log.t_ref_ns))
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    write_log(cut(log, log.t_ref_ns, split), a)
+    write_log(cut(log, split + gap_ns, log.t_end_ns + 1, du), b)
+    first = localize(a, KIDNEY)
+    (tmp_path / "a.json").write_text(json.dumps(localization_to_json(first)))
+    return tmp_path / "a.json", b
+
+
+@pytest.mark.parametrize(
+    ("name", "fraction"),
+    [("one-finger-kidney-noisy", 0.5), ("two-finger-kidney-noisy", 0.6)],
+)
+def test_a_continuation_agrees_with_the_whole_log(
+    tmp_path: Path, name: str, fraction: float
+) -> None:
+    prior, rest = _split(tmp_path, name, fraction)
+    cont = localize(rest, KIDNEY, prior=prior).result
+    whole = localize(SAMPLE_LOGS / f"{name}.mcap", KIDNEY).result
+    alone = localize(rest, KIDNEY, max_candidates=None).result
+    (c,) = cont.candidates
+    (w,) = whole.candidates
+    for kc, kw in zip(c.contacts, w.contacts, strict=True):
+        # the same place as one fit of both logs (a gap of two readings apart)
+        assert abs(kc.s_end - kw.s_end) < 0.5 * kw.sigma_s
+        # and as sure of it (the earlier readings' information is kept) ...
+        assert kc.sigma_s < 1.25 * kw.sigma_s
+    # ... which the continuation alone is not
+    best = min(alone.candidates, key=lambda x: x.chi2)
+    assert len(alone.candidates) > 1 or best.contacts[0].sigma_s > 1.2 * c.contacts[0].sigma_s
+    # judged as one fit of both logs: the earlier readings count in chi2 and dof
+    assert c.dof > alone.candidates[0].dof
+    # the result carries what a further continuation needs
+    assert c.fitted is not None
+    assert cont.last is not None
+    assert any("continued from" in n for n in cont.notes)
+
+
+def test_continuations_chain(tmp_path: Path) -> None:
+    log = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    t0, t1 = log.t_ref_ns, log.t_end_ns
+    cuts = [t0 + int(f * (t1 - t0)) for f in (0.0, 0.45, 0.7, 1.0)]
+    prior = None
+    for k in range(3):
+        path = tmp_path / f"part{k}.mcap"
+        write_log(cut(log, cuts[k] + (10_000_000 if k else 0), cuts[k + 1] + (k == 2)), path)
+        rep = localize(path, KIDNEY, prior=prior) if prior else localize(path, KIDNEY)
+        prior = tmp_path / f"part{k}.json"
+        prior.write_text(json.dumps(localization_to_json(rep)))
+    whole = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY).result
+    (c,) = rep.result.candidates
+    (w,) = whole.candidates
+    k, kw = c.contacts[0], w.contacts[0]
+    assert abs(k.s_end - kw.s_end) < 0.5 * kw.sigma_s
+    # linearized: the pipeline's profile likelihood widens sigma_s (measured 7.4e-5 vs 8.9e-5)
+    assert 0.7 * kw.sigma_s < k.sigma_s < 1.1 * kw.sigma_s
+
+
+def test_a_gap_too_long_is_refused(tmp_path: Path) -> None:
+    prior, rest = _split(tmp_path, "one-finger-kidney-noisy", 0.4, gap_ns=1_200_000_000)
+    with pytest.raises(
+        LogError, match=r"this log starts 1\.2.* s after .*a\.json ended \(at most `max_gap` = 1 s"
+    ):
+        localize(rest, KIDNEY, prior=prior)
+    assert localize(rest, KIDNEY, prior=prior, max_gap=2.0).result.candidates
+
+
+def test_reset_encoders_are_refused(tmp_path: Path) -> None:
+    prior, rest = _split(tmp_path, "one-finger-kidney-noisy", 0.5, du=1.0)
+    with pytest.raises(
+        LogError,
+        match=r"finger 0's contact angle u changed by \+.* rad across the gap of 0\.0.* s, where "
+        r"its rate .* allows .*: the encoders were reset, or this log does not continue",
+    ):
+        localize(rest, KIDNEY, prior=prior)
+
+
+def test_a_log_of_another_roll_fits_none(tmp_path: Path) -> None:
+    prior, _ = _split(tmp_path, "one-finger-kidney-noisy", 0.5)
+    other = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    # the same log's first half again, as if it came next: continuous enough in u only by chance
+    # is not needed: shift its clock to start right after the prior ended
+    doc = json.loads(prior.read_text())
+    end = doc["last_reading"]["t_ns"]
+    part = cut(other, other.t_ref_ns, other.t_ref_ns + 1_000_000_000)
+    shift = end + 10_000_000 - part.t_ref_ns
+    moved = dataclasses.replace(
+        part,
+        fingers=tuple(
+            dataclasses.replace(
+                f,
+                u=TimeSeries(f.u.t_ns + shift, f.u.value),
+                angle=TimeSeries(f.angle.t_ns + shift, f.angle.value),
+            )
+            for f in part.fingers
+        ),
+    )
+    path = tmp_path / "other.mcap"
+    write_log(moved, path)
+    with pytest.raises((LogError, NoSolutionError)):
+        localize(path, KIDNEY, prior=prior, max_gap=5.0)
+
+
+def test_bad_priors_are_refused(tmp_path: Path) -> None:
+    prior, rest = _split(tmp_path, "one-finger-kidney-noisy", 0.5)
+    doc = json.loads(prior.read_text())
+    slipped = {**doc, "consistent_until": 1.0}
+    p = tmp_path / "slipped.json"
+    p.write_text(json.dumps(slipped))
+    with pytest.raises(
+        ResultError,
+        match=r"slipped\.json: its readings stopped fitting at t = 1 s \(a slip\).*; localize without `prior`",
+    ):
+        localize(rest, KIDNEY, prior=p)
+    old = {**doc}
+    old.pop("last_reading")
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps(old))
+    with pytest.raises(ResultError, match=r"it lacks the last reading or the fitted parameters"):
+        localize(rest, KIDNEY, prior=p)
+    two = json.loads(
+        json.dumps(
+            localization_to_json(localize(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap", KIDNEY))
+        )
+    )
+    p = tmp_path / "two.json"
+    p.write_text(json.dumps(two))
+    with pytest.raises(
+        ResultError,
+        match=r"it localized 2 finger\(s\) on a free object, this log has 1 on a stationary one",
+    ):
+        localize(rest, KIDNEY, prior=p)
+    with pytest.raises(ParameterError, match=r"`at` does not go with `prior`"):
+        localize(rest, KIDNEY, prior=prior, at=[0.1, 0.5])
+    with pytest.raises(ResultError, match=r"was computed on outline 'kidney'"):
+        localize(rest, SHAPES / "ellipse.yaml", prior=prior)
+
+
+def test_fitted_parameters_round_trip_and_match_sigma(tmp_path: Path) -> None:
+    rep = localize(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap", KIDNEY)
+    back = localization_from_json(json.loads(json.dumps(localization_to_json(rep))), "x").result
+    c, b = rep.result.candidates[0], back.candidates[0]
+    assert b.fitted == c.fitted
+    assert back.last == rep.result.last
+    f = c.fitted
+    assert f is not None
+    assert f.names[:2] == ("s0", "s1")
+    cov = np.array(f.covariance)
+    assert np.allclose(cov, cov.T)
+    assert np.all(np.linalg.eigvalsh(cov) > 0)
+    for i, k in enumerate(c.contacts):
+        assert f.values[i] == pytest.approx(k.s_end)
+        # the linearized covariance; sigma_s is the profile likelihood's, at least as wide
+        assert np.sqrt(cov[i, i]) <= k.sigma_s * 1.0001

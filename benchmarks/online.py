@@ -16,6 +16,7 @@ sample per stream per 10 ms), then :meth:`~tactloc.Localizer.finish`. Modes:
 
 Records (``--json``), one per log and mode, ``name = online_update``: the
 median, 99th percentile and largest update time after the first solve (ms),
+the same 99th percentile over the updates that ran no search (``p99 -srch``),
 the searches run, when the state first became ``unique`` (s), and the final
 candidates' largest distance from ``tactloc localize``'s on the whole log, in
 its sigma_s. ``--check`` exits 1 when a background record misses the issue's
@@ -74,21 +75,25 @@ def replay(name: str, shape: str, mode: str) -> dict[str, Any]:
     whole = localize(path, ROOT / "shapes" / f"{shape}.yaml", profile=profile).result
     online = Localizer(profile, log.setup, background=mode == "background")
     times: list[tuple[float, bool]] = []
+    searched: list[bool] = []
     unique_at = None
     start = time.perf_counter()
     for k, batch in _batches(samples_of(log)):
         if mode == "background":
             time.sleep(max(0.0, start + k * PERIOD_NS / 1e9 - time.perf_counter()))
         following = bool(online._followers) or online.state in ("unique", "ambiguous")
+        searches = online.searches
         t0 = time.perf_counter()
         state = online.update(batch)
         times.append((time.perf_counter() - t0, following))
+        searched.append(online.searches != searches)
         if state == "unique" and unique_at is None:
             unique_at = online.t
     t0 = time.perf_counter()
     final = online.finish()
     finish = time.perf_counter() - t0
     after = np.array([dt for dt, f in times if f]) * 1e3
+    quiet = np.array([dt for (dt, f), s in zip(times, searched, strict=True) if f and not s]) * 1e3
     worst = float("inf")
     if final is not None and len(final.candidates) == len(whole.candidates):
         # matched by place, not rank: symmetric twins tie, and ties may order either way
@@ -110,6 +115,7 @@ def replay(name: str, shape: str, mode: str) -> dict[str, Any]:
         "median_ms": float(np.median(after)) if after.size else None,
         "p99_ms": float(np.percentile(after, 99)) if after.size else None,
         "max_ms": float(after.max()) if after.size else None,
+        "p99_no_search_ms": float(np.percentile(quiet, 99)) if quiet.size else None,
         "searches": online.searches,
         "unique_at_s": unique_at,
         "finish_ms": 1e3 * finish,
@@ -194,13 +200,15 @@ def main() -> int:
         ]
     head = (
         f"{'log':28s} {'mode':10s} {'upd':>5s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s} "
-        f"{'searches':>8s} {'unique at':>9s} {'finish ms':>9s} {'final/sigma':>11s}"
+        f"{'p99 -srch':>9s} {'searches':>8s} {'unique at':>9s} {'finish ms':>9s} "
+        f"{'final/sigma':>11s}"
     )
     print(head)
     for r in records:
         print(
             f"{r['log']:28s} {r['mode']:10s} {r['updates_after_first_solve']:5d} "
-            f"{r['median_ms']:9.3f} {r['p99_ms']:7.2f} {r['max_ms']:7.1f} {r['searches']:8d} "
+            f"{r['median_ms']:9.3f} {r['p99_ms']:7.2f} {r['max_ms']:7.1f} "
+            f"{r['p99_no_search_ms']:9.2f} {r['searches']:8d} "
             f"{r['unique_at_s'] or float('nan'):9.2f} {r['finish_ms']:9.1f} "
             f"{r['final_sigmas']:11.2e}"
         )

@@ -291,3 +291,11 @@ def test_the_readme_online_example_runs() -> None:
         exec(compile(code.group(1), "README.md", "exec"), {})
     finally:
         os.chdir(old)
+
+
+def test_a_background_localizer_closes_its_worker() -> None:
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    with Localizer(_profile("kidney"), data.setup, background=True) as online:
+        online.update(samples_of(data)[:200])
+        assert online._executor is not None
+    assert online._executor is None

@@ -370,6 +370,9 @@ class Localizer:
         ParameterError
             A sample of a finger the setup does not have, or with neither ``u``
             nor ``angle`` while in contact.
+        LogError
+            With a ``prior``, at the first readings: they do not continue it (a
+            gap longer than ``max_gap``, or u or an angle that jumped across it).
         """
         if self.final or self.state == "lost":
             return self.state
@@ -912,6 +915,20 @@ class Localizer:
         return self._loc.noise if self._loc is not None else self.noise
 
     # -- the end -----------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop the background worker (if any) without finishing: :meth:`finish` does it
+        too. A localizer is also a context manager that closes on exit."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = None
+            self._pending = None
+
+    def __enter__(self) -> Localizer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def finish(self) -> Localization | None:
         """End of input: the final localization, as ``tactloc localize`` gives it on the
         whole log (None when there was never enough to search, or when ``lost`` before any

@@ -47,6 +47,7 @@ __all__ = [
     "next_roll",
     "plan_grasp_from",
     "read_localization",
+    "replan",
     "simulate_log",
     "write_localization_mcap",
     "write_plan_mcap",
@@ -702,6 +703,128 @@ def plan_grasp_from(
         resolution=resolution,
         profile=profile,
         start_covariance=_start_covariance(best),
+        start_localization=_planned_from(report, best),
+    )
+
+
+def _planned_from(report: LocalizationReport, best: Candidate) -> LocalizationReport:
+    """The localization planned from, with the planned-from candidate alone (the rest are
+    not where the plan assumes the contacts are)."""
+    return dataclasses.replace(
+        report,
+        result=dataclasses.replace(report.result, candidates=(best,)),
+        profile=None,
+        log_data=None,
+        readings=None,
+        advice=None,
+    )
+
+
+def replan(
+    log_path: str | Path,
+    plan_source: str | Path | PlanReport,
+    shape_path: str | Path,
+    *,
+    text: str | None = None,
+    max_gap: float = 1.0,
+    resolution: int = DEFAULT_RESOLUTION,
+    **options: Any,
+) -> PlanReport:
+    """A new plan from where a partly executed plan has brought the contacts
+    (``tactloc plan-grasp --replan``, ``docs/grasp.md``).
+
+    ``log_path`` is the log of the execution so far (the fingers driven by the
+    plan's controls, on from where its localization ended): it is localized with
+    the plan's start as the prior (:func:`localize` with ``prior``), the object's
+    angular velocity measured anew over its last second, and the same targets
+    planned for in the time that remains. When they cannot be reached in it, the
+    plan takes as long as ``max_omega`` allows (a note says so); when they cannot
+    be reached at all (the object's rotation moved them out of reach), new
+    targets are chosen.
+
+    Raises
+    ------
+    ResultError
+        The plan lacks its start localization (written by an earlier tactloc).
+    LogError
+        The log does not continue the plan's start (as for ``prior``).
+    NoSolutionError
+        Nothing of the plan's start fits the log, or no grasp is reachable.
+    """
+    from tactloc.errors import NoSolutionError, ResultError, TactlocError
+    from tactloc.grasp.plan import plan_grasp
+    from tactloc.io.results import read_plan
+
+    shape = load_shape(shape_path)
+    if isinstance(plan_source, PlanReport):
+        plan_report, where = plan_source, "the plan"
+    else:
+        from tactloc.io.files import read_text
+
+        where = str(plan_source)
+        body = text if text is not None else read_text(plan_source, "plan", ResultError)
+        plan_report = read_plan(where, body)
+    if plan_report.shape_sha256 != shape.sha256:
+        raise ResultError(
+            f"{where}: the plan was made on outline {plan_report.shape!r} (sha256 "
+            f"{plan_report.shape_sha256[:12]}...), not on {shape.name!r}; replan with its shape"
+        )
+    start = plan_report.start_localization
+    if start is None:
+        raise ResultError(
+            f"{where}: the plan lacks its `start_localization` (written by an earlier "
+            "tactloc): plan again from a localization, then replan"
+        )
+    profile = Profile(shape.curve, resolution)
+    now = localize(
+        log_path, shape, prior=start, max_gap=max_gap, profile=profile, resolution=resolution,
+        **options,
+    )  # fmt: skip
+    best = now.grasp_start(shape.name, shape.sha256, str(log_path))
+    contacts = sorted(best.contacts, key=lambda k: k.finger)
+    old = plan_report.plan
+    began = plan_report.t_ref_ns + round(plan_report.t_start * 1e9)
+    at = now.result.t_ref_ns + round(now.result.t_end * 1e9)
+    remaining = old.duration - (at - began) / 1e9
+    omega_b = best.object_angular_velocity if now.result.object_free else 0.0
+    here = (contacts[0].s_end, contacts[1].s_end)
+    radii = (contacts[0].radius, contacts[1].radius)
+    goal = (old.targets[0].s, old.targets[1].s)
+    notes: list[str] = []
+    mu, top = old.friction, old.max_omega
+    try:
+        if remaining <= 0:
+            raise TactlocError("no time left")
+        plan = plan_grasp(
+            profile, here, radii, omega_b, friction=mu, max_omega=top, duration=remaining,
+            targets=goal,
+        )  # fmt: skip
+    except NoSolutionError:
+        notes.append(
+            f"the targets ({goal[0]:.4g}, {goal[1]:.4g}) m are out of reach from ({here[0]:.4g}, "
+            f"{here[1]:.4g}) m: planned to new ones"
+        )
+        plan = plan_grasp(profile, here, radii, omega_b, friction=mu, max_omega=top)
+    except TactlocError:
+        plan = plan_grasp(profile, here, radii, omega_b, friction=mu, max_omega=top, targets=goal)
+        notes.append(
+            f"the targets cannot be reached in the {max(remaining, 0.0):.3g} s that remain at "
+            f"the plan's fastest finger turn ({old.max_omega:g} rad/s): planned in "
+            f"{plan.duration:.3g} s"
+        )
+    return PlanReport(
+        shape=shape.name,
+        shape_sha256=shape.sha256,
+        perimeter=profile.perimeter,
+        plan=plan,
+        t_ref_ns=now.result.t_ref_ns,
+        t_start=now.result.t_end,
+        ambiguous=now.result.ambiguous,
+        resolution=resolution,
+        profile=profile,
+        start_covariance=_start_covariance(best),
+        start_localization=_planned_from(now, best),
+        notes=tuple(notes),
     )
 
 

@@ -139,6 +139,11 @@ class PlanReport:
     #: the 2x2 covariance (m^2) of the start contacts (finger 0's, finger 1's), from the
     #: localization planned from (None when it did not give one)
     start_covariance: tuple[tuple[float, float], tuple[float, float]] | None = None
+    #: the localization planned from, its planned-from candidate alone: what a replan
+    #: (``plan-grasp --replan``) continues from
+    start_localization: LocalizationReport | None = None
+    #: what the user should know (a replan that could not keep the targets or the time)
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

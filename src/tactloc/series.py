@@ -260,6 +260,31 @@ class TactileLog:
         )
         return dataclasses.replace(self, fingers=fingers, reference_ns=self.t_ref_ns)
 
+    def between(self, start_ns: int, end_ns: int) -> TactileLog:
+        """The recording's finger streams within [start_ns, end_ns) (ns), losses of contact
+        clipped to it, without ground truth: a part of a recording as its own log (the
+        reference of instants becomes the part's own first timestamp)."""
+
+        def part(x: TimeSeries) -> TimeSeries:
+            m = (x.t_ns >= start_ns) & (x.t_ns < end_ns)
+            return TimeSeries(x.t_ns[m], x.value[m])
+
+        fingers = tuple(
+            dataclasses.replace(
+                f,
+                u=part(f.u),
+                angle=part(f.angle),
+                position=None if f.position is None else (part(f.position[0]), part(f.position[1])),
+                lost=tuple(
+                    (max(a, start_ns), min(b, end_ns - 1))
+                    for a, b in f.lost
+                    if b >= start_ns and a < end_ns
+                ),
+            )
+            for f in self.fingers
+        )
+        return dataclasses.replace(self, fingers=fingers, ground_truth=None, reference_ns=None)
+
     @property
     def t_end_ns(self) -> int:
         """The largest timestamp on the finger contact and angle streams."""

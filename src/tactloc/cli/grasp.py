@@ -12,6 +12,7 @@ from tactloc.cli._common import (
     calibration_option,
     document_source,
     handle_errors,
+    notes,
     result_output,
     topics_option,
 )
@@ -53,7 +54,27 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
 
 
 @click.command("plan-grasp")
-@click.argument("source", metavar="LOCALIZATION|LOG")
+@click.argument("source", metavar="LOCALIZATION|LOG", required=False)
+@click.option(
+    "--replan",
+    "replan_log",
+    type=click.Path(),
+    help="Replan: the log of the execution so far of --plan (localized with the plan's start "
+    "as the prior); writes a plan from the current contacts to the same targets.",
+)
+@click.option(
+    "--plan",
+    "plan_path",
+    type=click.Path(dir_okay=False),
+    help="With --replan: the plan being executed (JSON, - for stdin).",
+)
+@click.option(
+    "--max-gap",
+    type=click.FloatRange(min=0.0),
+    default=1.0,
+    show_default=True,
+    help="With --replan: the most seconds between the plan's start and the log's first sample.",
+)
 @click.option(
     "--shape", "shape_path", required=True, type=click.Path(dir_okay=False), help="Shape file."
 )
@@ -81,7 +102,7 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
 @result_output
 @handle_errors
 def plan_grasp(
-    source: str,
+    source: str | None,
     shape_path: str,
     friction: float,
     max_width: float | None,
@@ -92,6 +113,9 @@ def plan_grasp(
     fmt: str,
     topics: str | None,
     calibration: str | None,
+    replan_log: str | None,
+    plan_path: str | None,
+    max_gap: float,
 ) -> None:
     """Plan the rolling of both fingers to a force-closure grasp.
 
@@ -99,11 +123,36 @@ def plan_grasp(
     localize LOG --shape S | tactloc plan-grasp --shape S -` works), or a log
     (.mcap, or with --topics a ROS 2 bag), localized first. Exit status 3 when
     no grasp is reachable.
-    """
-    from tactloc.api import plan_grasp_from, write_plan_mcap
-    from tactloc.io.output import atomic_output, dumps
-    from tactloc.io.results import plan_to_json
 
+    With --replan EXEC.mcap --plan plan.json (no SOURCE): a new plan from where
+    the partly executed plan has brought the contacts, to the same targets in
+    the time that remains (docs/grasp.md, "Replanning").
+    """
+    from tactloc.api import plan_grasp_from, replan
+
+    if replan_log is not None or plan_path is not None:
+        if replan_log is None or plan_path is None:
+            raise click.UsageError("--replan EXEC.mcap and --plan plan.json go together")
+        if source is not None:
+            raise click.UsageError(
+                "--replan takes no LOCALIZATION|LOG: the plan says where it started"
+            )
+        if max_width is not None or duration is not None or object_omega is not None:
+            raise click.UsageError(
+                "--max-width, --duration and --object-omega do not go with --replan: the "
+                "targets are the plan's, the time what remains of it, the object's rotation "
+                "measured anew"
+            )
+        name, text = document_source(plan_path)
+        report = replan(
+            replan_log, name, shape_path, text=text, max_gap=max_gap, topics=topics,
+            calibration=calibration,
+        )  # fmt: skip
+        notes(report.notes)
+        _write_plan(report, output, fmt)
+        return
+    if source is None:
+        raise click.UsageError("Missing argument 'LOCALIZATION|LOG' (or --replan and --plan)")
     name, text = document_source(source)
     report = plan_grasp_from(
         name,
@@ -121,9 +170,16 @@ def plan_grasp(
         click.echo(
             "Warning: the localization is ambiguous; planning for its best candidate", err=True
         )
-    doc = plan_to_json(report)
+    _write_plan(report, output, fmt)
+
+
+def _write_plan(report: Any, output: str, fmt: str) -> None:
+    from tactloc.api import write_plan_mcap
+    from tactloc.io.output import atomic_output, dumps
+    from tactloc.io.results import plan_to_json
+
     if fmt == "mcap":
         write_plan_mcap(report, output)
         return
     with atomic_output(output) as fh:
-        fh.write(dumps(doc) + "\n")
+        fh.write(dumps(plan_to_json(report)) + "\n")

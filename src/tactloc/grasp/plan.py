@@ -150,18 +150,24 @@ def plan_grasp(
     max_width: float | None = None,
     max_omega: float = defaults.MAX_OMEGA,
     duration: float | None = None,
+    targets: tuple[float, float] | None = None,
 ) -> GraspPlan:
     """Plan the rolling of two fingers from contacts ``start`` (s, sigma) to a grasp.
+
+    ``targets`` (finger 0's, finger 1's arc length), when given, are where to go
+    instead of choosing (a replan: the same grasp from where the contacts are
+    now); each finger rolls the way that keeps the contacts apart, the shorter
+    when both do.
 
     Raises
     ------
     NoSolutionError
-        When no force-closure grasp is reachable (exit status 3).
+        When no force-closure grasp is reachable (exit status 3), or the
+        ``targets`` are not.
     TactlocError
         When |omega_B| already reaches ``max_omega``, a given ``duration`` would
         need a faster finger, or a parameter is out of range.
     """
-    p = profile.perimeter
     check_positive("friction", friction)
     check_positive("max_omega", max_omega)
     if abs(omega_b) >= max_omega:
@@ -170,6 +176,64 @@ def plan_grasp(
             f"{max_omega:g} rad/s: no finger speed keeps within the limit; raise `max_omega`",
             parameters=("max_omega",),
         )
+    s0, s1 = start
+    if targets is not None:
+        chosen = _to_targets(profile, start, targets, radii)
+        plans: list[tuple[float, float, float, int, float, float]] = []
+    else:
+        chosen, plans = _chosen(profile, start, radii, friction, max_width)
+    _, d0, d1, _, _, _ = chosen
+    controls, total = _controls(profile, (s0, s1), (d0, d1), radii, omega_b, max_omega, duration)
+    goals = []
+    for i, (si, di) in enumerate(((s0, d0), (s1, d1))):
+        end = si + di
+        pt = profile.point(np.array([end]))[0]
+        sens = _sensitivity(profile, controls[i], float(di), float(total))
+        goals.append(
+            GraspTarget(
+                i, float(profile.wrap(np.array([end]))[0]), (float(pt[0]), float(pt[1])), sens
+            )
+        )
+    quality = grasp_quality(profile, goals[0].s, goals[1].s, friction)
+    alts = tuple(
+        {
+            "s": [
+                float(profile.wrap(np.array([s0 + e[1]]))[0]),
+                float(profile.wrap(np.array([s1 + e[2]]))[0]),
+            ],
+            "score": e[0],
+            "rolling_distance": max(abs(e[1]), abs(e[2])),
+        }
+        for e in plans
+    )
+    return GraspPlan(
+        friction=friction,
+        object_angular_velocity=omega_b,
+        duration=total,
+        max_omega=max_omega,
+        start=(
+            (0, float(profile.wrap(np.array([s0]))[0])),
+            (1, float(profile.wrap(np.array([s1]))[0])),
+        ),
+        targets=(goals[0], goals[1]),
+        grasp=quality,
+        controls=(controls[0], controls[1]),
+        alternatives=alts,  # type: ignore[arg-type]
+    )
+
+
+def _chosen(
+    profile: Profile,
+    start: tuple[float, float],
+    radii: tuple[float, float],
+    friction: float,
+    max_width: float | None,
+) -> tuple[
+    tuple[float, float, float, int, float, float],
+    list[tuple[float, float, float, int, float, float]],
+]:
+    """The best reachable target pair (score, moves, swap, a, b) and the alternatives."""
+    p = profile.perimeter
     a, b, margin, tol, stab = _candidates(profile, friction, max_width)
     if a.size == 0:
         raise NoSolutionError(
@@ -222,43 +286,38 @@ def plan_grasp(
             "no force-closure grasp is reachable: every target would make the contacts meet or "
             "cross, or a finger lose its single point contact on the way"
         )
-    _, d0, d1, _, _, _ = chosen
-    controls, total = _controls(profile, (s0, s1), (d0, d1), radii, omega_b, max_omega, duration)
-    targets = []
-    for i, (si, di) in enumerate(((s0, d0), (s1, d1))):
-        end = si + di
-        pt = profile.point(np.array([end]))[0]
-        sens = _sensitivity(profile, controls[i], float(di), float(total))
-        targets.append(
-            GraspTarget(
-                i, float(profile.wrap(np.array([end]))[0]), (float(pt[0]), float(pt[1])), sens
-            )
-        )
-    quality = grasp_quality(profile, targets[0].s, targets[1].s, friction)
-    alts = tuple(
-        {
-            "s": [
-                float(profile.wrap(np.array([s0 + e[1]]))[0]),
-                float(profile.wrap(np.array([s1 + e[2]]))[0]),
-            ],
-            "score": e[0],
-            "rolling_distance": max(abs(e[1]), abs(e[2])),
-        }
-        for e in plans
-    )
-    return GraspPlan(
-        friction=friction,
-        object_angular_velocity=omega_b,
-        duration=total,
-        max_omega=max_omega,
-        start=(
-            (0, float(profile.wrap(np.array([s0]))[0])),
-            (1, float(profile.wrap(np.array([s1]))[0])),
+    return chosen, plans
+
+
+def _to_targets(
+    profile: Profile,
+    start: tuple[float, float],
+    targets: tuple[float, float],
+    radii: tuple[float, float],
+) -> tuple[float, float, float, int, float, float]:
+    """The moves to given targets: each finger's direction that keeps the contacts apart
+    and single, the shorter longest roll first."""
+    p = profile.perimeter
+    s0, s1 = start
+    gap0 = float(np.mod(s1 - s0, p))
+    min_gap = radii[0] + radii[1]
+    f0, b0 = _moves(s0, np.array([targets[0]]), p)
+    f1, b1 = _moves(s1, np.array([targets[1]]), p)
+    options = sorted(
+        (
+            (max(abs(m0), abs(m1)), float(m0), float(m1))
+            for m0 in (f0[0], b0[0])
+            for m1 in (f1[0], b1[0])
         ),
-        targets=(targets[0], targets[1]),
-        grasp=quality,
-        controls=(controls[0], controls[1]),
-        alternatives=alts,  # type: ignore[arg-type]
+    )
+    for _, m0, m1 in options:
+        new_gap = gap0 + m1 - m0
+        if min_gap < new_gap < p - min_gap and _paths_ok(profile, start, (m0, m1), radii):
+            return (0.0, m0, m1, 0, float(targets[0]), float(targets[1]))
+    raise NoSolutionError(
+        f"the targets ({targets[0]:.6g}, {targets[1]:.6g}) m cannot be reached from "
+        f"({s0:.6g}, {s1:.6g}) m: every way there makes the contacts meet or cross, or a "
+        "finger lose its single point contact"
     )
 
 

@@ -42,6 +42,7 @@ __all__ = [
     "plan_from_json",
     "plan_to_json",
     "read_localization",
+    "read_plan",
     "recognition_to_json",
     "shape_to_json",
 ]
@@ -562,6 +563,11 @@ def read_localization(source: str, text: str) -> LocalizationReport:
     return localization_from_json(json_document(text, source), source)
 
 
+def read_plan(source: str, text: str) -> PlanReport:
+    """Parse and check a ``kind: grasp_plan`` JSON document (file text or stdin)."""
+    return plan_from_json(json_document(text, source), source)
+
+
 def plan_to_json(report: PlanReport) -> dict[str, Any]:
     """The ``kind: grasp_plan`` document (``docs/results.md``)."""
     import numpy as np
@@ -592,6 +598,12 @@ def plan_to_json(report: PlanReport) -> dict[str, Any]:
             if report.start_covariance is not None
             else {}
         ),
+        **(
+            {"start_localization": localization_to_json(report.start_localization)}
+            if report.start_localization is not None
+            else {}
+        ),
+        **({"notes": list(report.notes)} if report.notes else {}),
         "targets": [
             {"finger": t.finger, "s": t.s, "point": list(t.point), "ds_domega_B": t.ds_domega_b}
             for t in pl.targets
@@ -692,6 +704,12 @@ def plan_from_json(doc: Any, source: str) -> PlanReport:
         t_start=float(doc.get("t_start", 0.0)),
         ambiguous=bool(doc.get("ambiguous", False)),
         start_covariance=_covariance(doc.get("start_covariance"), rd, "start_"),
+        start_localization=(
+            localization_from_json(doc["start_localization"], f"{source}: start_localization")
+            if isinstance(doc.get("start_localization"), dict)
+            else None
+        ),
+        notes=tuple(str(n) for n in doc.get("notes", ())),
     )
 
 

@@ -354,6 +354,7 @@ class Localizer:
         self._read = 0  # finger-0 contact samples made into readings
         self._cached: tuple[int, Localization] | None = None
         self._dropped_samples = 0
+        self._anchoring: Follower | None = None  # the follower being re-anchored, a step an update
         self._verify = False  # a follower dropped: the complete search is to confirm the rest
         self._unconfirmed = False  # ... and has not yet
         self._halves: list[int | None] = [None] * f
@@ -776,12 +777,17 @@ class Localizer:
         self._cached = None
         update_all([f for f, _ in self._followers], self.profile, stream, start)
         kept = []
-        refitted = False
+        anchoring = self._anchoring
+        if anchoring is not None and all(f is not anchoring for f, _ in self._followers):
+            anchoring = None  # dropped, or replaced by a search's followers
+        if anchoring is None:
+            due = [f for f, _ in self._followers if f.due(stream.count)]
+            anchoring = due[0] if due else None
+        if anchoring is not None:
+            # one re-anchoring at a time, one step of it per update: the followers take
+            # turns, and no update waits for a whole refit
+            self._anchoring = None if anchoring.refit(self.profile, stream, 1) else anchoring
         for f, c in self._followers:
-            if not refitted and f.due(stream.count):
-                # one re-anchoring per update at most: the followers take turns
-                f.refit(self.profile, stream)
-                refitted = True
             if not f.fits() and f.chi2 <= DROP_FACTOR * acceptance_limit(max(f.dof, 1)):
                 # near the limit: confirm on the nonlinear fit (a few steps: the
                 # linearization errs by a fraction of a sigma)

@@ -554,16 +554,18 @@ class Follower:
         ss = float(np.sum((raw * keep) ** 2))
         return float(z @ z) + value + self.chi2_base, z, jm, info, grad, ss, kappa
 
-    def refit(self, profile: Profile, stream: Stream, iterations: int = 0) -> None:
+    def refit(self, profile: Profile, stream: Stream, iterations: int = 0) -> bool:
         """Re-anchor: Levenberg-Marquardt over every reading so far (spikes left out),
         from the estimate (Gauss-Newton steps while they lower chi2; damped when one
         overshoots along a curved valley). At most ``iterations`` steps (default
-        :data:`REFIT_ITERATIONS`)."""
+        :data:`REFIT_ITERATIONS`); returns whether it converged (an online caller
+        spreads a re-anchoring over updates, a step each)."""
         n = stream.count
         keep = np.tile(self._keep(n), len(self.model.blocks))
         x = self.x.copy()
         chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
         damping = REFIT_DAMPING
+        converged = False
         for _ in range(iterations or REFIT_ITERATIONS):
             taken: FloatArray | None = None
             for _ in range(REFIT_DAMPINGS):
@@ -580,11 +582,13 @@ class Follower:
                     break
                 damping *= 10.0
             if taken is None:
-                break  # no step lowers chi2: at the minimum
+                converged = True  # no step lowers chi2: at the minimum
+                break
             x = x + taken
             chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
             if np.all(np.abs(taken) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
+                converged = True
                 break
         self.x, self.info, self.chi2, self._raw_ss = x, info, chi2, raw_ss
         self.rows = int(np.count_nonzero(keep))
@@ -594,6 +598,7 @@ class Follower:
         t = stream.view()[0]
         dt = float(np.median(np.diff(t))) if n > 1 else 0.0
         self.inflation = noise_correlation(z[:n][keep[:n] > 0], dt)[1]
+        return converged
 
     # -- following ---------------------------------------------------------------------------
     def due(self, count: int) -> bool:

@@ -43,18 +43,21 @@ ROLL = (1.5, -1.2)
 TARGETS = {"every": 10.0, "half": 3.0}
 
 
-def one(args: tuple[str, float, float, int]) -> dict[str, Any]:
+def one(args: tuple[str, float, float, int, float | None]) -> dict[str, Any]:
     from tests.replan_trials import Trial, every, run_trial
 
     from tactloc.errors import TactlocError
     from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
 
-    name, omega, error, seed = args
+    name, omega, error, seed, radius_sigma = args
     shape = load_shape(ROOT / "shapes" / f"{name}.yaml")
     prof = Profile(shape.curve)
     p = prof.perimeter
-    trial = Trial(shape, prof, (START[0] * p, START[1] * p), ROLL, omega, error, seed=seed)
+    trial = Trial(
+        shape, prof, (START[0] * p, START[1] * p), ROLL, omega, error, seed=seed,
+        radius_sigma=radius_sigma,
+    )  # fmt: skip
     out: dict[str, Any] = {"shape": name, "omega": omega, "error": error, "seed": seed}
     try:
         open_loop = run_trial(trial, [])
@@ -82,11 +85,18 @@ def main() -> int:
     ap.add_argument("--omega", type=float, default=0.8, help="true object angular velocity, rad/s")
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument(
+        "--radius-sigma",
+        type=float,
+        default=None,
+        help="the radius prior of every localization (default: tactloc's, 0.03; a calibrated "
+        "hand's is about 0.003)",
+    )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
     work = [
-        (name, args.omega, err, seed)
+        (name, args.omega, err, seed, args.radius_sigma)
         for name in args.shapes
         for err in (0.3, -0.3)
         for seed in range(args.seeds)

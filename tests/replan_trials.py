@@ -44,6 +44,8 @@ class Trial:
     noise: tuple[float, float] = (0.002, 0.0005)
     max_omega: float = 4.0
     seed: int = 0
+    #: the relative 1-sigma of the radius prior of every localization (None: the default)
+    radius_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -111,7 +113,10 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
     (``[]``: open loop; ``[0.5]``: once at half time; every 0.5 s: see :func:`every`)."""
     history = _History(trial)
     first = _simulate(trial, history, trial.roll)
-    loc = localize("<simulated>", trial.shape, recording=first.log, profile=trial.profile)
+    loc = localize(
+        "<simulated>", trial.shape, recording=first.log, profile=trial.profile,
+        radius_sigma=trial.radius_sigma,
+    )  # fmt: skip
     plan = plan_grasp_from(
         loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
         max_omega=trial.max_omega,
@@ -130,7 +135,10 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
         sim = _simulate(trial, history, at)
         t_ref = sim.log.t_ref_ns
         part = sim.log.between(t_ref + round(last_cut * 1e9) + 1, t_ref + round(at * 1e9) + 1)
-        new = replan("<execution>", plan, trial.shape.source, recording=part)
+        new = replan(
+            "<execution>", plan, trial.shape.source, recording=part,
+            radius_sigma=trial.radius_sigma,
+        )  # fmt: skip
         notes += list(new.notes)
         # the robot follows the new plan from when it has it (the plan starts at the last
         # reading, at most a sample before)

@@ -453,6 +453,7 @@ def _continued(
         notes=(*log.notes, *online.notes, *result.notes, said),
         profile=profile,
         log_data=log,
+        readings=online.readings(),
     )
 
 

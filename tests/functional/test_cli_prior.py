@@ -91,3 +91,25 @@ def test_prior_with_follow(tmp_path: Path) -> None:
     (b,) = json.loads(whole.stdout)["candidates"]
     for ka, kb in zip(a["contacts"], b["contacts"], strict=True):
         assert abs(ka["s_end"] - kb["s_end"]) < 1e-3 * kb["sigma_s"]
+
+
+def test_prior_writes_mcap_too(tmp_path: Path) -> None:
+    prior, rest = _parts(tmp_path)
+    out = tmp_path / "cont.mcap"
+    r = run("localize", rest, "--shape", KIDNEY, "--prior", prior, "--format", "mcap", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 1000
+
+
+def test_replan_writes_mcap_too(tmp_path: Path) -> None:
+    from tests.grasp.test_replan import _trial
+    from tests.replan_trials import execution_files
+
+    plan, exe = execution_files(_trial(0.3), 0.5, tmp_path)
+    out = tmp_path / "plan2.mcap"
+    r = run(
+        "plan-grasp", "--replan", exe, "--plan", plan, "--shape", KIDNEY, "--format", "mcap",
+        "-o", out,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 1000

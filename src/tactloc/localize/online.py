@@ -471,6 +471,17 @@ class Localizer:
     def _readings(self) -> Readings:
         return readings_at(self.log())
 
+    def readings(self) -> Readings:
+        """The readings of the input so far, as ``localize`` forms them from a whole log
+        (:func:`~tactloc.localize.readings.readings_at`).
+
+        Raises
+        ------
+        LogError
+            When the streams do not overlap yet.
+        """
+        return self._readings()
+
     # -- a continuation (``prior``) -----------------------------------------------------------
     def _prior_names(self) -> tuple[str, ...]:
         assert self.prior is not None

@@ -22,6 +22,7 @@ from tactloc.api import localize, plan_grasp_from, replan
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import Shape
 from tactloc.kinematics.rolling import PiecewiseLinear
+from tactloc.localize.advice import symmetry_of
 from tactloc.reports import PlanReport
 from tactloc.simulate import FingerMotion, Scenario, simulate
 
@@ -51,7 +52,8 @@ class Trial:
 @dataclass(frozen=True)
 class Outcome:
     """Final contact errors (m, per finger, signed) against the original targets and against
-    the last plan's, the replans made and the time it took."""
+    the last plan's (on a symmetric outline, against the nearest symmetric copy of them),
+    the replans made and the time it took."""
 
     against_original: tuple[float, float]
     against_final: tuple[float, float]
@@ -148,9 +150,18 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
     final = _simulate(trial, history, end)
     p = trial.profile.perimeter
     ends = [float(final.paths[i](np.array([end]))[0]) for i in range(2)]
+    shifts = np.r_[0.0, symmetry_of(trial.profile).shifts(p)]
+
+    def off(targets: tuple[float, float]) -> tuple[float, float]:
+        # on a symmetric outline a grasp shifted by a symmetry is the same grasp (the
+        # localization cannot tell the copies apart): the nearest copy counts
+        errs = [[_cyclic(ends[i] - targets[i] - d, p) for i in range(2)] for d in shifts]
+        best = min(errs, key=lambda e: max(abs(x) for x in e))
+        return best[0], best[1]
+
     return Outcome(
-        against_original=tuple(_cyclic(ends[i] - original.plan.targets[i].s, p) for i in range(2)),  # type: ignore[arg-type]
-        against_final=tuple(_cyclic(ends[i] - plan.plan.targets[i].s, p) for i in range(2)),  # type: ignore[arg-type]
+        against_original=off((original.plan.targets[0].s, original.plan.targets[1].s)),
+        against_final=off((plan.plan.targets[0].s, plan.plan.targets[1].s)),
         replans=done,
         duration=end - trial.roll,
         notes=tuple(notes),

@@ -137,11 +137,17 @@ def plan_grasp(
             raise click.UsageError(
                 "--replan takes no LOCALIZATION|LOG: the plan says where it started"
             )
-        if max_width is not None or duration is not None or object_omega is not None:
+        if (
+            max_width is not None
+            or duration is not None
+            or object_omega is not None
+            or friction != defaults.FRICTION
+            or max_omega != defaults.MAX_OMEGA
+        ):
             raise click.UsageError(
-                "--max-width, --duration and --object-omega do not go with --replan: the "
-                "targets are the plan's, the time what remains of it, the object's rotation "
-                "measured anew"
+                "--max-width, --duration, --object-omega, --friction and --max-omega do not go "
+                "with --replan: the targets, friction and speed limit are the plan's, the time "
+                "what remains of it, the object's rotation measured anew"
             )
         name, text = document_source(plan_path)
         report = replan(

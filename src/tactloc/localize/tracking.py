@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -566,8 +567,10 @@ class Follower:
         chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
         damping = REFIT_DAMPING
         converged = False
-        for _ in range(iterations or REFIT_ITERATIONS):
+        steps = iterations or REFIT_ITERATIONS
+        for k in range(steps):
             taken: FloatArray | None = None
+            trial: tuple[Any, ...] = ()
             for _ in range(REFIT_DAMPINGS):
                 # Levenberg-Marquardt: the Gauss-Newton step, damped while it overshoots
                 # (a follower that drifted along a curved valley is sigmas off the minimum)
@@ -576,7 +579,8 @@ class Follower:
                     break  # the step would move chi2 by less than that: at the minimum
                 # judged with the weights held (the fits' fixed point, not the minimum of
                 # chi2 with the weights moving too: that one lies a fraction of a sigma off)
-                if self._objective(profile, x + step, stream, keep, kappa)[0] <= chi2:
+                trial = self._objective(profile, x + step, stream, keep, kappa)
+                if trial[0] <= chi2:
                     damping = max(damping / 10.0, REFIT_DAMPING)
                     taken = step
                     break
@@ -585,6 +589,11 @@ class Follower:
                 converged = True  # no step lowers chi2: at the minimum
                 break
             x = x + taken
+            if k == steps - 1 and iterations:
+                # the last of a step-at-a-time re-anchoring: its trial stands (the weights
+                # of the point before; the next step starts afresh anyway)
+                chi2, z, _, info, grad, raw_ss, kappa = trial
+                break
             chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
             if np.all(np.abs(taken) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):

@@ -299,3 +299,25 @@ def test_a_background_localizer_closes_its_worker() -> None:
         online.update(samples_of(data)[:200])
         assert online._executor is not None
     assert online._executor is None
+
+
+def test_streams_whose_first_samples_come_late_keep_the_logs_reference() -> None:
+    """t_ref is the smallest finger timestamp even when a stream's first samples arrive
+    after another's (the instants then equal localize's)."""
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    samples = samples_of(data)
+    angles = [s for s in samples if s.angle is not None]
+    contacts = [s for s in samples if s.u is not None]
+    online = Localizer(_profile("kidney"), data.setup)
+    online.update(angles[:60])  # the angle stream first, the contacts only then
+    assert online.t_ref_ns == angles[0].t_ns
+    online.update(contacts[:40])
+    online.update([s for s in samples if s.t_ns > contacts[39].t_ns or s.angle is not None][60:])
+    final = online.finish()
+    whole = localize(
+        SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", SHAPES / "kidney.yaml",
+        profile=_profile("kidney"), resolution=RESOLUTION,
+    ).result  # fmt: skip
+    assert final is not None
+    assert online.t_ref_ns == data.t_ref_ns
+    assert final.t_end == pytest.approx(whole.t_end)

@@ -326,6 +326,7 @@ class Localizer:
         #: what the user should know (contact lost before the first solve, samples dropped)
         self.notes: list[str] = []
         self.t_ref_ns: int | None = None
+        self._ref_fixed = False  # t_ref_ns may still move earlier (until a search uses it)
         self.updates = 0
         self.searches = 0
         self.final = False
@@ -396,7 +397,9 @@ class Localizer:
                 raise ParameterError(
                     f"a sample of finger {i} at {smp.t_ns} ns carries neither `u` nor `angle`"
                 )
-            if self.t_ref_ns is None:
+            if self.t_ref_ns is None or (not self._ref_fixed and smp.t_ns < self.t_ref_ns):
+                # the smallest timestamp on the finger streams, as a log's (fixed once the
+                # first search has used it: streams may deliver their first samples late)
                 self.t_ref_ns = int(smp.t_ns)
             if smp.u is not None and not self._u[i].add(int(smp.t_ns) - self._lag_ns[i], smp.u):
                 self._dropped_samples += 1
@@ -457,6 +460,7 @@ class Localizer:
     def log(self) -> TactileLog:
         """The samples so far (since the last loss of contact before the first solve) as a
         log, contact streams realigned by the latency priors' means."""
+        self._ref_fixed = True
         fingers = tuple(
             FingerSeries(u=self._u[i].series(), angle=self._angle[i].series())
             for i in range(self.setup.fingers)

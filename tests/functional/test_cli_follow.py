@@ -370,3 +370,16 @@ def test_follow_a_ros2_recording_being_written_through_a_topic_map(tmp_path: Pat
     kw = whole["candidates"][0]["contacts"][0]
     (c,) = last["candidates"]
     assert abs(c["contacts"][0]["s_end"] - kw["s_end"]) < 1e-3 * kw["sigma_s"]
+
+
+def test_an_input_with_no_samples_says_so() -> None:
+    r = run("localize", "--follow", "-", "--shape", KIDNEY, input=_lines()[0] + "\n")
+    assert r.returncode == 1
+    assert (
+        "Error: the input ended before a localization could be tried: finger 0: 0 contact"
+        in r.stderr
+    )
+    (last,) = _docs(r.stdout)
+    assert last["final"] is True
+    assert last["state"] == "insufficient"
+    assert last["candidates"] == []

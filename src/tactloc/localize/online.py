@@ -988,6 +988,17 @@ class Localizer:
             self._consolidate(seeds)
             return self._loc
         self._attempt(force=True)
+        if self.state == "insufficient" and self.reason is None:
+            counts = ", ".join(
+                f"finger {i}: {u.n} contact and {a.n} angle"
+                for i, (u, a) in enumerate(zip(self._u, self._angle, strict=True))
+            )
+            self.reason = (
+                f"the input ended before a localization could be tried: {counts} samples "
+                f"since the last loss of contact (a search needs at least "
+                f"{MIN_ATTEMPT_READINGS} finger-0 contact samples and two of every stream, "
+                "overlapping in time)"
+            )
         return self._loc
 
     def _finish_continuation(self) -> None:

@@ -184,12 +184,90 @@ def continuation(name: str, shape: str, tmp: Path) -> dict[str, Any]:
     }
 
 
+SHAPES_HONESTY = ["kidney", "ellipse", "nurbs-lobe", "cam", "clover", "limacon"]
+
+
+def honesty(trials: int, seed: int) -> list[dict[str, Any]]:
+    """Seeded random rolls (one finger, or two on a turning object; bundled shapes; noise
+    u 0.003, angle 0.0005 rad), replayed at 100 Hz: whenever the state is ``unique``, how
+    far the one candidate is from the truth at that instant, in its sigma_s. A confident
+    wrong answer would be a large z while ``unique``."""
+    import tempfile
+
+    from tactloc.api import simulate_log
+
+    rng = np.random.default_rng(seed)
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(trials):
+            name = SHAPES_HONESTY[k % len(SHAPES_HONESTY)]
+            two = k % 2 == 1
+            shape_path = str(ROOT / "shapes" / f"{name}.yaml")
+
+            def speed() -> float:
+                return float(rng.choice([-1.0, 1.0]) * rng.uniform(1.2, 2.2))
+
+            fingers = [
+                {"radius": 0.006, "start": {"fraction": float(rng.uniform(0, 1))}, "omega": speed()}
+            ]
+            obj: dict[str, Any] = {}
+            if two:
+                fingers = [
+                    {
+                        "radius": 0.006,
+                        "start": {"fraction": float(rng.uniform(0, 0.3))},
+                        "omega": speed(),
+                    },
+                    {
+                        "radius": 0.005,
+                        "start": {"fraction": float(rng.uniform(0.45, 0.75))},
+                        "omega": speed(),
+                    },
+                ]
+                obj = {"object": {"free": True, "omega": float(rng.uniform(-0.5, 0.5))}}
+            doc = {
+                "shape": shape_path, "duration": 3.0, **obj, "fingers": fingers,
+                "noise": {"u": 0.003, "angle": 0.0005}, "seed": int(rng.integers(1_000_000)),
+            }  # fmt: skip
+            path = Path(tmp) / f"t{k}.mcap"
+            try:
+                simulate_log(doc, path)
+            except Exception as exc:  # an impossible random scenario (disks meet): skip
+                out.append({"name": "online_honesty", "shape": name, "skipped": str(exc)[:120]})
+                continue
+            log = read_log(path)
+            profile = Profile(load_shape(shape_path).curve)
+            p = profile.perimeter
+            online = Localizer(profile, log.setup)
+            zs: list[float] = []
+            for _, batch in _batches(samples_of(log)):
+                if online.update(batch) != "unique":
+                    continue
+                t_ns = log.t_ref_ns + (online.t or 0.0) * 1e9
+                assert log.ground_truth is not None
+                for c in online.candidates[0].contacts:
+                    truth = log.ground_truth.contact_at(c.finger, t_ns, p)
+                    zs.append(abs((c.s_end - truth + p / 2) % p - p / 2) / c.sigma_s)
+            online.finish()
+            out.append({
+                "name": "online_honesty", "shape": name, "fingers": 2 if two else 1,
+                "final_state": online.state, "unique_updates": len(zs) // (2 if two else 1),
+                "max_z_while_unique": max(zs) if zs else None, "searches": online.searches,
+            })  # fmt: skip
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--logs", nargs="*", default=list(LOGS))
     ap.add_argument("--modes", nargs="*", default=["sync", "background"])
     ap.add_argument("--json", type=Path)
     ap.add_argument("--check", action="store_true")
+    ap.add_argument(
+        "--honesty", type=int, default=0, metavar="N",
+        help="also N seeded random rolls: how far a unique candidate is from the truth",
+    )  # fmt: skip
+    ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     records = [replay(name, LOGS[name], mode) for name in args.logs for mode in args.modes]
     import tempfile
@@ -221,8 +299,25 @@ def main() -> int:
             f"{c['ratio']:6.2f} {c['candidates_alone']:11d} {c['candidates_with_prior']:10d} "
             f"{c['from_whole_sigmas']:16.3f}"
         )
+    honest = honesty(args.honesty, args.seed) if args.honesty else []
+    if honest:
+        print()
+        print(
+            f"{'random roll':14s} {'fingers':>7s} {'final':>12s} {'unique upd':>10s} {'max z':>7s}"
+        )
+        for h in honest:
+            if "skipped" in h:
+                print(f"{h['shape']:14s} skipped: {h['skipped']}")
+                continue
+            z = h["max_z_while_unique"]
+            print(
+                f"{h['shape']:14s} {h['fingers']:7d} {h['final_state']:>12s} "
+                f"{h['unique_updates']:10d} {z if z is not None else float('nan'):7.2f}"
+            )
+        zs = [h["max_z_while_unique"] for h in honest if h.get("max_z_while_unique") is not None]
+        print(f"largest z while unique: {max(zs):.2f} over {len(zs)} rolls that became unique")
     if args.json:
-        args.json.write_text(json.dumps(records + conts, indent=1) + "\n")
+        args.json.write_text(json.dumps(records + conts + honest, indent=1) + "\n")
     if args.check:
         missed = [
             (r["log"], key, r[key], bound)

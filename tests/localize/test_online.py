@@ -200,7 +200,7 @@ def test_lost_contact_after_the_first_solve_is_lost_and_before_it_starts_over() 
     assert online.state == "unique"
     online.update([Sample(late[-1].t_ns, 0, in_contact=False)])
     assert online.state == "lost"
-    assert "lost contact" in (online.reason or "")
+    assert "finger 0 lost contact at t = " in (online.reason or "")
 
 
 def test_background_searches_end_where_localize_does() -> None:

@@ -380,6 +380,7 @@ class Localizer:
             return self.state
         self.updates += 1
         lost_at: int | None = None
+        lost_finger = 0
         for smp in samples:
             i = smp.finger
             if not 0 <= i < self.setup.fingers:
@@ -387,7 +388,7 @@ class Localizer:
                     f"a sample of finger {i!r}: the setup has {self.setup.fingers} finger(s)"
                 )
             if not smp.in_contact:
-                lost_at = smp.t_ns if lost_at is None else lost_at
+                lost_at, lost_finger = smp.t_ns, i
                 if self.state == "insufficient":
                     self._restart(smp)
                     lost_at = None
@@ -406,10 +407,8 @@ class Localizer:
             if smp.angle is not None and not self._angle[i].add(int(smp.t_ns), smp.angle):
                 self._dropped_samples += 1
         if lost_at is not None:
-            self._lose(
-                (lost_at - self._ref()) / 1e9,
-                f"a finger lost contact at t = {(lost_at - self._ref()) / 1e9:.6g} s",
-            )
+            t = (lost_at - self._ref()) / 1e9
+            self._lose(t, f"finger {lost_finger} lost contact at t = {t:.6g} s")
             return self.state
         self._collect()
         if self._followers and self._stream is not None:

@@ -91,15 +91,30 @@ def import_shape(
     output: str | Path | None,
     *,
     layer: str | None = None,
+    element_id: str | None = None,
     loop: int | None = None,
     scale: float | None = None,
+    fillet: float | None = None,
+    start: tuple[float, float] | None = None,
 ) -> Shape:
     """``tactloc shape import``: a CAD drawing's outline as a shape file (format 2, exact).
 
-    Reads a DXF (:func:`tactloc.io.cad.dxf_outline`: lines, arcs, circles and
-    polylines with bulges, chained into one closed counterclockwise loop),
-    validates it as a shape (a sharp corner is refused, naming it), and writes
-    the YAML to ``output`` (``-`` or None: stdout) atomically.
+    Reads a DXF (:func:`tactloc.io.cad.dxf_outline`: lines, arcs, circles,
+    polylines with bulges, splines and ellipses) or an SVG
+    (:func:`tactloc.io.cad.svg_outline`: paths and basic shapes, transforms
+    applied), chained into one closed counterclockwise loop, its sharp
+    corners refused or rounded with ``fillet``, s = 0 at the first entity's
+    start or at the outline point nearest ``start``; validates it as a shape
+    and writes the YAML to ``output`` (``-`` or None: stdout) atomically.
+
+    Parameters
+    ----------
+    layer : str, optional
+        DXF only: the entities of this layer.
+    element_id : str, optional
+        SVG only: the ``id`` of the element holding the outline.
+    loop, scale, fillet, start
+        As for :func:`tactloc.io.cad.dxf_outline` (lengths in metres).
 
     Raises
     ------
@@ -109,15 +124,30 @@ def import_shape(
     """
     import yaml
 
-    from tactloc.io.cad import dxf_outline
+    from tactloc.errors import ShapeError
+    from tactloc.io.cad import dxf_outline, svg_outline
     from tactloc.io.output import atomic_output
     from tactloc.io.shape_file import parse_shape
 
-    if Path(path).suffix.lower() != ".dxf":
-        from tactloc.errors import ShapeError
-
-        raise ShapeError(f"{path}: tactloc shape import reads DXF drawings (.dxf)")
-    doc = dxf_outline(path, layer=layer, loop=loop, scale=scale)
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".dxf", ".svg"):
+        raise ShapeError(f"{path}: tactloc shape import reads DXF (.dxf) and SVG (.svg) drawings")
+    if suffix == ".dxf":
+        if element_id is not None:
+            raise ShapeError(
+                f"{path}: `element_id` picks an SVG element; a DXF takes `layer`",
+                parameters=("element_id", "layer"),
+            )
+        doc = dxf_outline(path, layer=layer, loop=loop, scale=scale, fillet=fillet, start=start)
+    else:
+        if layer is not None:
+            raise ShapeError(
+                f"{path}: `layer` picks DXF entities; an SVG takes `element_id`",
+                parameters=("layer", "element_id"),
+            )
+        doc = svg_outline(
+            path, element_id=element_id, loop=loop, scale=scale, fillet=fillet, start=start
+        )
     text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
     shape = parse_shape(text, str(path))
     with atomic_output(output) as fh:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tactloc.errors import ShapeError
-from tactloc.geometry.curves import Piece, path_curve
+from tactloc.geometry.path import Piece, path_curve
 from tactloc.geometry.profile import PSI_TOLERANCE, Profile
 from tactloc.io.shape_file import load_shape, parse_shape
 
@@ -92,7 +92,7 @@ curve:
         ),
         (
             "- {line: [0.01, 0.0], arc: [0.01, 0.0]}\n",
-            r"field `curve.pieces\[0\]` = .*: must be \{line: \[x, y\]\} or \{arc: \[x, y\], "
+            r"field `curve.pieces\[0\]` = .*: must be one of \{line: \[x, y\]\}, \{arc: \[x, y\], "
             r"centre: \[x, y\]\}",
         ),
         (
@@ -181,3 +181,91 @@ def test_shape_check_lists_the_edges_arcs_and_curvature_jumps() -> None:
         Profile(load_shape(Path(__file__).resolve().parents[2] / "shapes" / "kidney.yaml").curve)
     )
     assert (smooth.edges, smooth.arcs, smooth.curvature_jumps) == ((), (), ())
+
+
+ELLIPSE_NURBS = """
+format: 2
+curve:
+  type: path
+  start: [0.05, 0.0]
+  pieces:
+    - nurbs:
+        degree: 2
+        control_points: [[0.05, 0], [0.05, 0.03], [0, 0.03], [-0.05, 0.03], [-0.05, 0],
+                         [-0.05, -0.03], [0, -0.03], [0.05, -0.03], [0.05, 0]]
+        knots: [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4]
+        weights: [1, W, 1, W, 1, W, 1, W, 1]
+"""
+
+
+def test_a_nurbs_piece_is_exact() -> None:
+    """An ellipse written as one rational quadratic NURBS piece (knots repeated at the
+    quarter points) is the ellipse: perimeter to 1e-12, curvature to 1e-9."""
+    from tactloc.geometry.curves import ellipse_curve
+
+    text = ELLIPSE_NURBS.replace("W", repr(math.cos(math.pi / 4)))
+    got, want = Profile(parse_shape(text).curve), Profile(ellipse_curve(0.05, 0.03))
+    assert got.perimeter == pytest.approx(want.perimeter, rel=1e-12)
+    assert got.psi_error <= PSI_TOLERANCE
+    s = np.linspace(0.0, want.perimeter, 401, endpoint=False)
+    np.testing.assert_allclose(got.evaluate(s).kappa, want.evaluate(s).kappa, rtol=1e-9)
+    np.testing.assert_allclose(got.evaluate(s).point, want.evaluate(s).point, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (("degree: 2", "degree: 9"), r"`curve.pieces\[0\].nurbs.degree` = 9: must be an integer "
+         r"from 1 to 7"),
+        (("[0, 0, 0, 1, 1,", "[0, 0, 1, 1,"), r"is not a NURBS piece: 11 knots: 9 control points "
+         r"of degree 2 need 12"),
+        (("[1, W, 1, W, 1, W, 1, W, 1]", "[1, W, 1]"), r"3 weights for 9 control points"),
+        (("[1, W, 1, W, 1, W, 1, W, 1]", "[1, -1, 1, W, 1, W, 1, W, 1]"), r"weights must be "
+         r"finite and > 0"),
+        (("2, 2, 3, 3", "2, 2, 2, 3"), r"an interior knot repeated 3 times"),
+        (("start: [0.05, 0.0]", "start: [0.05, 0.001]"), r"`curve.pieces\[0\]`.*a NURBS piece "
+         r"that starts at \(0.05, 0\), 0.001 m from where the piece before ends"),
+        (("[-0.05, 0.03], [-0.05, 0],", "[-0.05, 0.04], [-0.05, 0],"),
+         r"1 sharp corner\(s\): a sharp corner at \(0, 0.03\)"),
+        (("nurbs:", "nurbs: 3\n    - bogus:"), r"`curve.pieces\[0\].nurbs` = 3: must be a mapping "
+         r"with `control_points`"),
+    ],
+)  # fmt: skip
+def test_nurbs_piece_refusals(change: tuple[str, str], message: str) -> None:
+    text = ELLIPSE_NURBS.replace(*change).replace("W", repr(math.cos(math.pi / 4)))
+    with pytest.raises(ShapeError, match=message):
+        parse_shape(text)
+
+
+def test_split_restart_and_fillet_are_exact() -> None:
+    """Cutting a NURBS (knot insertion) keeps every point; restarting an outline keeps its
+    perimeter; fillets round convex and concave corners with tangent arcs (an L-shaped
+    plate: 5 convex corners and 1 concave, perimeter 160 - 60 + 15 pi mm)."""
+    from tactloc.geometry.path import Nurbs, fillet_corners, path_problems, restart
+
+    w = math.cos(math.pi / 4)
+    cp = [(0.05, 0), (0.05, 0.03), (0, 0.03), (-0.05, 0.03), (-0.05, 0), (-0.05, -0.03),
+          (0, -0.03), (0.05, -0.03), (0.05, 0)]  # fmt: skip
+    ell = Nurbs.of(cp, 2, [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4], [1, w, 1, w, 1, w, 1, w, 1])
+    for at in (0.3, 1.0, 2.7):
+        left, right = ell.split(at)
+        u = np.linspace(0.0, at, 9)
+        np.testing.assert_allclose(left.points(u), ell.points(u), atol=1e-15)
+        u = np.linspace(at, 4.0, 9)
+        np.testing.assert_allclose(right.points(u), ell.points(u), atol=1e-15)
+    whole = Profile(path_curve(ell.start, [Piece.of_nurbs(ell)]))
+    start, pieces = restart(ell.start, [Piece.of_nurbs(ell)], (-0.1, 0.05), 1e-12)
+    moved = Profile(path_curve(start, pieces))
+    assert moved.perimeter == pytest.approx(whole.perimeter, rel=1e-13)
+    assert float(np.hypot(*(np.asarray(start) - (-0.1, 0.05)))) == pytest.approx(
+        float(np.min(np.linalg.norm(whole.points - (-0.1, 0.05), axis=1))), abs=1e-6
+    )
+    mm = 0.001
+    corners = [(40, 0), (40, 20), (20, 20), (20, 40), (0, 40), (0, 0), (10, 0)]
+    ell_pieces = [Piece((mm * x, mm * y)) for x, y in corners]
+    start, pieces = fillet_corners((0.01, 0.0), ell_pieces, 0.005, 1e-12)
+    assert path_problems(start, pieces, 1e-12) == []
+    prof = Profile(path_curve(start, pieces))
+    assert prof.perimeter == pytest.approx(mm * (160 - 60 + 15 * math.pi), rel=1e-12)
+    assert prof.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
+    assert sorted({round(float(k), 6) for k in prof.kappa}) == [-200.0, 0.0, 200.0]

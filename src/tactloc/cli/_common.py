@@ -43,6 +43,7 @@ FLAGS: dict[str, str] = {
     "topics": "--topics",
     "advise_fingers": "--finger",
     "fingers": "--finger",
+    "element_id": "--id",
 }
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -86,12 +86,24 @@ def _summary(report: ShapeReport) -> str:
     )
 
 
+def _point(_ctx: click.Context, _param: click.Parameter, value: str | None) -> Any:
+    if value is None:
+        return None
+    parts = value.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not X,Y (two numbers, metres)") from None
+    return (x, y)
+
+
 @click.command("import")
 @click.argument("drawing", type=click.Path(dir_okay=False))
 @click.option(
     "-o", "--output", default="-", show_default=True, help="Shape file to write; - for stdout."
 )
-@click.option("--layer", default=None, help="Only the entities of this layer.")
+@click.option("--layer", default=None, help="DXF: only the entities of this layer.")
+@click.option("--id", "element_id", default=None, help="SVG: the id of the element to import.")
 @click.option(
     "--loop",
     type=click.IntRange(min=0),
@@ -104,20 +116,52 @@ def _summary(report: ShapeReport) -> str:
     default=None,
     help="Metres per drawing unit (needed when the drawing states no units).",
 )
+@click.option(
+    "--fillet",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    metavar="R",
+    help="Round every sharp corner with a tangent arc of radius R (metres).",
+)
+@click.option(
+    "--start",
+    callback=_point,
+    default=None,
+    metavar="X,Y",
+    help="Start the outline (s = 0) at its point nearest X,Y (metres).",
+)
 @handle_errors
 def shape_import(
-    drawing: str, output: str, layer: str | None, loop: int | None, scale: float | None
+    drawing: str,
+    output: str,
+    layer: str | None,
+    element_id: str | None,
+    loop: int | None,
+    scale: float | None,
+    fillet: float | None,
+    start: tuple[float, float] | None,
 ) -> None:
-    """Import the closed outline of a CAD DRAWING (DXF) as a shape file, exactly.
+    """Import the closed outline of a CAD DRAWING (DXF or SVG) as a shape file, exactly.
 
-    Lines, arcs, circles and polylines (with bulges) are chained into one closed
-    counterclockwise outline and written as shape format 2 (type path); units
-    from the drawing, lengths in metres; s = 0 at the start of the first entity.
-    A sharp corner is refused, naming it.
+    DXF lines, arcs, circles, polylines (with bulges), splines and ellipses, or
+    SVG paths and shapes (transforms applied, y flipped up), are chained into
+    one closed counterclockwise outline and written as shape format 2 (type
+    path); units from the drawing, lengths in metres; s = 0 at the start of the
+    first entity (or --start). A sharp corner is refused, naming it, unless
+    --fillet rounds it.
     """
     from tactloc.api import import_shape
 
-    import_shape(drawing, output, layer=layer, loop=loop, scale=scale)
+    import_shape(
+        drawing,
+        output,
+        layer=layer,
+        element_id=element_id,
+        loop=loop,
+        scale=scale,
+        fillet=fillet,
+        start=start,
+    )
 
 
 shape.add_command(shape_import)

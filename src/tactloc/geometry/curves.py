@@ -21,7 +21,6 @@ import json
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,13 +31,11 @@ from tactloc._types import FloatArray
 __all__ = [
     "Curve",
     "EllipseCurve",
-    "Piece",
     "PiecewiseRationalCurve",
     "PolarCurve",
     "bspline_curve",
     "ellipse_curve",
     "limacon_curve",
-    "path_curve",
     "polar_curve",
     "spline_curve",
 ]
@@ -210,193 +207,6 @@ def spline_curve(
             "parameterization": parameterization,
         }
     return PiecewiseRationalCurve(knots, c, "spline", definition)
-
-
-@dataclass(frozen=True)
-class Piece:
-    """One piece of a path outline: a straight line, or a circular arc, to ``end``.
-
-    Attributes
-    ----------
-    end : (float, float)
-        Where the piece ends, metres.
-    centre : (float, float) or None
-        The arc's centre (None: a straight line).
-    clockwise : bool
-        The arc's sense about its centre (a concave arc of a counterclockwise
-        outline turns clockwise).
-    """
-
-    end: tuple[float, float]
-    centre: tuple[float, float] | None = None
-    clockwise: bool = False
-
-
-#: Arcs are split into rational quadratics of at most this angle (a quarter turn:
-#: the weights cos(phi / 2) stay far from 0).
-MAX_ARC_PIECE = 0.5 * math.pi
-
-
-def path_curve(
-    start: tuple[float, float], pieces: list[Piece], definition: dict[str, Any] | None = None
-) -> PiecewiseRationalCurve:
-    """An outline of straight lines and circular arcs, exactly.
-
-    Each line is a polynomial piece of degree 1, each arc (split into pieces of
-    at most :data:`MAX_ARC_PIECE`) the rational quadratic with control points
-    its ends and their tangents' intersection and weights ``1, cos(phi/2), 1``:
-    points, tangents and curvature (0 on lines, ``1 / r`` on arcs) are exact
-    to rounding. Each piece's parameter interval is its length, so the
-    parameter is near arc length. The caller checks that the pieces join,
-    tangentially, and close (:func:`path_problems`).
-
-    Parameters
-    ----------
-    start : (float, float)
-        The outline's start point (s = 0), metres.
-    pieces : list of Piece
-        In order, counterclockwise; the last ends at ``start``.
-    """
-    here = np.asarray(start, dtype=float)
-    breaks = [0.0]
-    coefs = []
-    for piece in pieces:
-        end = np.asarray(piece.end, dtype=float)
-        if piece.centre is None:
-            length = float(np.linalg.norm(end - here))
-            h0 = np.r_[here, 1.0]
-            h2 = np.r_[end, 1.0]
-            coefs.append(np.stack([np.zeros(3), (h2 - h0) / length, h0]))
-            breaks.append(breaks[-1] + length)
-        else:
-            centre = np.asarray(piece.centre, dtype=float)
-            radius = float(np.linalg.norm(here - centre))
-            a0 = math.atan2(here[1] - centre[1], here[0] - centre[0])
-            a1 = math.atan2(end[1] - centre[1], end[0] - centre[0])
-            sweep = (a1 - a0) % (2.0 * math.pi)
-            if sweep == 0.0:
-                sweep = 2.0 * math.pi  # back to where it began: a full circle
-            if piece.clockwise:
-                sweep -= 2.0 * math.pi
-            parts = max(1, math.ceil(abs(sweep) / MAX_ARC_PIECE - 1e-12))
-            step = sweep / parts
-            for k in range(parts):
-                b0, b1 = a0 + k * step, a0 + (k + 1) * step
-                p0 = centre + radius * np.array([math.cos(b0), math.sin(b0)])
-                p2 = centre + radius * np.array([math.cos(b1), math.sin(b1)])
-                mid = 0.5 * (b0 + b1)
-                w = math.cos(0.5 * step)
-                p1 = centre + (radius / w) * np.array([math.cos(mid), math.sin(mid)])
-                h0, h1, h2 = np.r_[p0, 1.0], np.r_[w * p1, w], np.r_[p2, 1.0]
-                length = radius * abs(step)
-                coefs.append(np.stack([(h0 - 2 * h1 + h2) / length**2, 2 * (h1 - h0) / length, h0]))
-                breaks.append(breaks[-1] + length)
-        here = end
-    c = np.stack(coefs, axis=1)  # (3, m, 3), highest power first
-    if definition is None:
-        definition = {
-            "type": "path",
-            "start": [float(x) for x in start],
-            "pieces": [_piece_definition(p) for p in pieces],
-        }
-    return PiecewiseRationalCurve(np.array(breaks), c, "path", definition)
-
-
-def _piece_definition(piece: Piece) -> dict[str, Any]:
-    if piece.centre is None:
-        return {"line": [float(x) for x in piece.end]}
-    out: dict[str, Any] = {
-        "arc": [float(x) for x in piece.end],
-        "centre": [float(x) for x in piece.centre],
-    }
-    if piece.clockwise:
-        out["clockwise"] = True
-    return out
-
-
-def path_problems(
-    start: tuple[float, float], pieces: list[Piece], tolerance: float
-) -> list[tuple[int, str]]:
-    """What keeps ``pieces`` from being one smooth closed outline: (piece index, why).
-
-    ``tolerance`` (metres) is how far ends may miss and an arc's two radii differ;
-    a tangent may turn by at most ``tolerance / size`` radians at a joint.
-    """
-    out: list[tuple[int, str]] = []
-    here = np.asarray(start, dtype=float)
-    directions = []  # (the tangent at its start, the tangent at its end) per piece
-    for i, piece in enumerate(pieces):
-        end = np.asarray(piece.end, dtype=float)
-        if piece.centre is None:
-            d = end - here
-            length = float(np.linalg.norm(d))
-            if length <= tolerance:
-                out.append((i, "a line of zero length"))
-                return out
-            directions.append((d / length, d / length))
-        else:
-            centre = np.asarray(piece.centre, dtype=float)
-            r0, r1 = float(np.linalg.norm(here - centre)), float(np.linalg.norm(end - centre))
-            if r0 <= tolerance:
-                out.append((i, "an arc of zero radius"))
-                return out
-            if abs(r0 - r1) > tolerance:
-                out.append((i, f"an arc whose ends lie {r0:.6g} m and {r1:.6g} m from its centre"))
-                return out
-            sense = -1.0 if piece.clockwise else 1.0
-
-            def tangent(p: FloatArray, centre: FloatArray = centre, sense: float = sense) -> Any:
-                v = (p - centre) / np.linalg.norm(p - centre)
-                return sense * np.array([-v[1], v[0]])
-
-            directions.append((tangent(here), tangent(end)))
-        here = end
-    gap = float(np.linalg.norm(here - np.asarray(start, dtype=float)))
-    if gap > tolerance:
-        out.append(
-            (
-                len(pieces) - 1,
-                (
-                    f"the path ends at ({here[0]:.6g}, {here[1]:.6g}), {gap:.3g} m from its "
-                    f"start ({start[0]:.6g}, {start[1]:.6g}): it does not close"
-                ),
-            )
-        )
-        return out
-    return out + corners(start, pieces, directions, tolerance)
-
-
-def corners(
-    start: tuple[float, float],
-    pieces: list[Piece],
-    directions: list[tuple[Any, Any]],
-    tolerance: float,
-) -> list[tuple[int, str]]:
-    """The joints where the tangent jumps (sharp corners), each with its turning angle."""
-    out = []
-    n = len(pieces)
-    ends = [np.asarray(p.end, dtype=float) for p in pieces]
-    extent = float(np.ptp(np.vstack([np.asarray(start), *ends]), axis=0).max())
-    limit = tolerance / max(extent, 1e-300)
-    for i in range(n):
-        leaving = directions[i][1]  # the tangent at the end of piece i
-        entering = directions[(i + 1) % n][0]  # ... and at the start of the next
-        turn = math.atan2(
-            leaving[0] * entering[1] - leaving[1] * entering[0],
-            leaving[0] * entering[0] + leaving[1] * entering[1],
-        )
-        if abs(turn) > limit:
-            at = ends[i]
-            out.append(
-                (
-                    i,
-                    (
-                        f"a sharp corner at ({at[0]:.6g}, {at[1]:.6g}), where the tangent "
-                        f"turns by {turn:.4g} rad"
-                    ),
-                )
-            )
-    return out
 
 
 def bspline_curve(

@@ -305,24 +305,26 @@ def _build_polar(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
 
 
 def _build_path(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
-    """Lines and circular arcs (shape format 2), joined tangentially and closed."""
-    import numpy as np
+    """Lines, circular arcs and NURBS pieces (shape format 2), joined tangentially and closed."""
 
-    from tactloc.geometry.curves import Piece, path_curve, path_problems
+    from tactloc.geometry.path import Piece, path_curve, path_extent, path_problems
 
     start = ctx.points("curve.start", [spec["start"]])[0]
     raw = spec["pieces"]
+    valid = "{line: [x, y]}, {arc: [x, y], centre: [x, y]} or {nurbs: {control_points: ...}}"
     if not isinstance(raw, list) or not raw:
-        raise ctx.error(
-            "curve.pieces", raw, "must be a list of {line: [x, y]} or {arc: [x, y], centre: [x, y]}"
-        )
+        raise ctx.error("curve.pieces", raw, f"must be a list of {valid}")
     if len(raw) > MAX_POINTS:
         raise ctx.error("curve.pieces", f"<{len(raw)} pieces>", f"at most {MAX_POINTS} pieces")
     pieces = []
     for i, item in enumerate(raw):
         field = f"curve.pieces[{i}]"
-        if not isinstance(item, dict) or ("line" in item) == ("arc" in item):
-            raise ctx.error(field, item, "must be {line: [x, y]} or {arc: [x, y], centre: [x, y]}")
+        if not isinstance(item, dict) or sum(k in item for k in ("line", "arc", "nurbs")) != 1:
+            raise ctx.error(field, item, f"must be one of {valid}")
+        if "nurbs" in item:
+            ctx.unknown(item, {"nurbs"}, f"{field}.")
+            pieces.append(Piece.of_nurbs(_nurbs_piece(ctx, f"{field}.nurbs", item["nurbs"], scale)))
+            continue
         if "line" in item:
             ctx.unknown(item, {"line"}, f"{field}.")
             end = ctx.points(f"{field}.line", [item["line"]])[0]
@@ -342,8 +344,7 @@ def _build_path(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
             Piece((scale * end[0], scale * end[1]), (scale * centre[0], scale * centre[1]), cw)
         )
     first = (scale * start[0], scale * start[1])
-    ends = np.array([first, *(p.end for p in pieces)])
-    tol = POINT_TOLERANCE * max(float(np.ptp(ends, axis=0).max()), 1e-300)
+    tol = POINT_TOLERANCE * max(path_extent(first, pieces), 1e-300)
     problems = path_problems(first, pieces, tol)
     corners = [why for _, why in problems if why.startswith("a sharp corner")]
     if corners:
@@ -357,6 +358,39 @@ def _build_path(ctx: _Context, spec: dict[str, Any], scale: float) -> Curve:
         i, why = problems[0]
         raise ctx.error(f"curve.pieces[{i}]", raw[i], why)
     return path_curve(first, pieces)
+
+
+def _nurbs_piece(ctx: _Context, field: str, spec: Any, scale: float) -> Any:
+    """A ``nurbs`` piece: ``degree`` (3), ``control_points``, ``knots`` (clamped uniform),
+    ``weights`` (all 1)."""
+    from tactloc.geometry.path import MAX_NURBS_DEGREE, Nurbs
+
+    if not isinstance(spec, dict) or "control_points" not in spec:
+        raise ctx.error(
+            field,
+            spec,
+            "must be a mapping with `control_points` (and optionally `degree`, `knots`, `weights`)",
+        )
+    ctx.unknown(spec, {"control_points", "degree", "knots", "weights"}, f"{field}.")
+    pts = ctx.points(f"{field}.control_points", spec["control_points"])
+    deg = spec.get("degree", 3)
+    if isinstance(deg, bool) or not isinstance(deg, int) or not 1 <= deg <= MAX_NURBS_DEGREE:
+        raise ctx.error(f"{field}.degree", deg, f"must be an integer from 1 to {MAX_NURBS_DEGREE}")
+    lists = {}
+    for name in ("knots", "weights"):
+        value = spec.get(name)
+        if value is None:
+            continue
+        if not isinstance(value, list):
+            raise ctx.error(f"{field}.{name}", value, "must be a list of numbers")
+        lists[name] = [ctx.number(f"{field}.{name}[{j}]", x) for j, x in enumerate(value)]
+    nurbs = Nurbs.of(
+        [(scale * x, scale * y) for x, y in pts], deg, lists.get("knots"), lists.get("weights")
+    )
+    why = nurbs.problem()
+    if why is not None:
+        raise ctx.error(field, f"<{len(pts)} control points>", f"is not a NURBS piece: {why}")
+    return nurbs
 
 
 _BUILDERS: dict[str, Callable[[_Context, dict[str, Any], float], Curve]] = {

@@ -13,7 +13,7 @@ from tactloc.geometry.path import Piece, path_curve
 from tactloc.geometry.profile import PSI_TOLERANCE, Profile
 from tactloc.io.shape_file import load_shape, parse_shape
 
-ROUNDED = Path(__file__).resolve().parents[1] / "shapes" / "rounded-rectangle.yaml"
+ROUNDED = Path(__file__).resolve().parents[2] / "shapes" / "rounded-rectangle.yaml"
 
 
 def test_the_rounded_rectangle_is_exact() -> None:

@@ -58,8 +58,13 @@ def test_total_turning_of_every_bundled_shape_is_two_pi(path: object) -> None:
     prof = Profile(load_shape(path).curve)  # type: ignore[arg-type]
     assert prof.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
     # independently: integrate kappa over the perimeter
-    # (64 pieces: spline knots make kappa' jump, which quad resolves piece by piece)
-    edges = np.linspace(0, prof.perimeter, 65)
+    # (64 pieces: spline knots make kappa' jump, which quad resolves piece by piece; the
+    # joints of lines and arcs, where kappa itself jumps, are piece ends too)
+    from tactloc.geometry.features import curvature_jumps
+
+    jumps = [j[0] for j in curvature_jumps(prof)]
+    edges = np.unique(np.r_[np.linspace(0, prof.perimeter, 65), jumps])
+    edges = edges[np.r_[True, np.diff(edges) > 1e-6 * prof.perimeter]]
     integral = sum(
         quad(lambda x: float(prof.curvature([x])[0]), lo, hi, epsabs=1e-13, limit=400)[0]
         for lo, hi in zip(edges[:-1], edges[1:])

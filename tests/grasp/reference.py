@@ -92,3 +92,36 @@ def brute_force_families(prof: Profile, m: int = 3000) -> list[tuple[float, floa
             out.append((float(g[k]), float(g[j]), float(b0), float(b1)))
         k = j + 1
     return out
+
+
+def brute_force_continua(prof: Profile, pairs: np.ndarray, m: int = 700) -> int:
+    """How many continua the brute-force pairs (``brute_force_antipodal``, a < b) form:
+    runs of at least 5 pairs whose a and b both move by less than 3 grid steps from one
+    to the next (isolated pairs are single points; a family is a dotted line)."""
+    p = prof.perimeter
+    step = 3 * p / m
+    if len(pairs) == 0:
+        return 0
+    left = sorted(map(tuple, pairs))
+    runs = 0
+    while left:  # a few hundred points: greedy chaining in a from the smallest
+        run = [left.pop(0)]
+        grown = True
+        while grown:
+            grown = False
+            for k, q in enumerate(left):
+                if any(
+                    abs((q[0] - r[0] + p / 2) % p - p / 2) < step
+                    and abs((q[1] - r[1] + p / 2) % p - p / 2) < step
+                    for r in run
+                ):
+                    run.append(left.pop(k))
+                    grown = True
+                    break
+        runs += len(run) >= 5
+    return runs
+
+
+def antipodal_residual(prof: Profile, a: float, b: float) -> float:
+    """The largest of the two antipodal residuals at (a, b) (0 for an antipodal pair)."""
+    return float(np.max(np.abs(_res(prof, np.array([[a, b]])))))

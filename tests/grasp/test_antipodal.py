@@ -45,14 +45,26 @@ def _outside_families(prof: Profile, pairs: list, brute: np.ndarray) -> np.ndarr
 def test_every_bundled_shape_matches_brute_force(path: object) -> None:
     """Isolated pairs against the grid-and-Newton reference; continua (parallel edges)
     against the brute-force family scan (each family is found from both its edges)."""
-    from tests.grasp.reference import brute_force_families
+    from tactloc.grasp.antipodal import parallel_families
+    from tests.grasp.reference import antipodal_residual, brute_force_continua, brute_force_families
 
     prof = Profile(load_shape(path).curve)  # type: ignore[arg-type]
     pairs = antipodal_pairs(prof)
     iso = [pp for pp in pairs if pp.s_range is None]
     got = np.array([pp.s for pp in iso]).reshape(-1, 2)
-    same(prof, got, _outside_families(prof, pairs, brute_force_antipodal(prof)))
-    assert 2 * (len(pairs) - len(iso)) == len(brute_force_families(prof))
+    brute = brute_force_antipodal(prof)
+    same(prof, got, _outside_families(prof, pairs, brute))
+    # parallel-edge families are the exact-opposite-tangent scan's (found from both their
+    # edges; Newton stalls on them); every other continuum the brute force traces (dotted
+    # lines of pairs: concentric arcs) is one family
+    parallel = len(parallel_families(prof))
+    assert 2 * parallel == len(brute_force_families(prof))
+    assert len(pairs) - len(iso) == parallel + brute_force_continua(prof, brute)
+    for pp in pairs:
+        if pp.s_range is not None:  # both ends and the middle of a family are antipodal
+            (a0, a1), (b0, b1) = pp.s_range
+            for a, b in ((a0, b0), (a1, b1), pp.s):
+                assert antipodal_residual(prof, a, b) < 1e-9
     for pp in iso:  # exact pairs: both chord angles vanish, so the margin is atan(mu)
         assert pp.quality.margin == pytest.approx(math.atan(0.5), abs=1e-7)
         assert pp.s[0] < pp.s[1]
@@ -115,7 +127,7 @@ def test_parallel_edges_are_families_and_the_rest_matches_brute_force() -> None:
 
     from tests.grasp.reference import brute_force_families
 
-    plate = Path(__file__).resolve().parents[1] / "shapes" / "rounded-rectangle.yaml"
+    plate = Path(__file__).resolve().parents[2] / "shapes" / "rounded-rectangle.yaml"
     prof = Profile(load_shape(plate).curve)
     p = prof.perimeter
     pairs = antipodal_pairs(prof)

@@ -15,7 +15,7 @@ from tests.cli import run
 
 ezdxf = pytest.importorskip("ezdxf")
 
-ROUNDED = Path(__file__).resolve().parents[1] / "shapes" / "rounded-rectangle.yaml"
+ROUNDED = Path(__file__).resolve().parents[2] / "shapes" / "rounded-rectangle.yaml"
 
 
 def _plate(path: Path, *, units: int = 4, reverse: bool = False, corner: bool = False) -> Path:

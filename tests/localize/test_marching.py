@@ -13,7 +13,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
 from tactloc.localize.marching import march, march_segments, march_stationary
 from tactloc.localize.one_finger import search_segments
-from tests.conftest import shape_paths
+from tests.conftest import SHAPES, shape_paths
 from tests.localize.test_one_finger_search import random_profile
 
 
@@ -108,3 +108,22 @@ def test_general_integral_over_length_l_segments() -> None:
     assert roots.size == changes
     k2 = prof.curvature(np.r_[roots, roots + length])
     np.testing.assert_allclose(k2[roots.size :] - k2[: roots.size], c, atol=1e-4)
+
+
+@pytest.mark.parametrize("frac", [0.02, 0.1, 0.3, 0.55, 0.9, -0.3])
+def test_marching_reports_the_continua_of_straight_edges(frac: float) -> None:
+    """On the plate, segments lying on straight edges (or spanning whole fillets between
+    edges) form continua: the march crosses them cell by cell and reports the same
+    intervals as the search (ends within two grid cells), and no point roots beside them."""
+    prof = Profile(load_shape(SHAPES / "rounded-rectangle.yaml").curve, 8192)
+    p, h = prof.perimeter, prof.h
+    length = frac * p
+    theta = float(prof.window([0.6 * p if frac > 0.5 else 0.25 * p], length)[0])
+    fast, slow = search_segments(prof, length, theta), march_segments(prof, length, theta)
+    assert slow.intervals.shape[0] == fast.intervals.shape[0] > 0
+    for a, b in fast.intervals:
+        d = np.abs((slow.intervals[:, 0] - a + p / 2) % p - p / 2)
+        k = int(np.argmin(d))
+        assert d[k] <= 2 * h
+        assert (slow.intervals[k, 1] - slow.intervals[k, 0]) == pytest.approx(b - a, abs=2 * h)
+    assert slow.starts.size == 0

@@ -82,8 +82,30 @@ def _summary(report: ShapeReport) -> str:
         f"{f.curvature_max:.4g} 1/m\n"
         f"  {concave}; {finger}\n"
         f"  {f.inflections.size} inflections, {f.vertices.size} vertices\n"
+        f"{_pieces(report)}"
         f"  sha256 {report.shape.sha256}"
     )
+
+
+def _pieces(report: ShapeReport) -> str:
+    """The straight edges, arcs and curvature jumps, a line each (none on smooth outlines)."""
+    f = report.features
+
+    def mm(r: tuple[float, ...]) -> str:
+        return f"{r[0] * 1000:.3f}-{r[1] * 1000:.3f}"
+
+    lines = []
+    if f.edges:
+        lines.append(
+            f"  {len(f.edges)} straight edges at s = " + ", ".join(map(mm, f.edges)) + " mm"
+        )
+    if f.arcs:
+        arcs = ", ".join(f"{mm(a)} (r {1000 / abs(a[2]):.3f})" for a in f.arcs)
+        lines.append(f"  {len(f.arcs)} arcs at s = {arcs} mm")
+    if f.curvature_jumps:
+        at = ", ".join(f"{j[0] * 1000:.3f}" for j in f.curvature_jumps)
+        lines.append(f"  {len(f.curvature_jumps)} curvature jumps at s = {at} mm")
+    return "".join(line + "\n" for line in lines)
 
 
 def _point(_ctx: click.Context, _param: click.Parameter, value: str | None) -> Any:

@@ -106,11 +106,53 @@ def inflections(profile: Profile) -> FloatArray:
 
 
 def vertices(profile: Profile) -> FloatArray:
-    """Arc lengths of the vertices (local extrema of kappa), sorted, in [0, P)."""
+    """Arc lengths of the vertices (local extrema of kappa), sorted, in [0, P).
+
+    Where the curvature jumps (the tangent joints of lines and arcs), a jump
+    counts as a kappa' of its sign and the grid's kappa' next to it (the
+    profile's smoothing of the jump rings there) is not used: a constant piece
+    between a jump up and a jump down is a maximum, between a jump down and a
+    jump up a minimum -- a continuum of vertices, reported by its middle (the
+    piece itself is listed in :func:`constant_pieces`).
+    """
     zero = ZERO_CURVATURE * _curvature_scale(profile) / profile.perimeter
-    return sign_change_roots(
-        profile, np.asarray(profile.dkappa), lambda s: profile.evaluate(s).dkappa, zero
-    )
+    dk = np.asarray(profile.dkappa)
+    jumps = curvature_jumps(profile)
+    if not jumps:
+        return sign_change_roots(profile, dk, lambda s: profile.evaluate(s).dkappa, zero)
+    p, h = profile.perimeter, profile.h
+    sign = np.where(dk > zero, 1, np.where(dk < -zero, -1, 0))
+    js = np.array([j[0] for j in jumps])
+    d = np.abs((profile.s[:, None] - js[None, :] + p / 2) % p - p / 2)
+    sign[np.any(d <= 2 * h, axis=1)] = 0  # the smoothing's ringing about each jump
+    keep = np.flatnonzero(sign)
+    pos = np.r_[keep * h, js]
+    sg = np.r_[sign[keep], np.sign([j[2] - j[1] for j in jumps]).astype(int)]
+    is_jump = np.r_[np.zeros(keep.size, dtype=bool), np.ones(js.size, dtype=bool)]
+    order = np.argsort(pos)
+    pos, sg, is_jump = pos[order], sg[order], is_jump[order]
+    if pos.size < 2:
+        return np.empty(0)
+    nxt = np.roll(np.arange(pos.size), -1)
+    change = np.flatnonzero(sg != sg[nxt])
+    out = []
+    smooth = [(pos[i], pos[nxt[i]] + (p if nxt[i] <= i else 0.0)) for i in change
+              if not (is_jump[i] or is_jump[nxt[i]])]  # fmt: skip
+    if smooth:
+        from scipy.optimize import elementwise
+
+        lo, hi = np.array(smooth).T
+        xtol = ROOT_XTOL * p
+        res = elementwise.find_root(
+            lambda x: profile.evaluate(x).dkappa,
+            (lo, hi),
+            tolerances={"xatol": xtol, "xrtol": 0.0, "fatol": 0.0, "frtol": 0.0},
+        )
+        out.append(np.asarray(res.x))
+    jumpy = [0.5 * (pos[i] + pos[nxt[i]] + (p if nxt[i] <= i else 0.0)) for i in change
+             if is_jump[i] or is_jump[nxt[i]]]  # fmt: skip
+    out.append(np.asarray(jumpy, dtype=float))
+    return np.sort(profile.wrap(np.concatenate(out)))
 
 
 def min_concave_radius(profile: Profile, vertex_s: FloatArray | None = None) -> float | None:

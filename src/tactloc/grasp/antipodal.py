@@ -195,8 +195,8 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
                 continue
             seen.append((x, y))
             pairs.append(_pair(profile, x, y, friction))
-    families = parallel_families(profile)
-    if families:  # pairs found on parallel edges are points of their family
+    families = parallel_families(profile) + concentric_families(profile)
+    if families:  # pairs found on parallel edges or concentric arcs are points of their family
         pairs = [pp for pp in pairs if not any(_in_family(profile, pp.s, f) for f in families)]
         for ra, rb in families:
             fx, fy = profile.wrap(np.array([0.5 * (ra[0] + ra[1]), 0.5 * (rb[0] + rb[1])]))
@@ -205,11 +205,6 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
                 mx, my, ra, rb = my, mx, rb, ra
             rng = (from_start(profile, ra), from_start(profile, rb))
             pairs.append(_pair(profile, mx, my, friction, rng))
-    for r0, r1 in cont:
-        mid = 0.5 * (r0 + r1)
-        opp = float(profile.wrap(np.array([mid + p / 2]))[0])
-        pairs.append(_pair(profile, mid, opp, friction, ((r0, r1), (r0 + p / 2, r1 + p / 2))))
-        break  # a circle: one continuum describes every pair
     return pairs
 
 
@@ -251,6 +246,82 @@ def parallel_families(
             if hi - lo <= tol:
                 continue
             out.append(((a0 + lo - pa0, a0 + hi - pa0), (b0 + pb0 - lo, b0 + pb0 - hi)))
+    return out
+
+
+#: Two arcs are concentric when their centres are closer than this fraction of the
+#: perimeter (their own points are exact to rounding: 1e-9 leaves room for a drawing's).
+CONCENTRIC_TOLERANCE = 1e-9
+
+
+def concentric_families(
+    profile: Profile,
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The continua of antipodal pairs on concentric circular arcs.
+
+    On arcs (:func:`tactloc.geometry.features.constant_pieces`) with one centre
+    c, a point ``c + r u`` of a convex arc is antipodal with the point on the
+    same line through c where another arc's normal is opposite: ``c - r' u`` on
+    a convex arc (a disc's rim with itself: every diameter), or ``c + r' u``
+    with ``r' < r`` on a concave arc (the wall of a ring). For each such pair
+    of arcs the directions u that both cover form the family. Returns
+    ``((a0, a1), (b0, b1))`` per family, as :func:`parallel_families` (a and b
+    linear in the direction; b may run either way).
+    """
+    _, arcs = constant_pieces(profile)
+    p = profile.perimeter
+    tol = CONCENTRIC_TOLERANCE * p
+    info = []
+    for s0, s1, k in arcs:  # arcs of a part: a handful
+        ev = profile.evaluate(np.array([s0]))
+        n_in = np.array([-math.sin(ev.psi[0]), math.cos(ev.psi[0])])
+        centre = ev.point[0] + n_in / k
+        u0 = ev.point[0] - centre
+        phi0 = math.atan2(u0[1], u0[0])
+        r = 1.0 / abs(k)
+        # the direction from the centre turns with s: counterclockwise on a convex arc
+        info.append((s0, s1, k, centre, r, phi0, 1.0 if k > 0 else -1.0))
+    out = []
+    for i in range(len(info)):
+        for j in range(i, len(info)):
+            si0, si1, ki, ci, ri, fi, di = info[i]
+            sj0, sj1, kj, cj, rj, fj, dj = info[j]
+            if float(np.hypot(*(ci - cj))) > tol:
+                continue
+            if ki > 0 and kj > 0:
+                shift = math.pi  # opposite sides of the centre
+            elif ki * kj < 0 and (ri > rj if ki > 0 else rj > ri):
+                shift = 0.0  # the same side: a convex arc outside a concave one
+            else:
+                continue
+            # directions phi covered by i, and phi + shift covered by j
+            ai = sorted((fi, fi + di * (si1 - si0) / ri))
+            aj = sorted((fj, fj + dj * (sj1 - sj0) / rj))
+            for lo, hi, turns in _angle_overlaps(ai, (aj[0] - shift, aj[1] - shift)):
+                if (hi - lo) * min(ri, rj) <= tol:
+                    continue
+
+                def s_of(phi: float, s0: float, f0: float, d: float, r: float) -> float:
+                    return s0 + d * (phi - f0) * r
+
+                a = (s_of(lo, si0, fi, di, ri), s_of(hi, si0, fi, di, ri))
+                back = shift - turns  # phi + shift in j's own angle range
+                b = (s_of(lo + back, sj0, fj, dj, rj), s_of(hi + back, sj0, fj, dj, rj))
+                if i == j and min(b) < min(a):
+                    continue  # one arc with itself: each pair once (a before b)
+                out.append((a, b))
+    return out
+
+
+def _angle_overlaps(a: list[float], b: tuple[float, float]) -> list[tuple[float, float, float]]:
+    """Stretches (lo, hi) of angle range ``a`` that lie in range ``b`` moved by whole
+    turns, each with the turns it was moved by (radians)."""
+    out = []
+    two_pi = 2.0 * math.pi
+    for k in range(-2, 3):  # ranges of at most one turn each: a few shifts cover all
+        lo, hi = max(a[0], b[0] + k * two_pi), min(a[1], b[1] + k * two_pi)
+        if hi > lo:
+            out.append((lo, hi, k * two_pi))
     return out
 
 

@@ -34,8 +34,15 @@ import numpy as np
 from tactloc import defaults
 from tactloc._types import FloatArray
 from tactloc.errors import NoSolutionError, TactlocError, check_positive
+from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
-from tactloc.grasp.antipodal import GraspQuality, antipodal_pairs, grasp_quality
+from tactloc.grasp.antipodal import (
+    GraspQuality,
+    _in_family,
+    antipodal_pairs,
+    grasp_quality,
+    parallel_families,
+)
 from tactloc.kinematics.rolling import disk_centre, disks_conflict, single_contact_problem
 
 __all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp"]
@@ -286,7 +293,35 @@ def _chosen(
             "no force-closure grasp is reachable: every target would make the contacts meet or "
             "cross, or a finger lose its single point contact on the way"
         )
-    return chosen, plans
+    return _family_middle(profile, (s0, s1), radii, chosen), plans
+
+
+def _family_middle(
+    profile: Profile,
+    start: tuple[float, float],
+    radii: tuple[float, float],
+    chosen: tuple[float, float, float, int, float, float],
+) -> tuple[float, float, float, int, float, float]:
+    """The chosen target moved to the middle of its family of parallel edges, if it lies
+    on one and the middle is reachable the same way round: every point of the family is
+    an exact antipodal grasp, the middle the farthest from the fillets at its ends."""
+    p = profile.perimeter
+    score, d0, d1, swap, a, b = chosen
+    for ra, rb in parallel_families(profile):
+        if not _in_family(profile, (a, b), (ra, rb)):
+            continue
+        mid_a, mid_b = 0.5 * (ra[0] + ra[1]), 0.5 * (rb[0] + rb[1])
+        straight = abs(cyclic_difference(a, mid_a, p)) + abs(cyclic_difference(b, mid_b, p))
+        crossed = abs(cyclic_difference(a, mid_b, p)) + abs(cyclic_difference(b, mid_a, p))
+        if crossed < straight:  # a lies on rb's edge
+            mid_a, mid_b = mid_b, mid_a
+        # the same way round as chosen: each finger's move changed by how far its target moved
+        t0, t1 = (mid_b, mid_a) if swap else (mid_a, mid_b)
+        m0 = d0 + float(cyclic_difference(t0, b if swap else a, p))
+        m1 = d1 + float(cyclic_difference(t1, a if swap else b, p))
+        if _paths_ok(profile, start, (m0, m1), radii):
+            return (score, m0, m1, swap, float(profile.wrap(mid_a)), float(profile.wrap(mid_b)))
+    return chosen
 
 
 def _to_targets(

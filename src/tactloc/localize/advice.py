@@ -62,6 +62,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tactloc import defaults
 from tactloc._types import FloatArray
@@ -309,13 +310,31 @@ def symmetry_of(profile: Profile, tolerance: float = SYMMETRY_TOLERANCE) -> Symm
     scale = max(float(np.max(np.abs(kappa))), 1e-300)
     if float(np.ptp(kappa)) <= tolerance * scale:
         return Symmetry(0, 0.0)
+    from tactloc.geometry.features import curvature_jumps
+
     p = profile.perimeter
     grid = profile.s
+    # where the curvature jumps (joints of lines and arcs) a point and its shift may fall
+    # on the two sides of a joint by rounding: compare away from joints, and the joints'
+    # own places (a symmetry maps them onto each other)
+    jumps = np.array([j[0] for j in curvature_jumps(profile)])
+    near = 1e-9 * p
+
+    def off(x: FloatArray) -> NDArray[np.bool_]:
+        if jumps.size == 0:
+            return np.ones(x.shape, dtype=bool)
+        d = np.abs((x[:, None] - jumps[None, :] + p / 2) % p - p / 2)
+        return np.asarray(np.all(d > near, axis=1))
+
     best = 1
     for m in range(2, MAX_SYMMETRY_ORDER + 1):  # a few dozen exact evaluations of the grid
         shifted = profile.curvature(grid + p / m)
-        if float(np.max(np.abs(shifted - kappa))) <= tolerance * scale:
-            best = m
+        keep = off(grid) & off(grid + p / m)
+        if float(np.max(np.abs(shifted - kappa)[keep])) > tolerance * scale:
+            continue
+        if jumps.size and np.any(off(jumps + p / m)):
+            continue
+        best = m
     return Symmetry(best, p / best)
 
 

@@ -58,6 +58,9 @@ __all__ = ["MarchStats", "march", "march_segments", "march_stationary"]
 SLOW_ITERATIONS = 32
 #: Samples of G inside such a cell.
 CELL_SAMPLES = 17
+#: A stretch where G = C this many grid cells long (or longer) is a continuum (the
+#: search's rule: three flat samples in a row); shorter, it is one root at its middle.
+CONTINUUM_CELLS = 2
 #: A local extremum of G this close to C is a touching root.
 STALL_TOL = 1e-8
 
@@ -76,12 +79,16 @@ class MarchStats:
         Alternations of the two end points.
     trace : list of float
         Successive s iterates, when tracing was asked for.
+    continua : list of (float, float)
+        Stretches [a, b] where G = C throughout (within PHI_TOL), at least
+        :data:`CONTINUUM_CELLS` cells long: found on the way, reported as such.
     """
 
     increments: int = 0
     bisections: int = 0
     iterations: int = 0
     trace: list[float] = field(default_factory=list)
+    continua: list[tuple[float, float]] = field(default_factory=list)
 
 
 class _Primitive:
@@ -238,13 +245,36 @@ def march(
             elif (ga > 0) != (gb > 0):
                 roots.append(_bisect(gfun, a, b, stats))
     out = np.mod(np.array(roots, dtype=float), p)
+    stats.continua = _joined(stats.continua, p, profile.h)
+    if stats.continua:  # a root at a continuum's end is that end, not a location of its own
+        near = np.zeros(out.shape, dtype=bool)
+        for lo, hi in stats.continua:
+            near |= np.mod(out - lo + 2 * profile.h, p) <= hi - lo + 4 * profile.h
+        out = out[~near]
     if sign_back:
         out = np.mod(out + ell + turns * p, p)
+        stats.continua = [
+            (
+                float(np.mod(lo + ell + turns * p, p)),
+                float(np.mod(lo + ell + turns * p, p) + hi - lo),
+            )
+            for lo, hi in stats.continua
+        ]
     out = np.sort(out)
     if out.size:  # a root met from both sides of a piece boundary, or revisited
         keep = np.r_[True, np.diff(out) > 1e-6 * profile.h]
         out = out[keep]
     return out, stats
+
+
+def _joined(continua: list[tuple[float, float]], p: float, h: float) -> list[tuple[float, float]]:
+    """Continua wrapped into [0, P) starts, one that runs on past s = P joined to the one
+    that starts at 0 (b may exceed P, as in :class:`SegmentSet`)."""
+    out = sorted((float(np.mod(a, p)), float(np.mod(a, p) + b - a)) for a, b in continua)
+    if len(out) > 1 and out[0][0] <= h and out[-1][1] >= p - h:
+        first, last = out.pop(0), out.pop()
+        out.append((last[0], max(last[1], first[1] + p)))
+    return out
 
 
 def _sign_at(prim: _Primitive, x: float) -> int:
@@ -282,15 +312,16 @@ def _march_piece(
         if trace:
             stats.trace.append(s)
         d = psi(s + ell) - psi(s) - cc
-        if abs(d) <= PHI_TOL * 1e-2:
-            roots.append(s)
-            # a continuum (G = C over a stretch: a straight edge or an arc longer than
-            # the segment) is crossed cell by cell, not root by root
-            ahead = s + h
-            while ahead < b and abs(psi(ahead + ell) - psi(ahead) - cc) <= PHI_TOL * 1e-2:
-                stats.increments += 1
-                ahead += h
-            s = ahead - h + eps if ahead > s + h else s + eps
+        if abs(d) <= PHI_TOL:
+            # G = C here: a root met exactly, or a continuum (G = C over a stretch: a
+            # straight edge, or an arc longer than the segment), crossed cell by cell
+            # and its end found by bisection (never crept over by eps)
+            start, end = s, _band_end(lambda x: psi(x + ell) - psi(x) - cc, s, b, h, eps, stats)
+            if end - start >= CONTINUUM_CELLS * h:
+                stats.continua.append((start, end))
+            else:
+                roots.append(0.5 * (start + end))
+            s = end + eps
             continue
         if shortcut:
             # both pointers stay in their cells up to `edge`: look for the root right there
@@ -329,6 +360,26 @@ def _march_piece(
             continue
         s = s_new
     return [r for r in roots if a <= r < b]
+
+
+def _band_end(func, s: float, b: float, h: float, eps: float, stats: MarchStats) -> float:  # type: ignore[no-untyped-def]
+    """The last x in [s, b] up to which |func| <= PHI_TOL holds from s (func(s) does)."""
+    last, ahead = s, s + h
+    while ahead < b and abs(func(ahead)) <= PHI_TOL:  # one evaluation per cell crossed
+        stats.increments += 1
+        last, ahead = ahead, ahead + h
+    hi = min(ahead, b)
+    if abs(func(hi)) <= PHI_TOL:
+        return hi
+    lo = last
+    while hi - lo > eps:  # ~30 halvings from a cell to eps
+        mid = 0.5 * (lo + hi)
+        stats.increments += 1
+        if abs(func(mid)) <= PHI_TOL:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _scan_cell(func, lo: float, hi: float, stats: MarchStats) -> list[float]:  # type: ignore[no-untyped-def]
@@ -388,7 +439,8 @@ def march_segments(profile: Profile, length: float, theta: float) -> SegmentSet:
     )
     starts, tangent = _polish(profile, roots, lambda s: profile.window(s, length) - theta)
     starts, tangent = _unique(profile, starts, tangent)
-    return SegmentSet(length, theta, starts, np.empty((0, 2)), tangent, steps=stats.increments)
+    intervals = np.array(stats.continua, dtype=float).reshape(-1, 2)
+    return SegmentSet(length, theta, starts, intervals, tangent, steps=stats.increments)
 
 
 def march_stationary(profile: Profile, length: float) -> tuple[FloatArray, MarchStats]:

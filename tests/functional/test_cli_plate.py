@@ -1,0 +1,96 @@
+"""End to end on the CAD examples (straight edges, fillets, a slot): simulate, localize,
+advise and plan through the command line, as a user would."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tactloc.api import simulate_log
+from tests.cli import run
+from tests.conftest import SAMPLE_LOGS, SHAPES
+
+PLATE = SHAPES / "rounded-rectangle.yaml"
+
+
+def _truth(sim: object, loc: dict, finger: int) -> float:  # type: ignore[type-arg]
+    gt = sim.log.ground_truth  # type: ignore[attr-defined]
+    t_ns = loc["t_ref_ns"] + loc["t_end"] * 1e9
+    return float(gt.contact_at(finger, t_ns, loc["perimeter"]))
+
+
+def test_two_fingers_on_the_plate_localize_and_plan_to_the_family_middle(tmp_path: Path) -> None:
+    """Two fingers rolling over two fillets of the free plate: the truth among the
+    candidates (the plate's symmetry and its four alike fillets leave four), and the plan
+    from the best candidate goes to the middle of the parallel edges' family of antipodal
+    grasps (the full friction margin, far from the fillets)."""
+    doc = {
+        "shape": str(PLATE),
+        "duration": 3.0,
+        "object": {"free": True, "omega": 0.2},
+        "fingers": [
+            {"radius": 0.006, "start": 0.012, "omega": 2.0},
+            {"radius": 0.006, "start": 0.108, "omega": -1.8},
+        ],
+        "rates": {"contact": 100, "angle": 250},
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "seed": 8,
+    }
+    sim = simulate_log(doc, tmp_path / "two.mcap")
+    r = run("localize", str(tmp_path / "two.mcap"), "--shape", str(PLATE))
+    assert r.returncode == 0, r.stderr
+    loc = json.loads(r.stdout)
+    p = loc["perimeter"]
+    truth = [_truth(sim, loc, i) for i in range(2)]
+    z = min(
+        max(abs((c["contacts"][i]["s_end"] - truth[i] + p / 2) % p - p / 2)
+            / c["contacts"][i]["sigma_s"] for i in range(2))
+        for c in loc["candidates"]
+    )  # fmt: skip
+    assert z <= 3.0
+    (tmp_path / "loc.json").write_text(r.stdout)
+    r = run("plan-grasp", str(tmp_path / "loc.json"), "--shape", str(PLATE))
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(r.stdout)
+    points = sorted(tuple(round(x, 9) for x in t["point"]) for t in plan["targets"])
+    assert points == [(-0.03, 0.0), (0.03, 0.0)]  # the middles of the long edges' family
+    assert plan["grasp"]["margin"] == pytest.approx(0.4636476, abs=1e-6)
+
+
+def test_the_plate_sample_log_is_its_two_symmetric_twins() -> None:
+    """The bundled plate log (up the right edge, over a fillet, along the top edge into
+    the next fillet): two candidates, related by the plate's half-turn symmetry, which
+    next-roll names as such (no roll tells them apart)."""
+    log = SAMPLE_LOGS / "one-finger-plate-noisy.mcap"
+    r = run("localize", str(log), "--shape", str(PLATE))
+    assert r.returncode == 0, r.stderr
+    loc = json.loads(r.stdout)
+    assert len(loc["candidates"]) == 2
+    ends = sorted(c["contacts"][0]["s_end"] for c in loc["candidates"])
+    assert ends[1] - ends[0] == pytest.approx(loc["perimeter"] / 2, abs=1e-6)
+    r = run("next-roll", "-", "--shape", str(PLATE), input=json.dumps(loc))
+    assert r.returncode == 0, r.stderr
+    advice = json.loads(r.stdout)
+    assert advice["symmetry"]["order"] == 2
+    (pair,) = advice["unseparated"]
+    assert pair["reason"] == "indistinguishable"
+    assert pair["shift_m"] == pytest.approx(loc["perimeter"] / 2)
+
+
+def test_the_slotted_cam_rim_is_one_family_of_grasps() -> None:
+    """The disc's rim gives every diameter as a grasp: one family; the slot's bottom and
+    the rim opposite it one isolated pair; the finger limit is the slot's 4 mm."""
+    from tactloc.geometry.profile import Profile
+    from tactloc.grasp.antipodal import antipodal_pairs
+    from tactloc.io.shape_file import load_shape
+
+    pairs = antipodal_pairs(Profile(load_shape(SHAPES / "slotted-cam.yaml").curve))
+    assert sorted(pp.s_range is None for pp in pairs) == [False, True]
+    r = run("shape", "check", str(SHAPES / "slotted-cam.yaml"), "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["max_finger_radius"] == pytest.approx(0.004, rel=1e-5)
+    assert len(doc["edges"]) == 2
+    assert len(doc["arcs"]) == 4

@@ -7,6 +7,7 @@ here and prints what it returns; the same functions are the Python API.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +25,7 @@ from tactloc.reports import AdviceReport, FollowUpdate, LocalizationReport, Plan
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Iterator
 
+    from tactloc.geometry.fit import OutlineFit
     from tactloc.io.topic_map import TopicMap
     from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
@@ -33,6 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "AdviceReport",
+    "FittedShape",
     "FollowUpdate",
     "LocalizationReport",
     "PlanReport",
@@ -40,6 +43,7 @@ __all__ = [
     "antipodal_report",
     "calibrate",
     "check_shape",
+    "fit_shape",
     "follow",
     "import_shape",
     "localize",
@@ -68,6 +72,22 @@ class ShapeReport:
     shape: Shape
     profile: Profile
     features: Features
+
+
+@dataclass(frozen=True)
+class FittedShape:
+    """What ``tactloc shape fit`` made: the shape written and the fit behind it.
+
+    Attributes
+    ----------
+    shape : Shape
+        The validated shape (its ``psi_sigma``/``position_sigma`` the fit's).
+    fit : OutlineFit
+        Points, order, RMS and largest deviation, knots, the fit's uncertainty.
+    """
+
+    shape: Shape
+    fit: OutlineFit
 
 
 def check_shape(path: str | Path, resolution: int = DEFAULT_RESOLUTION) -> ShapeReport:
@@ -153,6 +173,75 @@ def import_shape(
     with atomic_output(output) as fh:
         fh.write(text)
     return shape
+
+
+def fit_shape(
+    points: str | Path,
+    output: str | Path | None,
+    *,
+    noise: float,
+    name: str | None = None,
+) -> FittedShape:
+    """``tactloc shape fit``: measured outline points as a shape file (a closed B-spline).
+
+    Reads the points (:func:`tactloc.io.points.read_points`: CSV, text or
+    ``.npy``, metres), fits them (:func:`tactloc.geometry.fit.fit_outline`:
+    ordered, turned counterclockwise, a periodic cubic smoothing spline whose
+    residuals match ``noise``), and writes shape format 1 (``bspline``) with the
+    fit's own ``uncertainty`` to ``output`` (``-`` or None: stdout) atomically,
+    after validating it as a shape. Localizing against the shape accounts for
+    that uncertainty (:func:`localize`).
+
+    Parameters
+    ----------
+    noise : float
+        The points' 1-sigma noise per coordinate, metres.
+    name : str, optional
+        The shape's name (default: the points file's stem).
+
+    Raises
+    ------
+    ShapeError
+        The points cannot be read, do not form one closed simple outline (the
+        reason is named), or cannot be fitted.
+    """
+    import yaml
+
+    from tactloc.errors import ShapeError
+    from tactloc.geometry.fit import fit_outline
+    from tactloc.io.output import atomic_output
+    from tactloc.io.points import read_points
+    from tactloc.io.shape_file import parse_shape
+
+    pts = read_points(points)
+    try:
+        fit = fit_outline(pts, noise)
+    except ShapeError as exc:
+        raise ShapeError(f"{points}: {exc}", parameters=exc.parameters) from None
+    doc = {
+        "format": 1,
+        "name": name or Path(points).stem,
+        "description": (
+            f"fitted to {fit.points} points of {Path(points).name} (noise {noise:g} m): "
+            f"RMS deviation {fit.rms:.3g} m, max {fit.max_deviation:.3g} m"
+        ),
+        "curve": {
+            "type": "bspline",
+            "degree": 3,
+            "control_points": fit.control_points.tolist(),
+            "knots": fit.knots.tolist(),
+        },
+        "uncertainty": {
+            "psi_sigma": fit.psi_sigma,
+            "position_sigma": fit.position_sigma,
+            "source": f"tactloc shape fit, {fit.points} points, noise {noise:g} m",
+        },
+    }
+    text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    shape = parse_shape(text, str(points))
+    with atomic_output(output) as fh:
+        fh.write(text)
+    return FittedShape(shape, fit)
 
 
 def simulate_log(
@@ -377,6 +466,16 @@ def localize(
             "unknown rotation hides the finger's turning; roll two fingers"
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
+    outline_note = []
+    if shape.psi_sigma > 0:
+        # the outline's own psi error (a fitted shape) enters every angle reading through
+        # psi at two contacts (the readings' start and now): in quadrature, twice
+        widened = math.hypot(noise.angle, math.sqrt(2.0) * shape.psi_sigma)
+        outline_note.append(
+            f"the shape's own uncertainty (psi_sigma {shape.psi_sigma:.3g} rad) widens the "
+            f"angle noise from {noise.angle:.3g} to {widened:.3g} rad"
+        )
+        noise = dataclasses.replace(noise, angle=widened)
     priors = resolve_priors(radius_sigma, latency_sigma, setup, cal, gain_sigma)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)
@@ -395,6 +494,7 @@ def localize(
             radius_sigma_source=priors.radius_source,
             latency_source=priors.latency_source if result.latency_sigma else "none",
             gain_source=priors.gain_source if result.gain_sigma else "none",
+            notes=(*outline_note, *result.notes),
         )
 
     def report_of(result: Localization, advice: Advice | None = None) -> LocalizationReport:

@@ -187,3 +187,40 @@ def shape_import(
 
 
 shape.add_command(shape_import)
+
+
+@click.command("fit")
+@click.argument("points", type=click.Path(dir_okay=False))
+@click.option(
+    "-o", "--output", default="-", show_default=True, help="Shape file to write; - for stdout."
+)
+@click.option(
+    "--noise",
+    type=click.FloatRange(min=0.0, min_open=True),
+    required=True,
+    help="The points' 1-sigma noise per coordinate (m), e.g. 5e-5.",
+)
+@click.option("--name", default=None, help="The shape's name (default: the file's stem).")
+@handle_errors
+def shape_fit(points: str, output: str, noise: float, name: str | None) -> None:
+    """Fit measured POINTS of a closed outline (CSV, text or .npy; metres) as a shape file.
+
+    The points (ordered or not) are put in order, turned counterclockwise and
+    fitted with a periodic cubic smoothing B-spline whose residuals match
+    --noise; the shape file carries the fit's own uncertainty, which
+    localization accounts for. The RMS and largest deviation, the knots and
+    the uncertainty are printed on stderr.
+    """
+    from tactloc.api import fit_shape
+
+    done = fit_shape(points, output, noise=noise, name=name)
+    f = done.fit
+    click.echo(
+        f"{points}: {f.points} points (order: {f.order}) -> {len(f.knots) - 1} knots; "
+        f"deviation RMS {f.rms * 1e3:.4f} mm, max {f.max_deviation * 1e3:.4f} mm; "
+        f"uncertainty psi {f.psi_sigma:.3g} rad, position {f.position_sigma * 1e3:.4f} mm",
+        err=True,
+    )
+
+
+shape.add_command(shape_fit)

@@ -46,7 +46,9 @@ MAX_POINTS = 100_000
 #: Relative size (to the outline's extent) below which two points are "the same".
 POINT_TOLERANCE = 1e-9
 
-_TOP_FIELDS = {"format", "name", "description", "curve"}
+_TOP_FIELDS = {"format", "name", "description", "curve", "uncertainty"}
+#: Fields of the optional ``uncertainty`` mapping (the outline's own, e.g. from a fit).
+_UNCERTAINTY_FIELDS = {"psi_sigma", "position_sigma", "source"}
 _CURVE_FIELDS = {
     "spline": ({"points"}, {"parameterization", "scale"}),
     "bspline": ({"control_points"}, {"degree", "weights", "knots", "scale"}),
@@ -73,12 +75,19 @@ class Shape:
     curve : Curve
     source : str
         Where it came from (a path, or ``<string>``).
+    psi_sigma, position_sigma : float
+        The outline's own uncertainty (see below).
     """
 
     name: str
     description: str | None
     curve: Curve
     source: str
+    #: the outline's own uncertainty (``uncertainty`` in the file, e.g. written by
+    #: ``tactloc shape fit``): 1-sigma of its tangent angle psi (rad) and of its
+    #: normal position (m); 0 for an exact outline
+    psi_sigma: float = 0.0
+    position_sigma: float = 0.0
 
     @property
     def sha256(self) -> str:
@@ -155,7 +164,22 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
         raise ctx.error("curve.type", spec["type"], "is a type of shape format 2: add `format: 2`")
     curve = _curve(ctx, spec)
     _check_outline(ctx, curve)
-    return Shape(name=name, description=desc, curve=curve, source=source)
+    unc = doc.get("uncertainty", {})
+    if not isinstance(unc, dict):
+        raise ctx.error(
+            "uncertainty", unc, "must be a mapping: {psi_sigma: RAD, position_sigma: M}"
+        )
+    ctx.unknown(unc, _UNCERTAINTY_FIELDS, "uncertainty.")
+    if "source" in unc:
+        ctx.text("uncertainty.source", unc["source"])
+    sigmas = [
+        ctx.number(f"uncertainty.{k}", unc.get(k, 0.0), 0.0)
+        for k in ("psi_sigma", "position_sigma")
+    ]
+    return Shape(
+        name=name, description=desc, curve=curve, source=source,
+        psi_sigma=sigmas[0], position_sigma=sigmas[1],
+    )  # fmt: skip
 
 
 class _Context(Fields):

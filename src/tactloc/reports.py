@@ -103,7 +103,18 @@ class LocalizationReport:
             )
         if not self.feasible:
             raise ResultError(f"{where}: the localization has no feasible candidate to plan from")
-        return self.feasible[0]
+        best = self.feasible[0]
+        free = [k.finger for k in best.contacts if k.s_start_range is not None]
+        if free:
+            from tactloc.errors import InsufficientDataError
+
+            which = " and ".join(f"finger {i}" for i in free)
+            raise InsufficientDataError(
+                f"{where}: the best candidate does not place {which}: it rolled only along a "
+                "straight edge (or an arc), anywhere on which the readings fit equally; roll "
+                "it onto a fillet or a corner of another curvature first"
+            )
+        return best
 
 
 @dataclass(frozen=True)

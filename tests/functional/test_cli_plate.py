@@ -94,3 +94,86 @@ def test_the_slotted_cam_rim_is_one_family_of_grasps() -> None:
     assert doc["max_finger_radius"] == pytest.approx(0.004, rel=1e-5)
     assert len(doc["edges"]) == 2
     assert len(doc["arcs"]) == 4
+
+
+def _edge_log(tmp_path: Path, fingers: list[dict], seed: int) -> tuple[object, dict]:  # type: ignore[type-arg]
+    doc = {
+        "shape": str(PLATE),
+        "duration": 2.0 if fingers[1]["omega"] == -1.2 else 3.0,
+        "object": {"free": True, "omega": 0.2},
+        "fingers": fingers,
+        "rates": {"contact": 100, "angle": 250},
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "seed": seed,
+    }
+    sim = simulate_log(doc, tmp_path / "log.mcap")
+    r = run("localize", str(tmp_path / "log.mcap"), "--shape", str(PLATE))
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    assert "RuntimeWarning" not in r.stderr
+    return sim, json.loads(r.stdout)
+
+
+def _within(x: float, r: list[float], p: float, tol: float = 1e-6) -> bool:
+    return float((x - r[0]) % p) <= r[1] - r[0] + tol or float((r[0] - x) % p) <= tol
+
+
+def test_two_fingers_on_opposite_edges_are_boxes(tmp_path: Path) -> None:
+    """Both fingers rolling along opposite straight edges: no refusal; every candidate a
+    box (dimension 2) of two edge ranges (the four antiparallel edge pairs); the truth's
+    contacts inside one box's ranges."""
+    sim, loc = _edge_log(
+        tmp_path,
+        [
+            {"radius": 0.006, "start": 0.005, "omega": 1.5},
+            {"radius": 0.006, "start": 0.121, "omega": -1.2},
+        ],
+        9,
+    )
+    p = loc["perimeter"]
+    truth = [_truth(sim, loc, i) for i in range(2)]
+    assert len(loc["candidates"]) == 4
+    assert all(c["family"] == {"dimension": 2, "ends": None} for c in loc["candidates"])
+    assert any(
+        all(_within(truth[i], c["contacts"][i]["s_end_range"], p) for i in range(2))
+        for c in loc["candidates"]
+    )
+    from tactloc.io.results import localization_from_json
+
+    back = localization_from_json(loc, "loc.json")  # the family reads back
+    assert back.result.candidates[0].family is not None
+    assert back.result.candidates[0].family.dimension == 2
+    # no grasp is planned from contacts the readings do not place
+    r = run("plan-grasp", "-", "--shape", str(PLATE), input=json.dumps(loc))
+    assert r.returncode == 1
+    assert "does not place finger 0 and finger 1: it rolled only along a straight edge" in r.stderr
+
+
+def test_one_finger_on_an_edge_gives_one_parameter_families(tmp_path: Path) -> None:
+    """Finger 0 along the right edge while finger 1 rolls over a fillet: families of
+    dimension 1 whose end pairs share finger 1's contact; the truth on one of them."""
+    sim, loc = _edge_log(
+        tmp_path,
+        [
+            {"radius": 0.006, "start": 0.004, "omega": 1.2},
+            {"radius": 0.006, "start": 0.108, "omega": -1.8},
+        ],
+        10,
+    )
+    p = loc["perimeter"]
+    truth = [_truth(sim, loc, i) for i in range(2)]
+    hits = 0
+    for c in loc["candidates"]:
+        fam = c["family"]
+        assert fam["dimension"] == 1
+        (a0, a1), (b0, b1) = fam["ends"]
+        fixed = 1 if c["contacts"][0].get("s_end_range") is not None else 0
+        assert (a0, a1)[fixed] == (b0, b1)[fixed]
+        k = c["contacts"]
+        free = 1 - fixed
+        on = _within(truth[free], k[free]["s_end_range"], p)
+        near = (
+            abs((truth[fixed] - k[fixed]["s_end"] + p / 2) % p - p / 2) <= 3 * k[fixed]["sigma_s"]
+        )
+        hits += on and near
+    assert hits == 1

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from tactloc.grasp.antipodal import AntipodalPair
     from tactloc.io.shape_file import Shape
     from tactloc.localize.advice import Advice, RollOption
-    from tactloc.localize.result import Candidate, Fitted, LastReading, Localization
+    from tactloc.localize.result import Candidate, Family, Fitted, LastReading, Localization
     from tactloc.reports import (
         AdviceReport,
         AdvisedRolls,
@@ -319,6 +319,16 @@ def _candidate_to_json(c: Candidate) -> dict[str, Any]:
             else {}
         ),
         **({"noise_like": False} if not c.noise_like else {}),
+        **(
+            {
+                "family": {
+                    "dimension": c.family.dimension,
+                    "ends": [list(e) for e in c.family.ends] if c.family.ends else None,
+                }
+            }
+            if c.family is not None
+            else {}
+        ),
         **_fitted_to_json(c),
         "contacts": [
             {
@@ -435,9 +445,36 @@ def _covariance(
         return None
     if not isinstance(cov, list) or len(cov) != 2:
         raise rd.error(f"field `{where}covariance` = {cov!r} must be a 2x2 matrix")
-    return (
-        rd.pair({"covariance": cov[0]}, "covariance", where),
-        rd.pair({"covariance": cov[1]}, "covariance", where),
+
+    def row(r: Any) -> tuple[float, float]:
+        # an unbounded covariance (a continuum's) is written as null: read back as inf
+        r = [math.inf if v is None else v for v in r] if isinstance(r, list) else r
+        return rd.pair({"covariance": r}, "covariance", where)
+
+    return row(cov[0]), row(cov[1])
+
+
+def _family(doc: Any, rd: _Reader, where: str) -> Family | None:
+    from tactloc.localize.result import Family
+
+    if doc is None:
+        return None
+    if not isinstance(doc, dict) or doc.get("dimension") not in (1, 2):
+        raise rd.error(
+            f"field `{where}family` = {doc!r} must be {{dimension: 1 or 2, ends: [[s, sigma], "
+            "[s, sigma]] or null}"
+        )
+    ends = doc.get("ends")
+    if ends is None:
+        return Family(int(doc["dimension"]))
+    if not isinstance(ends, list) or len(ends) != 2:
+        raise rd.error(f"field `{where}family.ends` = {ends!r} must be two pairs [s, sigma]")
+    return Family(
+        int(doc["dimension"]),
+        (
+            rd.pair({"ends": ends[0]}, "ends", where + "family."),
+            rd.pair({"ends": ends[1]}, "ends", where + "family."),
+        ),
     )
 
 
@@ -507,6 +544,7 @@ def localization_from_json(doc: Any, source: str) -> LocalizationReport:
                     c.get("object_angular_velocity_stderr") or 0.0
                 ),
                 overlaps=tuple(int(j) for j in c.get("overlaps", ())),
+                family=_family(c.get("family"), rd, w),
                 noise_correlation_time=float(c.get("noise_correlation_time") or 0.0),
                 noise_like=c.get("noise_like", True) is not False,
                 outliers=tuple(

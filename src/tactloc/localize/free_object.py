@@ -18,6 +18,7 @@ from tactloc import defaults
 from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
+from tactloc.localize.continua import pair_continua
 from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
 from tactloc.localize.noise import (
     NO_PRIOR,
@@ -420,7 +421,7 @@ def localize_two_fingers(
     late = latency_instead("pair of locations", kept[0], full, priors, refit)
     if late is not None:
         raise late
-    cands = [_pair_candidate(profile, full, noise, f) for f in kept]
+    cands = pair_continua(profile, [_pair_candidate(profile, full, noise, f) for f in kept])
     return ranked(full, noise, method, cands, 2, True, profile.perimeter)
 
 

@@ -25,6 +25,7 @@ __all__ = [
     "TWO_FINGER_METHODS",
     "Candidate",
     "Contact",
+    "Family",
     "Fitted",
     "LastReading",
     "Localization",
@@ -111,6 +112,25 @@ class LastReading:
 
 
 @dataclass(frozen=True)
+class Family:
+    """A two-finger candidate that stands for a continuum of pairs (contacts on straight
+    edges or arcs the readings cannot place; :mod:`tactloc.localize.continua`).
+
+    Attributes
+    ----------
+    dimension : int
+        1: a one-parameter family of pairs; 2: a box (each free contact anywhere in
+        its ``s_end_range``, independently).
+    ends : ((s, sigma), (s, sigma)) or None
+        For a one-parameter family, its two end pairs (the contacts at the last
+        reading, metres); None for a box.
+    """
+
+    dimension: int
+    ends: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+
+@dataclass(frozen=True)
 class Candidate:
     """A location consistent with the readings."""
 
@@ -141,6 +161,8 @@ class Candidate:
     #: every fitted parameter at the last reading and their covariance (None: a
     #: continuum, or a document written before it)
     fitted: Fitted | None = None
+    #: a two-finger continuum of pairs (None: the candidate is a point)
+    family: Family | None = None
 
 
 #: Candidates whose chi2 agree to this relative precision are tied (the copies
@@ -354,7 +376,8 @@ def fitted_of(
     parameters are not the fit's own) the gradient (published, fitted) of the change."""
     cov = np.asarray(covariance, dtype=float)
     if gradient is not None:
-        cov = gradient @ cov @ gradient.T
+        with np.errstate(invalid="ignore", over="ignore"):  # a continuum's is unbounded
+            cov = gradient @ cov @ gradient.T
     return Fitted(
         tuple(names),
         tuple(float(v) for v in values),

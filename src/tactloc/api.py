@@ -7,7 +7,6 @@ here and prints what it returns; the same functions are the Python API.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -234,6 +233,7 @@ def fit_shape(
         "uncertainty": {
             "psi_sigma": fit.psi_sigma,
             "position_sigma": fit.position_sigma,
+            "psi_sigma_along": [[float(a), float(b)] for a, b in fit.psi_sigma_along],
             "source": f"tactloc shape fit, {fit.points} points, noise {noise:g} m",
         },
     }
@@ -467,15 +467,13 @@ def localize(
         )
     noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
     outline_note = []
-    if shape.psi_sigma > 0:
-        # the outline's own psi error (a fitted shape) enters every angle reading through
-        # psi at two contacts (the readings' start and now): in quadrature, twice
-        widened = math.hypot(noise.angle, math.sqrt(2.0) * shape.psi_sigma)
+    if shape.psi_sigma > 0:  # the outline's own psi error (a fitted shape)
+        widened = noise.with_outline(shape.psi_sigma)
         outline_note.append(
             f"the shape's own uncertainty (psi_sigma {shape.psi_sigma:.3g} rad) widens the "
-            f"angle noise from {noise.angle:.3g} to {widened:.3g} rad"
+            f"angle noise from {noise.angle:.3g} to {widened.angle:.3g} rad"
         )
-        noise = dataclasses.replace(noise, angle=widened)
+        noise = widened
     priors = resolve_priors(radius_sigma, latency_sigma, setup, cal, gain_sigma)
     if profile is None or profile.resolution != resolution:
         profile = Profile(shape.curve, resolution)

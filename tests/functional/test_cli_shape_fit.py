@@ -42,6 +42,14 @@ def test_the_fit_is_a_shape_with_its_uncertainty(fitted: Path) -> None:
     assert shape.psi_sigma == doc["uncertainty"]["psi_sigma"]
     r = run("shape", "check", str(fitted))
     assert r.returncode == 0, r.stderr
+    assert len(shape.psi_sigma_along) == 64
+    bad = fitted.read_text().replace("psi_sigma_along:\n  - [0.0,", "psi_sigma_along:\n  - [-1.0,")
+    from tactloc.errors import ShapeError
+    from tactloc.io.shape_file import parse_shape
+
+    with pytest.raises(ShapeError, match=r"`uncertainty.psi_sigma_along\[0\]` = \[-1.0, .*\]: "
+                       r"must be \[s, sigma\], both >= 0, s increasing"):  # fmt: skip
+        parse_shape(bad)
 
 
 @pytest.mark.parametrize("log", ["one-finger-kidney-noisy", "two-finger-kidney-noisy"])
@@ -76,3 +84,16 @@ def test_refusals(tmp_path: Path) -> None:
     r = run("shape", "fit", str(tmp_path / "few.csv"))
     assert r.returncode == 2
     assert not (tmp_path / "out.yaml").exists()
+
+
+def test_the_online_localizer_widens_the_noise_alike(fitted: Path) -> None:
+    """Localizer on a fitted shape uses the same widened angle noise as localize."""
+    from tactloc import Localizer
+    from tactloc.io.log_file import read_log
+
+    shape = load_shape(fitted)
+    setup = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap").setup
+    with Localizer(shape, setup) as online:
+        assert setup.noise_angle is not None
+        want = math.hypot(setup.noise_angle, math.sqrt(2.0) * shape.psi_sigma)
+        assert online.noise.angle == pytest.approx(want)

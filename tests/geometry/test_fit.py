@@ -50,6 +50,10 @@ def test_fitting_noisy_points_recovers_the_outline(name: str) -> None:
     assert dev < 1e-4
     assert psi_rms < f.psi_sigma
     assert 0.0 < f.position_sigma < 1e-4
+    # along the outline: its largest is the reported one, and the stretches cover it
+    along = f.psi_sigma_along
+    assert float(along[:, 1].max()) == pytest.approx(f.psi_sigma)
+    assert along[-1, 0] + along[1, 0] == pytest.approx(fitted.perimeter, rel=1e-5)
 
 
 def test_points_in_order_or_reversed_keep_their_start() -> None:

@@ -80,6 +80,17 @@ def test_a_polyline_with_bulges_is_the_same_outline(tmp_path: Path) -> None:
     assert got.perimeter == pytest.approx(want.perimeter, rel=1e-9)
     s = np.linspace(0.0, want.perimeter, 501, endpoint=False)
     np.testing.assert_allclose(got.evaluate(s).point, want.evaluate(s).point, atol=1e-10)
+    # the same as an old-style 2-D POLYLINE (vertices with bulges)
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4
+    heavy = doc.modelspace().add_polyline2d([p[:2] for p in pts], close=True)
+    for v, p in zip(heavy.vertices, pts, strict=True):
+        v.dxf.bulge = p[2]
+    doc.saveas(tmp_path / "heavy.dxf")
+    r = run("shape", "import", str(tmp_path / "heavy.dxf"), "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    got = Profile(load_shape(out).curve)
+    np.testing.assert_allclose(got.evaluate(s).point, want.evaluate(s).point, atol=1e-10)
 
 
 def test_refusals_name_the_problem(tmp_path: Path) -> None:
@@ -93,7 +104,7 @@ def test_refusals_name_the_problem(tmp_path: Path) -> None:
     assert not (tmp_path / "x.yaml").exists()
     with pytest.raises(ShapeError, match=r"`loop` = 5 but the drawing holds 2 loop\(s\)"):
         import_shape(plate, tmp_path / "x.yaml", loop=5)
-    with pytest.raises(ShapeError, match=r"no LINE, ARC, CIRCLE, LWPOLYLINE, SPLINE or ELLIPSE "
+    with pytest.raises(ShapeError, match=r"no LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE, SPLINE or ELLIPSE "
                        r"entities on layer 'nope' \(layers with some: 0, holes\)"):  # fmt: skip
         import_shape(plate, tmp_path / "x.yaml", layer="nope")
     sharp = _plate(tmp_path / "sharp.dxf", corner=True)

@@ -52,6 +52,8 @@ REPARAMETERIZE = 2
 #: 2000 points with 0.05 mm noise on the kidney, ellipse, clover and plate, 2 seeds
 #: each: the true psi error's RMS was 0.24 to 1.02 times the largest LS sigma).
 BIAS_ALLOWANCE = 2.0
+#: Stretches of arc length over which the psi uncertainty along s is reported.
+ALONG_BINS = 64
 #: Parameters at which the fit's uncertainty is evaluated along the outline.
 UNCERTAINTY_SAMPLES = 2048
 
@@ -80,6 +82,10 @@ class OutlineFit:
         (radians): how far the fitted outline's psi may be off.
     position_sigma : float
         The largest 1-sigma of its normal position, metres.
+    psi_sigma_along : ndarray, shape (K, 2)
+        The psi uncertainty along the outline: rows ``[s, sigma]`` (metres from
+        the fitted outline's start, radians), the largest sigma over each of
+        :data:`ALONG_BINS` equal stretches of arc length, at each stretch's start.
     """
 
     control_points: FloatArray
@@ -91,6 +97,7 @@ class OutlineFit:
     max_deviation: float
     psi_sigma: float
     position_sigma: float
+    psi_sigma_along: FloatArray
 
 
 def _steps(pts: FloatArray) -> FloatArray:
@@ -224,7 +231,7 @@ def fit_outline(points: ArrayLike, noise: float) -> OutlineFit:
     from scipy.spatial import cKDTree
 
     dist, _ = cKDTree(dense).query(ordered)
-    psi_sigma, pos_sigma = _uncertainty(t, k, n, np.asarray(u), noise, tck, BSpline)
+    psi_sigma, pos_sigma, along = _uncertainty(t, k, n, np.asarray(u), noise, tck, BSpline)
     return OutlineFit(
         control_points=control,
         knots=knots,
@@ -235,6 +242,7 @@ def fit_outline(points: ArrayLike, noise: float) -> OutlineFit:
         max_deviation=float(np.max(dist)),
         psi_sigma=psi_sigma,
         position_sigma=pos_sigma,
+        psi_sigma_along=along,
     )
 
 
@@ -285,8 +293,8 @@ def _feet(ordered: FloatArray, tck: Any) -> tuple[FloatArray, FloatArray]:
 
 def _uncertainty(
     t: FloatArray, k: int, n: int, u: FloatArray, noise: float, tck: Any, bspline: Any
-) -> tuple[float, float]:
-    """(largest sigma of psi, rad; of the normal position, m) of the least-squares fit on
+) -> tuple[float, float, FloatArray]:
+    """(largest sigma of psi, rad; of the normal position, m; psi's along s) of the LS fit on
     the knots ``t`` of the offsets at parameters ``u`` (see the module docstring)."""
     from scipy.interpolate import splev
 
@@ -308,7 +316,16 @@ def _uncertainty(
     speed = np.hypot(d1[:, 0], d1[:, 1])
     var_n = np.einsum("ij,jk,ik->i", b, cov, b)
     var_psi = np.einsum("ij,jk,ik->i", db, cov, db) / speed**2
+    sig_psi = BIAS_ALLOWANCE * np.sqrt(var_psi)
+    # arc length along the fit (trapezoids of the speed), then the largest sigma per stretch
+    arc = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(uu))]
+    total = float(arc[-1] + 0.5 * (speed[-1] + speed[0]) * (1.0 - uu[-1]))
+    bins = np.minimum((arc / total * ALONG_BINS).astype(int), ALONG_BINS - 1)
+    along = np.zeros((ALONG_BINS, 2))
+    along[:, 0] = np.arange(ALONG_BINS) * total / ALONG_BINS
+    np.maximum.at(along[:, 1], bins, sig_psi)
     return (
-        BIAS_ALLOWANCE * float(np.sqrt(np.max(var_psi))),
+        float(np.max(sig_psi)),
         BIAS_ALLOWANCE * float(np.sqrt(np.max(var_n))),
+        along,
     )

@@ -1,7 +1,7 @@
 """CAD drawings -> shape format 2 (``type: path``): the closed outline of a DXF or SVG, exactly.
 
 DXF is read with ezdxf (the optional extra ``cad``): LINE, ARC, CIRCLE,
-LWPOLYLINE (bulges are arcs), SPLINE (its own degree, knots, weights and
+LWPOLYLINE and 2-D POLYLINE (bulges are arcs), SPLINE (its own degree, knots, weights and
 control points; a spline given by fit points only is ezdxf's interpolation
 of them) and ELLIPSE (an exact rational quadratic NURBS) entities of the
 model space, optionally of one layer. SVG is read with svgelements (the
@@ -55,7 +55,7 @@ SVG_PIXEL = 0.0254 / 96
 #: Entity ends closer than this fraction of the drawing's size meet (the issue's default).
 LOOP_TOLERANCE = 1e-6
 #: Entity types chained into outlines.
-ENTITIES = ("LINE", "ARC", "CIRCLE", "LWPOLYLINE", "SPLINE", "ELLIPSE")
+ENTITIES = ("LINE", "ARC", "CIRCLE", "LWPOLYLINE", "POLYLINE", "SPLINE", "ELLIPSE")
 #: Relative radius difference below which an SVG elliptical arc is a circular arc.
 CIRCLE_TOLERANCE = 1e-12
 
@@ -158,7 +158,8 @@ def dxf_outline(
         where = f" on layer {layer!r}" if layer is not None else ""
         layers = sorted({e.dxf.layer for e in drawing.modelspace() if e.dxftype() in ENTITIES})
         raise ShapeError(
-            f"{source}: no LINE, ARC, CIRCLE, LWPOLYLINE, SPLINE or ELLIPSE entities{where} "
+            f"{source}: no LINE, ARC, CIRCLE, LWPOLYLINE, POLYLINE, SPLINE or ELLIPSE "
+            f"entities{where} "
             f"(layers with some: {', '.join(layers) or 'none'})"
         )
     return _outline_document(source, edges, scale, loop, fillet, start, tolerance)
@@ -454,13 +455,24 @@ def _edges(space: Any, layer: str | None, source: str) -> list[_Edge]:
                 out.append(_Edge(p, p, c, flip))
             else:
                 out.append(_Edge(_xy(e.start_point), _xy(e.end_point), c, flip))
-        elif kind == "LWPOLYLINE":  # vertices (x, y, bulge); a bulge is tan(angle / 4)
+        elif kind in ("LWPOLYLINE", "POLYLINE"):  # vertices with bulges: tan(angle / 4)
             ocs = e.ocs()
-            pts = [
-                (*_xy(ocs.to_wcs((float(x), float(y), 0.0))), -float(b) if flip else float(b))
-                for x, y, _, _, b in e.get_points("xyseb")
-            ]
-            n = len(pts) if e.closed else len(pts) - 1
+            if kind == "LWPOLYLINE":
+                raw = [(float(x), float(y), float(b)) for x, y, _, _, b in e.get_points("xyseb")]
+                closed = bool(e.closed)
+            else:
+                if not e.is_2d_polyline:
+                    raise ShapeError(
+                        f"{source}: a POLYLINE entity (handle {e.dxf.handle}) is a "
+                        f"{e.get_mode()}, not a 2-D polyline"
+                    )
+                raw = [
+                    (float(v.dxf.location[0]), float(v.dxf.location[1]), float(v.dxf.bulge))
+                    for v in e.vertices
+                ]
+                closed = bool(e.is_closed)
+            pts = [(*_xy(ocs.to_wcs((x, y, 0.0))), -b if flip else b) for x, y, b in raw]
+            n = len(pts) if closed else len(pts) - 1
             for i in range(n):
                 x0, y0, bulge = pts[i]
                 x1, y1, _ = pts[(i + 1) % len(pts)]

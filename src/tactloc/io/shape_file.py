@@ -48,7 +48,7 @@ POINT_TOLERANCE = 1e-9
 
 _TOP_FIELDS = {"format", "name", "description", "curve", "uncertainty"}
 #: Fields of the optional ``uncertainty`` mapping (the outline's own, e.g. from a fit).
-_UNCERTAINTY_FIELDS = {"psi_sigma", "position_sigma", "source"}
+_UNCERTAINTY_FIELDS = {"psi_sigma", "position_sigma", "psi_sigma_along", "source"}
 _CURVE_FIELDS = {
     "spline": ({"points"}, {"parameterization", "scale"}),
     "bspline": ({"control_points"}, {"degree", "weights", "knots", "scale"}),
@@ -88,6 +88,8 @@ class Shape:
     #: normal position (m); 0 for an exact outline
     psi_sigma: float = 0.0
     position_sigma: float = 0.0
+    #: the psi uncertainty along the outline, ``(s, sigma)`` rows (from a fit)
+    psi_sigma_along: tuple[tuple[float, float], ...] = ()
 
     @property
     def sha256(self) -> str:
@@ -172,13 +174,23 @@ def parse_shape(text: str, source: str = "<string>") -> Shape:
     ctx.unknown(unc, _UNCERTAINTY_FIELDS, "uncertainty.")
     if "source" in unc:
         ctx.text("uncertainty.source", unc["source"])
+    along: list[tuple[float, float]] = []
+    if "psi_sigma_along" in unc:
+        rows = ctx.points("uncertainty.psi_sigma_along", unc["psi_sigma_along"])
+        for i, (a, b) in enumerate(rows):
+            if a < 0 or b < 0 or (i and a <= along[-1][0]):
+                raise ctx.error(
+                    f"uncertainty.psi_sigma_along[{i}]", [a, b],
+                    "must be [s, sigma], both >= 0, s increasing",
+                )  # fmt: skip
+            along.append((a, b))
     sigmas = [
         ctx.number(f"uncertainty.{k}", unc.get(k, 0.0), 0.0)
         for k in ("psi_sigma", "position_sigma")
     ]
     return Shape(
         name=name, description=desc, curve=curve, source=source,
-        psi_sigma=sigmas[0], position_sigma=sigmas[1],
+        psi_sigma=sigmas[0], position_sigma=sigmas[1], psi_sigma_along=tuple(along),
     )  # fmt: skip
 
 

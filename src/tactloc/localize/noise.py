@@ -118,6 +118,14 @@ class Noise:
     angle: float
     source: str = "default"
 
+    def with_outline(self, psi_sigma: float) -> Noise:
+        """The noise with an outline's own tangent-angle uncertainty (a fitted shape's
+        ``psi_sigma``, rad) added: psi enters every angle reading at two contacts (the
+        readings' start and now), so in quadrature twice."""
+        if psi_sigma <= 0:
+            return self
+        return dataclasses.replace(self, angle=math.hypot(self.angle, math.sqrt(2.0) * psi_sigma))
+
     @property
     def floored(self) -> tuple[float, float]:
         """(sigma_u, sigma_a) as used in weights: at least :data:`NOISE_FLOOR`."""

@@ -293,6 +293,8 @@ class Localizer:
             )
         self.setup = setup
         self.noise = resolve_noise(noise_u, noise_angle, setup.noise_u, setup.noise_angle)
+        # a fitted shape's own uncertainty, as in tactloc.api.localize
+        self.noise = self.noise.with_outline(float(getattr(shape, "psi_sigma", 0.0) or 0.0))
         self.priors: Priors = resolve_priors(
             radius_sigma,
             latency_sigma,

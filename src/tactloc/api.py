@@ -115,6 +115,7 @@ def import_shape(
     scale: float | None = None,
     fillet: float | None = None,
     start: tuple[float, float] | None = None,
+    tolerance: float | None = None,
 ) -> Shape:
     """``tactloc shape import``: a CAD drawing's outline as a shape file (format 2, exact).
 
@@ -132,8 +133,10 @@ def import_shape(
         DXF only: the entities of this layer.
     element_id : str, optional
         SVG only: the ``id`` of the element holding the outline.
-    loop, scale, fillet, start
-        As for :func:`tactloc.io.cad.dxf_outline` (lengths in metres).
+    loop, scale, fillet, start, tolerance
+        As for :func:`tactloc.io.cad.dxf_outline` (lengths in metres; ``tolerance``
+        a fraction of the drawing's size, within which entity ends meet; None:
+        :data:`tactloc.io.cad.LOOP_TOLERANCE`).
 
     Raises
     ------
@@ -144,10 +147,11 @@ def import_shape(
     import yaml
 
     from tactloc.errors import ShapeError
-    from tactloc.io.cad import dxf_outline, svg_outline
+    from tactloc.io.cad import LOOP_TOLERANCE, dxf_outline, svg_outline
     from tactloc.io.output import atomic_output
     from tactloc.io.shape_file import parse_shape
 
+    tolerance = LOOP_TOLERANCE if tolerance is None else tolerance
     suffix = Path(path).suffix.lower()
     if suffix not in (".dxf", ".svg"):
         raise ShapeError(f"{path}: tactloc shape import reads DXF (.dxf) and SVG (.svg) drawings")
@@ -157,7 +161,10 @@ def import_shape(
                 f"{path}: `element_id` picks an SVG element; a DXF takes `layer`",
                 parameters=("element_id", "layer"),
             )
-        doc = dxf_outline(path, layer=layer, loop=loop, scale=scale, fillet=fillet, start=start)
+        doc = dxf_outline(
+            path, layer=layer, loop=loop, scale=scale, fillet=fillet, start=start,
+            tolerance=tolerance,
+        )  # fmt: skip
     else:
         if layer is not None:
             raise ShapeError(
@@ -165,8 +172,9 @@ def import_shape(
                 parameters=("layer", "element_id"),
             )
         doc = svg_outline(
-            path, element_id=element_id, loop=loop, scale=scale, fillet=fillet, start=start
-        )
+            path, element_id=element_id, loop=loop, scale=scale, fillet=fillet, start=start,
+            tolerance=tolerance,
+        )  # fmt: skip
     text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
     shape = parse_shape(text, str(path))
     with atomic_output(output) as fh:

@@ -320,3 +320,23 @@ def test_splines_and_ellipses_import_exactly(tmp_path: Path) -> None:
     got, want = Profile(load_shape(out).curve), Profile(cam.curve)
     assert got.perimeter == pytest.approx(want.perimeter, rel=1e-12)
     assert "nurbs" in load_shape(out).curve.canonical()["pieces"][0]
+
+
+def test_ends_that_nearly_meet_are_joined_exactly(tmp_path: Path) -> None:
+    """Line ends off by 1e-5 mm (a CAD export's rounding: within the 1e-6-of-the-size
+    chaining tolerance, far beyond the shape's 1e-9) still import: each line ends where
+    the next entity starts, and the outline is the plate to 1e-9."""
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4
+    msp = doc.modelspace()
+    e = 1e-5
+    for a, b in (((30, -15 + e), (30, 15 - e)), ((25 + e, 20), (-25 - e, 20)),
+                 ((-30, 15 + e), (-30, -15 - e)), ((-25 + e, -20), (25 - e, -20))):  # fmt: skip
+        msp.add_line(a, b)
+    for cx, cy, a0 in ((25, 15, 0), (-25, 15, 90), (-25, -15, 180), (25, -15, 270)):
+        msp.add_arc((cx, cy), 5.0, a0, a0 + 90)
+    doc.saveas(tmp_path / "near.dxf")
+    out = tmp_path / "near.yaml"
+    r = run("shape", "import", str(tmp_path / "near.dxf"), "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    _same_outline(out, Profile(load_shape(ROUNDED).curve))

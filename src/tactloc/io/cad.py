@@ -393,6 +393,7 @@ def _outline_document(
     if _signed_area(chosen) < 0:
         # drawn clockwise: run it backwards; it still starts where the first entity does
         chosen = [e.reversed() for e in reversed(chosen)]
+    chosen = _snapped(chosen)
     first = (scale * chosen[0].start[0], scale * chosen[0].start[1])
     pieces = [e.piece(scale) for e in chosen]
     tol = tolerance * size * scale
@@ -427,6 +428,24 @@ def _outline_document(
             "pieces": [piece_definition(p) for p in pieces],
         },
     }
+
+
+def _snapped(loop: list[_Edge]) -> list[_Edge]:
+    """The loop with each line ending exactly where the next entity starts (ends met
+    within the chaining tolerance; an arc or spline keeps its own ends, exact on its
+    curve, and a line absorbs the gap); a loop ending on a curve starts where it ends."""
+    out = []
+    n = len(loop)
+    for i, e in enumerate(loop):
+        nxt = loop[(i + 1) % n]
+        if e.centre is None and e.nurbs is None:
+            e = _Edge(e.start, nxt.start)
+        out.append(e)
+    last = out[-1]
+    if last.centre is not None or last.nurbs is not None:
+        first = out[0]
+        out[0] = _Edge(last.end, first.end, first.centre, first.clockwise, first.nurbs)
+    return out
 
 
 def _edges(space: Any, layer: str | None, source: str) -> list[_Edge]:

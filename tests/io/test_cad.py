@@ -340,3 +340,42 @@ def test_ends_that_nearly_meet_are_joined_exactly(tmp_path: Path) -> None:
     r = run("shape", "import", str(tmp_path / "near.dxf"), "-o", str(out))
     assert r.returncode == 0, r.stderr
     _same_outline(out, Profile(load_shape(ROUNDED).curve))
+
+
+def test_svg_shapes_transforms_and_fillets(tmp_path: Path) -> None:
+    """A rounded <rect> in a rotated group is the plate (its corners arcs, exactly); a
+    circle under a skew is an exact ellipse (area pi r^2, the skew's determinant being
+    1); an L-shaped <polygon> with --fillet 0.003 has its 5 convex and 1 concave corners
+    rounded (perimeter 160 - 36 + 9 pi mm)."""
+    svg = '<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="100mm" viewBox="0 0 100 100">{}</svg>'
+    (tmp_path / "rect.svg").write_text(svg.format(
+        '<g transform="translate(20,30) rotate(15)"><rect x="0" y="0" width="60" height="40" '
+        'rx="5" ry="5"/></g>'))  # fmt: skip
+    (tmp_path / "skew.svg").write_text(svg.format(
+        '<circle cx="50" cy="50" r="20" transform="matrix(1 0 0.3 1 0 0)"/>'))  # fmt: skip
+    (tmp_path / "l.svg").write_text(
+        svg.format('<polygon points="0,0 40,0 40,20 20,20 20,40 0,40"/>')
+    )
+    for name, extra in (("rect", ()), ("skew", ()), ("l", ("--fillet", "0.003"))):
+        r = run(
+            "shape",
+            "import",
+            str(tmp_path / f"{name}.svg"),
+            *extra,
+            "-o",
+            str(tmp_path / f"{name}.yaml"),
+        )
+        assert r.returncode == 0, (name, r.stderr)
+    rect = load_shape(tmp_path / "rect.yaml")
+    assert Profile(rect.curve).perimeter == pytest.approx(
+        Profile(load_shape(ROUNDED).curve).perimeter, rel=1e-9
+    )
+    assert sorted({next(iter(p)) for p in rect.curve.canonical()["pieces"]}) == ["arc", "line"]
+    pts = Profile(load_shape(tmp_path / "skew.yaml").curve, 8192).points
+    area = 0.5 * float(
+        np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+    )
+    assert area == pytest.approx(math.pi * 0.02**2, rel=1e-6)
+    ell = Profile(load_shape(tmp_path / "l.yaml").curve)
+    assert ell.perimeter == pytest.approx(0.001 * (160 - 36 + 9 * math.pi), rel=1e-12)
+    assert float(np.min(ell.kappa)) == pytest.approx(-1 / 0.003, rel=1e-9)

@@ -309,33 +309,54 @@ def _svg_edges(svg: Any, path: Any, xy: Any) -> list[_Edge]:
 
 def _svg_arc(arc: Any, xy: Any) -> list[_Edge]:
     """An elliptical arc: a circular arc piece when it is one, else exact rational
-    quadratics of at most a quarter turn (the affine image of a circle's)."""
+    quadratics of at most a quarter turn (the affine image of a circle's).
+
+    The ellipse is ``c + a cos t + b sin t`` with ``a``, ``b`` the images of its axes'
+    ends (svgelements' ``prx``, ``pry``: conjugate semi-diameters under any transform,
+    a skew included); the ends' parameters are solved from it, and the sense is the one
+    that passes through the arc's own middle point."""
     c = xy(arc.center)
-    a = (xy(arc.prx)[0] - c[0], xy(arc.prx)[1] - c[1])  # the conjugate semi-axes
+    a = (xy(arc.prx)[0] - c[0], xy(arc.prx)[1] - c[1])
     b = (xy(arc.pry)[0] - c[0], xy(arc.pry)[1] - c[1])
-    t0, sweep = float(arc.get_start_t()), float(arc.sweep)
+    p0, p1 = xy(arc.start), xy(arc.end)
     ra, rb = math.hypot(*a), math.hypot(*b)
-    if abs(ra - rb) <= CIRCLE_TOLERANCE * max(ra, rb) and abs(a[0] * b[0] + a[1] * b[1]) <= (
-        CIRCLE_TOLERANCE * ra * rb
-    ):
-        # y flipped: a sweep that is positive in SVG's frame runs clockwise here
-        return [_Edge(xy(arc.start), xy(arc.end), c, sweep > 0)]
 
     def at(t: float, k: float = 1.0) -> tuple[float, float]:
         return c[0] + k * (a[0] * math.cos(t) + b[0] * math.sin(t)), c[1] + k * (
             a[1] * math.cos(t) + b[1] * math.sin(t)
         )
 
+    det = a[0] * b[1] - a[1] * b[0]
+
+    def param(p: tuple[float, float]) -> float:
+        dx, dy = p[0] - c[0], p[1] - c[1]
+        return math.atan2((a[0] * dy - a[1] * dx) / det, (b[1] * dx - b[0] * dy) / det)
+
+    t0, t1 = param(p0), param(p1)
+    mid = xy(arc.point(0.5))
+    turn = (t1 - t0) % (2.0 * math.pi)
+    if turn <= 1e-12:  # back to its start: a full ellipse
+        turn = 2.0 * math.pi
+    sweep = min(
+        (turn, turn - 2.0 * math.pi),
+        key=lambda d: math.hypot(at(t0 + 0.5 * d)[0] - mid[0], at(t0 + 0.5 * d)[1] - mid[1]),
+    )
+    if abs(ra - rb) <= CIRCLE_TOLERANCE * max(ra, rb) and abs(a[0] * b[0] + a[1] * b[1]) <= (
+        CIRCLE_TOLERANCE * ra * rb
+    ):
+        # a circle: counterclockwise here when the parameter turns the way a -> b does
+        ccw = (sweep > 0) == (det > 0)
+        return [_Edge(p0, p1, c, not ccw)]
     parts = max(1, math.ceil(abs(sweep) / (0.5 * math.pi) - 1e-12))
     step = sweep / parts
     out = []
     for i in range(parts):
         ta, tb = t0 + i * step, t0 + (i + 1) * step
         w = math.cos(0.5 * step)
-        p0 = xy(arc.start) if i == 0 else at(ta)
-        p2 = xy(arc.end) if i == parts - 1 else at(tb)
+        q0 = p0 if i == 0 else at(ta)
+        q2 = p1 if i == parts - 1 else at(tb)
         out.append(
-            _nurbs_edge(Nurbs.of([p0, at(0.5 * (ta + tb), 1.0 / w), p2], 2, None, [1.0, w, 1.0]))
+            _nurbs_edge(Nurbs.of([q0, at(0.5 * (ta + tb), 1.0 / w), q2], 2, None, [1.0, w, 1.0]))
         )
     return out
 

@@ -203,6 +203,12 @@ def command_records(repeats: int = 5) -> list[dict[str, Any]]:
     def fresh(cmd: list[str]) -> float:
         return best_of(repeats, lambda: subprocess.run(cmd, check=True, capture_output=True))
 
+    # tactloc's own bytecode compiled first, as the dependencies' is (pip compiles what
+    # it installs; an editable install or PYTHONDONTWRITEBYTECODE=1, set on some
+    # machines, would otherwise have every run compile tactloc's sources: 0.8-1.2 s more)
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "src" / "tactloc"), quiet=1)
     imports = fresh([sys.executable, "-c", DEPENDENCY_IMPORTS])
     times = {}
     for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):

@@ -269,3 +269,28 @@ def test_split_restart_and_fillet_are_exact() -> None:
     assert prof.perimeter == pytest.approx(mm * (160 - 60 + 15 * math.pi), rel=1e-12)
     assert prof.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
     assert sorted({round(float(k), 6) for k in prof.kappa}) == [-200.0, 0.0, 200.0]
+
+
+def test_fillets_between_lines_and_arcs_and_between_arcs() -> None:
+    """A D (a semicircle of 20 mm closed by its diameter) and a lens (two 30 mm arcs
+    crossing) with 3 mm fillets: smooth, and the D's perimeter as computed by hand (the
+    fillet's centre 3 mm inside the line and 17 mm from the arc's centre)."""
+    from tactloc.geometry.path import fillet_corners, path_problems
+
+    start, pieces = fillet_corners(
+        (0.0, -0.02), [Piece((0.0, 0.02), (0.0, 0.0)), Piece((0.0, -0.02))], 0.003, 1e-12
+    )
+    assert path_problems(start, pieces, 1e-12) == []
+    y = math.sqrt(0.017**2 - 0.003**2)  # the fillet's centre (3 mm, y)
+    arc = 2 * math.atan2(y, 0.003) * 0.02  # the semicircle's trimmed arc, radius 20 mm
+    turn = (2 * math.pi - 2 * math.atan2(y, 0.003)) / 2  # each fillet's share of the turn
+    prof = Profile(path_curve(start, pieces))
+    assert prof.perimeter == pytest.approx(arc + 2 * y + 2 * turn * 0.003, rel=1e-12)
+    h = math.sqrt(0.03**2 - 0.015**2)
+    start, pieces = fillet_corners(
+        (0.0, -h), [Piece((0.0, h), (-0.015, 0.0)), Piece((0.0, -h), (0.015, 0.0))], 0.003, 1e-12
+    )
+    assert path_problems(start, pieces, 1e-12) == []
+    lens = Profile(path_curve(start, pieces))
+    assert lens.total_turning == pytest.approx(2 * math.pi, abs=1e-12)
+    assert sorted({round(float(k), 6) for k in lens.kappa}) == [33.333333, 333.333333]

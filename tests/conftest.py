@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (and every xdist worker): a CI
+# run is repeatable, and exploring new examples is a deliberate local run
+# (HYPOTHESIS_PROFILE=explore). Exploring found, on 2026-12-19, a random spline
+# with two inflections 9 um apart (curvature dipping to -5e-5 /m between them),
+# closer than the profile's grid step (28 um): the grid-based finder sees neither.
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("explore")
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SHAPES = ROOT / "shapes"

@@ -144,39 +144,43 @@ def import_shape(
         The drawing cannot be read, has no single closed outline, or the outline
         is not a valid shape (the message names the drawing).
     """
-    import yaml
 
     from tactloc.errors import ShapeError
     from tactloc.io.cad import LOOP_TOLERANCE, dxf_outline, svg_outline
-    from tactloc.io.output import atomic_output
-    from tactloc.io.shape_file import parse_shape
 
     tolerance = LOOP_TOLERANCE if tolerance is None else tolerance
     suffix = Path(path).suffix.lower()
     if suffix not in (".dxf", ".svg"):
         raise ShapeError(f"{path}: tactloc shape import reads DXF (.dxf) and SVG (.svg) drawings")
+    common: dict[str, Any] = {"loop": loop, "scale": scale, "fillet": fillet, "start": start,
+              "tolerance": tolerance}  # fmt: skip
     if suffix == ".dxf":
         if element_id is not None:
             raise ShapeError(
                 f"{path}: `element_id` picks an SVG element; a DXF takes `layer`",
                 parameters=("element_id", "layer"),
             )
-        doc = dxf_outline(
-            path, layer=layer, loop=loop, scale=scale, fillet=fillet, start=start,
-            tolerance=tolerance,
-        )  # fmt: skip
+        doc = dxf_outline(path, layer=layer, **common)
     else:
         if layer is not None:
             raise ShapeError(
                 f"{path}: `layer` picks DXF entities; an SVG takes `element_id`",
                 parameters=("layer", "element_id"),
             )
-        doc = svg_outline(
-            path, element_id=element_id, loop=loop, scale=scale, fillet=fillet, start=start,
-            tolerance=tolerance,
-        )  # fmt: skip
+        doc = svg_outline(path, element_id=element_id, **common)
+    return _write_shape(doc, path, output)
+
+
+def _write_shape(doc: dict[str, Any], source: str | Path, output: str | Path | None) -> Shape:
+    """Validate a shape document as a shape (errors name ``source``), then write its YAML
+    to ``output`` (``-`` or None: stdout) atomically: never a file that does not load."""
+    import yaml
+
+    from tactloc.io.output import atomic_output
+    from tactloc.io.shape_file import parse_shape
+
     text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
-    shape = parse_shape(text, str(path))
+    shape = parse_shape(text, str(source))
     with atomic_output(output) as fh:
         fh.write(text)
     return shape
@@ -212,13 +216,10 @@ def fit_shape(
         The points cannot be read, do not form one closed simple outline (the
         reason is named), or cannot be fitted.
     """
-    import yaml
 
     from tactloc.errors import ShapeError
     from tactloc.geometry.fit import fit_outline
-    from tactloc.io.output import atomic_output
     from tactloc.io.points import read_points
-    from tactloc.io.shape_file import parse_shape
 
     pts = read_points(points)
     try:
@@ -245,11 +246,7 @@ def fit_shape(
             "source": f"tactloc shape fit, {fit.points} points, noise {noise:g} m",
         },
     }
-    text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
-    shape = parse_shape(text, str(points))
-    with atomic_output(output) as fh:
-        fh.write(text)
-    return FittedShape(shape, fit)
+    return FittedShape(_write_shape(doc, points, output), fit)
 
 
 def simulate_log(

@@ -118,17 +118,19 @@ def _within(x: float, r: list[float], p: float, tol: float = 1e-6) -> bool:
     return float((x - r[0]) % p) <= r[1] - r[0] + tol or float((r[0] - x) % p) <= tol
 
 
-def test_two_fingers_on_opposite_edges_are_boxes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [1, 2, 9])
+def test_two_fingers_on_opposite_edges_are_boxes(tmp_path: Path, seed: int) -> None:
     """Both fingers rolling along opposite straight edges: no refusal; every candidate a
-    box (dimension 2) of two edge ranges (the four antiparallel edge pairs); the truth's
-    contacts inside one box's ranges."""
+    box (dimension 2) of two edge ranges (the four antiparallel edge pairs, all found:
+    seeds 1 and 2 found one pair, or none and blamed the radius, before the search was
+    seeded on every pair of pieces); the truth's contacts inside one box's ranges."""
     sim, loc = _edge_log(
         tmp_path,
         [
             {"radius": 0.006, "start": 0.005, "omega": 1.5},
             {"radius": 0.006, "start": 0.121, "omega": -1.2},
         ],
-        9,
+        seed,
     )
     p = loc["perimeter"]
     truth = [_truth(sim, loc, i) for i in range(2)]
@@ -149,16 +151,19 @@ def test_two_fingers_on_opposite_edges_are_boxes(tmp_path: Path) -> None:
     assert "does not place finger 0 and finger 1: it rolled only along a straight edge" in r.stderr
 
 
-def test_one_finger_on_an_edge_gives_one_parameter_families(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [9, 10])
+def test_one_finger_on_an_edge_gives_one_parameter_families(tmp_path: Path, seed: int) -> None:
     """Finger 0 along the right edge while finger 1 rolls over a fillet: families of
-    dimension 1 whose end pairs share finger 1's contact; the truth on one of them."""
+    dimension 1 whose end pairs share finger 1's contact; the truth on one of them (seed
+    9's fit stopped at the edge's end with a 1.3 mm sigma, 3.2 sigma from the truth,
+    until any roll on a straight edge was taken for a continuum)."""
     sim, loc = _edge_log(
         tmp_path,
         [
             {"radius": 0.006, "start": 0.004, "omega": 1.2},
             {"radius": 0.006, "start": 0.108, "omega": -1.8},
         ],
-        10,
+        seed,
     )
     p = loc["perimeter"]
     truth = [_truth(sim, loc, i) for i in range(2)]

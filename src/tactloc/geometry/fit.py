@@ -185,7 +185,7 @@ def fit_outline(points: ArrayLike, noise: float) -> OutlineFit:
         Too few or non-finite points, a noise <= 0, points that form no single
         closed outline, or a fit FITPACK cannot make.
     """
-    from scipy.interpolate import BSpline, splev
+    from scipy.interpolate import splev
 
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2:
@@ -231,7 +231,7 @@ def fit_outline(points: ArrayLike, noise: float) -> OutlineFit:
     from scipy.spatial import cKDTree
 
     dist, _ = cKDTree(dense).query(ordered)
-    psi_sigma, pos_sigma, along = _uncertainty(t, k, n, np.asarray(u), noise, tck, BSpline)
+    psi_sigma, pos_sigma, along = _uncertainty(t, k, n, np.asarray(u), noise, tck)
     return OutlineFit(
         control_points=control,
         knots=knots,
@@ -292,14 +292,14 @@ def _feet(ordered: FloatArray, tck: Any) -> tuple[FloatArray, FloatArray]:
 
 
 def _uncertainty(
-    t: FloatArray, k: int, n: int, u: FloatArray, noise: float, tck: Any, bspline: Any
+    t: FloatArray, k: int, n: int, u: FloatArray, noise: float, tck: Any
 ) -> tuple[float, float, FloatArray]:
     """(largest sigma of psi, rad; of the normal position, m; psi's along s) of the LS fit on
     the knots ``t`` of the offsets at parameters ``u`` (see the module docstring)."""
-    from scipy.interpolate import splev
+    from scipy.interpolate import BSpline, splev
 
     eye = np.eye(n + k)
-    basis = bspline(t, eye, k)
+    basis = BSpline(t, eye, k)
 
     def folded(values: FloatArray) -> FloatArray:
         out = np.array(values[:, :n], dtype=float)

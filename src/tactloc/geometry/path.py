@@ -608,13 +608,20 @@ def _position(here: FloatArray, piece: Piece, p: FloatArray) -> float:
     if piece.centre is None:
         d = end - here
         return float((p - here) @ d / (d @ d))
+    turn, sweep = _arc_turn(here, piece, p)
+    if abs(abs(turn) - 2 * math.pi) < 1e-9:  # the arc's start, reached a full turn round
+        turn = 0.0
+    return turn / sweep
+
+
+def _arc_turn(here: FloatArray, piece: Piece, p: FloatArray) -> tuple[float, float]:
+    """(the angle from the arc's start to point ``p`` about its centre, in the arc's own
+    sense, in [0, 2 pi) or (-2 pi, 0]; the arc's signed sweep)."""
     c = np.asarray(piece.centre, dtype=float)
     _, a0, sweep = _arc_sweep(here, piece)
     a = math.atan2(p[1] - c[1], p[0] - c[0])
     turn = (a - a0) % (2 * math.pi) if sweep > 0 else -((a0 - a) % (2 * math.pi))
-    if abs(turn) > abs(sweep) + 1e-9 and abs(turn - math.copysign(2 * math.pi, sweep)) < 1e-9:
-        turn = 0.0
-    return turn / sweep
+    return turn, sweep
 
 
 def fillet_corners(
@@ -724,9 +731,8 @@ def _nearest_on(here: FloatArray, piece: Piece, target: FloatArray) -> tuple[flo
         t = float(np.clip((target - here) @ d / (d @ d), 0.0, 1.0))
         return t, here + t * d
     c = np.asarray(piece.centre, dtype=float)
-    r, a0, sweep = _arc_sweep(here, piece)
-    a = math.atan2(target[1] - c[1], target[0] - c[0])
-    turn = (a - a0) % (2 * math.pi) if sweep > 0 else -((a0 - a) % (2 * math.pi))
+    r, a0, _ = _arc_sweep(here, piece)
+    turn, sweep = _arc_turn(here, piece, target)
     frac = turn / sweep
     if frac > 1.0:  # outside the arc's sweep: the nearer end
         ends = [here, end]

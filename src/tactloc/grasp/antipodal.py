@@ -49,7 +49,10 @@ __all__ = [
     "GraspQuality",
     "antipodal_pairs",
     "chord_angles",
+    "concentric_families",
     "grasp_quality",
+    "in_family",
+    "parallel_families",
 ]
 
 
@@ -197,7 +200,7 @@ def antipodal_pairs(profile: Profile, friction: float = defaults.FRICTION) -> li
             pairs.append(_pair(profile, x, y, friction))
     families = parallel_families(profile) + concentric_families(profile)
     if families:  # pairs found on parallel edges or concentric arcs are points of their family
-        pairs = [pp for pp in pairs if not any(_in_family(profile, pp.s, f) for f in families)]
+        pairs = [pp for pp in pairs if not any(in_family(profile, pp.s, f) for f in families)]
         for ra, rb in families:
             fx, fy = profile.wrap(np.array([0.5 * (ra[0] + ra[1]), 0.5 * (rb[0] + rb[1])]))
             mx, my = float(fx), float(fy)  # the middle of the family
@@ -342,7 +345,7 @@ def _pair(
     )
 
 
-def _in_family(
+def in_family(
     profile: Profile,
     s: tuple[float, float],
     family: tuple[tuple[float, float], tuple[float, float]],

@@ -38,9 +38,9 @@ from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.grasp.antipodal import (
     GraspQuality,
-    _in_family,
     antipodal_pairs,
     grasp_quality,
+    in_family,
     parallel_families,
 )
 from tactloc.kinematics.rolling import disk_centre, disks_conflict, single_contact_problem
@@ -308,7 +308,7 @@ def _family_middle(
     p = profile.perimeter
     score, d0, d1, swap, a, b = chosen
     for ra, rb in parallel_families(profile):
-        if not _in_family(profile, (a, b), (ra, rb)):
+        if not in_family(profile, (a, b), (ra, rb)):
             continue
         mid_a, mid_b = 0.5 * (ra[0] + ra[1]), 0.5 * (rb[0] + rb[1])
         straight = abs(cyclic_difference(a, mid_a, p)) + abs(cyclic_difference(b, mid_b, p))

@@ -254,9 +254,7 @@ def svg_outline(
     for shape in shapes:
         edges += _svg_edges(svg, svg.Path(shape), xy)
     if edges:  # lines shorter than the tolerance (a Close onto rounding) are gaps, not edges
-        pts = [p for e in edges for p in _extent(e)]
-        size = max(max(p[0] for p in pts) - min(p[0] for p in pts),
-                   max(p[1] for p in pts) - min(p[1] for p in pts))  # fmt: skip
+        size = _size(edges)
         edges = [
             e for e in edges
             if e.centre is not None or e.nurbs is not None
@@ -361,6 +359,13 @@ def _svg_arc(arc: Any, xy: Any) -> list[_Edge]:
     return out
 
 
+def _size(edges: list[_Edge]) -> float:
+    """The larger side of a box holding every edge, in drawing units."""
+    pts = [p for e in edges for p in _extent(e)]
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    return max(max(xs) - min(xs), max(ys) - min(ys), 1e-300)
+
+
 def _extent(e: _Edge) -> list[tuple[float, float]]:
     """Points whose bounding box holds the edge (a closed circle or spline too)."""
     if e.nurbs is not None:
@@ -390,9 +395,7 @@ def _outline_document(
 ) -> dict[str, Any]:
     """Chain, pick and orient the loop, round or refuse its corners, move its start:
     the format-2 document."""
-    pts = [p for e in edges for p in _extent(e)]
-    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
-    size = max(max(xs) - min(xs), max(ys) - min(ys), 1e-300)
+    size = _size(edges)
     loops = _chain(edges, tolerance * size, source)
     if len(loops) > 1 and loop is None:
         listing = "; ".join(

@@ -729,7 +729,8 @@ def _separations(
     norm = 1.0 / np.sqrt(scale)  # equilibrate before inverting
     eq = info * norm[..., :, None] * norm[..., None, :] + RIDGE * np.eye(info.shape[-1])
     inv = np.linalg.inv(eq)
-    inv = inv * norm[..., :, None] * norm[..., None, :]
+    with np.errstate(over="ignore", invalid="ignore"):  # a parameter no reading sees: inf
+        inv = inv * norm[..., :, None] * norm[..., None, :]
     diag = np.einsum("nkaa->nka", inv[slot[own[0]], 1:, :, :])[:, :, : model.fingers]
     sigma = np.sqrt(np.maximum(diag, 0.0) * own[1][:, None, None])
     new_count = np.cumsum(count[OLD_ROWS:])[None, :]  # (1, NEW)

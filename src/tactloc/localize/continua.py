@@ -30,12 +30,14 @@ import math
 
 import numpy as np
 
+from tactloc._types import FloatArray
 from tactloc.geometry.features import constant_pieces
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
+from tactloc.localize.readings import Readings
 from tactloc.localize.result import Candidate, Family
 
-__all__ = ["FREE_FRACTION", "INSIDE_FRACTION", "pair_continua"]
+__all__ = ["FREE_FRACTION", "INSIDE_FRACTION", "pair_continua", "piece_seeds"]
 
 #: A contact is free along its piece when its sigma exceeds this fraction of the
 #: piece's slack (its length less the roll): the readings do not place it there.
@@ -45,17 +47,44 @@ FREE_FRACTION = 0.25
 INSIDE_FRACTION = 0.8
 
 
+def piece_seeds(profile: Profile, readings: Readings) -> FloatArray:
+    """Fit seeds (S, 2) in the pair search's coordinates (each finger's ``s + r u``):
+    one per pair of constant-curvature pieces, one for each finger, long enough for that
+    finger's roll, with the roll centred on the piece; (0, 2) when the outline has none.
+
+    Rolling only along such pieces leaves the readings a flat valley of equally good
+    pairs (a continuum) that seeds from a few instants' equations find only in part
+    (seen on the plate: one of the four antiparallel edge pairs, or none).
+    """
+    edges, arcs = constant_pieces(profile)
+    pieces = [(a, b) for a, b in edges] + [(a, b) for a, b, _ in arcs]
+    if not pieces:
+        return np.empty((0, 2))
+    per_finger = []
+    for i in range(2):
+        ru = readings.radii[i] * readings.u[i]
+        extent = float(np.ptp(ru))
+        # the path is s_k = ref - r u_k: centred on the piece when ref - mid(r u) = mid(piece)
+        mid_ru = 0.5 * (float(np.max(ru)) + float(np.min(ru)))
+        per_finger.append([0.5 * (a + b) + mid_ru for a, b in pieces if b - a >= extent])
+    if not per_finger[0] or not per_finger[1]:
+        return np.empty((0, 2))
+    grid = np.array(np.meshgrid(per_finger[0], per_finger[1], indexing="ij"))
+    return np.asarray(grid.reshape(2, -1).T, dtype=float)
+
+
 def _piece_of(
-    pieces: list[tuple[float, float]], lo: float, length: float, p: float
-) -> tuple[float, float] | None:
-    """The constant piece holding most of the roll [lo, lo + length] (cyclic), if any."""
-    for a, b in pieces:  # a handful
+    pieces: list[tuple[float, float, float]], lo: float, length: float, p: float
+) -> tuple[float, float, float] | None:
+    """The constant piece (a, b, kappa) holding most of the roll [lo, lo + length]
+    (cyclic), if any."""
+    for a, b, kappa in pieces:  # a handful
         start = a + float(np.mod(lo - a, p))  # lo moved into [a, a + P)
         if start - p >= a - length:
             start -= p
         overlap = min(b, start + length) - max(a, start)
         if overlap >= INSIDE_FRACTION * max(length, 1e-300) and b - a >= length:
-            return a, b
+            return a, b, kappa
     return None
 
 
@@ -63,7 +92,7 @@ def pair_continua(profile: Profile, candidates: list[Candidate]) -> list[Candida
     """The candidates with the contacts the readings cannot place made continua (see the
     module docstring); duplicates of one continuum merged (the best chi2 kept)."""
     edges, arcs = constant_pieces(profile)
-    pieces = [(a, b) for a, b in edges] + [(a, b) for a, b, _ in arcs]
+    pieces = [(a, b, 0.0) for a, b in edges] + list(arcs)
     if not pieces:
         return candidates
     out: list[Candidate] = []
@@ -124,7 +153,7 @@ def _absorbed(profile: Profile, cands: list[Candidate]) -> list[Candidate]:
 
 
 def _continuum(
-    profile: Profile, pieces: list[tuple[float, float]], c: Candidate
+    profile: Profile, pieces: list[tuple[float, float, float]], c: Candidate
 ) -> tuple[Candidate, tuple[object, ...]] | None:
     p = profile.perimeter
     spans = []  # per contact: (lo, length, forward)
@@ -136,10 +165,15 @@ def _continuum(
     free = []
     for k, piece, (_, ln, _) in zip(c.contacts, held, spans, strict=True):
         slack = (piece[1] - piece[0] - ln) if piece is not None else 0.0
+        # on a straight edge nothing in the readings places the roll (a fit's finite
+        # sigma there comes from where it stopped: at the edge's end, where the fillet
+        # begins); on an arc the offset, when known, may (then the sigma says so)
         free.append(
             piece is not None
             and slack > 0
-            and (not math.isfinite(k.sigma_s) or k.sigma_s > FREE_FRACTION * slack)
+            and (
+                piece[2] == 0.0 or not math.isfinite(k.sigma_s) or k.sigma_s > FREE_FRACTION * slack
+            )
         )
     if not any(free):
         return None
@@ -150,8 +184,8 @@ def _continuum(
     for i, k in enumerate(c.contacts):
         if not free[i]:
             continue
-        a, b = held[i]  # type: ignore[misc]
-        lo, ln, forward = spans[i]
+        a, b, _ = held[i]  # type: ignore[misc]
+        _, ln, forward = spans[i]
         start_lo, start_hi = (a, b - ln) if forward else (a + ln, b)
         ranges[i] = (start_lo, start_hi)
         shift = float(cyclic_difference(k.s_end, k.s_start, p))
@@ -184,7 +218,8 @@ def _continuum(
         family = Family(1, ((pair_lo[0], pair_lo[1]), (pair_hi[0], pair_hi[1])))
     # one continuum: the same pieces for the free contacts, the same place for a fixed one
     key = tuple(
-        held[i] if free[i] else ("at", round(c.contacts[i].s_end / (1e-3 * p))) for i in range(2)
+        held[i] if free[i] else ("at", round(c.contacts[i].s_end / (1e-3 * p)))
+        for i in range(2)
     )
     cand = dataclasses.replace(c, contacts=tuple(contacts), family=family, fitted=None)
     return cand, key

@@ -18,7 +18,7 @@ from tactloc import defaults
 from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
-from tactloc.localize.continua import pair_continua
+from tactloc.localize.continua import pair_continua, piece_seeds
 from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
 from tactloc.localize.noise import (
     NO_PRIOR,
@@ -347,6 +347,10 @@ def localize_two_fingers(
                 near = pairs.near
             found.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
             found.append(near + u_first)
+        # rolls that stay on pieces of constant curvature (straight edges, arcs) leave
+        # flat valleys the instant search finds only in part: seed every pair of such
+        # pieces long enough for the two rolls, each roll centred on its piece
+        found.append(piece_seeds(profile, readings))
         seeds_ref = np.concatenate(found) if found else np.empty((0, 2))
         if seeds_ref.shape[0] == 0:
             # nothing near: a few random starts, to report the best residual

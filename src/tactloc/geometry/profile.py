@@ -222,9 +222,18 @@ class _Piecewise:
             bins *= 2
         self.first = first[:-1]
         self.bins = bins
+        self._subsets: dict[tuple[int, ...], FloatArray] = {}
 
-    def __call__(self, s: FloatArray) -> FloatArray:
-        """Every channel at ``s`` (within [0, x[-1]], NaN allowed), shape (M, C)."""
+    def __call__(self, s: FloatArray, channels: tuple[int, ...] | None = None) -> FloatArray:
+        """The channels at ``s`` (within [0, x[-1]], NaN allowed), shape (M, C): every
+        one, or ``channels`` (in that order; their own contiguous table, so that only
+        their coefficients are gathered)."""
+        table = self.table
+        if channels is not None:
+            sub = self._subsets.get(channels)
+            if sub is None:
+                sub = self._subsets[channels] = np.ascontiguousarray(self.table[:, channels, :])
+            table = sub
         bad = None if math.isfinite(float(np.sum(s))) else ~np.isfinite(s)
         if bad is not None:
             s = np.where(bad, 0.0, s)
@@ -240,7 +249,7 @@ class _Piecewise:
         powers[:, 4] = u
         for k in range(3, -1, -1):
             np.multiply(powers[:, k + 1], u, out=powers[:, k])
-        out: FloatArray = np.einsum("mk,mck->mc", powers, self.table[j])
+        out: FloatArray = np.einsum("mk,mck->mc", powers, table[j])
         if bad is not None:
             out[bad] = np.nan
         return out
@@ -486,6 +495,18 @@ class Profile:
         """Unwrapped tangent angle psi(s), radians, shape (M,)."""
         return self.evaluate(s).psi
 
+    def psi_kappa(self, s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Unwrapped tangent angle psi (rad) and curvature kappa (1/m) at arc lengths ``s``,
+        each shape (M,): :meth:`evaluate`'s two channels that a fit needs, at about
+        half its cost."""
+        sa = np.atleast_1d(np.asarray(s, dtype=float))
+        if self._fast is None or sa.ndim != 1 or sa.size > EVAL_BLOCK:
+            ev = self.evaluate(sa)
+            return ev.psi, ev.kappa
+        turns = np.floor(sa / self.perimeter)
+        v = self._fast(sa - turns * self.perimeter, (2, 3))
+        return v[:, 0] + (2.0 * math.pi) * turns, v[:, 1]
+
     def curvature(self, s: ArrayLike) -> FloatArray:
         """Curvature kappa(s), 1/m, shape (M,) (second derivatives only: cheaper than evaluate)."""
         sa = np.atleast_1d(np.asarray(s, dtype=float))
@@ -494,7 +515,7 @@ class Profile:
                 [self.curvature(sa[i : i + EVAL_BLOCK]) for i in range(0, sa.size, EVAL_BLOCK)]
             )
         if self._fast is not None:
-            return np.asarray(self._fast(np.mod(sa, self.perimeter))[:, 3], dtype=float)
+            return np.asarray(self._fast(np.mod(sa, self.perimeter), (3,))[:, 0], dtype=float)
         d = self.curve.derivatives(self.parameter(sa), 2)
         d1, d2 = d[1], d[2]
         speed = np.hypot(d1[:, 0], d1[:, 1])

@@ -278,11 +278,30 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
             if isinstance(rec, Channel):
                 channels[rec.id] = _channel(rec, wanted, source)
                 encodings.add(rec.message_encoding)
+        # chunks' messages wait here, per channel, to be decoded in bulk a few
+        # thousand at a time (a call's fixed cost is then shared by many chunks)
+        pending: dict[int, tuple[list[bytes], list[int]]] = {}
+        waiting = 0
         for rec in blocks(fh, source, got.notes, progress):
             if isinstance(rec, Block):
                 walked = messages_of(rec.data)
-                if walked is not None and _bulk(walked, channels, got, source):
-                    continue
+                if walked is not None:
+                    for inner in walked[1]:  # the chunk's schemas and channels first
+                        schema = _one_record(inner, channels, got, source, encodings)
+                        if schema is not None:
+                            schemas[schema[0]] = schema[1]
+                    if all(c in channels for c in walked[0]):
+                        for c, (payloads, times) in walked[0].items():
+                            held = pending.setdefault(c, ([], []))
+                            held[0].extend(payloads)
+                            held[1].extend(times)
+                            waiting += len(times)
+                        if waiting >= BULK_MESSAGES:
+                            _bulk(pending, channels, got, source)
+                            pending, waiting = {}, 0
+                        continue
+                _bulk(pending, channels, got, source)  # in file order
+                pending, waiting = {}, 0
                 for inner in breakup_chunk(rec.chunk):  # records one by one (checked above)
                     schema = _one_record(inner, channels, got, source, encodings)
                     if schema is not None:
@@ -292,9 +311,12 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
                 if rec.name == "tactloc":
                     metadata = dict(rec.metadata)
                 continue
+            _bulk(pending, channels, got, source)
+            pending, waiting = {}, 0
             schema = _one_record(rec, channels, got, source, encodings)
             if schema is not None:
                 schemas[schema[0]] = schema[1]
+        _bulk(pending, channels, got, source)
     finally:
         fh.close()
     if metadata is None:
@@ -368,18 +390,19 @@ def _message(
         got.drop(key[1], t)
 
 
+#: Messages of whole chunks gathered before they are decoded in bulk: the fixed cost
+#: of a decoding call is shared by many small chunks, the memory stays bounded.
+BULK_MESSAGES = 20_000
+
+
 def _bulk(
     walked: dict[int, tuple[list[bytes], list[int]]],
     channels: dict[int, tuple[str, tuple[str, int] | None]],
     got: Collected,
     source: str,
-) -> bool:
-    """A chunk's messages, channel by channel: in bulk where they are in the form tactloc
-    writes (:func:`_decode_bulk`), else one by one. False when a message's channel is
-    not known yet (its channel record comes later in the file): the chunk is then
-    read record by record."""
-    if any(c not in channels for c in walked):
-        return False
+) -> None:
+    """Messages of known channels, channel by channel: in bulk where they are in the form
+    tactloc writes (:func:`_decode_bulk`), else one by one."""
     for channel, (payloads, times) in walked.items():
         topic, key = channels[channel]
         got.count_many(topic, len(times), min(times), max(times))
@@ -400,7 +423,6 @@ def _bulk(
         else:
             got.add_many(key, topic, t_ns[touching], values[touching])
             got.drop_many(key[1], t_ns[~touching])
-    return True
 
 
 def _bulk_pattern(role: str) -> re.Pattern[bytes]:

@@ -324,15 +324,26 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_OPCODE = 0x05
 
 
-def messages_of(data: bytes) -> dict[int, tuple[list[bytes], list[int]]] | None:
-    """Per channel id, the payloads and log times (ns) of a chunk's message records, in
-    order; None when the chunk holds any other record (a schema or channel: its
-    records are then read one by one, :func:`mcap.stream_reader.breakup_chunk`).
+#: Opcodes of the records a chunk holds besides messages (MCAP spec).
+_SCHEMA_OPCODE = 0x03
+_CHANNEL_OPCODE = 0x04
+
+
+def messages_of(data: bytes) -> tuple[dict[int, tuple[list[bytes], list[int]]], list[Any]] | None:
+    """A chunk's records: per channel id the payloads and log times (ns) of its message
+    records, in order, and its schema and channel records (parsed, in order); None when
+    the chunk holds any other record, a truncated one, or a message before the channel
+    record of its id (its records are then read one by one,
+    :func:`mcap.stream_reader.breakup_chunk`, as their order requires).
 
     One pass of :mod:`struct` over the bytes: about a microsecond a message, a
     fraction of what parsing each record into an object costs.
     """
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
+
     out: dict[int, tuple[list[bytes], list[int]]] = {}
+    others: list[Any] = []
     unpack = _MESSAGE_HEAD.unpack_from
     head = _MESSAGE_HEAD.size
     end = len(data)
@@ -340,20 +351,28 @@ def messages_of(data: bytes) -> dict[int, tuple[list[bytes], list[int]]] | None:
     try:
         while pos < end:
             op, length, channel, _, log_time, _ = unpack(data, pos)
-            if op != _MESSAGE_OPCODE:
-                return None
             stop = pos + 9 + length
             if stop > end:
                 return None
+            if op != _MESSAGE_OPCODE:
+                if op not in (_SCHEMA_OPCODE, _CHANNEL_OPCODE):
+                    return None
+                body = ReadDataStream(io.BytesIO(data[pos + 9 : stop]))
+                rec = Schema.read(body) if op == _SCHEMA_OPCODE else Channel.read(body)
+                if op == _CHANNEL_OPCODE and rec.id in out:
+                    return None
+                others.append(rec)
+                pos = stop
+                continue
             got = out.get(channel)
             if got is None:
                 got = out[channel] = ([], [])
             got[0].append(data[pos + head : stop])
             got[1].append(log_time)
             pos = stop
-    except struct.error:
+    except (struct.error, EOFError, UnicodeDecodeError, ValueError):
         return None
-    return out
+    return out, others
 
 
 def summary_records(fh: IO[bytes]) -> list[Any]:

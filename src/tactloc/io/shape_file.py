@@ -6,6 +6,7 @@ whose message names the file, the field and the value, and says what is valid.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -143,8 +144,22 @@ def load_shape(path: str | Path) -> Shape:
     return parse_shape(text, str(p))
 
 
+#: Shape documents kept parsed (by text and source): a batch or a warm process
+#: localizes many logs on one shape, and validating an outline builds a profile.
+PARSED_SHAPES_KEPT = 32
+
+
 def parse_shape(text: str, source: str = "<string>") -> Shape:
-    """Validate a shape document given as YAML text (see :func:`load_shape`)."""
+    """Validate a shape document given as YAML text (see :func:`load_shape`).
+
+    The last :data:`PARSED_SHAPES_KEPT` documents are kept: the same text from
+    the same source gives the same (immutable) :class:`Shape` again.
+    """
+    return _parse_shape(text, source)
+
+
+@functools.lru_cache(maxsize=PARSED_SHAPES_KEPT)
+def _parse_shape(text: str, source: str) -> Shape:
     doc = safe_yaml_load(text, source)
     if not isinstance(doc, dict):
         raise ShapeError(f"{source}: a shape file must be a YAML mapping with a `curve` field")

@@ -218,8 +218,7 @@ def _continuum(
         family = Family(1, ((pair_lo[0], pair_lo[1]), (pair_hi[0], pair_hi[1])))
     # one continuum: the same pieces for the free contacts, the same place for a fixed one
     key = tuple(
-        held[i] if free[i] else ("at", round(c.contacts[i].s_end / (1e-3 * p)))
-        for i in range(2)
+        held[i] if free[i] else ("at", round(c.contacts[i].s_end / (1e-3 * p))) for i in range(2)
     )
     cand = dataclasses.replace(c, contacts=tuple(contacts), family=family, fitted=None)
     return cand, key

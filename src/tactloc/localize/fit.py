@@ -208,6 +208,8 @@ class OneFingerFit:
     radius_error: float = 0.0
     radius_error_sigma: float = float("nan")
     inflation: float = 1.0
+    #: every fitted parameter, in the order of ``covariance`` (a warm start's ``x0``)
+    parameters: FloatArray | None = None
 
     def s_at(self, u: FloatArray, radius: float, rate: FloatArray | None = None) -> FloatArray:
         """Contact arc lengths (unwrapped) at contact angles ``u`` (and rates ``rate``, needed
@@ -291,6 +293,35 @@ def _beyond(z: FloatArray, level: float) -> bool:
     return bool(np.sum(sq[: max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * sq.size)))]) > level)
 
 
+#: Weights (they follow kappa at the solution) that changed by less than this fraction
+#: in a fit are not refitted: the solution would move by about this fraction of its
+#: sigma.
+WEIGHT_REFRESH_TOLERANCE = 1e-3
+
+
+def _refreshed(old: FloatArray, new: FloatArray) -> tuple[FloatArray, bool]:
+    """The new weights, and whether they are within WEIGHT_REFRESH_TOLERANCE of the old."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        change = np.abs(new - old) / np.where(old > 0, old, 1.0)
+    return new, bool(np.all(change <= WEIGHT_REFRESH_TOLERANCE))
+
+
+def conditional_start(
+    parameters: FloatArray, covariance: FloatArray, j: int, value: float
+) -> FloatArray:
+    """Where a fit's other parameters go, to first order, with parameter ``j`` held at
+    ``value``: ``x + C[:, j] / C[j, j] (value - x_j)`` (the minimum of the quadratic model
+    of chi2 on that line; a held fit's start, :func:`tactloc.localize.pipeline.profiled`).
+    """
+    x = np.array(parameters, dtype=float)
+    cov = np.asarray(covariance, dtype=float)
+    delta = value - float(x[j])
+    if cov.shape == (x.size, x.size) and np.all(np.isfinite(cov[:, j])) and cov[j, j] > 0:
+        x = x + cov[:, j] / cov[j, j] * delta
+    x[j] = value
+    return x
+
+
 def _solve(
     res: Callable[[FloatArray], FloatArray],
     jac: Callable[[FloatArray], FloatArray],
@@ -341,6 +372,7 @@ def fit_one_finger(
     pin: float | None = None,
     drop: tuple[int, ...] | None = None,
     give_up: float | None = None,
+    x0: FloatArray | None = None,
 ) -> OneFingerFit:
     """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
 
@@ -353,7 +385,9 @@ def fit_one_finger(
     the fit they came from). ``give_up``: a chi2 above which (its largest 2 %
     of residuals left out) the first run's result is returned as it stands,
     without the weights' refresh and the outliers' second run: a seed that
-    ends there cannot fit.
+    ends there cannot fit. ``x0``: every parameter's start, in the order of the
+    fit's ``parameters`` (a warm start, e.g. :func:`conditional_start`; ``pin``
+    still holds sigma), in place of ``sigma0`` and the priors' means.
     """
     r = readings.radii[finger]
     u = readings.u[finger]
@@ -385,9 +419,14 @@ def fit_one_finger(
         return reading_weights(noise, r, profile.curvature(path(p)))
 
     y = readings.angle[finger] + u
-    psi0 = profile.tangent_angle(sigma0 - r * u)
-    c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
-    x = np.r_[sigma0 if pin is None else pin, c0, means]
+    if x0 is not None and np.size(x0) == 2 + sigmas.size:
+        x = np.array(x0, dtype=float)
+        if pin is not None:
+            x[0] = pin
+    else:
+        psi0 = profile.tangent_angle(sigma0 - r * u)
+        c0 = float(np.angle(np.mean(np.exp(1j * (y - psi0)))))
+        x = np.r_[sigma0 if pin is None else pin, c0, means]
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -395,8 +434,7 @@ def fit_one_finger(
         key = (float(p[0]), *unpack(p))
         if key not in cache:
             cache.clear()
-            ev = profile.evaluate(path(p))
-            cache[key] = (ev.psi, ev.kappa)
+            cache[key] = profile.psi_kappa(path(p))
         return cache[key]
 
     def prior_res(p: FloatArray) -> FloatArray:
@@ -406,18 +444,22 @@ def fit_one_finger(
         gamma = float(p[i_g]) if i_g is not None else 0.0
         return np.asarray(y + unpack(p)[1] * rate - gamma * du)
 
+    # the Jacobian's rows of the priors are constant: filled once, copied per call
+    m = u.size
+    jac_template = np.zeros((m + sigmas.size, 2 + sigmas.size))
+    jac_template[m:, 2:] = np.diag(1.0 / sigmas) if sigmas.size else 0.0
+
     def columns(w: FloatArray, k: FloatArray, p: FloatArray) -> FloatArray:
         e, tau = unpack(p)
-        cols = [-w * k, -w]
-        if fit_eps:
-            cols.append(w * k * r * (du + tau * drate))
-        if fit_tau:
-            cols.append(w * (rate + k * r * (1.0 + e) * drate))
-        if fit_g:
-            cols.append(-w * du)
-        jm = np.column_stack(cols)
-        if sigmas.size:
-            jm = np.vstack([jm, np.c_[np.zeros((sigmas.size, 2)), np.diag(1.0 / sigmas)]])
+        jm: FloatArray = jac_template.copy()
+        jm[:m, 0] = -w * k
+        jm[:m, 1] = -w
+        if i_eps is not None:
+            jm[:m, i_eps] = w * k * r * (du + tau * drate)
+        if i_tau is not None:
+            jm[:m, i_tau] = w * (rate + k * r * (1.0 + e) * drate)
+        if i_g is not None:
+            jm[:m, i_g] = -w * du
         return jm
 
     keep = np.ones(u.size)
@@ -426,11 +468,11 @@ def fit_one_finger(
     # a second time without the outliers the first one found (unless they are given)
     hopeless = False
     for attempt in range(1 if drop is not None else 2):
+        w = weights(x) * keep
         for _ in range(2):  # weights depend (weakly) on kappa at the solution: refresh once
-            w = weights(x) * keep
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-                return np.asarray(np.r_[w * wrap_angle(model_y(p) - p[1] - at(p)[0]), prior_res(p)])
+                return np.concatenate((w * wrap_angle(model_y(p) - p[1] - at(p)[0]), prior_res(p)))
 
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return columns(w, at(p)[1], p)
@@ -439,16 +481,19 @@ def fit_one_finger(
             if give_up is not None and _beyond(res(x)[: u.size], give_up):
                 hopeless = True
                 break
+            w, settled = _refreshed(w, weights(x) * keep)
+            if settled:
+                break
         w = weights(x) * keep
-        ev = profile.evaluate(path(x))
-        raw = wrap_angle(model_y(x) - x[1] - ev.psi)
+        psi_x, kappa_x = profile.psi_kappa(path(x))
+        raw = wrap_angle(model_y(x) - x[1] - psi_x)
         found = attempt == 0 and drop is None and not hopeless
         bad = outliers(w * raw) if found else np.zeros(u.size, dtype=bool)
         if not bad.any():
             break
         keep = (~bad).astype(float)
     inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
-    cov = _inverse(columns(w / np.sqrt(inflation), ev.kappa, x))
+    cov = _inverse(columns(w / np.sqrt(inflation), kappa_x, x))
     e, tau = unpack(x)
     gain, gain_sd, rad, rad_sd = _gain_and_radius(x, cov, i_eps, i_g)
     return OneFingerFit(
@@ -473,6 +518,7 @@ def fit_one_finger(
         radius_error=rad,
         radius_error_sigma=rad_sd,
         inflation=float(inflation),
+        parameters=np.asarray(x, dtype=float).copy(),
     )
 
 
@@ -586,13 +632,14 @@ def fit_two_fingers(
     pin: tuple[int, float] | None = None,
     drop: tuple[int, ...] | None = None,
     give_up: float | None = None,
+    x0: FloatArray | None = None,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
     With a fitted prior for a finger its relative radius error (and latency) is
     fitted too. ``pin = (i, value)`` fixes sigma_i at ``value`` and fits the
-    rest (a point of the profile likelihood; ``drop`` and ``give_up`` as in
-    :func:`fit_one_finger`).
+    rest (a point of the profile likelihood; ``drop``, ``give_up`` and ``x0`` as
+    in :func:`fit_one_finger`).
     """
     r = readings.radii[:2]
     u = readings.u[:2]
@@ -640,8 +687,8 @@ def fit_two_fingers(
         return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r[0], r[1]), k[:n], k[n:])))
 
     def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        ev = profile.evaluate(np.concatenate(paths(p)))
-        return ev.psi[:n] - ev.psi[n:], ev.kappa[:n], ev.kappa[n:]
+        psi, kap = profile.psi_kappa(np.concatenate(paths(p)))
+        return psi[:n] - psi[n:], kap[:n], kap[n:]
 
     def model_y(p: FloatArray) -> FloatArray:
         _, tau = unpack(p)
@@ -654,7 +701,11 @@ def fit_two_fingers(
     if pin is not None:
         base[pin[0]] = pin[1]
     x = np.r_[base, np.zeros(nd), means]
-    if not calibrated:
+    if x0 is not None and np.size(x0) == x.size:
+        x = np.array(x0, dtype=float)
+        if pin is not None:
+            x[pin[0]] = pin[1]
+    elif not calibrated:
         x[2] = float(np.angle(np.mean(np.exp(1j * (y - model(x)[0])))))
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
 
@@ -668,20 +719,25 @@ def fit_two_fingers(
     def prior_res(p: FloatArray) -> FloatArray:
         return np.asarray((p[2 + nd :] - means) / sigmas)
 
+    # the Jacobian's rows of the priors are constant: filled once, copied per call
+    n_par = 2 + nd + sigmas.size
+    jac_template = np.zeros((n + sigmas.size, n_par))
+    jac_template[n:, 2 + nd :] = np.diag(1.0 / sigmas) if sigmas.size else 0.0
+
     def columns(w: FloatArray, k0: FloatArray, k1: FloatArray, p: FloatArray) -> FloatArray:
         e, tau = unpack(p)
         k = (k0, k1)
-        cols = [-w * k0, w * k1] + ([] if calibrated else [-w])
-        for i in eps_slot:
-            cols.append(sign[i] * w * k[i] * r[i] * (du[i] + tau[i] * drate[i]))
-        for i in tau_slot:
-            cols.append(sign[i] * w * (rate[i] + k[i] * r[i] * (1.0 + e[i]) * drate[i]))
-        for i in g_slot:
-            cols.append(-sign[i] * w * u[i])
-        jm = np.column_stack(cols)
-        if sigmas.size:
-            head = np.zeros((sigmas.size, 2 + nd))
-            jm = np.vstack([jm, np.c_[head, np.diag(1.0 / sigmas)]])
+        jm: FloatArray = jac_template.copy()
+        jm[:n, 0] = -w * k0
+        jm[:n, 1] = w * k1
+        if not calibrated:
+            jm[:n, 2] = -w
+        for i, j in eps_slot.items():
+            jm[:n, j] = sign[i] * w * k[i] * r[i] * (du[i] + tau[i] * drate[i])
+        for i, j in tau_slot.items():
+            jm[:n, j] = sign[i] * w * (rate[i] + k[i] * r[i] * (1.0 + e[i]) * drate[i])
+        for i, j in g_slot.items():
+            jm[:n, j] = -sign[i] * w * u[i]
         return jm
 
     def d_of(p: FloatArray) -> float:
@@ -693,12 +749,12 @@ def fit_two_fingers(
     # a second time without the outliers the first one found (unless they are given)
     hopeless = False
     for attempt in range(1 if drop is not None else 2):
+        w = weights(x) * keep
         for _ in range(2):  # weights depend weakly on the solution: refresh once
-            w = weights(x) * keep
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
-                return np.asarray(
-                    np.r_[w * wrap_angle(model_y(p) - at(p)[0] - d_of(p)), prior_res(p)]
+                return np.concatenate(
+                    (w * wrap_angle(model_y(p) - at(p)[0] - d_of(p)), prior_res(p))
                 )
 
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
@@ -708,6 +764,9 @@ def fit_two_fingers(
             x = _solve(res, jac, x, pin, give_up)
             if give_up is not None and _beyond(res(x)[: u.shape[1]], give_up):
                 hopeless = True
+                break
+            w, settled = _refreshed(w, weights(x) * keep)
+            if settled:
                 break
         w = weights(x) * keep
         d = d_of(x)

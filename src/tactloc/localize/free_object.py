@@ -35,6 +35,7 @@ from tactloc.localize.pipeline import (
     MAX_FIT_READINGS,
     SCREEN_FACTOR,
     distinct_minima,
+    held_start,
     latency_band,
     latency_instead,
     pair_conflict,
@@ -412,8 +413,9 @@ def localize_two_fingers(
     def pinned(f: TwoFingerFit) -> Callable[[int, float], TwoFingerFit]:
         def held(j: int, value: float) -> TwoFingerFit:
             return fit_two_fingers(
-                profile, full, noise, f.sigma_ref, calibrated, priors, (j, value), f.outliers
-            )
+                profile, full, noise, f.sigma_ref, calibrated, priors, (j, value), f.outliers,
+                x0=held_start(f, j, value),
+            )  # fmt: skip
 
         return held
 

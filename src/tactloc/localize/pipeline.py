@@ -19,7 +19,7 @@ from tactloc.errors import NoSolutionError
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import disks_conflict
-from tactloc.localize.fit import OneFingerFit, TwoFingerFit
+from tactloc.localize.fit import OneFingerFit, TwoFingerFit, conditional_start
 from tactloc.localize.noise import FingerPrior, Noise
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import acceptance_limit, no_fit_error
@@ -37,6 +37,7 @@ __all__ = [
     "gain_band",
     "gain_departures",
     "gain_hint",
+    "held_start",
     "implausible_latency",
     "latency_band",
     "latency_departures",
@@ -282,6 +283,18 @@ PROFILE_GROWTH = 1.25
 #: A profile's vertex this many (profile) sigmas from the fit moves the fit there:
 #: the fit had stopped short of its minimum (its weights follow the solution).
 PROFILE_RECENTRE = 0.25
+
+
+def held_start(fit: OneFingerFit | TwoFingerFit, j: int, value: float) -> FloatArray | None:
+    """The warm start of ``fit`` refitted with its parameter ``j`` held at ``value``
+    (:func:`~tactloc.localize.fit.conditional_start`; None when the fit kept no
+    parameters)."""
+    if fit.parameters is None:
+        return None
+    cov = fit.parameter_covariance if isinstance(fit, TwoFingerFit) else fit.covariance
+    if cov is None:
+        return None
+    return conditional_start(fit.parameters, cov, j, value)
 
 
 def profiled(fit: _Fit, pinned: Callable[[int, float], _Fit], count: int) -> _Fit:

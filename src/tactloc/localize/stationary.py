@@ -41,6 +41,7 @@ from tactloc.localize.pipeline import (
     SCREEN_FACTOR,
     distinct_minima,
     gain_band,
+    held_start,
     latency_band,
     latency_instead,
     pair_conflict,
@@ -330,8 +331,9 @@ def localize_one_finger(
     def pinned(f: OneFingerFit) -> Callable[[int, float], OneFingerFit]:
         def held(_: int, value: float) -> OneFingerFit:
             return fit_one_finger(
-                profile, full, noise, f.sigma_ref, finger, prior, value, f.outliers
-            )
+                profile, full, noise, f.sigma_ref, finger, prior, value, f.outliers,
+                x0=held_start(f, 0, value),
+            )  # fmt: skip
 
         return held
 

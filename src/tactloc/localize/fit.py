@@ -52,14 +52,33 @@ __all__ = [
 
 #: Relative tolerances of the Levenberg-Marquardt refinement: sigma_ref to ~1e-12 m.
 FIT_XTOL = 1e-12
+#: The same for a seed's fit on a subset of the readings, which only has to find
+#: its basin (it is refined on all of them): ~1e-9 m, still 1e-4 of any sigma_s.
+#: Where chi2 stays far from zero (a misfit) Levenberg-Marquardt converges only
+#: linearly, and the last digits to FIT_XTOL took half of such a fit's evaluations.
+SEED_XTOL = 1e-8
 #: Most evaluations of one Levenberg-Marquardt run. A fit that has not converged
 #: by then is wandering (readings of another shape: up to 170 evaluations); one
 #: that fits converges in under 30 on the bundled shapes. It is reported as it
 #: stands: its chi2 then says that it does not fit.
 FIT_MAX_EVALUATIONS = 60
-#: A seed's first run (``give_up`` given) gets this many evaluations: fits that fit
-#: converge well within it; a run cut short goes on unless it is hopeless.
+#: A seed's first run (``limit`` given) gets this many evaluations: fits that fit
+#: converge well within it; a run cut short goes on unless it is hopeless, in runs
+#: of as many, FIT_MAX_EVALUATIONS in all, while it is not stalled far off.
 SEED_EVALUATIONS = 20
+#: A seed's run that ends above this multiple of its readings' acceptance limit (its
+#: largest HOPELESS_TRIM of residuals left out) is hopeless: it is reported as it
+#: stands, without more runs, the weights' refresh or the outliers' second run.
+HOPELESS_FACTOR = 50.0
+#: A seed's further run that lowers chi2 (trimmed) by less than this fraction and
+#: leaves it above FAR_FACTOR times the limit has stalled off any fit, and the fit
+#: stops there. Measured on 2800 seed fits that ran past SEED_EVALUATIONS
+#: (``benchmarks/active_touch.py --fingers 2``, ``benchmarks/realism.py``): every
+#: one that ended fitting was below 1.5 times the limit or still falling by 10 % a
+#: run; readings of another shape stall at 10-50 times, polishing a minimum that
+#: does not fit to FIT_XTOL.
+STALL_FRACTION = 0.01
+FAR_FACTOR = 2.0
 #: A reading whose weighted residual exceeds this many times the robust scale of
 #: all residuals is an outlier (a spike): Gaussian noise goes that far once in
 #: 5e8 readings.
@@ -286,11 +305,16 @@ def _sd(cov: FloatArray, slot: int | None) -> float:
 HOPELESS_TRIM = 0.02
 
 
-def _beyond(z: FloatArray, level: float) -> bool:
-    """Whether the weighted residuals ``z``, their largest HOPELESS_TRIM left out, sum
-    (squared) above ``level``."""
+def _trimmed(z: FloatArray) -> float:
+    """The sum of squares of the weighted residuals ``z``, their largest HOPELESS_TRIM
+    left out."""
     sq = np.sort(np.asarray(z, dtype=float) ** 2)
-    return bool(np.sum(sq[: max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * sq.size)))]) > level)
+    return float(np.sum(sq[: max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * sq.size)))]))
+
+
+def _beyond(z: FloatArray, level: float) -> bool:
+    """Whether :func:`_trimmed` of ``z`` exceeds ``level``."""
+    return _trimmed(z) > level
 
 
 #: Weights (they follow kappa at the solution) that changed by less than this fraction
@@ -299,11 +323,19 @@ def _beyond(z: FloatArray, level: float) -> bool:
 WEIGHT_REFRESH_TOLERANCE = 1e-3
 
 
-def _refreshed(old: FloatArray, new: FloatArray) -> tuple[FloatArray, bool]:
-    """The new weights, and whether they are within WEIGHT_REFRESH_TOLERANCE of the old."""
+def _refreshed(
+    old: FloatArray, new: FloatArray, z: FloatArray, limit: float | None
+) -> tuple[FloatArray, bool]:
+    """The new weights, and whether refitting with them is pointless: they are within
+    WEIGHT_REFRESH_TOLERANCE of the old, or (a seed's fit, ``limit`` given) even their
+    largest drop leaves chi2 (its weighted residuals ``z`` now) above FAR_FACTOR times
+    the limit: the refit ends in the same basin, which does not fit."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        change = np.abs(new - old) / np.where(old > 0, old, 1.0)
-    return new, bool(np.all(change <= WEIGHT_REFRESH_TOLERANCE))
+        ratio = np.where(old > 0, new / np.where(old > 0, old, 1.0), 1.0)
+    if bool(np.all(np.abs(ratio - 1.0) <= WEIGHT_REFRESH_TOLERANCE)):
+        return new, True
+    floor = float(np.min(ratio[old > 0], initial=1.0)) ** 2 * _trimmed(z)
+    return new, limit is not None and floor > FAR_FACTOR * limit
 
 
 def conditional_start(
@@ -322,31 +354,61 @@ def conditional_start(
     return x
 
 
+def _lm(
+    res: Callable[[FloatArray], FloatArray],
+    jac: Callable[[FloatArray], FloatArray],
+    x: FloatArray,
+    budget: int,
+    tol: float = FIT_XTOL,
+) -> tuple[FloatArray, FloatArray, bool]:
+    """MINPACK's Levenberg-Marquardt (``lmder``, through :func:`scipy.optimize.leastsq`)
+    from ``x`` with at most ``budget`` evaluations: (solution, residuals there, whether it
+    converged rather than ran out of evaluations).
+
+    ``leastsq`` rather than ``least_squares(method="lm")``: the same routine, with
+    the variables scaled by the Jacobian's column norms as ``least_squares`` does by
+    default since SciPy 1.16 (``x_scale="jac"``), called without the layer that
+    copies and checks every iterate (a fifth of a fit's time).
+    """
+    from scipy.optimize import leastsq
+
+    sol, _, info, _, ier = leastsq(
+        res, x, Dfun=jac, full_output=True, ftol=tol, xtol=tol, gtol=tol,
+        maxfev=budget,
+    )  # fmt: skip
+    return np.atleast_1d(np.asarray(sol, dtype=float)), np.asarray(info["fvec"]), ier != 5
+
+
 def _solve(
     res: Callable[[FloatArray], FloatArray],
     jac: Callable[[FloatArray], FloatArray],
     x: FloatArray,
     pin: float | tuple[int, float] | None,
-    give_up: float | None = None,
+    limit: float | None = None,
+    tol: float = FIT_XTOL,
 ) -> FloatArray:
     """Levenberg-Marquardt from ``x``; with ``pin`` one parameter held where ``x`` has it.
 
     ``pin`` is a value for parameter 0 or a pair (index, value); ``x`` must hold
-    the value already. With ``give_up`` (a chi2, see :func:`fit_one_finger`) a
-    run first gets :data:`SEED_EVALUATIONS`; one that has not converged by then
-    goes on only when it is not hopeless.
+    the value already. With ``limit`` (the readings' acceptance limit of chi2: a
+    seed's fit) a run first gets :data:`SEED_EVALUATIONS`; one that has not
+    converged by then goes on, in runs of as many, only while it is neither
+    hopeless (:data:`HOPELESS_FACTOR`) nor stalled far off (:data:`STALL_FRACTION`).
     """
-    from scipy.optimize import least_squares
-
-    opts = {"method": "lm", "xtol": FIT_XTOL, "ftol": FIT_XTOL, "gtol": FIT_XTOL}
     if pin is None:
-        if give_up is not None:
-            first = least_squares(res, x, jac=jac, max_nfev=SEED_EVALUATIONS, **opts)
-            x = np.asarray(first.x)
-            if first.status != 0 or _beyond(first.fun, give_up):
-                return x
-        return np.asarray(least_squares(res, x, jac=jac, max_nfev=FIT_MAX_EVALUATIONS, **opts).x)
-    opts["max_nfev"] = FIT_MAX_EVALUATIONS
+        if limit is None:
+            return _lm(res, jac, x, FIT_MAX_EVALUATIONS, tol)[0]
+        x, fun, converged = _lm(res, jac, x, SEED_EVALUATIONS, tol)
+        level = _trimmed(fun)
+        for _ in range(FIT_MAX_EVALUATIONS // SEED_EVALUATIONS):
+            if converged or level > HOPELESS_FACTOR * limit:
+                break
+            x, fun, converged = _lm(res, jac, x, SEED_EVALUATIONS, tol)
+            now = _trimmed(fun)
+            if now > FAR_FACTOR * limit and now > (1.0 - STALL_FRACTION) * level:
+                break
+            level = now
+        return x
     i = 0 if not isinstance(pin, tuple) else pin[0]
     free = np.arange(x.size) != i
     base = x.copy()
@@ -356,10 +418,10 @@ def _solve(
         p[free] = q
         return p
 
-    sol = least_squares(
-        lambda q: res(whole(q)), x[free], jac=lambda q: jac(whole(q))[:, free], **opts
+    q = _lm(
+        lambda q: res(whole(q)), lambda q: jac(whole(q))[:, free], x[free], FIT_MAX_EVALUATIONS, tol
     )
-    return np.asarray(whole(np.asarray(sol.x)), dtype=float)
+    return whole(q[0])
 
 
 def fit_one_finger(
@@ -371,7 +433,7 @@ def fit_one_finger(
     prior: FingerPrior = NO_PRIOR,
     pin: float | None = None,
     drop: tuple[int, ...] | None = None,
-    give_up: float | None = None,
+    limit: float | None = None,
     x0: FloatArray | None = None,
 ) -> OneFingerFit:
     """Refine sigma = s + r u from ``sigma0`` by Levenberg-Marquardt over all readings.
@@ -382,12 +444,13 @@ def fit_one_finger(
     that value and fits the rest: a point of the profile likelihood
     (:func:`tactloc.localize.pipeline.profiled`). ``drop`` leaves these readings
     out as outliers instead of finding them (so that chi2 stays comparable with
-    the fit they came from). ``give_up``: a chi2 above which (its largest 2 %
-    of residuals left out) the first run's result is returned as it stands,
-    without the weights' refresh and the outliers' second run: a seed that
-    ends there cannot fit. ``x0``: every parameter's start, in the order of the
-    fit's ``parameters`` (a warm start, e.g. :func:`conditional_start`; ``pin``
-    still holds sigma), in place of ``sigma0`` and the priors' means.
+    the fit they came from). ``limit``: the readings' acceptance limit of chi2,
+    given for a seed's fit: its runs are budgeted (:func:`_solve`), and a run
+    that ends hopeless (:data:`HOPELESS_FACTOR`) is returned as it stands,
+    without the weights' refresh and the outliers' second run. ``x0``: every
+    parameter's start, in the order of the fit's ``parameters`` (a warm start,
+    e.g. :func:`conditional_start`; ``pin`` still holds sigma), in place of
+    ``sigma0`` and the priors' means.
     """
     r = readings.radii[finger]
     u = readings.u[finger]
@@ -477,11 +540,11 @@ def fit_one_finger(
             def jac(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return columns(w, at(p)[1], p)
 
-            x = _solve(res, jac, x, pin, give_up)
-            if give_up is not None and _beyond(res(x)[: u.size], give_up):
+            x = _solve(res, jac, x, pin, limit)
+            if limit is not None and _beyond(res(x)[: u.size], HOPELESS_FACTOR * limit):
                 hopeless = True
                 break
-            w, settled = _refreshed(w, weights(x) * keep)
+            w, settled = _refreshed(w, weights(x) * keep, res(x)[: u.size], limit)
             if settled:
                 break
         w = weights(x) * keep
@@ -631,15 +694,17 @@ def fit_two_fingers(
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     pin: tuple[int, float] | None = None,
     drop: tuple[int, ...] | None = None,
-    give_up: float | None = None,
+    limit: float | None = None,
     x0: FloatArray | None = None,
+    tol: float = FIT_XTOL,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
     With a fitted prior for a finger its relative radius error (and latency) is
     fitted too. ``pin = (i, value)`` fixes sigma_i at ``value`` and fits the
-    rest (a point of the profile likelihood; ``drop``, ``give_up`` and ``x0`` as
-    in :func:`fit_one_finger`).
+    rest (a point of the profile likelihood; ``drop``, ``limit`` and ``x0`` as
+    in :func:`fit_one_finger`). ``tol``: Levenberg-Marquardt's relative
+    tolerances (:data:`SEED_XTOL` for a seed's fit that is refined afterwards).
     """
     r = readings.radii[:2]
     u = readings.u[:2]
@@ -761,11 +826,11 @@ def fit_two_fingers(
                 _, k0, k1 = at(p)
                 return columns(w, k0, k1, p)
 
-            x = _solve(res, jac, x, pin, give_up)
-            if give_up is not None and _beyond(res(x)[: u.shape[1]], give_up):
+            x = _solve(res, jac, x, pin, limit, tol)
+            if limit is not None and _beyond(res(x)[: u.shape[1]], HOPELESS_FACTOR * limit):
                 hopeless = True
                 break
-            w, settled = _refreshed(w, weights(x) * keep)
+            w, settled = _refreshed(w, weights(x) * keep, res(x)[: u.shape[1]], limit)
             if settled:
                 break
         w = weights(x) * keep

@@ -19,7 +19,7 @@ from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.continua import pair_continua, piece_seeds
-from tactloc.localize.fit import TwoFingerFit, fit_two_fingers
+from tactloc.localize.fit import FIT_XTOL, SEED_XTOL, TwoFingerFit, fit_two_fingers
 from tactloc.localize.noise import (
     NO_PRIOR,
     FingerPrior,
@@ -371,10 +371,17 @@ def localize_two_fingers(
             seeds_ref = seeds_ref[keep]
     # the seeds are fitted on a few readings, the survivors refined on all of them
     few = thinned(full, PAIR_SEED_READINGS)
-    hopeless = SCREEN_FACTOR * acceptance_limit(few.count - unknowns)
+    seed_limit = acceptance_limit(few.count - unknowns)
     fits = [
         fit_two_fingers(
-            profile, few, noise, (float(a), float(b)), calibrated, priors, give_up=hopeless
+            profile,
+            few,
+            noise,
+            (float(a), float(b)),
+            calibrated,
+            priors,
+            limit=seed_limit,
+            tol=FIT_XTOL if few is full else SEED_XTOL,
         )
         for a, b in seeds_ref
     ]
@@ -397,10 +404,19 @@ def localize_two_fingers(
         loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
         chosen = [f for f in fits if f.chi2 <= loose]
         # none does: the best few are refined to report their misfit on all readings
-        stop = None if chosen else SCREEN_FACTOR * acceptance_limit(full.count - unknowns)
+        stop = None if chosen else acceptance_limit(full.count - unknowns)
         fits, kept, dof, limit = refined(
             [
-                fit_two_fingers(profile, full, noise, f.sigma_ref, calibrated, priors, give_up=stop)
+                fit_two_fingers(
+                    profile,
+                    full,
+                    noise,
+                    f.sigma_ref,
+                    calibrated,
+                    priors,
+                    limit=stop,
+                    x0=f.parameters,
+                )
                 for f in chosen or fits[:FALLBACK_SEEDS]
             ],
             full.count - unknowns,

@@ -320,7 +320,10 @@ def localize_one_finger(
     kept = [f for f, inside in zip(accepted, on, strict=True) if not inside]
     if full is not readings and kept:
         fits, kept, dof, limit = refined(
-            [fit_one_finger(profile, full, noise, f.sigma_ref, finger, prior) for f in kept],
+            [
+                fit_one_finger(profile, full, noise, f.sigma_ref, finger, prior, x0=f.parameters)
+                for f in kept
+            ],
             full.count - 2,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
         )

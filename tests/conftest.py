@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -16,6 +19,12 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore")
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# Profiles are kept on disk between processes (tactloc.io.profile_cache): the suite
+# (and the CLI it starts) uses a cache of its own, fresh for each test process, so
+# that no run reads a user's cache and every profile read back is one this run built.
+os.environ["TACTLOC_CACHE_DIR"] = _CACHE = tempfile.mkdtemp(prefix="tactloc-test-cache-")
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHAPES = ROOT / "shapes"

@@ -15,6 +15,7 @@ from tactloc import defaults
 from tactloc._types import Progress
 from tactloc.geometry.features import Features, features
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
+from tactloc.io.profile_cache import cached_profile
 from tactloc.io.results import read_localization
 from tactloc.io.scene import write_localization_mcap, write_plan_mcap
 from tactloc.io.shape_file import Shape, load_shape
@@ -98,7 +99,7 @@ def check_shape(path: str | Path, resolution: int = DEFAULT_RESOLUTION) -> Shape
         When the file is not a valid shape.
     """
     shape = load_shape(path)
-    profile = Profile(shape.curve, resolution)
+    profile = cached_profile(shape.curve, resolution)
     return ShapeReport(shape, profile, features(profile))
 
 
@@ -295,7 +296,7 @@ def simulate_log(
             parameters=("shape",),
         )
     loaded = load_shape(shape_path)
-    profile = Profile(loaded.curve, resolution)
+    profile = cached_profile(loaded.curve, resolution)
     sim = simulate(spec.build(profile.perimeter, loaded.name), profile)
     with atomic_output(output, binary=True) as fh:
         write_log(sim.log, fh, compression=compression)
@@ -481,7 +482,7 @@ def localize(
         noise = widened
     priors = resolve_priors(radius_sigma, latency_sigma, setup, cal, gain_sigma)
     if profile is None or profile.resolution != resolution:
-        profile = Profile(shape.curve, resolution)
+        profile = cached_profile(shape.curve, resolution)
     if prior is not None:
         return _continued(
             log_path, log, shape, profile, prior, max_gap, at,
@@ -744,7 +745,7 @@ def antipodal_report(
     from tactloc.io.results import antipodal_to_json
 
     shape = load_shape(shape_path)
-    profile = Profile(shape.curve, resolution)
+    profile = cached_profile(shape.curve, resolution)
     return antipodal_to_json(
         shape.name, shape.sha256, profile.perimeter, friction, antipodal_pairs(profile, friction)
     )
@@ -815,7 +816,7 @@ def plan_grasp_from(
     if report.profile is not None and report.profile.resolution == resolution:
         profile = report.profile
     else:
-        profile = Profile(shape.curve, resolution)
+        profile = cached_profile(shape.curve, resolution)
     plan = plan_grasp(
         profile,
         (contacts[0].s_end, contacts[1].s_end),
@@ -909,7 +910,7 @@ def replan(
             f"{where}: the plan lacks its `start_localization` (written by an earlier "
             "tactloc): plan again from a localization, then replan"
         )
-    profile = Profile(shape.curve, resolution)
+    profile = cached_profile(shape.curve, resolution)
     now = localize(
         log_path, shape, prior=start, max_gap=max_gap, profile=profile, resolution=resolution,
         **options,
@@ -1018,7 +1019,7 @@ def next_roll(
     if report.profile is not None and report.profile.resolution == resolution:
         profile = report.profile
     else:
-        profile = Profile(shape.curve, resolution)
+        profile = cached_profile(shape.curve, resolution)
     advice = advise_roll(
         profile, report.result, separation=separation, fingers=fingers, max_roll=max_roll
     )
@@ -1107,7 +1108,7 @@ def follow(
         known = samples.read_setup()
         batches = ([s] for s in samples)
         notes = []
-    profile = Profile(shape.curve, resolution)
+    profile = cached_profile(shape.curve, resolution)
     if prior is not None:
         earlier, where = _localization_of(prior, None)
         earlier.check_shape(shape.name, shape.sha256, where)

@@ -115,7 +115,7 @@ def _init(shape_path: str, options: dict[str, Any], profile: Any) -> None:
 
 def _one(log: str) -> BatchItem:
     from tactloc.api import localize
-    from tactloc.geometry.profile import Profile
+    from tactloc.io.profile_cache import cached_profile
     from tactloc.io.results import localization_to_json
     from tactloc.io.shape_file import load_shape
 
@@ -123,7 +123,7 @@ def _one(log: str) -> BatchItem:
     try:
         if _STATE.get("profile") is None:
             shape = load_shape(_STATE["shape_path"])
-            _STATE["profile"] = Profile(shape.curve, opts["resolution"])
+            _STATE["profile"] = cached_profile(shape.curve, opts["resolution"])
         report = localize(log, _STATE["shape_path"], profile=_STATE["profile"], **opts)
         doc = {**localization_to_json(report), "log": log}
         return BatchItem(log, doc, EXIT_OK, tuple(report.notes))
@@ -176,12 +176,12 @@ def localize_many(
     ShapeError
         When the shape itself is invalid (before any log is read).
     """
-    from tactloc.geometry.profile import Profile
+    from tactloc.io.profile_cache import cached_profile
     from tactloc.io.shape_file import load_shape
 
     options = _loaded(options)
     shape = load_shape(shape_path)
-    profile = Profile(shape.curve, options["resolution"])
+    profile = cached_profile(shape.curve, options["resolution"])
     n = len(logs)
     jobs = _job_count(jobs, n)
     if jobs == 1:

@@ -10,7 +10,7 @@ from typing import Any
 
 from tactloc.api import localize
 from tactloc.geometry.features import features
-from tactloc.geometry.profile import Profile
+from tactloc.io.profile_cache import cached_profile
 from tactloc.io.shape_file import load_shape
 from tactloc.reports import AdvisedRolls, LocalizationReport, PlanReport
 
@@ -63,7 +63,7 @@ def plot(
     from tactloc.plot import plot_results
 
     loaded = load_shape(source)
-    profile = Profile(loaded.curve)
+    profile = cached_profile(loaded.curve)
     drawn: list[LocalizationReport | PlanReport | AdvisedRolls] = []
     for path in results or []:
         if is_log_path(path):  # a log: localize it on this shape

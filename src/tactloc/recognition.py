@@ -31,6 +31,7 @@ from tactloc.errors import InsufficientDataError, NoSolutionError, ShapeError, T
 from tactloc.geometry.curves import MirroredCurve
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
 from tactloc.geometry.similarity import Similarity, similarity
+from tactloc.io.profile_cache import cached_profile
 from tactloc.io.shape_file import Shape, load_shape
 from tactloc.reports import LocalizationReport, Recognition, ShapeFit
 
@@ -127,7 +128,7 @@ def recognize(
     def profile_of(shape: Shape) -> Profile:
         key = (shape.sha256, resolution)
         if key not in cache:
-            cache[key] = Profile(shape.curve, resolution)
+            cache[key] = cached_profile(shape.curve, resolution)
         return cache[key]
 
     shapes: list[tuple[Shape, bool]] = []

@@ -303,6 +303,67 @@ class Profile:
         for arr in (self.s, self.psi, self.kappa, self.dkappa, self.points):
             arr.flags.writeable = False
 
+    # -- state (a profile kept between processes, :mod:`tactloc.io.profile_cache`) --
+
+    #: The arrays that make up a profile besides its curve (:meth:`state`).
+    _STATE_ARRAYS = (
+        "_node_t", "_node_s", "_node_speed", "_end_speed", "_node_psi", "_node_kappa",
+        "_node_d", "s", "psi", "kappa", "dkappa", "points",
+    )  # fmt: skip
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything computed at construction, as named arrays (no curve, no objects):
+        :meth:`from_state` rebuilds the profile from them without evaluating the curve."""
+        out = {name: np.asarray(getattr(self, name)) for name in self._STATE_ARRAYS}
+        out["scalars"] = np.array(
+            [self.resolution, self.perimeter, self.h, self.psi_error, self.total_turning],
+            dtype=float,
+        )
+        if self._fast is not None:
+            f = self._fast
+            out["fast_x"], out["fast_table"], out["fast_first"] = f.x, f.table, f.first
+            out["fast_scalars"] = np.array([f.scale, f.steps, f.bins], dtype=float)
+        return out
+
+    @classmethod
+    def from_state(cls, curve: Curve, state: dict[str, np.ndarray]) -> Profile:
+        """The profile of ``curve`` whose :meth:`state` this is (the caller vouches that it
+        came from this curve and this code: :mod:`tactloc.io.profile_cache` keys it so).
+
+        Raises
+        ------
+        ValueError
+            When an array is missing or inconsistent.
+        """
+        prof = cls.__new__(cls)
+        prof.curve = curve
+        try:
+            res, perimeter, h, psi_error, turning = (float(v) for v in state["scalars"])
+            for name in cls._STATE_ARRAYS:
+                setattr(prof, name, np.asarray(state[name]))
+            prof._fast = None
+            if "fast_table" in state:
+                fast = _Piecewise.__new__(_Piecewise)
+                fast.x = np.asarray(state["fast_x"])
+                fast.table = np.ascontiguousarray(state["fast_table"])
+                fast.first = np.asarray(state["fast_first"]).astype(np.intp)
+                scale, steps, bins = (float(v) for v in state["fast_scalars"])
+                fast.scale, fast.steps, fast.bins = scale, int(steps), int(bins)
+                fast._subsets = {}
+                if fast.table.shape[0] != fast.x.size - 1 or fast.first.size != fast.bins:
+                    raise ValueError("the fast evaluator's arrays do not agree")
+                prof._fast = fast
+        except KeyError as exc:
+            raise ValueError(f"the profile state lacks {exc}") from None
+        prof.resolution = int(res)
+        prof.perimeter, prof.h = perimeter, h
+        prof.psi_error, prof.total_turning = psi_error, turning
+        if prof.s.shape != (prof.resolution,) or prof.points.shape != (prof.resolution, 2):
+            raise ValueError("the profile state's grid does not match its resolution")
+        for arr in (prof.s, prof.psi, prof.kappa, prof.dkappa, prof.points):
+            arr.flags.writeable = False
+        return prof
+
     # -- construction -------------------------------------------------------
 
     def _build_parameter_grid(self, n: int) -> None:

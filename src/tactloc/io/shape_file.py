@@ -463,10 +463,10 @@ def _check_outline(ctx: _Context, curve: Curve) -> None:
     import numpy as np
 
     from tactloc.geometry.features import self_intersection
-    from tactloc.geometry.profile import Profile
+    from tactloc.io.profile_cache import cached_profile
 
     try:
-        prof = Profile(curve, CHECK_RESOLUTION)
+        prof = cached_profile(curve, CHECK_RESOLUTION)
     except ShapeError as exc:
         raise ShapeError(f"{ctx.source}: field `curve`: {exc}") from None
     pts = np.asarray(prof.points)

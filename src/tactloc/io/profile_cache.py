@@ -1,0 +1,140 @@
+"""Profiles kept on disk between processes (a shape's profile is built once, not per command).
+
+Building a :class:`~tactloc.geometry.profile.Profile` evaluates the curve at
+every node of its parameter grid: 50 ms for the kidney at the default
+resolution, 0.7 s for the c-clip, every time a command starts. So
+:func:`cached_profile` keeps each profile it builds as a ``.npz`` file (plain
+arrays, no pickles: ``allow_pickle=False``) in the cache directory and reads
+it back (a few milliseconds) the next time the same curve is asked for at the
+same resolution.
+
+* **Where**: ``$TACTLOC_CACHE_DIR``, else ``$XDG_CACHE_HOME/tactloc``, else
+  ``~/.cache/tactloc``. ``TACTLOC_CACHE_DIR`` set to ``off`` (or ``0``,
+  ``none``, or empty) turns the cache off.
+* **Key**: the curve's ``sha256`` (its canonical definition), the resolution,
+  and a fingerprint of the code that builds profiles (the sources of
+  :mod:`tactloc.geometry`, and :data:`STATE_FORMAT`): a profile built by other
+  code is never read.
+* **Safety**: files are written to a temporary name and renamed (concurrent
+  workers of a batch race harmlessly); a file that cannot be read, or whose
+  arrays do not fit together, is rebuilt; a directory that cannot be written
+  is not used (the profile is built as without a cache); at most
+  :data:`MAX_CACHED_PROFILES` files are kept (the least recently used go).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactloc.geometry.curves import Curve
+from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
+
+__all__ = ["CACHE_ENV", "MAX_CACHED_PROFILES", "STATE_FORMAT", "cache_dir", "cached_profile"]
+
+#: The environment variable naming the cache directory (``off`` turns the cache off).
+CACHE_ENV = "TACTLOC_CACHE_DIR"
+#: Values of CACHE_ENV that turn the cache off.
+_OFF = {"", "0", "off", "none", "false", "no"}
+#: Version of the arrays :meth:`Profile.state` writes; part of every key.
+STATE_FORMAT = 1
+#: Profile files kept (about 7 MB each at the default resolution); the least
+#: recently used beyond this are removed when a new one is written.
+MAX_CACHED_PROFILES = 64
+
+_FINGERPRINT: str | None = None
+
+
+def cache_dir() -> Path | None:
+    """The cache directory in use, or None when the cache is off (see the module docstring)."""
+    value = os.environ.get(CACHE_ENV)
+    if value is not None:
+        return None if value.strip().lower() in _OFF else Path(value).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "tactloc"
+
+
+def _fingerprint() -> str:
+    """A hash of the code that builds profiles (every module of :mod:`tactloc.geometry`)."""
+    global _FINGERPRINT
+    if _FINGERPRINT is None:
+        import tactloc.geometry as geometry
+
+        h = hashlib.sha256(f"state {STATE_FORMAT}".encode())
+        for src in sorted(Path(geometry.__file__).parent.glob("*.py")):
+            h.update(src.name.encode())
+            h.update(src.read_bytes())
+        _FINGERPRINT = h.hexdigest()[:16]
+    return _FINGERPRINT
+
+
+def _path(folder: Path, curve: Curve, resolution: int) -> Path:
+    return folder / f"profile-{curve.sha256()[:32]}-{int(resolution)}-{_fingerprint()}.npz"
+
+
+def cached_profile(
+    curve: Curve, resolution: int = DEFAULT_RESOLUTION, folder: Path | bool | None = True
+) -> Profile:
+    """The profile of ``curve`` at ``resolution``, from the cache when it holds it, else
+    built (and kept there).
+
+    Parameters
+    ----------
+    curve : Curve
+    resolution : int
+    folder : path, True or False/None
+        The cache directory; True: :func:`cache_dir`; False or None: no cache.
+
+    Raises
+    ------
+    ShapeError, ValueError
+        As :class:`~tactloc.geometry.profile.Profile` does for a curve it cannot
+        profile (nothing is cached then).
+    """
+    where = cache_dir() if folder is True else (folder or None)
+    if where is None:
+        return Profile(curve, resolution)
+    path = _path(Path(where), curve, resolution)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+        prof = Profile.from_state(curve, state)
+        if prof.resolution == int(resolution):
+            os.utime(path)  # recently used
+            return prof
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # absent or damaged
+        pass
+    prof = Profile(curve, resolution)
+    _write(path, prof)
+    return prof
+
+
+def _write(path: Path, prof: Profile) -> None:
+    """Keep ``prof`` at ``path`` (atomically); a directory that cannot be written is skipped."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".profile-", suffix=".npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                arrays: dict[str, Any] = dict(prof.state())
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        _trim(path.parent)
+    except OSError:
+        return
+
+
+def _trim(folder: Path) -> None:
+    """Remove the least recently used profiles beyond MAX_CACHED_PROFILES."""
+    files = sorted(folder.glob("profile-*.npz"), key=lambda f: f.stat().st_mtime, reverse=True)
+    for old in files[MAX_CACHED_PROFILES:]:
+        old.unlink(missing_ok=True)

@@ -196,32 +196,42 @@ DEPENDENCY_IMPORTS = (
 )
 
 
-def command_records(repeats: int = 5) -> list[dict[str, Any]]:
+def command_records(repeats: int = 7) -> list[dict[str, Any]]:
     """``tactloc localize`` on each sample-sized sample log as a fresh process, over the
-    import of its dependencies (best of ``repeats`` each)."""
+    import of its dependencies (best of ``repeats`` each).
 
-    def fresh(cmd: list[str]) -> float:
-        return best_of(repeats, lambda: subprocess.run(cmd, check=True, capture_output=True))
-
+    The runs are interleaved (each round runs the import baseline, then each command),
+    so that a shared machine's drift over the measurement falls on all of them alike.
+    """
     # tactloc's own bytecode compiled first, as the dependencies' is (pip compiles what
     # it installs; an editable install or PYTHONDONTWRITEBYTECODE=1, set on some
     # machines, would otherwise have every run compile tactloc's sources: 0.8-1.2 s more)
     import compileall
 
     compileall.compile_dir(str(ROOT / "src" / "tactloc"), quiet=1)
-    imports = fresh([sys.executable, "-c", DEPENDENCY_IMPORTS])
-    times = {}
+    cmds = {"import_dependencies": [sys.executable, "-c", DEPENDENCY_IMPORTS]}
     for log in ("one-finger-kidney-noisy", "two-finger-kidney-noisy"):
         path = ROOT / "sample_logs" / f"{log}.mcap"
-        cmd = [sys.executable, "-m", "tactloc.cli", "localize", str(path)]
-        times[log] = fresh([*cmd, "--shape", str(SHAPES / "kidney.yaml")])
+        cmds[log] = [
+            sys.executable, "-m", "tactloc.cli", "localize", str(path),
+            "--shape", str(SHAPES / "kidney.yaml"),
+        ]  # fmt: skip
+    for cmd in cmds.values():  # warm: the profile cache, the OS's file cache
+        subprocess.run(cmd, check=True, capture_output=True)
+    best = dict.fromkeys(cmds, float("inf"))
+    for _ in range(repeats):
+        for name, cmd in cmds.items():
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    imports = best.pop("import_dependencies")
     return [
         {"name": "import_dependencies", "seconds": imports},
         {
             "name": "localize_command",
-            "seconds": max(times.values()),
-            "variants": times,
-            "ratio_to_imports": max(times.values()) / imports,
+            "seconds": max(best.values()),
+            "variants": best,
+            "ratio_to_imports": max(best.values()) / imports,
         },
     ]
 

@@ -12,6 +12,7 @@ advised roll tells whether the advice is wildly conservative.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -58,19 +59,21 @@ def classes(loc: Localization, profile: Profile) -> list[list[int]]:
     """The feasible candidates grouped into locations: closer than the distinct unit, or
     related by the outline's symmetry."""
     p = profile.perimeter
-    sym = symmetry_of(profile)
-    shifts = np.r_[0.0, sym.shifts(p)]
-    unit = DISTINCT_FRACTION * p
     ends = [
         np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)])
         for c in loc.candidates
         if c.feasible
     ]
+    fingers = ends[0].size if ends else 1
+    # two fingers with their angle offset fitted: each contact shifted on its own (advice's rule)
+    sym = dataclasses.replace(symmetry_of(profile), independent=fingers > 1)
+    shifts = sym.vectors(p, fingers)
+    unit = DISTINCT_FRACTION * p
     out: list[list[int]] = []
     for i, e in enumerate(ends):
         for group in out:
             f = ends[group[0]]
-            d = cyclic_difference(e[None, :] - shifts[:, None], f[None, :], p)
+            d = cyclic_difference(e[None, :] - shifts, f[None, :], p)
             if sym.order == 0 or np.any(np.all(np.abs(d) < unit, axis=1)):
                 group.append(i)
                 break

@@ -15,11 +15,19 @@ from tactloc.io.shape_file import load_shape
 from tests.conftest import SHAPES
 
 
+@pytest.fixture(autouse=True)
+def _files_only() -> None:
+    """Each test reads the files, not the profiles kept in memory by an earlier one."""
+    profile_cache.clear_memory()
+
+
 @pytest.mark.parametrize("name", ["kidney", "ellipse", "limacon", "clover", "rounded-rectangle"])
 def test_a_profile_read_back_evaluates_as_the_one_built(tmp_path: Path, name: str) -> None:
     curve = load_shape(SHAPES / f"{name}.yaml").curve
     built = cached_profile(curve, 2048, tmp_path)
     (kept,) = tmp_path.glob("profile-*.npz")
+    assert cached_profile(curve, 2048, tmp_path) is built  # kept in memory
+    profile_cache.clear_memory()
     read = cached_profile(curve, 2048, tmp_path)
     assert read is not built
     fresh = Profile(curve, 2048)
@@ -56,6 +64,7 @@ def test_a_damaged_file_is_rebuilt(tmp_path: Path) -> None:
     (path,) = tmp_path.glob("profile-*.npz")
     whole = path.stat().st_size
     path.write_bytes(path.read_bytes()[: whole // 2])
+    profile_cache.clear_memory()  # as a new process
     prof = cached_profile(curve, 1024, tmp_path)
     assert prof.perimeter == Profile(curve, 1024).perimeter
     assert path.stat().st_size == whole  # written anew

@@ -28,6 +28,7 @@ import hashlib
 import os
 import tempfile
 import zipfile
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,15 @@ import numpy as np
 from tactloc.geometry.curves import Curve
 from tactloc.geometry.profile import DEFAULT_RESOLUTION, Profile
 
-__all__ = ["CACHE_ENV", "MAX_CACHED_PROFILES", "STATE_FORMAT", "cache_dir", "cached_profile"]
+__all__ = [
+    "CACHE_ENV",
+    "MAX_CACHED_PROFILES",
+    "PROFILES_IN_MEMORY",
+    "STATE_FORMAT",
+    "cache_dir",
+    "cached_profile",
+    "clear_memory",
+]
 
 #: The environment variable naming the cache directory (``off`` turns the cache off).
 CACHE_ENV = "TACTLOC_CACHE_DIR"
@@ -47,8 +56,13 @@ STATE_FORMAT = 1
 #: Profile files kept (about 7 MB each at the default resolution); the least
 #: recently used beyond this are removed when a new one is written.
 MAX_CACHED_PROFILES = 64
+#: Profiles also kept in memory, most recently used last (a command asks for its
+#: shape's profile twice: to validate the outline and to localize; a batch, a
+#: recognition or a Localizer many times): about 7 MB each at the default resolution.
+PROFILES_IN_MEMORY = 8
 
 _FINGERPRINT: str | None = None
+_IN_MEMORY: OrderedDict[str, Profile] = OrderedDict()
 
 
 def cache_dir() -> Path | None:
@@ -72,6 +86,11 @@ def _fingerprint() -> str:
             h.update(src.read_bytes())
         _FINGERPRINT = h.hexdigest()[:16]
     return _FINGERPRINT
+
+
+def clear_memory() -> None:
+    """Forget the profiles kept in memory (the files stay): the next request reads its file."""
+    _IN_MEMORY.clear()
 
 
 def _path(folder: Path, curve: Curve, resolution: int) -> Path:
@@ -101,6 +120,24 @@ def cached_profile(
     if where is None:
         return Profile(curve, resolution)
     path = _path(Path(where), curve, resolution)
+    memo = str(path)
+    kept = _IN_MEMORY.get(memo)
+    if kept is not None:
+        _IN_MEMORY.move_to_end(memo)
+        return kept
+    prof = _read(path, curve, resolution)
+    if prof is None:
+        prof = Profile(curve, resolution)
+        _write(path, prof)
+    _IN_MEMORY[memo] = prof
+    while len(_IN_MEMORY) > PROFILES_IN_MEMORY:
+        _IN_MEMORY.popitem(last=False)
+    return prof
+
+
+def _read(path: Path, curve: Curve, resolution: int) -> Profile | None:
+    """The profile kept at ``path``, or None when it is absent, damaged or of another
+    resolution."""
     try:
         with np.load(path, allow_pickle=False) as data:
             state = {k: data[k] for k in data.files}
@@ -110,9 +147,7 @@ def cached_profile(
             return prof
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # absent or damaged
         pass
-    prof = Profile(curve, resolution)
-    _write(path, prof)
-    return prof
+    return None
 
 
 def _write(path: Path, prof: Profile) -> None:

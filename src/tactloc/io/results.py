@@ -175,7 +175,11 @@ def advice_block(advice: Advice, shapes: Sequence[str] = ()) -> dict[str, Any]:
         "separation": advice.separation,
         "sigma_theta": advice.sigma_theta,
         "max_roll": advice.max_roll,
-        "symmetry": {"order": advice.symmetry.order, "shift_m": advice.symmetry.shift},
+        "symmetry": {
+            "order": advice.symmetry.order,
+            "shift_m": advice.symmetry.shift,
+            "independent": advice.symmetry.independent,
+        },
         "candidates": [
             {
                 **named(advice.candidate_shapes[k] if advice.candidate_shapes else 0),
@@ -199,6 +203,11 @@ def advice_block(advice: Advice, shapes: Sequence[str] = ()) -> dict[str, Any]:
                 **({"shapes": [shapes[g] for g in p.shapes]} if p.shapes and shapes else {}),
                 "reason": p.reason,
                 **({"shift_m": p.shift} if p.shift is not None else {}),
+                **(
+                    {"finger_shifts_m": list(p.finger_shifts)}
+                    if p.finger_shifts is not None
+                    else {}
+                ),
                 **(
                     {"separation_sigma": _finite(p.separation_sigma)}
                     if p.separation_sigma is not None

@@ -51,7 +51,11 @@ arc). Candidates closer than that for every finger count as one location.
 Candidates related by a rotational symmetry of the outline
 (:func:`symmetry_of`: :math:`\kappa(s + D) = \kappa(s)` for all s; two fingers:
 both contacts shifted by the same D) give the same readings whatever the roll:
-they are reported as ``indistinguishable`` with D, not as a roll to make.
+they are reported as ``indistinguishable`` with D, not as a roll to make. With
+two fingers whose angle offset is fitted (angles not calibrated), each contact
+may be shifted by its own multiple of D: :math:`\psi(s + D) = \psi(s) + 2\pi/m`,
+so a shift of one contact changes the observed difference by a constant, which
+the fitted offset absorbs (:attr:`Symmetry.independent`).
 """
 
 from __future__ import annotations
@@ -129,16 +133,33 @@ FALLBACK_SPEED = 0.01
 @dataclass(frozen=True)
 class Symmetry:
     """The outline's rotational symmetry: shifts of ``k * shift`` (k = 1 ... order - 1)
-    map its curvature onto itself. ``order`` 1: none; 0: every shift (a circle)."""
+    map its curvature onto itself. ``order`` 1: none; 0: every shift (a circle).
+
+    ``independent``: the contacts of several fingers may be shifted by different
+    multiples of ``shift`` and still give the same readings (two fingers whose
+    angle offset is fitted: one contact's shift adds 2 pi k / m to the observed
+    difference, and the offset absorbs it); otherwise every finger's shift is
+    the same.
+    """
 
     order: int
     shift: float
+    independent: bool = False
 
     def shifts(self, perimeter: float) -> FloatArray:
         """The nonzero arc-length shifts D (m) of the symmetry (none for a circle: any)."""
         if self.order <= 1:
             return np.zeros(0)
         return np.arange(1, self.order, dtype=float) * (perimeter / self.order)
+
+    def vectors(self, perimeter: float, fingers: int) -> FloatArray:
+        """Every shift of the contacts the symmetry allows, shape (k, fingers), metres; the
+        first row is no shift (none else for a circle: any shift, see :func:`_pairs`)."""
+        one = np.r_[0.0, self.shifts(perimeter)]
+        if not self.independent or fingers == 1:
+            return np.repeat(one[:, None], fingers, axis=1)
+        grids = np.meshgrid(*([one] * fingers), indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
 
 
 @dataclass(frozen=True)
@@ -217,6 +238,9 @@ class CandidatePair:
     separation_sigma: float | None = None
     #: with several outlines (:func:`next_roll_among`): each candidate's outline
     shapes: tuple[int, int] | None = None
+    #: ``indistinguishable``: each finger's own shift (m, from the first candidate to the
+    #: second); they differ only when the symmetry is :attr:`Symmetry.independent`
+    finger_shifts: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -472,7 +496,7 @@ def _probes(
     ends: list[FloatArray] = []
     truth: list[np.ndarray] = []
     rival: list[np.ndarray] = []
-    images = pts.end[None, :, :] + np.r_[0.0, symmetry.shifts(perimeter)][:, None, None]
+    images = pts.end[None, :, :] + symmetry.vectors(perimeter, f)[:, None, :]
     owner = np.broadcast_to(np.arange(n)[None, :], images.shape[:2])
     images, owner = images.reshape(-1, f), owner.reshape(-1)
     own_image = np.zeros(owner.shape, dtype=bool)
@@ -509,9 +533,10 @@ def _probes(
 
 def _pairs(
     pts: _Points, symmetry: Symmetry, perimeter: float
-) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
+) -> tuple[np.ndarray, dict[tuple[int, int], tuple[float, ...]]]:
     """The ordered point pairs (truth, rejected) to tell apart, shape (n_pairs, 2), and the
-    candidate pairs a symmetry relates (with its shift D)."""
+    candidate pairs a symmetry relates (with each finger's shift D, from the lower index
+    to the higher)."""
     n = pts.end.shape[0]
     grid_i, grid_j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     keep = grid_i.ravel() != grid_j.ravel()
@@ -520,22 +545,26 @@ def _pairs(
     close = np.all(np.abs(d) < 0.999 * pts.unit, axis=1)  # one location to the resolution
     tol = np.maximum(pts.unit, 3 * (pts.sigma[i] + pts.sigma[j]))
     twin = np.zeros(i.shape, dtype=bool)
-    shift = np.full(i.shape, np.nan)
-    if symmetry.order == 0:
+    shift = np.full(d.shape, np.nan)
+    if symmetry.order == 0 and symmetry.independent:  # a circle, each finger any shift
+        twin[:] = True
+        shift = np.mod(d, perimeter)
+    elif symmetry.order == 0:
         # any shift, the same for every finger: the fingers' shifts must agree
         spread = np.ptp(np.mod(d - d[:, :1] + perimeter / 2, perimeter) - perimeter / 2, axis=1)
         twin = spread <= np.min(tol, axis=1)
-        shift = np.mod(d[:, 0], perimeter)
-    for dd in symmetry.shifts(perimeter):
-        off = np.abs(cyclic_difference(d, dd, perimeter))
+        shift = np.repeat(np.mod(d[:, :1], perimeter), d.shape[1], axis=1)
+    for dd in symmetry.vectors(perimeter, d.shape[1])[1:]:
+        off = np.abs(cyclic_difference(d, dd[None, :], perimeter))
         hit = np.all(off <= tol, axis=1) & ~twin
         twin |= hit
         shift[hit] = dd
-    twins: dict[tuple[int, int], float] = {}
+    twins: dict[tuple[int, int], tuple[float, ...]] = {}
     for a, b, s in zip(pts.candidate[i[twin]], pts.candidate[j[twin]], shift[twin], strict=True):
         key = (int(min(a, b)), int(max(a, b)))
         if key[0] != key[1]:
-            twins.setdefault(key, float(s) if key == (a, b) else float(perimeter - s))
+            back = np.mod(perimeter - s, perimeter)
+            twins.setdefault(key, tuple(float(x) for x in (s if key == (a, b) else back)))
     need = ~close & ~twin
     return np.stack([i[need], j[need]], axis=1), twins
 
@@ -754,7 +783,7 @@ def _separations(
             on = (which[ii] == g) & (which[jj] == g)  # across outlines: never one location
             if not np.any(on):
                 continue
-            for shift in np.r_[0.0, sym.shifts(prof.perimeter)]:
+            for shift in sym.vectors(prof.perimeter, model.fingers):
                 gap = cyclic_difference(moved[on], ends[ii[on]][:, None, :] + shift,
                                         prof.perimeter)  # fmt: skip
                 merged[on] |= np.max(np.abs(gap), axis=2) < unit
@@ -797,8 +826,8 @@ def _apart(
     """Whether contact sets ``a`` and ``b`` (n, F) are distinct locations: some finger at least
     ``unit`` apart, from ``a`` and from each of its symmetry images."""
     out = np.ones(a.shape[0], dtype=bool)
-    for shift in np.r_[0.0, symmetry.shifts(perimeter)]:
-        d = np.abs(cyclic_difference(b, a + shift, perimeter))
+    for shift in symmetry.vectors(perimeter, a.shape[1]):
+        d = np.abs(cyclic_difference(b, a + shift[None, :], perimeter))
         out &= np.max(d, axis=1) >= unit
     return out
 
@@ -820,11 +849,11 @@ def _joined(parts: list[_Points]) -> _Points:
 
 def _pairs_among(
     atlas: _Atlas, pts: _Points
-) -> tuple[np.ndarray, dict[tuple[int, int, int], float]]:
+) -> tuple[np.ndarray, dict[tuple[int, int, int], tuple[float, ...]]]:
     """:func:`_pairs` within each outline, and every pair across outlines (two hypotheses
     whatever their positions); twins keyed by (outline, candidate, candidate)."""
     out: list[np.ndarray] = []
-    twins: dict[tuple[int, int, int], float] = {}
+    twins: dict[tuple[int, int, int], tuple[float, ...]] = {}
     for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
         idx = np.nonzero(pts.shape == g)[0]
         if idx.size == 0:
@@ -1076,9 +1105,13 @@ def next_roll_among(
     dt = span / max(loc.readings - 1, 1)
     from tactloc.localize.run import DISTINCT_FRACTION
 
+    independent = nf > 1 and all(_offset_fitted(lg) for _, lg in outlines)
     atlas = _Atlas(
         tuple(prof for prof, _ in outlines),
-        tuple(symmetry_of(prof, symmetry_tolerance) for prof, _ in outlines),
+        tuple(
+            dataclasses.replace(symmetry_of(prof, symmetry_tolerance), independent=independent)
+            for prof, _ in outlines
+        ),
     )
     unit = DISTINCT_FRACTION * p
     parts = []
@@ -1171,8 +1204,14 @@ def next_roll_among(
         )[0]  # fmt: skip
     many = len(outlines) > 1
     unseparated: list[CandidatePair] = [
-        CandidatePair((a, b), "indistinguishable", shift=shift, shapes=(g, g) if many else None)
-        for (g, a, b), shift in sorted(twins.items())
+        CandidatePair(
+            (a, b),
+            "indistinguishable",
+            shift=next((x for x in shifts if x != 0.0), 0.0),
+            shapes=(g, g) if many else None,
+            finger_shifts=shifts,
+        )
+        for (g, a, b), shifts in sorted(twins.items())
     ]
     if pairs.shape[0]:
         missed: dict[tuple[int, int, int, int], float] = {}
@@ -1209,6 +1248,15 @@ def next_roll_among(
         symmetry=atlas.symmetries[0],
         notes=tuple(notes),
     )
+
+
+def _offset_fitted(loc: Localization) -> bool:
+    """Whether the localization fitted its fingers' angle offset (not calibrated angles);
+    a localization that does not say (read from an older document) counts as fitted."""
+    said = [c.fitted for c in loc.candidates if c.fitted is not None]
+    if not said:
+        return True
+    return any(n.startswith("offset") for f in said for n in f.names)
 
 
 def _finger_roll(

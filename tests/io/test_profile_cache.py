@@ -34,11 +34,13 @@ def test_a_profile_read_back_evaluates_as_the_one_built(tmp_path: Path, name: st
     s = np.random.default_rng(1).uniform(-1.0, 2.0, 3000) * fresh.perimeter
     for prof in (built, read):
         got, want = prof.evaluate(s), fresh.evaluate(s)
-        assert np.array_equal(got.psi, want.psi) and np.array_equal(got.point, want.point)
+        assert np.array_equal(got.psi, want.psi)
+        assert np.array_equal(got.point, want.point)
         assert np.array_equal(prof.curvature(s), fresh.curvature(s))
         assert np.array_equal(prof.evaluate_curve(s).psi, fresh.evaluate_curve(s).psi)
         assert np.array_equal(prof.parameter(s), fresh.parameter(s))
-        assert np.array_equal(prof.kappa, fresh.kappa) and np.array_equal(prof.points, fresh.points)
+        assert np.array_equal(prof.kappa, fresh.kappa)
+        assert np.array_equal(prof.points, fresh.points)
         assert (prof.perimeter, prof.h, prof.psi_error, prof.total_turning) == (
             fresh.perimeter, fresh.h, fresh.psi_error, fresh.total_turning
         )  # fmt: skip

@@ -176,8 +176,9 @@ def test_two_fingers_whose_offset_is_fitted_have_twins_shifted_finger_by_finger(
         prof, readings_at(simulate(scenario, prof).log), NOISE, object_free=True,
         max_candidates=None,
     )  # fmt: skip
-    advice = next_roll(prof, loc)
-    assert advice.symmetry.order == 4 and advice.symmetry.independent
+    advice = next_roll(prof, loc, fingers=(1,))  # one direction pair: the twins are the point
+    assert advice.symmetry.order == 4
+    assert advice.symmetry.independent
     twins = [q for q in advice.unseparated if q.reason == "indistinguishable"]
     alone = [q for q in twins if q.finger_shifts is not None and q.finger_shifts[0] == 0.0]
     assert alone, twins  # finger 1 shifted, finger 0 not
@@ -188,5 +189,92 @@ def test_two_fingers_whose_offset_is_fitted_have_twins_shifted_finger_by_finger(
         tol = max(0.01 * p, 3 * sum(k.sigma_s for k in (*a.contacts, *b.contacts)))
         assert min(abs(shift - k * p / 4) for k in range(1, 4)) < tol
         assert min(abs(q.finger_shifts[1] - k * p / 4) for k in range(1, 4)) < 1e-9 * p
-    # no pair only a symmetry relates is left to a roll
-    assert not any(q.reason == "not_separated" for q in advice.unseparated) or advice.best
+    # no pair that only a symmetry relates is left to a roll
+    shifts = advice.symmetry.vectors(p, 2)
+    for q in advice.unseparated:
+        if q.reason != "not_separated" or q.candidates[0] == q.candidates[1]:
+            continue
+        a, b = (loc.candidates[i] for i in q.candidates)
+        ea, eb = (np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)])
+                  for c in (a, b))  # fmt: skip
+        gap = np.abs((eb[None, :] - ea[None, :] - shifts + p / 2) % p - p / 2)
+        assert np.min(np.max(gap, axis=1)) > 0.01 * p, q
+
+
+def _two_finger_log(name: str, starts: tuple[float, float], omegas: tuple[float, float],
+                    duration: float, seed: int) -> tuple[Profile, object, object]:  # fmt: skip
+    """(profile, readings, localization) of a short simulated two-finger log (free object)."""
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import localize_readings
+    from tactloc.simulate import FingerMotion, Scenario, simulate
+    from tests.active_touch_trials import NOISE
+
+    prof = _profile(name, 8192)
+    p = prof.perimeter
+    scenario = Scenario(
+        fingers=tuple(
+            FingerMotion(0.005, f * p, PiecewiseLinear.constant(w))
+            for f, w in zip(starts, omegas, strict=True)
+        ),
+        duration=duration,
+        object_omega=PiecewiseLinear.constant(0.3),
+        object_free=True,
+        contact_rate=100.0,
+        angle_rate=100.0,
+        noise_u=NOISE.u,
+        noise_angle=NOISE.angle,
+        seed=seed,
+    )
+    rd = readings_at(simulate(scenario, prof).log)
+    loc = localize_readings(prof, rd, NOISE, object_free=True, max_candidates=None)
+    return prof, rd, loc
+
+
+def test_two_finger_refit_positions_cover_every_pair_that_fits_far_from_the_candidates(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On the ellipse a two-finger valley is long and curved: every contact pair at which
+    the log's readings fit (brute force over the torus, the offset fitted) is among the
+    refit positions, however far from the candidates' straight valley lines."""
+    from scipy.special import chdtri
+
+    from tactloc.geometry.periodic import cyclic_difference
+    from tactloc.localize import advice as adv
+    from tactloc.localize.free_object import _pair_chi2
+    from tests.active_touch_trials import NOISE
+
+    prof, rd, loc = _two_finger_log("ellipse", (0.1, 0.6), (2.3, -1.7), 0.5, 2)
+    p = prof.perimeter
+    seen: list[np.ndarray] = []
+    real = adv._bands
+
+    class ScannedError(Exception):
+        pass
+
+    def spy(*args: object) -> list[np.ndarray]:
+        seen.extend(real(*args))  # type: ignore[arg-type]
+        raise ScannedError  # the band is what is checked here, not the rolls (slow unthinned)
+
+    monkeypatch.setattr(adv, "_bands", spy)
+    monkeypatch.setattr(adv, "BAND_PROBES", 10**6)  # every position: the criterion itself
+    monkeypatch.setattr(adv, "BAND_BUDGET", 10**6)
+    with pytest.raises(ScannedError):
+        next_roll(prof, loc)
+    assert seen, "no band was scanned"
+    band = np.concatenate(seen)
+    k = 128
+    axis = np.arange(k) * (p / k)
+    ends = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
+    u_last = np.array([rd.u[0][-1], rd.u[1][-1]])
+    chi2 = _pair_chi2(prof, rd, NOISE, ends + 0.005 * u_last[None, :], False)
+    dof = min(c.dof for c in loc.candidates)
+    fits = ends[chi2 <= chdtri(dof, 1e-3)]
+    cands = np.array([[k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)]
+                      for c in loc.candidates])  # fmt: skip
+    far = np.min(np.max(np.abs(cyclic_difference(fits[:, None], cands[None], p)), 2), 1)
+    fits = fits[far > 0.05 * p]
+    assert fits.shape[0] > 0  # the case has such pairs
+    gap = np.min(np.max(np.abs(cyclic_difference(fits[:, None], band[None], p)), 2), 1)
+    step = p / min(adv.BAND_GRID, 100)  # the band's grid: one distinct unit (1 %) apart
+    assert np.all(gap <= 0.75 * step), np.max(gap) / p

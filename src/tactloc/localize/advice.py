@@ -117,6 +117,9 @@ MAX_POINTS = 160
 SYMMETRY_TOLERANCE = 1e-6
 #: Highest order of rotational symmetry looked for (P/m shifts, m = 2 ...).
 MAX_SYMMETRY_ORDER = 64
+#: Two candidates are symmetry twins when one lies within their 3 sigma of an image of
+#: the other, but never farther than this fraction of the symmetry's shift from it.
+TWIN_FRACTION = 0.25
 #: Added to the unit diagonal of the equilibrated information matrix before
 #: inverting: a parameter the readings do not determine (the shift along an arc
 #: of constant curvature, where it and the offset are one) is left at its prior.
@@ -482,7 +485,12 @@ class _Probes:
 
 
 def _probes(
-    pts: _Points, symmetry: Symmetry, perimeter: float, window: float, grid: int
+    pts: _Points,
+    symmetry: Symmetry,
+    perimeter: float,
+    window: float,
+    grid: int,
+    bands: Sequence[FloatArray] | None = None,
 ) -> _Probes:
     """Truth variants and refit positions of every centre.
 
@@ -490,7 +498,9 @@ def _probes(
     linearized shift: it is tried at ``grid`` positions per finger over
     +-``window`` (each with its shift, offset and radius still fitted), kept to
     the positions nearer to it than to any other centre or a symmetry image of
-    one (nearer to another, it would stand for that one).
+    one (nearer to another, it would stand for that one). ``bands``: per centre, more
+    positions where its refit may go (:func:`_bands`), kept unless within a distinct
+    unit of another centre or a symmetry image of one.
     """
     n, f = pts.end.shape
     ends: list[FloatArray] = []
@@ -523,6 +533,15 @@ def _probes(
         keep = (owner[nearest] == c) & own_image[nearest]
         keep[np.argmin(np.max(np.abs(mesh), axis=1))] = True  # the centre itself
         cand = cand[keep]
+        if bands is not None and bands[c].shape[0]:
+            band = bands[c]
+            gap = np.max(np.abs(cyclic_difference(band[:, None], images[None], perimeter)), 2)
+            others = (owner != c) | ~own_image
+            free = ~np.any((gap < pts.unit) & others[None, :], axis=1)
+            # (where the straight window already reaches, its positions stand for the band)
+            near = np.max(np.abs(cyclic_difference(band[:, None], cand[None], perimeter)), 2)
+            free &= np.min(near, axis=1) > BAND_SPACING * pts.unit
+            cand = np.concatenate([cand, band[free]])
         ends += [variants, cand]
         truth.append(np.arange(count, count + variants.shape[0]))
         count += variants.shape[0]
@@ -543,7 +562,10 @@ def _pairs(
     i, j = grid_i.ravel()[keep], grid_j.ravel()[keep]
     d = cyclic_difference(pts.end[j], pts.end[i], perimeter)  # (pairs, F)
     close = np.all(np.abs(d) < 0.999 * pts.unit, axis=1)  # one location to the resolution
-    tol = np.maximum(pts.unit, 3 * (pts.sigma[i] + pts.sigma[j]))
+    # within the two's uncertainty of an image, but never as far as another image could be
+    # (a candidate with a sigma of a tenth of the perimeter is not every candidate's twin)
+    near = TWIN_FRACTION * (symmetry.shift if symmetry.order > 1 else perimeter)
+    tol = np.maximum(pts.unit, np.minimum(3 * (pts.sigma[i] + pts.sigma[j]), near))
     twin = np.zeros(i.shape, dtype=bool)
     shift = np.full(d.shape, np.nan)
     if symmetry.order == 0 and symmetry.independent:  # a circle, each finger any shift
@@ -712,15 +734,19 @@ def _separations(
     reach: float,
     unit: float,
     own: tuple[np.ndarray, FloatArray],
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Separation (sigma) of every probe pair after each prefix of the roll, (pairs, NEW_ROWS),
-    and the 1-sigma of each contact of the rows ``own[0]`` of ``ends`` (noise inflations
-    ``own[1]``) fitted to the readings up to each prefix, (len(own[0]), NEW_ROWS, F).
+    the same where only the slides beyond ``reach`` count (see below), and the 1-sigma
+    of each contact of the rows ``own[0]`` of ``ends`` (noise inflations ``own[1]``)
+    fitted to the readings up to each prefix, (len(own[0]), NEW_ROWS, F).
 
     A rival whose refit slides farther than ``reach`` (beyond its linearization:
     another probe stands for where it goes) or onto the truth (within ``unit``
     of it or of a symmetry image: the two are one location then) does not count
-    (+inf).
+    (+inf). The second array counts the far slides (only the merges are +inf):
+    with two fingers, where every probe of a rival slides far (a long, flat valley
+    that runs out of the window), no other probe stands for it, and its linearized
+    separation is all there is.
 
     ``ends`` (n, F): the probes' current contacts; ``pairs`` (pairs, 2): rows of
     ``ends`` (truth, rival); ``reference``: per pair, the truth candidate's chi2,
@@ -764,9 +790,10 @@ def _separations(
     sigma = np.sqrt(np.maximum(diag, 0.0) * own[1][:, None, None])
     new_count = np.cumsum(count[OLD_ROWS:])[None, :]  # (1, NEW)
     chi2, dof, infl = reference
-    dofs, which = np.unique(dof, return_inverse=True)
+    dofs, dof_class = np.unique(dof, return_inverse=True)  # (not `which`: the probes' outline)
     limits = chdtri(dofs[:, None] + new_count, 1.0 - CHI2_QUANTILE)  # (unique dof, NEW)
     out = np.empty((pairs.shape[0], NEW_ROWS))
+    raw = np.empty_like(out)
     for lo in range(0, pairs.shape[0], PAIR_CHUNK):
         part = slice(lo, lo + PAIR_CHUNK)
         ii, jj = pairs[part, 0], pairs[part, 1]
@@ -787,12 +814,13 @@ def _separations(
                 gap = cyclic_difference(moved[on], ends[ii[on]][:, None, :] + shift,
                                         prof.perimeter)  # fmt: skip
                 merged[on] |= np.max(np.abs(gap), axis=2) < unit
-        void = merged | (np.max(np.abs(slide), axis=2) > reach)
+        far = np.max(np.abs(slide), axis=2) > reach
         # the chi2 the rival may gain and still pass: the limit less the truth's own chi2
-        allowed = np.maximum(limits[which[part]] - chi2[part, None] - new_count, 0.0)
+        allowed = np.maximum(limits[dof_class[part]] - chi2[part, None] - new_count, 0.0)
         z = (np.sqrt(d[:, 1:]) - np.sqrt(allowed)) / np.sqrt(infl[part, None])
-        out[part] = np.where(void, np.inf, z)
-    return out, sigma
+        out[part] = np.where(merged | far, np.inf, z)
+        raw[part] = np.where(merged, np.inf, z)
+    return out, raw, sigma
 
 
 #: A rejected candidate's refit is tried at positions one distinct unit apart
@@ -882,8 +910,97 @@ def _subset(pts: _Points, idx: np.ndarray) -> _Points:
     )
 
 
+#: Two fingers: the whole torus of contact pairs is scanned at this many positions per
+#: finger at most (one distinct unit apart below it) for where a rival still fits the
+#: log's readings (:func:`_bands`); at most :data:`BAND_PROBES` of them per centre
+#: are kept, evenly spread.
+BAND_GRID = 128
+BAND_PROBES = 64
+#: ... and at most this many over all centres (each pair of centres multiplies them).
+BAND_BUDGET = 256
+#: The band is scanned for at most this many centres (more, as the 64 candidates of a
+#: two-finger clover localization, and the pairs to check grow too many: the straight
+#: windows only).
+BAND_MAX_CENTRES = 16
+#: Band positions this many distinct units from the straight window's are added (nearer,
+#: the window's positions stand for them: a refit slides that far within its reach).
+BAND_SPACING = 2.0
+#: How much more than the acceptance test allows now a rival's misfit on the log's
+#: readings may be and still pass after the roll: the headroom the 0.999 limit gains
+#: over the readings' own chi2 when they quadruple (a rival whose new readings fit as
+#: well as the truth's).
+BAND_GROWTH = 4.0
+
+
+def _bands(
+    atlas: _Atlas, pts: _Points, model: _Model, loc: Localization, rolled: FloatArray
+) -> list[FloatArray]:
+    r"""Per centre (two fingers), the contact pairs anywhere on the outline where a rival
+    still fits the log's readings, were the centre the truth, shape (k, 2) each.
+
+    A two-finger fit's valley can be long and curved (on an ellipse a contact's
+    sigma reaches a tenth of the perimeter), and a rival's refit after the roll
+    slides along it far beyond the straight line of the fit's covariance. So the
+    torus is scanned: at each grid position x, the old rows' misfit to the centre's
+    predicted readings with x's own nuisance parameters fitted (its contacts'
+    shifts within a grid step, the offset, the calibrations within their priors),
+
+    .. math:: D(x) = \min_p \sum_k n_k w_k (y_c - y_x - A_x p)_k^2 + p^T \Sigma^{-1} p,
+
+    is kept where a rival there could still pass after the roll: D within what
+    the acceptance test allows now plus what its limit gains when the readings
+    grow :data:`BAND_GROWTH`-fold.
+    """
+    from scipy.special import chdtri
+
+    n, f = pts.end.shape
+    out: list[FloatArray] = [np.zeros((0, f))] * n
+    tau_old = (np.arange(OLD_ROWS) + 0.5) / OLD_ROWS - 1.0
+    ell = rolled[:, None] * tau_old[None, :]
+    span = max(loc.t_end - loc.t_start, 1e-9)
+    rate = np.repeat(rolled[:, None] / span, OLD_ROWS, 1)
+    per_row = max(loc.readings, 1) / OLD_ROWS
+    prior = model.prior()
+    for g, prof in enumerate(atlas.profiles):
+        idx = np.nonzero(pts.shape == g)[0]
+        if idx.size == 0:
+            continue
+        p = prof.perimeter
+        k = int(min(BAND_GRID, max(8, math.ceil(p / pts.unit))))
+        step = p / k
+        axis = np.arange(k) * step
+        grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
+        which = np.full(grid.shape[0], g)
+        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise)
+        w = per_row / var  # (N, R, q)
+        reg = prior.copy()
+        reg[:f] = 1.0 / step**2  # the shifts: within about a grid step
+        normal = np.einsum("nrqa,nrq,nrqb->nab", ax, w, ax) + np.diag(reg)[None]
+        inv = np.linalg.inv(normal)
+        ayx = np.einsum("nrqa,nrq,nrq->na", ax, w, yx)
+        yc, _, _ = _predict(atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise)
+        for c, y in zip(idx, yc, strict=True):
+            r = y[None] - yx  # (N, R, q)
+            b = np.einsum("nrqa,nrq,rq->na", ax, w, y) - ayx
+            d = np.einsum("nrq,nrq->n", w, r**2) - np.einsum("na,nab,nb->n", b, inv, b)
+            dof = float(pts.dof[c])
+            now = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) - float(pts.chi2[c])
+            later = float(chdtri(BAND_GROWTH * dof, 1.0 - CHI2_QUANTILE)) - BAND_GROWTH * dof
+            gain = later - (float(chdtri(dof, 1.0 - CHI2_QUANTILE)) - dof)
+            fits = np.nonzero(d <= max(now, 0.0) + max(gain, 0.0))[0]
+            most = min(BAND_PROBES, max(8, BAND_BUDGET // n))
+            if fits.size > most:
+                fits = fits[np.linspace(0, fits.size - 1, most).round().astype(int)]
+            out[int(c)] = grid[fits]
+    return out
+
+
 def _all_probes(
-    atlas: _Atlas, pts: _Points, window: float, grid: int
+    atlas: _Atlas,
+    pts: _Points,
+    window: float,
+    grid: int,
+    bands: Sequence[FloatArray] | None = None,
 ) -> tuple[_Probes, np.ndarray]:
     """Every outline's probes (:func:`_probes`, each within its own outline) in one set, and
     the outline of each probe."""
@@ -896,8 +1013,10 @@ def _all_probes(
         idx = np.nonzero(pts.shape == g)[0]
         if idx.size == 0:
             continue
-        one = _probes(_subset(pts, idx), sym, prof.perimeter, min(window, prof.perimeter / 2),
-                      grid)  # fmt: skip
+        one = _probes(
+            _subset(pts, idx), sym, prof.perimeter, min(window, prof.perimeter / 2), grid,
+            None if bands is None else [bands[int(c)] for c in idx],
+        )  # fmt: skip
         for k, c in enumerate(idx):
             truth[c] = one.truth[k] + count
             rival[c] = one.rival[k] + count
@@ -920,6 +1039,7 @@ def _option_length(
     reads_per_second: float,
     speeds: FloatArray,
     width_limit: float,
+    bands: Sequence[FloatArray] | None = None,
 ) -> tuple[float, float, bool, FloatArray]:
     """The shortest roll along ``direction`` that separates every centre pair and leaves
     every centre's own +-3 sigma narrower than ``width_limit`` distinct units.
@@ -937,7 +1057,7 @@ def _option_length(
     for _ in range(PASSES):
         reach = min(window, base) if nf == 1 else window  # one finger: half the outline at most
         grid = _rival_grid(reach, pts.unit, nf, cpairs.shape[0])
-        probes, which = _all_probes(atlas, pts, window, grid)
+        probes, which = _all_probes(atlas, pts, window, grid, bands)
         rows, owner = [], []
         for k, (ct, cc) in enumerate(cpairs):
             tt, rr = np.meshgrid(probes.truth[ct], probes.rival[cc], indexing="ij")
@@ -955,7 +1075,7 @@ def _option_length(
         truth_centre = cpairs[own, 0]
         roll = direction * span
         duration = float(np.max(np.abs(roll) / speeds))
-        sep, sigma = _separations(
+        sep, raw, sigma = _separations(
             atlas,
             which,
             loc,
@@ -972,6 +1092,10 @@ def _option_length(
         )
         per_centre = np.full((cpairs.shape[0], NEW_ROWS), np.inf)
         np.minimum.at(per_centre, own, sep)
+        if nf == 2:  # where every probe slid far (one finger: the window is the outline)
+            fallback = np.full_like(per_centre, np.inf)
+            np.minimum.at(fallback, own, raw)
+            per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
         best = np.maximum(best, np.max(per_centre, axis=1, initial=-np.inf))
         worst = np.min(per_centre, axis=0, initial=np.inf)
         # and each candidate, were it the truth, pinned down to fewer than the refusal's
@@ -1172,10 +1296,12 @@ def next_roll_among(
             "refusal counts them): the roll must also pin it down"
         )
     wide = wide and not between_outlines
+    scan = nf == 2 and 0 < pts.end.shape[0] <= BAND_MAX_CENTRES and pairs.shape[0] > 0
+    bands = _bands(atlas, pts, model, loc, rolled_arr) if scan else None
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
         frac, worst, ok, best = _option_length(
             atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
-            max_candidates,
+            max_candidates, bands,
         )  # fmt: skip
         best_pair = np.maximum(best_pair, best)
         length = d * max_roll * frac

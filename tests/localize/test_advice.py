@@ -145,62 +145,6 @@ def test_the_advised_roll_leaves_one_location_in_the_simulator() -> None:
     assert done >= 3
 
 
-def test_two_fingers_whose_offset_is_fitted_have_twins_shifted_finger_by_finger() -> None:
-    """psi(s + P/4) = psi(s) + pi/2 on the clover: shifting one contact alone changes the
-    observed difference psi(s) - psi(sigma) by a constant, which the fitted offset absorbs."""
-    from tactloc.kinematics.rolling import PiecewiseLinear
-    from tactloc.localize.readings import readings_at
-    from tactloc.localize.run import localize_readings
-    from tactloc.simulate import FingerMotion, Scenario, simulate
-    from tests.active_touch_trials import NOISE
-
-    prof = _profile("clover", 8192)
-    p = prof.perimeter
-    s = np.linspace(0, p, 501)
-    assert np.allclose(prof.evaluate(s + p / 4).psi - prof.evaluate(s).psi, np.pi / 2, atol=1e-9)
-    scenario = Scenario(
-        fingers=(
-            FingerMotion(0.005, 0.31 * p, PiecewiseLinear.constant(2.3)),
-            FingerMotion(0.005, 0.83 * p, PiecewiseLinear.constant(-1.7)),
-        ),
-        duration=0.4,
-        object_omega=PiecewiseLinear.constant(0.3),
-        object_free=True,
-        contact_rate=100.0,
-        angle_rate=100.0,
-        noise_u=NOISE.u,
-        noise_angle=NOISE.angle,
-        seed=4,
-    )
-    loc = localize_readings(
-        prof, readings_at(simulate(scenario, prof).log), NOISE, object_free=True,
-        max_candidates=None,
-    )  # fmt: skip
-    advice = next_roll(prof, loc, fingers=(1,))  # one direction pair: the twins are the point
-    assert advice.symmetry.order == 4
-    assert advice.symmetry.independent
-    twins = [q for q in advice.unseparated if q.reason == "indistinguishable"]
-    alone = [q for q in twins if q.finger_shifts is not None and q.finger_shifts[0] == 0.0]
-    assert alone, twins  # finger 1 shifted, finger 0 not
-    for q in alone:
-        a, b = (loc.candidates[i] for i in q.candidates)
-        ea, eb = ([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)] for c in (a, b))
-        shift = np.mod(eb[1] - ea[1], p)
-        tol = max(0.01 * p, 3 * sum(k.sigma_s for k in (*a.contacts, *b.contacts)))
-        assert min(abs(shift - k * p / 4) for k in range(1, 4)) < tol
-        assert min(abs(q.finger_shifts[1] - k * p / 4) for k in range(1, 4)) < 1e-9 * p
-    # no pair that only a symmetry relates is left to a roll
-    shifts = advice.symmetry.vectors(p, 2)
-    for q in advice.unseparated:
-        if q.reason != "not_separated" or q.candidates[0] == q.candidates[1]:
-            continue
-        a, b = (loc.candidates[i] for i in q.candidates)
-        ea, eb = (np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)])
-                  for c in (a, b))  # fmt: skip
-        gap = np.abs((eb[None, :] - ea[None, :] - shifts + p / 2) % p - p / 2)
-        assert np.min(np.max(gap, axis=1)) > 0.01 * p, q
-
-
 def _two_finger_log(name: str, starts: tuple[float, float], omegas: tuple[float, float],
                     duration: float, seed: int) -> tuple[Profile, object, object]:  # fmt: skip
     """(profile, readings, localization) of a short simulated two-finger log (free object)."""
@@ -229,6 +173,38 @@ def _two_finger_log(name: str, starts: tuple[float, float], omegas: tuple[float,
     rd = readings_at(simulate(scenario, prof).log)
     loc = localize_readings(prof, rd, NOISE, object_free=True, max_candidates=None)
     return prof, rd, loc
+
+
+def test_two_fingers_whose_offset_is_fitted_have_twins_shifted_finger_by_finger() -> None:
+    """psi(s + P/4) = psi(s) + pi/2 on the clover: shifting one contact alone changes the
+    observed difference psi(s) - psi(sigma) by a constant, which the fitted offset absorbs."""
+    prof, _, loc = _two_finger_log("clover", (0.31, 0.83), (2.3, -1.7), 0.4, 4)
+    p = prof.perimeter
+    s = np.linspace(0, p, 501)
+    assert np.allclose(prof.evaluate(s + p / 4).psi - prof.evaluate(s).psi, np.pi / 2, atol=1e-9)
+    advice = next_roll(prof, loc, fingers=(1,))  # one direction pair: the twins are the point
+    assert advice.symmetry.order == 4
+    assert advice.symmetry.independent
+    twins = [q for q in advice.unseparated if q.reason == "indistinguishable"]
+    alone = [q for q in twins if q.finger_shifts is not None and q.finger_shifts[0] == 0.0]
+    assert alone, twins  # finger 1 shifted, finger 0 not
+    for q in alone:
+        a, b = (loc.candidates[i] for i in q.candidates)
+        ea, eb = ([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)] for c in (a, b))
+        shift = np.mod(eb[1] - ea[1], p)
+        tol = max(0.01 * p, 3 * sum(k.sigma_s for k in (*a.contacts, *b.contacts)))
+        assert min(abs(shift - k * p / 4) for k in range(1, 4)) < tol
+        assert min(abs(q.finger_shifts[1] - k * p / 4) for k in range(1, 4)) < 1e-9 * p
+    # no pair that only a symmetry relates is left to a roll
+    shifts = advice.symmetry.vectors(p, 2)
+    for q in advice.unseparated:
+        if q.reason != "not_separated" or q.candidates[0] == q.candidates[1]:
+            continue
+        a, b = (loc.candidates[i] for i in q.candidates)
+        ea, eb = (np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)])
+                  for c in (a, b))  # fmt: skip
+        gap = np.abs((eb[None, :] - ea[None, :] - shifts + p / 2) % p - p / 2)
+        assert np.min(np.max(gap, axis=1)) > 0.01 * p, q
 
 
 def test_two_finger_refit_positions_cover_every_pair_that_fits_far_from_the_candidates(

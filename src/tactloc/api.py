@@ -1055,11 +1055,14 @@ def follow(
     one sample a line. Or ``lines`` is the path of an MCAP file a logger is still
     writing (format 1, or any recording with ``topics``): its new complete
     chunks are read as they appear, until its end or ``idle_timeout`` seconds
-    without growth. Yields an update every time the candidate set changes
-    (their number or order, the state, or a candidate's sigma_s falling to
-    :data:`FOLLOW_SIGMA_FRACTION` of what it was at the last update), and a
-    final one at the end of the input (``final``: the localization of the whole
-    input, as :func:`localize` gives it on the same readings).
+    without growth; or of a ROS 2 bag directory being recorded (with
+    ``topics``): its split files one after the other, until ``metadata.yaml``
+    says the recording stopped (:mod:`tactloc.io.follow`). Yields an update
+    every time the candidate set changes (their number or order, the state, or
+    a candidate's sigma_s falling to :data:`FOLLOW_SIGMA_FRACTION` of what it
+    was at the last update), and a final one at the end of the input
+    (``final``: the localization of the whole input, as :func:`localize` gives
+    it on the same readings).
 
     Parameters
     ----------

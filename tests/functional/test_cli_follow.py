@@ -208,7 +208,8 @@ def test_a_bad_setup_file(tmp_path: Path) -> None:
     [
         (
             ("localize", "--follow", "a.mcap", "b.mcap", "--shape", KIDNEY),
-            r"--follow takes one LOG: - \(JSON Lines on stdin\) or an MCAP file",
+            r"--follow takes one LOG: - \(JSON Lines on stdin\), an MCAP file or a ROS 2 bag "
+            "directory",
         ),
         (
             ("localize", "--follow", "-", "--topics", "map.yaml", "--shape", KIDNEY),
@@ -383,3 +384,104 @@ def test_an_input_with_no_samples_says_so() -> None:
     assert last["final"] is True
     assert last["state"] == "insufficient"
     assert last["candidates"] == []
+
+
+def _split_ros2(log, folder: Path, cuts: list[int]) -> list[Path]:  # type: ignore[no-untyped-def]
+    """The log as a bag's split files ``trial_K.mcap`` (cut at ``cuts``, ns), as
+    ``ros2 bag record --max-bag-duration`` leaves them."""
+    from tactloc.series import FingerSeries
+    from tests.ros2_helpers import write_ros2
+
+    def cut(ts: TimeSeries, lo: int, hi: int) -> TimeSeries:
+        keep = (ts.t_ns >= lo) & (ts.t_ns < hi)
+        return TimeSeries(ts.t_ns[keep], ts.value[keep])
+
+    edges = [-1, *cuts, 10**15]
+    parts = []
+    for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        fingers = tuple(FingerSeries(cut(f.u, lo, hi), cut(f.angle, lo, hi)) for f in log.fingers)
+        path = folder / f"trial_{k}.mcap"
+        write_ros2(dataclasses.replace(log, fingers=fingers, ground_truth=None), path)
+        parts.append(path)
+    return parts
+
+
+def test_follow_a_ros2_bag_directory_being_recorded(tmp_path: Path) -> None:
+    """The recorder splits the bag into files one after the other and writes metadata.yaml
+    when it stops: each file is followed as it grows, the next one waited for, and the
+    end is the localization of the whole bag."""
+    from tests.ros2_helpers import map_text
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    made = tmp_path / "made"
+    made.mkdir()
+    t0 = int(log.fingers[0].u.t_ns[0])
+    parts = _split_ros2(log, made, [t0 + 1_500_000_000, t0 + 3_000_000_000])
+    tmap = tmp_path / "map.yaml"
+    tmap.write_text(map_text(log))
+    bag = tmp_path / "bag"
+
+    def record() -> None:
+        time.sleep(0.3)  # the follower waits for the directory
+        bag.mkdir()
+        for part in parts:
+            data = part.read_bytes()
+            with (bag / part.name).open("wb") as fh:
+                for k in range(0, len(data), 8192):
+                    fh.write(data[k : k + 8192])
+                    fh.flush()
+                    time.sleep(0.005)
+            time.sleep(0.2)  # the recorder opens the next file a little later
+        (bag / "metadata.yaml").write_text(
+            "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
+            f"  relative_file_paths: [{', '.join(p.name for p in parts)}]\n"
+        )
+
+    th = threading.Thread(target=record, daemon=True)
+    th.start()
+    r = run("localize", "--follow", bag, "--topics", tmap, "--shape", KIDNEY, "--idle-timeout", "5")
+    th.join()
+    assert r.returncode == 0, r.stderr
+    docs = _docs(r.stdout)
+    assert len(docs) >= 2
+    last = docs[-1]
+    assert last["final"] is True
+    assert last["state"] == "unique"
+    assert last["notes"] == []
+    whole = json.loads(run("localize", bag, "--topics", tmap, "--shape", KIDNEY).stdout)
+    kw = whole["candidates"][0]["contacts"][0]
+    (c,) = last["candidates"]
+    assert abs(c["contacts"][0]["s_end"] - kw["s_end"]) < 1e-3 * kw["sigma_s"]
+
+
+def test_following_a_bag_that_stops_without_metadata_ends_at_the_idle_timeout(
+    tmp_path: Path,
+) -> None:
+    from tactloc.io.follow import follow_recording
+    from tactloc.io.topic_map import load_topic_map
+    from tests.ros2_helpers import map_text
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    t0 = int(log.fingers[0].u.t_ns[0])
+    parts = _split_ros2(log, bag, [t0 + 1_000_000_000])
+    (tmp_path / "map.yaml").write_text(map_text(log))
+    rec = follow_recording(bag, load_topic_map(tmp_path / "map.yaml"), idle_timeout=0.2)
+    samples = [s for batch in rec.batches() for s in batch]
+    n = sum(len(f.u) + len(f.angle) for f in log.fingers)
+    assert len(samples) == n
+    assert rec.notes == [
+        f"{bag}: no new file came into the bag directory for 0.2 s (the idle timeout) and it "
+        "has no metadata.yaml yet (the recorder writes it when it stops): followed up to there"
+    ]
+    assert [p.name for p in parts] == ["trial_0.mcap", "trial_1.mcap"]
+
+
+def test_following_a_bag_needs_a_topic_map(tmp_path: Path) -> None:
+    (tmp_path / "bag").mkdir()
+    r = run("localize", "--follow", tmp_path / "bag", "--shape", KIDNEY, "--idle-timeout", "0.2")
+    assert r.returncode == 1
+    assert "bag: a ROS 2 bag directory; say where the finger readings are with a topic map" in (
+        r.stderr
+    )

@@ -590,3 +590,19 @@ def test_one_finger_map_defaults_to_a_stationary_object() -> None:
         }
     )
     assert two_fingers.object_free is True
+
+
+def test_a_bag_without_a_file_list_is_read_in_the_recorders_split_order(tmp_path: Path) -> None:
+    """``trial_10.mcap`` comes after ``trial_9.mcap`` (not after ``trial_1.mcap``)."""
+    from tactloc.io.ros2 import part_order
+
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    for k in (0, 1, 2, 9, 10, 11):
+        (folder / f"trial_{k}.mcap").write_bytes(b"")
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    assert [p.name for p in bag_files(folder)] == [
+        "trial_0.mcap", "trial_1.mcap", "trial_2.mcap", "trial_9.mcap", "trial_10.mcap",
+        "trial_11.mcap",
+    ]  # fmt: skip
+    assert part_order(folder / "extra.mcap") < part_order(folder / "trial_0.mcap")

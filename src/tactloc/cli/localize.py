@@ -169,7 +169,8 @@ from tactloc.localize.methods import Method
     "--follow",
     is_flag=True,
     help="Localize while the readings arrive: LOG is - (JSON Lines on stdin, docs/online.md) or "
-    "an MCAP file a logger is still writing; writes a JSON Lines localization each time the "
+    "an MCAP file (or ROS 2 bag directory) a logger is still writing; writes a JSON Lines "
+    "localization each time the "
     "candidates change, and a final one.",
 )
 @click.option(
@@ -177,8 +178,8 @@ from tactloc.localize.methods import Method
     type=click.FloatRange(min=0.0, min_open=True),
     default=10.0,
     show_default=True,
-    help="With --follow LOG.mcap: end when the file has not grown for this many seconds "
-    "(it ends by itself at the recording's end).",
+    help="With --follow LOG.mcap: end when the file has not grown (a bag directory: no new "
+    "file came) for this many seconds (it ends by itself at the recording's end).",
 )
 @click.option(
     "--setup",
@@ -350,7 +351,9 @@ def _follow(
     if not follow:
         raise click.UsageError("--setup goes with --follow")
     if len(logs) != 1:
-        raise click.UsageError("--follow takes one LOG: - (JSON Lines on stdin) or an MCAP file")
+        raise click.UsageError(
+            "--follow takes one LOG: - (JSON Lines on stdin), an MCAP file or a ROS 2 bag directory"
+        )
     stdin = logs[0] == "-"
     if stdin and options.get("topics"):
         raise click.UsageError("--topics goes with --follow LOG.mcap, not with stdin")

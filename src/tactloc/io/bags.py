@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["is_bag", "is_log_path"]
+from tactloc.errors import LogError
+
+__all__ = ["bag_without_map", "is_bag", "is_log_path"]
 
 
 def is_bag(path: str | Path) -> bool:
@@ -16,3 +18,13 @@ def is_bag(path: str | Path) -> bool:
 def is_log_path(path: str | Path) -> bool:
     """A recording rather than a result document or a shape: an ``.mcap`` file or a ROS 2 bag."""
     return str(path).endswith(".mcap") or is_bag(path)
+
+
+def bag_without_map(path: str | Path) -> LogError:
+    """The error of a bag directory given without a topic map (its messages say nothing of
+    which topic is which finger)."""
+    return LogError(
+        f"{path}: a ROS 2 bag directory; say where the finger readings are with "
+        "a topic map, `topics` (see docs/ros2.md)",
+        parameters=("topics",),
+    )

@@ -1,22 +1,31 @@
-"""A recording still being written, sample batch by sample batch (``localize --follow LOG.mcap``).
+"""A recording still being written, sample batch by sample batch (``localize --follow LOG``).
 
 :func:`follow_recording` waits for the file, reads its records as they appear
 (:func:`tactloc.io.mcap_stream.tail_records`: new complete chunks, CRCs
 checked), and turns each into samples: format 1 through its ``tactloc``
 metadata, any other recording (a ROS 2 bag's MCAP file) through a topic map.
+
+A directory is a ROS 2 bag being recorded (``ros2 bag record -s mcap``): its
+MCAP files are followed one after the other as the recorder splits them
+(``NAME_0.mcap``, ``NAME_1.mcap``, ...: the next one is waited for when one is
+finished), each with its own channels, until ``metadata.yaml`` appears (the
+recorder writes it when it stops) and every file it lists has been read, or
+nothing new comes for the idle timeout.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from pathlib import Path
+from typing import Any
 
 from tactloc.errors import LogError
+from tactloc.io.bags import bag_without_map
 from tactloc.io.files import open_input
 from tactloc.io.log_file import Format1Records
 from tactloc.io.mcap_stream import tail_records
-from tactloc.io.ros2 import MappedRecords
+from tactloc.io.ros2 import MappedRecords, bag_files, part_order
 from tactloc.io.topic_map import TopicMap
 from tactloc.localize.online import Sample
 from tactloc.series import LogSetup
@@ -59,17 +68,78 @@ class FollowedRecording:
                     parameters=("idle_timeout",),
                 )
             sleep(poll)
-        self._fh = open_input(path, "log", LogError)
-        self._decoder = (
-            MappedRecords(topics, self.source)
-            if topics is not None
-            else Format1Records(self.source)
-        )
-        self._records = tail_records(
-            self._fh, self.source, self.notes, idle_timeout=idle_timeout, poll=poll,
-            clock=clock, sleep=sleep,
-        )  # fmt: skip
+        self._topics = topics
+        self._idle_timeout, self._poll = idle_timeout, poll
+        self._fh: Any = None
+        self._decoder: Format1Records | MappedRecords
+        self._records: Iterator[list[object]]
+        if Path(path).is_dir():
+            if topics is None:
+                raise bag_without_map(path)
+            self._decoder = MappedRecords(topics, self.source)
+            self._records = self._bag_records(Path(path))
+        else:
+            self._fh = open_input(path, "log", LogError)
+            self._decoder = (
+                MappedRecords(topics, self.source)
+                if topics is not None
+                else Format1Records(self.source)
+            )
+            self._records = tail_records(
+                self._fh, self.source, self.notes, idle_timeout=idle_timeout, poll=poll,
+                clock=clock, sleep=sleep,
+            )  # fmt: skip
         self._early: list[list[Sample]] = []
+
+    def _bag_records(self, folder: Path) -> Generator[list[object], None, None]:
+        """The records of a bag's files in recording order, each file followed as it is
+        written, its own decoder (channel ids are per file) set before its first record."""
+        assert self._topics is not None
+        done: set[str] = set()
+        since = self._clock()
+        while True:
+            part = self._next_part(folder, done)
+            if part is None:
+                if (folder / "metadata.yaml").is_file():
+                    if not done:
+                        bag_files(folder)  # says why the finished bag has nothing to read
+                    return
+                if self._clock() - since > self._idle_timeout:
+                    self.notes.append(
+                        f"{folder}: no new file came into the bag directory for "
+                        f"{self._idle_timeout:g} s (the idle timeout) and it has no "
+                        "metadata.yaml yet (the recorder writes it when it stops): followed "
+                        "up to there"
+                    )
+                    return
+                self._sleep(self._poll)
+                continue
+            done.add(part.name)
+            self._decoder = MappedRecords(self._topics, str(part))
+            self._fh = open_input(part, "log", LogError)
+            try:
+                finished = yield from tail_records(
+                    self._fh, str(part), self.notes, idle_timeout=self._idle_timeout,
+                    poll=self._poll, clock=self._clock, sleep=self._sleep,
+                )  # fmt: skip
+            finally:
+                self._fh.close()
+            if not finished:
+                return
+            since = self._clock()
+
+    @staticmethod
+    def _next_part(folder: Path, done: set[str]) -> Path | None:
+        """The first of the bag's MCAP files not yet read: in the order ``metadata.yaml``
+        lists them once it is there, else by the recorder's split index."""
+        if (folder / "metadata.yaml").is_file():
+            try:
+                order = bag_files(folder)
+            except LogError:
+                order = sorted(folder.glob("*.mcap"), key=part_order)
+        else:
+            order = sorted(folder.glob("*.mcap"), key=part_order)
+        return next((p for p in order if p.name not in done), None)
 
     @property
     def setup(self) -> LogSetup:
@@ -83,7 +153,8 @@ class FollowedRecording:
         while self._decoder.setup is None:
             batch = next(self._records, None)
             if batch is None:
-                self._fh.close()
+                if self._fh is not None:
+                    self._fh.close()
                 raise LogError(
                     f"{self.source}: no `tactloc` metadata record came before the recording "
                     "ended; format 1 writes it first (give a topic map, `topics`, for other "
@@ -120,11 +191,13 @@ class FollowedRecording:
                 if samples:
                     yield samples
         finally:
-            self._fh.close()
+            if self._fh is not None:
+                self._fh.close()
 
 
 def follow_recording(
     path: str | Path, topics: TopicMap | None = None, idle_timeout: float = 10.0
 ) -> FollowedRecording:
-    """Follow ``path`` as it is written (see :class:`FollowedRecording`)."""
+    """Follow ``path`` (an MCAP file, or a ROS 2 bag directory) as it is written (see
+    :class:`FollowedRecording`)."""
     return FollowedRecording(path, topics, idle_timeout)

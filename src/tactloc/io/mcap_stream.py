@@ -13,7 +13,7 @@ import io
 import os
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from typing import IO, Any
 
 from tactloc._types import Progress
@@ -216,7 +216,7 @@ def tail_records(
     poll: float = 0.05,
     clock: Callable[[], float] | None = None,
     sleep: Callable[[float], None] | None = None,
-) -> Iterator[list[Any]]:
+) -> Generator[list[Any], None, bool]:
     """The records of an MCAP file that is still being written, as they appear: one list a
     complete top-level record (a chunk's records broken up and in it, CRC checked), so
     that a chunk's messages come together.
@@ -225,6 +225,13 @@ def tail_records(
     ends at the data section's end (the writer finished), or when the file has not
     grown for ``idle_timeout`` seconds (a note says so). A damaged chunk is skipped
     with a note, as :func:`records` does.
+
+    Returns
+    -------
+    bool
+        The generator's return value (``yield from``): True when the writer finished
+        the file (its data end or footer came), False when the pass ended early (idle,
+        or a damaged record length).
 
     Raises
     ------
@@ -262,7 +269,7 @@ def tail_records(
     magic = read(len(_MAGIC))
     if magic is None:
         notes.append(f"{source}: no MCAP data came within {idle_timeout:g} s")
-        return
+        return False
     if magic != _MAGIC:
         raise LogError(f"{source}: not an MCAP file (its first bytes are {magic!r})")
     while True:
@@ -275,17 +282,17 @@ def tail_records(
                     f"{source}: a record claims {length} bytes, more than {MAX_RECORD_BYTES}; "
                     "the file is damaged there: the messages before it were used"
                 )
-                return
+                return False
             body = read(length)
         if head is None or body is None:
             notes.append(
                 f"{source}: the file did not grow for {idle_timeout:g} s (the idle timeout) "
                 "and has no end yet: followed up to there"
             )
-            return
+            return False
         op = head[0]
         if op in (0x0F, 0x02):  # data end or footer: the writer finished
-            return
+            return True
         if op == _MESSAGE_OPCODE:
             yield [Message.read(ReadDataStream(io.BytesIO(body)), len(body))]
             continue

@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from tactloc._types import Progress
-from tactloc.errors import LogError
-from tactloc.io.bags import is_bag
+from tactloc.io.bags import bag_without_map, is_bag
 from tactloc.io.topic_map import TopicMap, load_topic_map
 from tactloc.series import TactileLog
 
@@ -37,11 +36,7 @@ def read_recording(
 
     if topics is None:
         if is_bag(path):
-            raise LogError(
-                f"{path}: a ROS 2 bag directory; say where the finger readings are with "
-                "a topic map, `topics` (see docs/ros2.md)",
-                parameters=("topics",),
-            )
+            raise bag_without_map(path)
         return read_log(path, progress=progress)
     topic_map = topics if isinstance(topics, TopicMap) else load_topic_map(topics)
     return read_mapped_log(path, topic_map, progress)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 from array import array
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -37,7 +38,7 @@ from tactloc.io.shape_file import safe_yaml_load
 from tactloc.io.topic_map import MAX_MAP_FILE_BYTES, FieldSpec, TopicMap
 from tactloc.series import TactileLog
 
-__all__ = ["MappedRecords", "bag_files", "read_mapped_log"]
+__all__ = ["MappedRecords", "bag_files", "part_order", "read_mapped_log"]
 
 
 #: How many similar topic names a "not in the file" error suggests.
@@ -48,7 +49,8 @@ def bag_files(path: str | Path) -> list[Path]:
     """The MCAP files of a ROS 2 bag directory, in recording order.
 
     The order is ``rosbag2_bagfile_information.relative_file_paths`` of
-    ``metadata.yaml`` when it lists them, else the ``*.mcap`` files by name.
+    ``metadata.yaml`` when it lists them, else the ``*.mcap`` files by the recorder's
+    split index (:func:`part_order`).
 
     Raises
     ------
@@ -81,10 +83,17 @@ def bag_files(path: str | Path) -> list[Path]:
                 "(record with `ros2 bag record -s mcap`)"
             )
         return files
-    files = sorted(p.glob("*.mcap"))
+    files = sorted(p.glob("*.mcap"), key=part_order)
     if not files:
         raise LogError(f"{p}: the bag directory holds no .mcap file")
     return files
+
+
+def part_order(path: Path) -> tuple[int, int, str]:
+    """The sort key of a bag's MCAP file: the recorder's split index (``NAME_12.mcap`` ->
+    12, so that ``_10`` comes after ``_9``), files without one by name before them."""
+    m = re.search(r"_(\d+)\.mcap$", path.name)
+    return (1, int(m.group(1)), path.name) if m else (0, 0, path.name)
 
 
 Decoder = Callable[[bytes], Any]

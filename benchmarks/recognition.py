@@ -137,7 +137,11 @@ def _advised(
         if not np.any(moved & later):
             return {"advised": "skipped: the roll did not reach its length"}
         until = (t_ns[np.argmax(moved & later)] - data.t_ref_ns) / 1e9
-        at = [float(x) for x in np.arange(0.01, until, 0.01)]
+        # the log cut there: its own contact samples (the default instants), not a grid
+        # between them (interpolated u has less noise than the log states: the acceptance
+        # test would be lenient, docs/results.md)
+        tu = (data.fingers[0].u.t_ns - data.t_ref_ns) / 1e9
+        at = [float(x) for x in tu[tu <= until]]
         rec = recognize(log, [library], allow_flipped=flipped, at=at)
     got = rec.recognized.name if rec.recognized else None
     return {"advised": "right" if got == name else ("none" if got is None else "WRONG"),

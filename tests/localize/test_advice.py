@@ -254,3 +254,43 @@ def test_two_finger_refit_positions_cover_every_pair_that_fits_far_from_the_cand
     gap = np.min(np.max(np.abs(cyclic_difference(fits[:, None], band[None], p)), 2), 1)
     step = p / min(adv.BAND_GRID, 100)  # the band's grid: one distinct unit (1 %) apart
     assert np.all(gap <= 0.75 * step), np.max(gap) / p
+
+
+def _schedule(
+    ends: np.ndarray, lengths: np.ndarray, speeds: np.ndarray, k: int = 4001
+) -> np.ndarray:
+    """Contacts (k, 2) while each finger rolls at its speed until it has rolled its length."""
+    dur = float(np.max(np.abs(lengths) / speeds))
+    t = np.linspace(0.0, dur, k)[:, None]
+    return ends[None, :] + np.sign(lengths) * np.minimum(speeds * t, np.abs(lengths))
+
+
+def test_two_finger_rolls_stop_short_of_the_disks_meeting() -> None:
+    """Every option keeps the disks apart for every candidate when each finger rolls at its
+    log speed until done (checked with the simulator's own test, ``disks_conflict``), and
+    the directions that bring the contacts together are cut (``disks_meet``)."""
+    from tactloc.kinematics.rolling import disks_conflict
+
+    at = [float(x) for x in np.linspace(0.01, 0.6, 60)]
+    rep = localize(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap", KIDNEY, at=at, max_candidates=None)
+    loc, prof = rep.result, rep.profile
+    advice = next_roll(prof, loc)
+    feas = [c for c in loc.candidates if c.feasible]
+    radii = tuple(k.radius for k in sorted(feas[0].contacts, key=lambda k: k.finger))
+    speeds = np.abs(np.array(loc.rolled)) / (loc.t_end - loc.t_start)
+    ends = [np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)]) for c in feas]
+    assert any(o.disks_meet for o in advice.options)
+    for o in advice.options:
+        lengths = np.zeros(2)
+        for r in o.rolls:
+            lengths[r.finger] = r.length
+        for e in ends:
+            path = _schedule(e, lengths, speeds)
+            assert disks_conflict(prof, path[:, 0], path[:, 1], radii) is None, (o, e)
+    # rolling on along a cut direction does bring them together for some candidate
+    cut = next(o for o in advice.options if o.disks_meet and len(o.rolls) == 2)
+    direction = np.zeros(2)
+    for r in cut.rolls:
+        direction[r.finger] = np.sign(r.length)
+    far = direction * prof.perimeter
+    assert any(disks_conflict(prof, *_schedule(e, far, speeds).T, radii) is not None for e in ends)

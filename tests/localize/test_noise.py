@@ -103,3 +103,60 @@ def test_resolve_noise_prefers_the_caller_then_the_log_then_the_defaults() -> No
 def test_resolve_noise_refuses_bad_values(bad: float) -> None:
     with pytest.raises(ValueError, match=r"`noise_u` = .* must be a finite number >= 0"):
         resolve_noise(bad, None, None, None)
+
+
+def test_an_interpolated_reading_has_the_variance_the_readings_say() -> None:
+    """Monte Carlo: white noise sampled at 100 Hz, interpolated at instants a fraction w
+    between samples, has ((1 - w)^2 + w^2) times a sample's variance."""
+    from tactloc.localize.readings import interpolation_variance
+
+    rng = np.random.default_rng(5)
+    ts = np.arange(2001) * 0.01
+    w = rng.uniform(0, 1, 2000)
+    t = ts[:-1] + 0.01 * w
+    draws = rng.normal(0.0, 1.0, (200, ts.size))
+    values = np.array([np.interp(t, ts, d) for d in draws])
+    q = interpolation_variance(t, ts)
+    np.testing.assert_allclose(q, (1 - w) ** 2 + w**2, rtol=1e-9)
+    # the pooled variance of the interpolated values, binned by their predicted factor
+    for lo, hi in ((0.5, 0.6), (0.6, 0.8), (0.8, 1.0)):
+        sel = (q >= lo) & (q < hi)
+        assert np.var(values[:, sel]) / np.mean(q[sel]) == pytest.approx(1.0, abs=0.03)
+    assert np.all(interpolation_variance(ts, ts) == 1.0)  # at the samples
+    assert interpolation_variance(np.array([-1.0, 30.0]), ts).tolist() == [1.0, 1.0]
+
+
+def test_chi2_is_calibrated_when_the_instants_fall_between_samples(kidney: Profile) -> None:
+    """Readings taken midway between the contact samples (``at``): the truth's chi2 is about
+    its degrees of freedom (without the interpolation's variance it was half of them, and
+    the acceptance test let rivals through)."""
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import localize_readings
+    from tactloc.simulate import FingerMotion, Scenario, simulate
+
+    noise = Noise(0.004, 0.0005, "log")
+    ratios = []
+    for seed in range(6):
+        sc = Scenario(
+            fingers=(FingerMotion(0.005, 0.1 + 0.1 * seed, PiecewiseLinear.constant(2.0)),),
+            duration=3.0,
+            contact_rate=100.0,
+            angle_rate=100.0,
+            noise_u=noise.u,
+            noise_angle=noise.angle,
+            seed=seed,
+        )
+        log = simulate(sc, kidney).log
+        tu = (log.fingers[0].u.t_ns - log.t_ref_ns) / 1e9
+        ta = (log.fingers[0].angle.t_ns - log.t_ref_ns) / 1e9
+        mid = 0.5 * (tu[1:] + tu[:-1])
+        at = mid[(mid > max(tu[0], ta[0])) & (mid < min(tu[-1], ta[-1]))]
+        rd = readings_at(log, list(at))
+        assert rd.u_variance is not None
+        np.testing.assert_allclose(rd.u_variance, 0.5, atol=1e-6)
+        loc = localize_readings(kidney, rd, noise, max_candidates=None)
+        best = min(loc.candidates, key=lambda c: c.chi2)
+        ratios.append(best.chi2 / best.dof)
+    # chi2 / dof of ~300 readings scatters by ~0.08 per log; six pooled by ~0.035
+    assert float(np.mean(ratios)) == pytest.approx(1.0, abs=0.12)

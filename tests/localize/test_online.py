@@ -139,14 +139,16 @@ def test_a_follower_agrees_with_a_refit_on_all_readings() -> None:
     model = Model.of(rd.radii, False, False, priors.fingers, part.noise)
     stream = Stream.empty(1)
     rates = rd.rates()
-    stream.append(rd.t[:k0], rd.u[:, :k0], rd.angle[:, :k0], rates[:, :k0])
+    qu, qa = rd.u_variance, rd.angle_variance
+    assert qu is not None
+    assert qa is not None
+    stream.append(rd.t[:k0], rd.u[:, :k0], rd.angle[:, :k0], rates[:, :k0], qu[:, :k0], qa[:, :k0])
     truth = min(part.candidates, key=lambda c: c.chi2)
     f = Follower.start(profile, model, truth, stream)
     for k in range(k0, rd.count):
         start = stream.count
-        stream.append(
-            rd.t[k : k + 1], rd.u[:, k : k + 1], rd.angle[:, k : k + 1], rates[:, k : k + 1]
-        )
+        k1 = slice(k, k + 1)
+        stream.append(rd.t[k1], rd.u[:, k1], rd.angle[:, k1], rates[:, k1], qu[:, k1], qa[:, k1])
         f.update(profile, stream, start)
     sigma = float(np.sqrt(f.end_covariance(stream)[0, 0]))
     followed = float(f.current(stream)[0])

@@ -159,6 +159,7 @@ def _option_to_json(o: RollOption) -> dict[str, Any]:
         "rolls": rolls,
         "min_separation_sigma": _finite(o.min_separation_sigma),
         "separates_all": o.separates_all,
+        "disks_meet": o.disks_meet,
     }
 
 

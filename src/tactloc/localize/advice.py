@@ -131,6 +131,13 @@ TRUTH_SIGMAS = 1.0
 PAIR_CHUNK = 512
 #: Rolling speed (m/s) assumed when the log did not roll at all (no speed to copy).
 FALLBACK_SPEED = 0.01
+#: Two fingers: a roll must keep the disks this fraction of r0 + r1 apart beyond
+#: touching, for every candidate (the executed speeds differ from the log's, and a
+#: candidate's contacts are only known to their sigma); never more than half of
+#: the clearance a candidate has now.
+DISK_CLEARANCE = 0.2
+#: Samples along the roll's schedule per prefix when checking that the disks stay apart.
+MEET_SAMPLES = 2 * 96
 
 
 @dataclass(frozen=True)
@@ -204,14 +211,23 @@ class RollOption:
         The fingers that roll (both at once, at the log's speeds, for a
         two-finger option).
     min_separation_sigma : float
-        The smallest separation (in sigma) over the pairs to tell apart.
+        The smallest separation (in sigma) over the pairs to tell apart
+        (-inf when the disks would meet at once).
     separates_all : bool
         Whether every pair reaches the advice's ``separation``.
+    disks_meet : bool
+        Two fingers: whether rolling along this direction would bring the two
+        disks together for some candidate before ``max_roll`` (only the rolls
+        short of that were considered).
     """
 
     rolls: tuple[FingerRoll, ...]
     min_separation_sigma: float
     separates_all: bool
+    #: two fingers: the roll is cut where the two disks would come within
+    #: :data:`DISK_CLEARANCE` of meeting for some candidate (rolling farther along
+    #: this direction is not offered)
+    disks_meet: bool = False
 
     @property
     def finger(self) -> int | str:
@@ -313,9 +329,12 @@ class Advice:
         tail = f"; {related} stay indistinguishable" if twins else ""
         if best is None:
             top = max(o.min_separation_sigma for o in self.options)
+            meet = any(o.disks_meet for o in self.options)
+            reached = f"at best {top:.3g}" if math.isfinite(top) else "none reaches it"
             return (
                 f"no roll of up to {1000 * self.max_roll:.4g} mm per finger tells them apart at "
-                f"{self.separation:g} sigma (at best {top:.3g}){tail}"
+                f"{self.separation:g} sigma ({reached}"
+                f"{'; farther, the two disks would meet' if meet else ''}){tail}"
             )
         parts = [
             f"finger {r.finger} {r.direction} {1000 * abs(r.length):.3g} mm (until u has changed "
@@ -1026,6 +1045,58 @@ def _all_probes(
     return _Probes(np.concatenate(ends), truth, rival), np.concatenate(which)
 
 
+def _meeting(
+    atlas: _Atlas,
+    pts: _Points,
+    radii: tuple[float, ...],
+    roll: FloatArray,
+    speeds: FloatArray,
+    clearance: float = DISK_CLEARANCE,
+) -> NDArray[np.bool_]:
+    """Two fingers: for each prefix (k + 1) / NEW_ROWS of ``roll`` (F,), whether the two
+    disks would come within ``clearance`` of meeting for any centre, (NEW_ROWS,).
+
+    The roll is executed as the advice counts its readings: each finger at its
+    log speed ``speeds[g]`` (m/s of contact arc) until it has rolled its share,
+    then still. Disk centres alpha(s) + r n_out(s) are evaluated on a grid of
+    NEW_ROWS + 1 fractions of each finger's roll (a separable distance table,
+    (n, N+1, N+1)); each prefix's schedule is sampled at :data:`MEET_SAMPLES`
+    instants and looked up in it.
+    """
+    n_rows = NEW_ROWS
+    frac = np.arange(n_rows + 1) / n_rows
+    r0, r1 = float(radii[0]), float(radii[1])
+    touch = r0 + r1
+    gaps = np.empty((pts.end.shape[0], n_rows + 1, n_rows + 1))
+    for g, prof in enumerate(atlas.profiles):
+        on = np.nonzero(pts.shape == g)[0]
+        if not on.size:
+            continue
+        s0 = (pts.end[on, 0][:, None] + roll[0] * frac[None, :]).ravel()
+        s1 = (pts.end[on, 1][:, None] + roll[1] * frac[None, :]).ravel()
+        e0, e1 = prof.evaluate(s0), prof.evaluate(s1)
+        c0 = (e0.point + r0 * e0.normal_out).reshape(on.size, n_rows + 1, 2)
+        c1 = (e1.point + r1 * e1.normal_out).reshape(on.size, n_rows + 1, 2)
+        gaps[on] = np.linalg.norm(c0[:, :, None, :] - c1[:, None, :, :], axis=3)
+    now = gaps[:, 0, 0]
+    limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
+    close = np.any(gaps < limit[:, None, None], axis=0)  # (N+1, N+1)
+    if not np.any(close):
+        return np.zeros(n_rows, dtype=bool)
+    # fraction of its roll finger g has made at time t of prefix k: min(v_g t, (k+1)/N)
+    ends = (np.arange(n_rows) + 1) / n_rows
+    length = np.abs(roll)
+    v = np.where(length > 0, speeds / np.where(length > 0, length, 1.0), 0.0)
+    finish = np.max(np.where(v > 0, ends[:, None] / np.where(v > 0, v, 1.0), 0.0), axis=1)
+    t = finish[:, None] * np.linspace(0.0, 1.0, MEET_SAMPLES)[None, :]  # (N, M)
+    idx = [
+        np.rint(np.minimum(v[g] * t, ends[:, None]) * n_rows).astype(int) if v[g] > 0
+        else np.zeros(t.shape, dtype=int)
+        for g in range(2)
+    ]  # fmt: skip
+    return np.asarray(np.any(close[idx[0], idx[1]], axis=1))
+
+
 def _option_length(
     atlas: _Atlas,
     loc: Localization,
@@ -1040,12 +1111,14 @@ def _option_length(
     speeds: FloatArray,
     width_limit: float,
     bands: Sequence[FloatArray] | None = None,
-) -> tuple[float, float, bool, FloatArray]:
+) -> tuple[float, float, bool, FloatArray, bool]:
     """The shortest roll along ``direction`` that separates every centre pair and leaves
-    every centre's own +-3 sigma narrower than ``width_limit`` distinct units.
+    every centre's own +-3 sigma narrower than ``width_limit`` distinct units (two
+    fingers: and keeps the disks apart for every centre, :func:`_meeting`).
 
     Returns (fraction of ``max_roll``, its smallest separation, whether it
-    separates all, each centre pair's best separation along the way).
+    separates all, each centre pair's best separation along the way, whether
+    the disks would meet along it).
     """
     nf = pts.end.shape[1]
     base = float(np.max(np.abs(rolled))) + pts.unit
@@ -1054,6 +1127,7 @@ def _option_length(
     window, span = base, max_roll
     best = np.full(cpairs.shape[0], -np.inf)
     found = (1.0, -math.inf, False)
+    meets = False
     for _ in range(PASSES):
         reach = min(window, base) if nf == 1 else window  # one finger: half the outline at most
         grid = _rival_grid(reach, pts.unit, nf, cpairs.shape[0])
@@ -1096,8 +1170,15 @@ def _option_length(
             fallback = np.full_like(per_centre, np.inf)
             np.minimum.at(fallback, own, raw)
             per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
+        cut = NEW_ROWS
+        if nf == 2:  # only the prefixes that keep the disks apart (for every centre)
+            meet = _meeting(atlas, pts, model.radii, roll, speeds)
+            if np.any(meet):
+                meets, cut = True, int(np.argmax(meet))
+                per_centre[:, cut:] = -np.inf
         best = np.maximum(best, np.max(per_centre, axis=1, initial=-np.inf))
         worst = np.min(per_centre, axis=0, initial=np.inf)
+        worst[cut:] = -np.inf
         # and each candidate, were it the truth, pinned down to fewer than the refusal's
         # `max_candidates` distinct locations (its +-3 sigma counted as the refusal counts)
         narrow = np.all(6 * np.max(sigma, axis=2) < width_limit * pts.unit, axis=0)
@@ -1112,7 +1193,7 @@ def _option_length(
         if wider <= 1.05 * window and finer >= 0.95 * span:
             break
         window, span = max(window, wider), finer
-    return (*found, best)
+    return (*found, best, meets)
 
 
 def next_roll(
@@ -1299,7 +1380,7 @@ def next_roll_among(
     scan = nf == 2 and 0 < pts.end.shape[0] <= BAND_MAX_CENTRES and pairs.shape[0] > 0
     bands = _bands(atlas, pts, model, loc, rolled_arr) if scan else None
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
-        frac, worst, ok, best = _option_length(
+        frac, worst, ok, best, meets = _option_length(
             atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
             max_candidates, bands,
         )  # fmt: skip
@@ -1313,6 +1394,7 @@ def next_roll_among(
             ),
             min_separation_sigma=worst,
             separates_all=ok,
+            disks_meet=meets,
         )
         options.append((opt, d))
     single = [o for o, d in options if np.count_nonzero(d) == 1]

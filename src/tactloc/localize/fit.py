@@ -478,8 +478,10 @@ def fit_one_finger(
         e, tau = unpack(p)
         return _path(p[0], r, e, ur, u, tau, rate, rate[-1])
 
+    factors = readings.variance_factors(finger)
+
     def weights(p: FloatArray) -> FloatArray:
-        return reading_weights(noise, r, profile.curvature(path(p)))
+        return reading_weights(noise, r, profile.curvature(path(p)), factors)
 
     y = readings.angle[finger] + u
     if x0 is not None and np.size(x0) == 2 + sigmas.size:
@@ -747,9 +749,12 @@ def fit_two_fingers(
 
     n = u.shape[1]
 
+    factors = (readings.variance_factors(0), readings.variance_factors(1))
+
     def weights(p: FloatArray) -> FloatArray:
         k = profile.curvature(np.concatenate(paths(p)))  # one call: its fixed cost once
-        return np.asarray(1.0 / np.sqrt(pair_variance(noise, (r[0], r[1]), k[:n], k[n:])))
+        var = pair_variance(noise, (r[0], r[1]), k[:n], k[n:], factors)
+        return np.asarray(1.0 / np.sqrt(var))
 
     def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         psi, kap = profile.psi_kappa(np.concatenate(paths(p)))

@@ -203,8 +203,9 @@ def _pair_chi2(
     e1 = profile.evaluate(s1.ravel())
     shape = (starts.shape[0], u0.size)
     m = (e0.psi - e1.psi).reshape(shape)
-    var = pair_variance(noise, (r0, r1), e0.kappa, e1.kappa)
-    w = 1.0 / np.sqrt(var.reshape(shape))
+    factors = (readings.variance_factors(0), readings.variance_factors(1))
+    var = pair_variance(noise, (r0, r1), e0.kappa.reshape(shape), e1.kappa.reshape(shape), factors)
+    w = 1.0 / np.sqrt(var)
     columns: list[FloatArray] = []
     sigmas: list[float] = []
     rates = readings.rates() if any(p.latency_fitted for p in priors) else None
@@ -258,6 +259,7 @@ def _screen_chi2(
     ]
     p0, k0, dk0 = (v.reshape(shape) for v in (e0.psi, e0.kappa, e0.dkappa))
     p1, k1, dk1 = (v.reshape(shape) for v in (e1.psi, e1.kappa, e1.dkappa))
+    factors = (few.variance_factors(0), few.variance_factors(1))
     best = np.full(seeds.shape[0], np.inf)
     for a in grids[0]:
         d0 = a * lever0
@@ -266,7 +268,7 @@ def _screen_chi2(
         for b in grids[1]:
             d1 = b * lever1
             psi1 = p1 + d1 * (k1 + 0.5 * d1 * dk1)
-            var = pair_variance(noise, (r0, r1), kap0, k1 + d1 * dk1)
+            var = pair_variance(noise, (r0, r1), kap0, k1 + d1 * dk1, factors)
             chi2 = offset_chi2(1.0 / np.sqrt(var), y[None, :] - (psi0 - psi1), not calibrated)
             pairs = ((a, priors[0]), (b, priors[1]))
             extra = sum(((e - p.mean) / p.sigma) ** 2 for e, p in pairs if p.fitted)

@@ -46,11 +46,15 @@ __all__ = [
     "DEFAULT_NOISE_U",
     "NOISE_FLOOR",
     "NO_PRIOR",
+    "SAMPLES",
+    "Factors",
     "FingerPrior",
     "Noise",
     "Priors",
     "offset_chi2",
     "pair_theta_sigma",
+    "pair_variance",
+    "reading_variance",
     "reading_weights",
     "resolve_noise",
     "resolve_priors",
@@ -276,28 +280,53 @@ def resolve_priors(
     return Priors(tuple(fingers), rsource, lsource, gsource)
 
 
-def reading_variance(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:
-    """Variance of one reading's residual (rad^2): ``sigma_a^2 + sigma_u^2 (1 + r kappa)^2``.
+#: Variance factors (u's, the angle's) of a finger's readings: arrays broadcastable to
+#: the curvatures (one per instant), or 1.0 where every reading is a sample
+#: (:meth:`tactloc.localize.readings.Readings.variance_factors`).
+Factors = tuple[FloatArray | float, FloatArray | float]
+#: Every reading a sample.
+SAMPLES: Factors = (1.0, 1.0)
 
-    ``kappa`` is the curvature at the contact (1/m), any shape; the result has its shape.
+
+def reading_variance(
+    noise: Noise, radius: float, kappa: ArrayLike, factors: Factors = SAMPLES
+) -> FloatArray:
+    """Variance of one reading's residual (rad^2):
+    ``q_a sigma_a^2 + q_u sigma_u^2 (1 + r kappa)^2``.
+
+    ``kappa`` is the curvature at the contact (1/m), any shape; the result has its
+    shape. ``factors`` (q_u, q_a): each stream's variance relative to one sample's
+    at the instants (interpolated readings are less noisy,
+    :func:`~tactloc.localize.readings.interpolation_variance`).
     """
     su, sa = noise.floored
-    return np.asarray(sa**2 + su**2 * (1.0 + radius * np.asarray(kappa, dtype=float)) ** 2)
+    qu, qa = factors
+    floor = NOISE_FLOOR**2  # what interpolation leaves of a noise-free stream: not scaled
+    vu = np.maximum(np.multiply(qu, su**2), floor)
+    va = np.maximum(np.multiply(qa, sa**2), floor)
+    return np.asarray(va + vu * (1.0 + radius * np.asarray(kappa, dtype=float)) ** 2)
 
 
-def reading_weights(noise: Noise, radius: float, kappa: ArrayLike) -> FloatArray:
+def reading_weights(
+    noise: Noise, radius: float, kappa: ArrayLike, factors: Factors = SAMPLES
+) -> FloatArray:
     """``1 / sqrt(var)`` of :func:`reading_variance` (1/rad), the least-squares weights."""
-    return np.asarray(1.0 / np.sqrt(reading_variance(noise, radius, kappa)))
+    return np.asarray(1.0 / np.sqrt(reading_variance(noise, radius, kappa, factors)))
 
 
 def pair_variance(
-    noise: Noise, radii: tuple[float, float], kappa0: ArrayLike, kappa1: ArrayLike
+    noise: Noise,
+    radii: tuple[float, float],
+    kappa0: ArrayLike,
+    kappa1: ArrayLike,
+    factors: tuple[Factors, Factors] = (SAMPLES, SAMPLES),
 ) -> FloatArray:
-    """Variance of a two-finger reading (finger 0's minus finger 1's), rad^2."""
-    su, sa = noise.floored
-    r0, r1 = radii
-    k0, k1 = np.asarray(kappa0, dtype=float), np.asarray(kappa1, dtype=float)
-    return np.asarray(2 * sa**2 + su**2 * ((1 + r0 * k0) ** 2 + (1 + r1 * k1) ** 2))
+    """Variance of a two-finger reading (finger 0's minus finger 1's), rad^2: the sum of
+    the two fingers' :func:`reading_variance` (``factors`` per finger)."""
+    return np.asarray(
+        reading_variance(noise, radii[0], kappa0, factors[0])
+        + reading_variance(noise, radii[1], kappa1, factors[1])
+    )
 
 
 def _kmax(profile: Profile) -> float:

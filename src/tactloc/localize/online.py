@@ -54,6 +54,7 @@ from tactloc.localize.readings import (
     RATE_MIN_READINGS,
     RATE_WINDOW,
     Readings,
+    interpolation_variance,
     readings_at,
     stream_rate,
 )
@@ -571,8 +572,7 @@ class Localizer:
         )
         calibrated = not any(n.startswith("offset") for n in names)
         model = Model.of(readings.radii, self.setup.object_free, calibrated, pr, self.noise)
-        stream = Stream.empty(self.setup.fingers, max(256, 2 * readings.count))
-        stream.append(readings.t, readings.u, readings.angle, readings.rates())
+        stream = Stream.of(readings, max(256, 2 * readings.count))
         self._stream = stream
         followers = []
         for k, c in zip(self._loc_keys, self.prior.candidates, strict=True):
@@ -767,9 +767,10 @@ class Localizer:
         t = (at_ns - ref) / 1e9
         f = self.setup.fingers
         u, angle, rate = np.empty((f, t.size)), np.empty((f, t.size)), np.zeros((f, t.size))
+        qu, qa = np.empty((f, t.size)), np.empty((f, t.size))
         for i in range(f):
-            u[i] = _interp(self._u[i], at_ns, ref)
-            angle[i] = _interp(self._angle[i], at_ns, ref)
+            u[i], qu[i] = _interp(self._u[i], at_ns, ref)
+            angle[i], qa[i] = _interp(self._angle[i], at_ns, ref)
             if self._rated:
                 times = self._u[i].times
                 edge = self._rate_half(i) + DESPIKE_WINDOW // 2  # samples the window needs
@@ -781,7 +782,7 @@ class Localizer:
                     tr = (times - ref) / 1e9
                     r = stream_rate(tr, self._u[i].values)
                 rate[i] = np.interp(t, tr, r)
-        self._stream.append(t, u, angle, rate)
+        self._stream.append(t, u, angle, rate, qu, qa)
         return int(t.size)
 
     def _follow(self) -> None:
@@ -857,7 +858,11 @@ class Localizer:
         stream = self._stream
         cands = [self._candidate(f, c) for f, c in self._followers]
         t, u, angle, rate = stream.view()
-        readings = Readings(self._ref(), t, u, angle, self.setup.radii, False, rate=rate)
+        qu, qa = stream.factors()
+        readings = Readings(
+            self._ref(), t, u, angle, self.setup.radii, False, rate=rate, u_variance=qu,
+            angle_variance=qa,
+        )  # fmt: skip
         loc = ranked(
             readings,
             self._loc.noise,
@@ -910,7 +915,11 @@ class Localizer:
             t, u, angle, rate = stream.view()
             tail = max(0, int(np.searchsorted(t, t[-1] - 1.0)) - 1)
             t, u, angle, rate = stream.view(tail)
-            sub = Readings(0, t, u, angle, self.setup.radii, False, rate=rate)
+            qu, qa = stream.factors(tail)
+            sub = Readings(
+                0, t, u, angle, self.setup.radii, False, rate=rate, u_variance=qu,
+                angle_variance=qa,
+            )  # fmt: skip
             omega, se = object_omega(self.profile, sub, f.paths(f.x, u, rate)[0], 0)
         dt = float(np.median(np.diff(stream.t[: stream.count]))) if stream.count > 1 else 0.0
         rho = (f.inflation - 1.0) / (f.inflation + 1.0)
@@ -1012,8 +1021,7 @@ class Localizer:
             if self.lost:
                 return
         readings = self._readings()
-        stream = Stream.empty(self.setup.fingers, readings.count)
-        stream.append(readings.t, readings.u, readings.angle, readings.rates())
+        stream = Stream.of(readings, readings.count)
         self._stream = stream
         kept = []
         for f, c in self._followers:
@@ -1137,8 +1145,7 @@ def _search(settings: _Settings, log: TactileLog) -> _Outcome | None:
     model = Model.of(
         readings.radii, settings.object_free, settings.calibrated, settings.priors, loc.noise
     )
-    stream = Stream.empty(len(readings.radii), max(256, 2 * readings.count))
-    stream.append(readings.t, readings.u, readings.angle, readings.rates())
+    stream = Stream.of(readings, max(256, 2 * readings.count))
     followers = [(Follower.start(settings.profile, model, c, stream), c) for c in loc.candidates]
     return _Outcome(readings, loc, None, followers, stream)
 
@@ -1195,11 +1202,11 @@ def _cyclic(d: float, period: float) -> float:
     return (d + period / 2) % period - period / 2
 
 
-def _interp(series: _Series, at_ns: IntArray, ref: int) -> FloatArray:
-    """A stream's values at ``at_ns`` (linear interpolation; the few samples around only)."""
+def _interp(series: _Series, at_ns: IntArray, ref: int) -> tuple[FloatArray, FloatArray]:
+    """A stream's values at ``at_ns`` (linear interpolation; the few samples around only)
+    and their variance factors (:func:`~tactloc.localize.readings.interpolation_variance`)."""
     times = series.times
     lo = max(int(np.searchsorted(times, int(at_ns[0]))) - 1, 0)
     hi = min(int(np.searchsorted(times, int(at_ns[-1]), "right")) + 1, series.n)
-    return np.asarray(
-        np.interp((at_ns - ref) / 1e9, (times[lo:hi] - ref) / 1e9, series.values[lo:hi])
-    )
+    t, ts = (at_ns - ref) / 1e9, (times[lo:hi] - ref) / 1e9
+    return np.asarray(np.interp(t, ts, series.values[lo:hi])), interpolation_variance(t, ts)

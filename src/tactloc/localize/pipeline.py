@@ -548,6 +548,12 @@ def refusal(
     off += late
     gains = np.atleast_1d(np.asarray(best.u_gain, dtype=float))
     off += gain_departures([(i, float(g)) for i, g in enumerate(gains)], priors)
+    if off and data <= limit and refit is not None:
+        # a radius far off that a late contact stream explains as well: name the latency
+        # (as for an accepted fit, :func:`latency_instead`)
+        late_instead = latency_instead(what, best, readings, priors, refit)
+        if late_instead is not None:
+            return late_instead
     if off and data <= limit:
         return NoSolutionError(
             f"no {what} fits with the calibration within its prior, but the readings fit "

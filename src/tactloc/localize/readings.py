@@ -3,6 +3,15 @@
 Every stream is interpolated linearly on its unwrapped series. Instants are in
 seconds after ``t_ref``, the smallest timestamp on the ``/finger*/contact`` and
 ``/finger*/angle`` topics.
+
+A value interpolated a fraction w of the way between two samples with
+independent noise of variance sigma^2 has variance ((1 - w)^2 + w^2) sigma^2:
+half of it midway. Streams are rarely sampled at the same instants (each
+sensor has its own clock), so the readings carry that factor per stream and
+instant (:attr:`Readings.u_variance`, :attr:`Readings.angle_variance`) and the
+residual variances use it (:func:`tactloc.localize.noise.reading_variance`):
+without it the acceptance test would take a stream interpolated midway for
+twice as noisy as it is, and pass rivals it should reject.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ __all__ = [
     "Readings",
     "contact_spans",
     "default_instants",
+    "interpolation_variance",
     "readings_at",
     "stream_rate",
     "thinned",
@@ -50,6 +60,11 @@ class Readings:
         finger touched; the instants lie in one of them.
     notes : tuple of str
         What the user should know about the choice (lost contact).
+    rate : ndarray, shape (F, K), optional
+    u_variance, angle_variance : ndarray, shape (F, K), optional
+        Each reading's noise variance relative to one sample's (the module
+        docstring: 1 at a sample, 1/2 midway between two); None: every reading
+        is a sample.
     """
 
     t_ref_ns: int
@@ -64,6 +79,8 @@ class Readings:
     #: contact stream (:func:`stream_rate`), when known; else :meth:`rates`
     #: derives it from the readings
     rate: FloatArray | None = None
+    u_variance: FloatArray | None = None
+    angle_variance: FloatArray | None = None
 
     @property
     def count(self) -> int:
@@ -78,7 +95,29 @@ class Readings:
             u=self.u[:, index],
             angle=self.angle[:, index],
             rate=None if self.rate is None else self.rate[:, index],
+            u_variance=None if self.u_variance is None else self.u_variance[:, index],
+            angle_variance=None if self.angle_variance is None else self.angle_variance[:, index],
         )
+
+    def finger(self, i: int) -> Readings:
+        """Finger ``i``'s readings alone (a one-finger :class:`Readings`)."""
+        k = slice(i, i + 1)
+        return dataclasses.replace(
+            self,
+            u=self.u[k],
+            angle=self.angle[k],
+            radii=(self.radii[i],),
+            rate=None if self.rate is None else self.rate[k],
+            u_variance=None if self.u_variance is None else self.u_variance[k],
+            angle_variance=None if self.angle_variance is None else self.angle_variance[k],
+        )
+
+    def variance_factors(self, finger: int) -> tuple[FloatArray | float, FloatArray | float]:
+        """(u's, the angle's) variance factors of finger ``finger`` at the instants, (K,)
+        each, or 1.0 where every reading is a sample (see the module docstring)."""
+        qu = 1.0 if self.u_variance is None else self.u_variance[finger]
+        qa = 1.0 if self.angle_variance is None else self.angle_variance[finger]
+        return qu, qa
 
     def despiked(self) -> Readings:
         """The readings with isolated spikes removed: each stream median-filtered over
@@ -194,6 +233,20 @@ def thinned(readings: Readings, max_count: int) -> Readings:
         return readings
     idx = np.unique(np.round(np.linspace(0, readings.count - 1, max_count)).astype(np.int64))
     return readings.subset(idx)
+
+
+def interpolation_variance(t: FloatArray, ts: FloatArray) -> FloatArray:
+    """Variance of a stream sampled at ``ts`` (increasing) and interpolated linearly at
+    ``t``, relative to one sample's: (1 - w)^2 + w^2, w the fraction of the way from
+    the sample before to the sample after (1 at a sample and outside the samples)."""
+    t = np.asarray(t, dtype=float)
+    if ts.size < 2:
+        return np.ones(t.shape)
+    hi = np.clip(np.searchsorted(ts, t, "right"), 1, ts.size - 1)
+    lo = hi - 1
+    gap = ts[hi] - ts[lo]
+    w = np.clip(np.where(gap > 0, (t - ts[lo]) / np.where(gap > 0, gap, 1.0), 0.0), 0.0, 1.0)
+    return np.asarray((1.0 - w) ** 2 + w**2)
 
 
 def _seconds(series: TimeSeries, t_ref_ns: int) -> FloatArray:
@@ -319,11 +372,14 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
                     f"loss of contact of finger {i} between {a_s:.6g} and {b_s:.6g} s; rolling "
                     f"relates readings only within one in-contact span: {spans} s"
                 )
-    us, angles, rates = [], [], []
+    us, angles, rates, qu, qa = [], [], [], [], []
     for f in log.fingers:
         tu = _seconds(f.u, ref)
+        ta = _seconds(f.angle, ref)
         us.append(np.interp(t, tu, f.u.value))
-        angles.append(np.interp(t, _seconds(f.angle, ref), f.angle.value))
+        angles.append(np.interp(t, ta, f.angle.value))
+        qu.append(interpolation_variance(t, tu))
+        qa.append(interpolation_variance(t, ta))
         # the rate near the instants only: a long log's stream is not smoothed whole
         lo, hi = np.searchsorted(tu, [t[0] - RATE_WINDOW, t[-1] + RATE_WINDOW])
         near = slice(max(int(lo) - 1, 0), min(int(hi) + 1, tu.size))
@@ -338,4 +394,6 @@ def readings_at(log: TactileLog, at: Sequence[float] | None = None) -> Readings:
         spans=tuple(((a - ref) / 1e9, (b - ref) / 1e9) for a, b in contact_spans(log)),
         notes=tuple(notes),
         rate=np.array(rates),
+        u_variance=np.array(qu),
+        angle_variance=np.array(qa),
     )

@@ -78,6 +78,16 @@ MIN_CONSISTENT = defaults.MIN_CONSISTENT
 #: barely (measured on the bundled shapes: above the 0.95 quantile every time,
 #: true slips below the mean).
 SLIP_QUANTILE = 0.95
+#: Readings the longest prefix that fits may be stepped back when it fits only barely:
+#: its last readings can straddle the slip (each stream is interpolated between the
+#: samples either side, one of them after the slip), so they carry part of it.
+SLIP_STRADDLE = 3
+#: A prefix that fits, though not comfortably, still ends at a slip when the next
+#: reading alone adds more than this to the best chi2 (the 1e-6 tail of chi2 with
+#: one degree of freedom: a step of ~5 sigma, where another object's misfit creeps
+#: up a reading at a time) and the prefix's chi2 stays within this quantile.
+SLIP_STEP_CHI2 = 23.9
+SLIP_STEP_QUANTILE = 0.99
 #: Shortest prefix tried when looking for where the readings stop fitting.
 MIN_PREFIX_READINGS = 4
 #: Most readings a localization uses, evenly spread over the log (the first and
@@ -541,6 +551,7 @@ def _consistent_prefix(
     n = readings.count
     lo, hi = MIN_PREFIX_READINGS - 1, n  # prefix of `lo` fits (assumed), of `hi` does not
     best: Localization | None = None
+    failed = {n: failure.chi2}  # the best chi2 of the prefixes that do not fit
     if n <= MIN_PREFIX_READINGS:
         raise failure
     span = float(readings.t[-1] - readings.t[0])
@@ -561,14 +572,31 @@ def _consistent_prefix(
         mid = (lo + hi) // 2
         try:
             best_mid = solve(profile, prefix(readings, mid), noise)
-        except NoSolutionError:
-            hi = mid
+        except NoSolutionError as exc:
+            hi, failed[mid] = mid, exc.chi2
         else:
             lo, best = mid, best_mid
     if best is None:
         raise failure
     from scipy.special import chdtri
 
+    def comfortable_at(loc: Localization, quantile: float = SLIP_QUANTILE) -> bool:
+        c = min(loc.candidates, key=lambda c: c.chi2)
+        return c.dof <= 0 or c.chi2 <= float(chdtri(c.dof, 1.0 - quantile))
+
+    # the next reading's misfit: a slip's is a step, another object's creeps up
+    after = failed.get(lo + 1)
+    step = (after if after is not None else math.nan) - min(c.chi2 for c in best.candidates)
+    abrupt = step > SLIP_STEP_CHI2 and comfortable_at(best, SLIP_STEP_QUANTILE)
+    back = lo
+    while not comfortable_at(best) and back > max(lo - SLIP_STRADDLE, MIN_PREFIX_READINGS + 1):
+        back -= 1
+        try:
+            shorter = solve(profile, prefix(readings, back), noise)
+        except NoSolutionError:
+            continue
+        if comfortable_at(shorter):
+            lo, best = back, shorter
     until = float(readings.t[lo - 1])
     stop = float(readings.t[lo])
     covered = (until - float(readings.t[0])) / span if span > 0 else 0.0
@@ -582,7 +610,7 @@ def _consistent_prefix(
         raise NoSolutionError(
             f"{failure}; {where}, less than the {100 * min_consistent:.0f}% taken for a slip"
         ) from None
-    if fit.chi2 > comfortable:
+    if fit.chi2 > comfortable and not abrupt:
         raise NoSolutionError(
             f"{failure}; {where}, and only barely (best chi2 {fit.chi2:.4g} above the "
             f"{SLIP_QUANTILE:g} quantile {comfortable:.4g} of {fit.dof} degrees of freedom), as "

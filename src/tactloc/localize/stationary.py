@@ -14,6 +14,7 @@ Two fingers on a stationary object are two such localizations, combined.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -181,7 +182,7 @@ def _chi2_at(
         s = s - r * eps[:, None] * (u - u[-1])[None, :]
     ev = profile.evaluate(s.ravel())
     psi = ev.psi.reshape(s.shape)
-    w = reading_weights(noise, r, ev.kappa.reshape(s.shape))
+    w = reading_weights(noise, r, ev.kappa.reshape(s.shape), readings.variance_factors(finger))
     columns: list[FloatArray] = []
     widths: list[float] = []  # the priors' 1-sigma
     if prior.gain_fitted:  # y - gamma (u - u_K), as the fit has it
@@ -501,14 +502,7 @@ def localize_stationary_pair(
     per = []
     for i in range(2):
         mine = None if seeds is None else np.unique(np.asarray(seeds, dtype=float)[:, i])
-        one = Readings(
-            readings.t_ref_ns,
-            readings.t,
-            readings.u[i : i + 1],
-            readings.angle[i : i + 1],
-            (readings.radii[i],),
-            readings.explicit,
-        )
+        one = dataclasses.replace(readings.finger(i), rate=None, spans=(), notes=())
         per.append(
             localize_one_finger(
                 profile, one, noise, method=method, prior=priors[i], seeds=mine

@@ -63,7 +63,8 @@ from tactloc.localize.fit import (
     OUTLIER_SIGMAS,
     noise_correlation,
 )
-from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise
+from tactloc.localize.noise import NO_PRIOR, SAMPLES, FingerPrior, Noise, reading_variance
+from tactloc.localize.readings import Readings
 from tactloc.localize.result import Candidate, Fitted, LastReading, acceptance_limit, fitted_of
 
 __all__ = [
@@ -175,42 +176,70 @@ class _Layout:
 class Stream:
     """The readings followed so far (appended to in place; capacity doubles).
 
-    ``t`` (K,), seconds after the reference; ``u``, ``angle``, ``rate`` (F, K).
+    ``t`` (K,), seconds after the reference; ``u``, ``angle``, ``rate`` (F, K);
+    ``qu``, ``qa`` (F, K): each reading's noise variance relative to one sample's
+    (interpolated between two samples: less, :mod:`tactloc.localize.readings`).
     """
 
     t: FloatArray
     u: FloatArray
     angle: FloatArray
     rate: FloatArray
+    qu: FloatArray
+    qa: FloatArray
     count: int = 0
 
     @classmethod
     def empty(cls, fingers: int, capacity: int = 256) -> Stream:
-        return cls(
-            np.empty(capacity),
-            np.empty((fingers, capacity)),
-            np.empty((fingers, capacity)),
-            np.empty((fingers, capacity)),
-        )
+        def block() -> FloatArray:
+            return np.empty((fingers, capacity))
 
-    def append(self, t: FloatArray, u: FloatArray, angle: FloatArray, rate: FloatArray) -> None:
-        """Add readings at instants ``t`` (n,), values (F, n)."""
+        return cls(np.empty(capacity), block(), block(), block(), block(), block())
+
+    @classmethod
+    def of(cls, readings: Readings, capacity: int = 256) -> Stream:
+        """A stream holding ``readings`` (room for ``capacity`` in all)."""
+        out = cls.empty(len(readings.radii), max(capacity, readings.count))
+        out.append(
+            readings.t, readings.u, readings.angle, readings.rates(), readings.u_variance,
+            readings.angle_variance,
+        )  # fmt: skip
+        return out
+
+    def append(
+        self,
+        t: FloatArray,
+        u: FloatArray,
+        angle: FloatArray,
+        rate: FloatArray,
+        qu: FloatArray | None = None,
+        qa: FloatArray | None = None,
+    ) -> None:
+        """Add readings at instants ``t`` (n,), values (F, n); variance factors (F, n)
+        (default 1: samples)."""
         n = t.shape[0]
         if self.count + n > self.t.shape[0]:
             cap = max(2 * self.t.shape[0], self.count + n)
-            for name in ("t", "u", "angle", "rate"):
+            for name in ("t", "u", "angle", "rate", "qu", "qa"):
                 old = getattr(self, name)
                 new = np.empty((*old.shape[:-1], cap))
                 new[..., : self.count] = old[..., : self.count]
                 setattr(self, name, new)
         k = slice(self.count, self.count + n)
         self.t[k], self.u[:, k], self.angle[:, k], self.rate[:, k] = t, u, angle, rate
+        self.qu[:, k] = 1.0 if qu is None else qu
+        self.qa[:, k] = 1.0 if qa is None else qa
         self.count += n
 
     def view(self, start: int = 0) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(t, u, angle, rate) of readings ``start`` onwards (views, not copies)."""
         k = slice(start, self.count)
         return self.t[k], self.u[:, k], self.angle[:, k], self.rate[:, k]
+
+    def factors(self, start: int = 0) -> tuple[FloatArray, FloatArray]:
+        """(qu, qa) of readings ``start`` onwards (views), as :meth:`view`."""
+        k = slice(start, self.count)
+        return self.qu[:, k], self.qa[:, k]
 
 
 class Follower:
@@ -272,14 +301,15 @@ class Follower:
         psi: FloatArray,
         kappa: FloatArray,
         weigh: FloatArray | None = None,
+        factors: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Weighted residuals (..., B*n), their Jacobian (..., B*n, size) and the residuals
         in radians (..., B*n) at ``x`` (..., size), given psi and kappa (..., F, n) at the
         paths; the weights from the curvatures ``weigh`` (..., F, n) when given (held while
-        a step is judged, as the fits hold them), else from ``kappa``. The leading axes
-        stack followers of one model and anchor."""
+        a step is judged, as the fits hold them), else from ``kappa``, and the readings'
+        variance factors ``factors`` ((qu, qa), (F, n) each: :meth:`Stream.factors`;
+        default 1). The leading axes stack followers of one model and anchor."""
         lay, m = self.lay, self.model
-        su, sa = m.noise.floored
         n = u.shape[1]
         lead = x.shape[:-1]
         zs, js, raws = [], [], []
@@ -294,7 +324,8 @@ class Follower:
                 tau = x[..., lay.tau[i], None] if i in lay.tau else 0.0
                 y += sign * (angle[i] + u[i] - psi[..., i, :])
                 kw = k if weigh is None else weigh[..., i, :]
-                var += sa**2 + su**2 * (1.0 + r * kw) ** 2
+                q = SAMPLES if factors is None else (factors[0][i], factors[1][i])
+                var += reading_variance(m.noise, r, kw, q)
                 jac[..., i] = -sign * k
                 if i in lay.eps:
                     v = u[i] - self.anchor_u[i] + tau * (rate[i] - self.anchor_rate[i])
@@ -397,7 +428,7 @@ class Follower:
             if given is not None:
                 x[o] = float(next(given))
                 continue
-            _, _, raw = f.rows_at(x, u, angle, rate, psi, kappa)
+            _, _, raw = f.rows_at(x, u, angle, rate, psi, kappa, factors=stream.factors())
             x[o] = float(np.angle(np.mean(np.exp(1j * raw[b * n : (b + 1) * n]))))
         drop = [int(np.searchsorted(t, tk)) for tk in candidate.outliers]
         f.dropped = [k for k in drop if k < t.shape[0]]
@@ -547,7 +578,7 @@ class Follower:
         (``keep`` masks the spikes out), the priors included; weights as in :meth:`rows_at`."""
         _, u, angle, rate = stream.view()
         psi, kappa = self._evaluate(profile, x, u, rate)
-        z, jm, raw = self.rows_at(x, u, angle, rate, psi, kappa, weigh)
+        z, jm, raw = self.rows_at(x, u, angle, rate, psi, kappa, weigh, stream.factors())
         z, jm = z * keep, jm * keep[:, None]
         value, pgrad, pinfo = self._prior(x)
         info = jm.T @ jm + pinfo
@@ -664,8 +695,11 @@ class Follower:
         idx = np.asarray(back)
         _, u, angle, rate = stream.view()
         u, angle, rate = u[:, idx], angle[:, idx], rate[:, idx]
+        qu, qa = stream.factors()
         psi, kappa = self._evaluate(profile, self.x, u, rate)
-        z, jm, raw = self.rows_at(self.x, u, angle, rate, psi, kappa)
+        z, jm, raw = self.rows_at(
+            self.x, u, angle, rate, psi, kappa, factors=(qu[:, idx], qa[:, idx])
+        )
         self._absorb(z, jm, raw)
 
     def _absorb(self, z: FloatArray, jm: FloatArray, raw: FloatArray) -> None:
@@ -777,7 +811,9 @@ def update_all(followers: list[Follower], profile: Profile, stream: Stream, star
     s = lead.paths(x, u, rate)  # (C, F, n)
     ev = profile.evaluate(s.ravel())
     psi, kappa = ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape)
-    z, jm, raw = lead.rows_at(x, u, angle, rate, psi, kappa)  # (C, m), (C, m, p), (C, m)
+    z, jm, raw = lead.rows_at(
+        x, u, angle, rate, psi, kappa, factors=stream.factors(start)
+    )  # (C, m), (C, m, p), (C, m)
     gates = np.stack([f._gate for f in followers])
     finite = np.all(np.isfinite(gates), axis=(1, 2))
     gates[~finite] = 0.0

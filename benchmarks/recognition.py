@@ -140,7 +140,9 @@ def _advised(
         # the log cut there: its own contact samples (the default instants), not a grid
         # between them (interpolated u has less noise than the log states: the acceptance
         # test would be lenient, docs/results.md)
-        tu = (data.fingers[0].u.t_ns - data.t_ref_ns) / 1e9
+        from tactloc.localize.readings import default_instants
+
+        tu, _ = default_instants(data)
         at = [float(x) for x in tu[tu <= until]]
         rec = recognize(log, [library], allow_flipped=flipped, at=at)
     got = rec.recognized.name if rec.recognized else None

@@ -256,18 +256,37 @@ def test_two_finger_refit_positions_cover_every_pair_that_fits_far_from_the_cand
     assert np.all(gap <= 0.75 * step), np.max(gap) / p
 
 
-def _schedule(
-    ends: np.ndarray, lengths: np.ndarray, speeds: np.ndarray, k: int = 4001
-) -> np.ndarray:
-    """Contacts (k, 2) while each finger rolls at its speed until it has rolled its length."""
-    dur = float(np.max(np.abs(lengths) / speeds))
-    t = np.linspace(0.0, dur, k)[:, None]
-    return ends[None, :] + np.sign(lengths) * np.minimum(speeds * t, np.abs(lengths))
+def _turning(prof: Profile, e: np.ndarray, lengths: np.ndarray, omega: np.ndarray,
+             radii: tuple[float, ...], shift: float = 0.0, k: int = 2001) -> np.ndarray:  # fmt: skip
+    """Contacts (k, 2) while each finger turns at its constant rate ``omega`` (relative to
+    the object) until its contact has rolled its length (the simulator's kinematics,
+    ``roll``); finger 1 ``shift`` of the roll's duration ahead (+) or behind (-)."""
+    from tactloc.kinematics.rolling import PiecewiseLinear, roll
+
+    turns = [
+        abs(float(prof.total_curvature(e[f], e[f] + lengths[f])) + lengths[f] / radii[f])
+        for f in range(2)
+    ]
+    dur = max(turns[f] / omega[f] for f in range(2) if lengths[f] != 0.0)
+    t = np.linspace(0.0, dur, k)
+    out = np.empty((k, 2))
+    for f in range(2):
+        if lengths[f] == 0.0:
+            out[:, f] = e[f]
+            continue
+        w = np.sign(lengths[f]) * omega[f]
+        zero = PiecewiseLinear.constant(0.0)
+        path = roll(prof, float(e[f]), radii[f], PiecewiseLinear.constant(w), zero, 1.3 * dur)
+        tf = np.clip(t + (shift * dur if f == 1 else 0.0), 0.0, None)
+        moved = path(tf) - e[f]
+        out[:, f] = e[f] + np.sign(lengths[f]) * np.minimum(np.abs(moved), abs(lengths[f]))
+    return out
 
 
 def test_two_finger_rolls_stop_short_of_the_disks_meeting() -> None:
-    """Every option keeps the disks apart for every candidate when each finger rolls at its
-    log speed until done (checked with the simulator's own test, ``disks_conflict``), and
+    """Every option keeps the disks apart for every candidate when both fingers turn at
+    their log rates until done, one of them up to 15 % of the roll ahead (integrated with
+    the simulator's kinematics and checked with its own test, ``disks_conflict``), and
     the directions that bring the contacts together are cut (``disks_meet``)."""
     from tactloc.kinematics.rolling import disks_conflict
 
@@ -277,20 +296,55 @@ def test_two_finger_rolls_stop_short_of_the_disks_meeting() -> None:
     advice = next_roll(prof, loc)
     feas = [c for c in loc.candidates if c.feasible]
     radii = tuple(k.radius for k in sorted(feas[0].contacts, key=lambda k: k.finger))
-    speeds = np.abs(np.array(loc.rolled)) / (loc.t_end - loc.t_start)
+    span = loc.t_end - loc.t_start
+    rolled = np.array(loc.rolled)
     ends = [np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)]) for c in feas]
+
+    def rates(e: np.ndarray) -> np.ndarray:
+        return np.array([
+            abs(float(prof.total_curvature(e[f] - rolled[f], e[f])) + rolled[f] / radii[f]) / span
+            for f in range(2)
+        ])  # fmt: skip
+
     assert any(o.disks_meet for o in advice.options)
     for o in advice.options:
         lengths = np.zeros(2)
         for r in o.rolls:
             lengths[r.finger] = r.length
         for e in ends:
-            path = _schedule(e, lengths, speeds)
-            assert disks_conflict(prof, path[:, 0], path[:, 1], radii) is None, (o, e)
+            for shift in (0.0, 0.15, -0.15):
+                path = _turning(prof, e, lengths, rates(e), radii, shift)
+                assert disks_conflict(prof, path[:, 0], path[:, 1], radii) is None, (o, e, shift)
     # rolling on along a cut direction does bring them together for some candidate
     cut = next(o for o in advice.options if o.disks_meet and len(o.rolls) == 2)
     direction = np.zeros(2)
     for r in cut.rolls:
         direction[r.finger] = np.sign(r.length)
-    far = direction * prof.perimeter
-    assert any(disks_conflict(prof, *_schedule(e, far, speeds).T, radii) is not None for e in ends)
+    far = direction * prof.perimeter / 2
+    assert any(
+        disks_conflict(prof, *_turning(prof, e, far, rates(e), radii, shift).T, radii) is not None
+        for e in ends
+        for shift in (0.0, 0.15, -0.15)
+    )
+
+
+def test_candidates_of_different_degrees_of_freedom_are_advised_alike() -> None:
+    """A candidate that left spikes out has fewer degrees of freedom: its acceptance limit
+    after the roll is its own (the limits are looked up per dof class), and the advice
+    is otherwise the same."""
+    import dataclasses
+
+    rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=SHORT,
+                   max_candidates=None)  # fmt: skip
+    loc = rep.result
+    plain = next_roll(rep.profile, loc)
+    cands = list(loc.candidates)
+    cands[0] = dataclasses.replace(cands[0], dof=cands[0].dof - 1)
+    cands[2] = dataclasses.replace(cands[2], dof=cands[2].dof - 2)
+    mixed = next_roll(rep.profile, dataclasses.replace(loc, candidates=tuple(cands)))
+    assert plain.best is not None
+    assert mixed.best is not None
+    (a,), (b,) = plain.best.rolls, mixed.best.rolls
+    assert a.direction == b.direction
+    assert abs(b.length) == pytest.approx(abs(a.length), rel=0.1)
+    assert mixed.unseparated == plain.unseparated

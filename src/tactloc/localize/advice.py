@@ -132,12 +132,16 @@ PAIR_CHUNK = 512
 #: Rolling speed (m/s) assumed when the log did not roll at all (no speed to copy).
 FALLBACK_SPEED = 0.01
 #: Two fingers: a roll must keep the disks this fraction of r0 + r1 apart beyond
-#: touching, for every candidate (the executed speeds differ from the log's, and a
-#: candidate's contacts are only known to their sigma); never more than half of
-#: the clearance a candidate has now.
+#: touching, for every candidate and at any pace of the fingers (a candidate's
+#: contacts are only known to their sigma); never more than half of the
+#: clearance a candidate has now.
 DISK_CLEARANCE = 0.2
-#: Samples along the roll's schedule per prefix when checking that the disks stay apart.
-MEET_SAMPLES = 2 * 96
+#: Two fingers: how far (a fraction of the roll's duration) either finger may run
+#: ahead of the schedule the disks are checked on (a hand's fingers do not keep
+#: their rates exactly).
+PACE_SKEW = 0.15
+#: Instants of each roll's schedule at which the disks are checked.
+MEET_SAMPLES = 2 * NEW_ROWS
 
 
 @dataclass(frozen=True)
@@ -216,17 +220,17 @@ class RollOption:
     separates_all : bool
         Whether every pair reaches the advice's ``separation``.
     disks_meet : bool
-        Two fingers: whether rolling along this direction would bring the two
-        disks together for some candidate before ``max_roll`` (only the rolls
-        short of that were considered).
+        Two fingers: whether rolling along this direction could bring the two
+        disks together for some candidate before ``max_roll``, whatever the
+        fingers' paces (only the rolls short of that were considered).
     """
 
     rolls: tuple[FingerRoll, ...]
     min_separation_sigma: float
     separates_all: bool
-    #: two fingers: the roll is cut where the two disks would come within
-    #: :data:`DISK_CLEARANCE` of meeting for some candidate (rolling farther along
-    #: this direction is not offered)
+    #: two fingers: the roll is cut where the two disks could come within
+    #: :data:`DISK_CLEARANCE` of meeting for some candidate, at any pace of the two
+    #: fingers (rolling farther along this direction is not offered)
     disks_meet: bool = False
 
     @property
@@ -1050,51 +1054,82 @@ def _meeting(
     pts: _Points,
     radii: tuple[float, ...],
     roll: FloatArray,
-    speeds: FloatArray,
+    rolled: FloatArray,
+    span: float,
     clearance: float = DISK_CLEARANCE,
+    skew: float = PACE_SKEW,
 ) -> NDArray[np.bool_]:
     """Two fingers: for each prefix (k + 1) / NEW_ROWS of ``roll`` (F,), whether the two
     disks would come within ``clearance`` of meeting for any centre, (NEW_ROWS,).
 
-    The roll is executed as the advice counts its readings: each finger at its
-    log speed ``speeds[g]`` (m/s of contact arc) until it has rolled its share,
-    then still. Disk centres alpha(s) + r n_out(s) are evaluated on a grid of
-    NEW_ROWS + 1 fractions of each finger's roll (a separable distance table,
-    (n, N+1, N+1)); each prefix's schedule is sampled at :data:`MEET_SAMPLES`
-    instants and looked up in it.
+    The roll is executed as a hand rolls: both fingers at once, each turning
+    (relative to the object) at the rate it turned over the log (``rolled`` (F,)
+    over ``span`` seconds), until its contact has rolled its share; a finger's
+    contact then moves at r omega / (1 + r kappa), faster over concave stretches.
+    So on each centre's own outline finger f reaches arc a after
+    ``|Phi(e, e + a) + a / r| / omega_f`` seconds. Either finger may also run
+    ahead of the other by ``skew`` of the roll's duration. Disk centres
+    alpha(s) + r n_out(s) are evaluated on a grid of NEW_ROWS + 1 fractions of
+    each finger's roll (a separable distance table per centre); only centres
+    that come close anywhere on it have their schedules checked.
     """
     n_rows = NEW_ROWS
     frac = np.arange(n_rows + 1) / n_rows
-    r0, r1 = float(radii[0]), float(radii[1])
-    touch = r0 + r1
-    gaps = np.empty((pts.end.shape[0], n_rows + 1, n_rows + 1))
+    r = np.array([float(radii[0]), float(radii[1])])
+    touch = float(r[0] + r[1])
+    meet = np.zeros(n_rows, dtype=bool)
+    ends = (np.arange(n_rows) + 1)[:, None]  # (N, 1): the grid index each prefix reaches
+    tau = np.linspace(0.0, 1.0, MEET_SAMPLES)[None, :]
     for g, prof in enumerate(atlas.profiles):
         on = np.nonzero(pts.shape == g)[0]
         if not on.size:
             continue
-        s0 = (pts.end[on, 0][:, None] + roll[0] * frac[None, :]).ravel()
-        s1 = (pts.end[on, 1][:, None] + roll[1] * frac[None, :]).ravel()
-        e0, e1 = prof.evaluate(s0), prof.evaluate(s1)
-        c0 = (e0.point + r0 * e0.normal_out).reshape(on.size, n_rows + 1, 2)
-        c1 = (e1.point + r1 * e1.normal_out).reshape(on.size, n_rows + 1, 2)
-        gaps[on] = np.linalg.norm(c0[:, :, None, :] - c1[:, None, :, :], axis=3)
-    now = gaps[:, 0, 0]
-    limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
-    close = np.any(gaps < limit[:, None, None], axis=0)  # (N+1, N+1)
-    if not np.any(close):
-        return np.zeros(n_rows, dtype=bool)
-    # fraction of its roll finger g has made at time t of prefix k: min(v_g t, (k+1)/N)
-    ends = (np.arange(n_rows) + 1) / n_rows
-    length = np.abs(roll)
-    v = np.where(length > 0, speeds / np.where(length > 0, length, 1.0), 0.0)
-    finish = np.max(np.where(v > 0, ends[:, None] / np.where(v > 0, v, 1.0), 0.0), axis=1)
-    t = finish[:, None] * np.linspace(0.0, 1.0, MEET_SAMPLES)[None, :]  # (N, M)
-    idx = [
-        np.rint(np.minimum(v[g] * t, ends[:, None]) * n_rows).astype(int) if v[g] > 0
-        else np.zeros(t.shape, dtype=int)
-        for g in range(2)
-    ]  # fmt: skip
-    return np.asarray(np.any(close[idx[0], idx[1]], axis=1))
+        s = pts.end[on][:, :, None] + roll[None, :2, None] * frac[None, None, :]  # (n, 2, N+1)
+        first = pts.end[on][:, :2] - rolled[None, :2]  # where the log's roll began
+        ev = prof.evaluate(np.concatenate([s.ravel(), first.ravel()]))
+        k = s.size
+        psi = ev.psi[:k].reshape(s.shape)
+        rad = np.broadcast_to(r[None, :, None], s.shape).reshape(-1, 1)
+        centre = (ev.point[:k] + rad * ev.normal_out[:k]).reshape(*s.shape, 2)
+        gaps = np.linalg.norm(centre[:, 0, :, None, :] - centre[:, 1, None, :, :], axis=3)
+        now = gaps[:, 0, 0]
+        limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
+        close = gaps < limit[:, None, None]  # (n, N+1, N+1)
+        hit = np.nonzero(np.any(close, axis=(1, 2)))[0]
+        if not hit.size:
+            continue
+        # each finger's turning rate over the log (rad/s) and the time to each grid point
+        log_turn = np.abs(
+            psi[:, :, 0] - ev.psi[k:].reshape(on.size, 2) + rolled[None, :2] / r[None, :]
+        )
+        omega = log_turn / span if span > 0 else np.zeros_like(log_turn)
+        omega = np.where(omega > 0, omega, np.max(omega, axis=1, keepdims=True))
+        omega = np.where(omega > 0, omega, 1.0)  # the log did not turn: any common rate
+        turn = np.abs(psi - psi[:, :, :1] + (roll[:2, None] * frac[None, :]) / r[:, None])
+        times = np.maximum.accumulate(turn, axis=2) / omega[:, :, None]  # (n, 2, N+1)
+        for c in hit:
+            t0, t1 = times[c, 0], times[c, 1]
+            dur = np.maximum(t0[ends[:, 0]], t1[ends[:, 0]])[:, None]  # (N, 1)
+            t = dur * tau  # (N, M): each prefix's own schedule
+
+            i0 = _reached(times[c, 0], t, ends, roll[0])
+            lo = _reached(times[c, 1], t - skew * dur, ends, roll[1])
+            hi = _reached(times[c, 1], t + skew * dur, ends, roll[1])
+            count = np.concatenate(
+                [np.zeros((n_rows + 1, 1), dtype=int), np.cumsum(close[c], axis=1)], axis=1
+            )
+            meet |= np.any(count[i0, hi + 1] - count[i0, lo] > 0, axis=1)
+    return meet
+
+
+def _reached(times: FloatArray, t: FloatArray, ends: np.ndarray, roll: float) -> np.ndarray:
+    """The grid index a finger has reached by each time ``t`` (N, M), given the times
+    (N+1,) it reaches each, capped at each prefix's end ``ends`` (N, 1); 0 when it does
+    not roll."""
+    if roll == 0.0:
+        return np.zeros(t.shape, dtype=int)
+    at = np.searchsorted(times, t.ravel(), "right").reshape(t.shape) - 1
+    return np.asarray(np.minimum(np.maximum(at, 0), ends))
 
 
 def _option_length(
@@ -1172,7 +1207,7 @@ def _option_length(
             per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
         cut = NEW_ROWS
         if nf == 2:  # only the prefixes that keep the disks apart (for every centre)
-            meet = _meeting(atlas, pts, model.radii, roll, speeds)
+            meet = _meeting(atlas, pts, model.radii, roll, rolled, loc.t_end - loc.t_start)
             if np.any(meet):
                 meets, cut = True, int(np.argmax(meet))
                 per_centre[:, cut:] = -np.inf

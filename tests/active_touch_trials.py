@@ -2,7 +2,8 @@
 and ``benchmarks/active_touch.py`` (the issue's full counts).
 
 A trial: a finger (or two, on a free object) rolls a short way from a random
-start, too short to localize uniquely; the localization's advice is taken; the
+start, too short to localize uniquely; the localization's advice is taken (two
+fingers: given the disks' true distance, as the hand's kinematics would); the
 same motion then goes on with the advised roll (each finger's contact stops
 once it has rolled its advised arc length) and the extended log is localized.
 It succeeds when one location (or one class of locations related by the
@@ -165,7 +166,14 @@ def run_trial(
         return Trial(f"skipped: {type(exc).__name__}")
     if len(classes(loc, profile)) <= 1:
         return Trial("unique")
-    advice = next_roll(profile, loc, separation=separation)
+    gap = None
+    if fingers == 2:  # what the hand's own kinematics says: the disks' distance now
+        from tactloc.kinematics.rolling import disk_centre
+
+        now = np.array([loc.t_end])
+        c = [disk_centre(profile, sim.paths[g](now), RADIUS)[0] for g in range(2)]
+        gap = float(np.linalg.norm(c[0] - c[1]))
+    advice = next_roll(profile, loc, separation=separation, disk_gap=gap)
     best = advice.best
     if best is None:
         return Trial("no separating roll", advice)

@@ -365,6 +365,7 @@ def localize(
     separation: float = defaults.SEPARATION,
     advise_fingers: tuple[int, ...] | None = None,
     max_roll: float | None = None,
+    disk_gap: float | None = None,
     recording: TactileLog | None = None,
     prior: str | Path | LocalizationReport | None = None,
     max_gap: float = 1.0,
@@ -431,8 +432,8 @@ def localize(
         (:func:`next_roll`; the report's ``advice``), and on a
         too-little-information refusal attach it to the error as ``report``
         (an :class:`AdviceReport`).
-    separation, advise_fingers, max_roll
-        As ``separation``, ``fingers`` and ``max_roll`` of :func:`next_roll`.
+    separation, advise_fingers, max_roll, disk_gap
+        As ``separation``, ``fingers``, ``max_roll`` and ``disk_gap`` of :func:`next_roll`.
     recording : TactileLog, optional
         ``log_path``'s recording, already read (one log localized on many
         shapes is read once).
@@ -519,8 +520,9 @@ def localize(
         from tactloc.localize.advice import next_roll as advise_roll
 
         return advise_roll(
-            profile, result, separation=separation, fingers=advise_fingers, max_roll=max_roll
-        )
+            profile, result, separation=separation, fingers=advise_fingers, max_roll=max_roll,
+            disk_gap=disk_gap,
+        )  # fmt: skip
 
     try:
         result = localize_readings(
@@ -988,6 +990,7 @@ def next_roll(
     fingers: tuple[int, ...] | None = None,
     max_roll: float | None = None,
     resolution: int = DEFAULT_RESOLUTION,
+    disk_gap: float | None = None,
 ) -> AdviceReport:
     """Which further roll tells the candidates of a localization apart (``tactloc next-roll``).
 
@@ -1003,6 +1006,10 @@ def next_roll(
         The fingers that may roll (default: all).
     max_roll : float, optional
         Longest roll per finger considered, metres (default: the perimeter).
+    disk_gap : float, optional
+        Two fingers: the disk centres' distance now (m, from the hand's
+        kinematics): the rolls are kept from making the disks meet only for
+        the candidates it allows (``docs/active-touch.md``).
 
     Raises
     ------
@@ -1021,8 +1028,9 @@ def next_roll(
     else:
         profile = cached_profile(shape.curve, resolution)
     advice = advise_roll(
-        profile, report.result, separation=separation, fingers=fingers, max_roll=max_roll
-    )
+        profile, report.result, separation=separation, fingers=fingers, max_roll=max_roll,
+        disk_gap=disk_gap,
+    )  # fmt: skip
     return AdviceReport(report, advice)
 
 

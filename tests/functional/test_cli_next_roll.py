@@ -104,6 +104,18 @@ def test_another_shape_and_bad_options_are_refused(egg: Path) -> None:
     r = run("next-roll", str(egg), "--shape", ELLIPSE, "--finger", "1")
     assert r.returncode == 2
     assert "--finger = [1] must name fingers of the localization's 1 (0)" in r.stderr
+    r = run("next-roll", str(egg), "--shape", ELLIPSE, "--disk-gap", "0")
+    assert r.returncode == 2
+    assert "--disk-gap" in r.stderr
+
+
+def test_the_hands_disk_gap_is_echoed(egg: Path) -> None:
+    r = run("next-roll", str(egg), "--shape", ELLIPSE, "--disk-gap", "0.05")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    jsonschema.validate(doc, SCHEMA)
+    assert doc["disk_gap_m"] == pytest.approx(0.05)
+    assert all(o["disks_meet"] is False for o in doc["options"])  # one finger: never
 
 
 def test_plot_draws_the_advice(tmp_path: Path) -> None:

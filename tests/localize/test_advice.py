@@ -256,76 +256,65 @@ def test_two_finger_refit_positions_cover_every_pair_that_fits_far_from_the_cand
     assert np.all(gap <= 0.75 * step), np.max(gap) / p
 
 
-def _turning(prof: Profile, e: np.ndarray, lengths: np.ndarray, omega: np.ndarray,
-             radii: tuple[float, ...], shift: float = 0.0, k: int = 2001) -> np.ndarray:  # fmt: skip
-    """Contacts (k, 2) while each finger turns at its constant rate ``omega`` (relative to
-    the object) until its contact has rolled its length (the simulator's kinematics,
-    ``roll``); finger 1 ``shift`` of the roll's duration ahead (+) or behind (-)."""
-    from tactloc.kinematics.rolling import PiecewiseLinear, roll
-
-    turns = [
-        abs(float(prof.total_curvature(e[f], e[f] + lengths[f])) + lengths[f] / radii[f])
-        for f in range(2)
-    ]
-    dur = max(turns[f] / omega[f] for f in range(2) if lengths[f] != 0.0)
-    t = np.linspace(0.0, dur, k)
-    out = np.empty((k, 2))
-    for f in range(2):
-        if lengths[f] == 0.0:
-            out[:, f] = e[f]
-            continue
-        w = np.sign(lengths[f]) * omega[f]
-        zero = PiecewiseLinear.constant(0.0)
-        path = roll(prof, float(e[f]), radii[f], PiecewiseLinear.constant(w), zero, 1.3 * dur)
-        tf = np.clip(t + (shift * dur if f == 1 else 0.0), 0.0, None)
-        moved = path(tf) - e[f]
-        out[:, f] = e[f] + np.sign(lengths[f]) * np.minimum(np.abs(moved), abs(lengths[f]))
-    return out
+def _schedule(
+    ends: np.ndarray, lengths: np.ndarray, speeds: np.ndarray, k: int = 4001
+) -> np.ndarray:
+    """Contacts (k, 2) while each finger's contact moves at its speed until it has rolled
+    its length (the schedule the advice states)."""
+    dur = float(np.max(np.abs(lengths) / speeds))
+    t = np.linspace(0.0, dur, k)[:, None]
+    return ends[None, :] + np.sign(lengths) * np.minimum(speeds * t, np.abs(lengths))
 
 
 def test_two_finger_rolls_stop_short_of_the_disks_meeting() -> None:
-    """Every option keeps the disks apart for every candidate when both fingers turn at
-    their log rates until done, one of them up to 15 % of the roll ahead (integrated with
-    the simulator's kinematics and checked with its own test, ``disks_conflict``), and
-    the directions that bring the contacts together are cut (``disks_meet``)."""
-    from tactloc.kinematics.rolling import disks_conflict
+    """Every option keeps the disks apart for every candidate the hand's disk distance
+    allows when both roll at once, each contact at its log speed (checked with the
+    simulator's own test, ``disks_conflict``); the directions that bring the contacts
+    together are cut (``disks_meet``); without the hand's distance every candidate
+    counts, and no option may bring any candidate's disks together."""
+    from tactloc.kinematics.rolling import disk_centre, disks_conflict
 
     at = [float(x) for x in np.linspace(0.01, 0.6, 60)]
     rep = localize(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap", KIDNEY, at=at, max_candidates=None)
     loc, prof = rep.result, rep.profile
-    advice = next_roll(prof, loc)
     feas = [c for c in loc.candidates if c.feasible]
     radii = tuple(k.radius for k in sorted(feas[0].contacts, key=lambda k: k.finger))
-    span = loc.t_end - loc.t_start
-    rolled = np.array(loc.rolled)
+    speeds = np.abs(np.array(loc.rolled)) / (loc.t_end - loc.t_start)
     ends = [np.array([k.s_end for k in sorted(c.contacts, key=lambda k: k.finger)]) for c in feas]
+    truth = rep.log_data.ground_truth
+    assert truth is not None
+    now = [float(np.interp(loc.t_end * 1e9 + rep.readings.t_ref_ns, truth.contact_t_ns[g],
+                           truth.contact_s[g])) for g in range(2)]  # fmt: skip
+    gap = float(np.linalg.norm(disk_centre(prof, [now[0]], radii[0])[0]
+                               - disk_centre(prof, [now[1]], radii[1])[0]))  # fmt: skip
 
-    def rates(e: np.ndarray) -> np.ndarray:
-        return np.array([
-            abs(float(prof.total_curvature(e[f] - rolled[f], e[f])) + rolled[f] / radii[f]) / span
-            for f in range(2)
-        ])  # fmt: skip
+    def apart(e: np.ndarray) -> float:
+        c = [disk_centre(prof, [e[g]], radii[g])[0] for g in range(2)]
+        return float(np.linalg.norm(c[0] - c[1]))
 
-    assert any(o.disks_meet for o in advice.options)
-    for o in advice.options:
-        lengths = np.zeros(2)
-        for r in o.rolls:
-            lengths[r.finger] = r.length
-        for e in ends:
-            for shift in (0.0, 0.15, -0.15):
-                path = _turning(prof, e, lengths, rates(e), radii, shift)
-                assert disks_conflict(prof, path[:, 0], path[:, 1], radii) is None, (o, e, shift)
-    # rolling on along a cut direction does bring them together for some candidate
-    cut = next(o for o in advice.options if o.disks_meet and len(o.rolls) == 2)
-    direction = np.zeros(2)
-    for r in cut.rolls:
-        direction[r.finger] = np.sign(r.length)
-    far = direction * prof.perimeter / 2
-    assert any(
-        disks_conflict(prof, *_turning(prof, e, far, rates(e), radii, shift).T, radii) is not None
-        for e in ends
-        for shift in (0.0, 0.15, -0.15)
-    )
+    for hand, checked in ((None, ends), (gap, [e for e in ends if abs(apart(e) - gap) < 5e-3])):
+        advice = next_roll(prof, loc, disk_gap=hand)
+        assert advice.disk_gap == hand
+        assert any(o.disks_meet for o in advice.options)
+        assert checked
+        for o in advice.options:
+            lengths = np.zeros(2)
+            for r in o.rolls:
+                lengths[r.finger] = r.length
+            for e in checked:
+                path = _schedule(e, lengths, speeds)
+                assert disks_conflict(prof, path[:, 0], path[:, 1], radii) is None, (o, e)
+        # rolling on along a cut direction does bring them together for some candidate
+        cut = next(o for o in advice.options if o.disks_meet and len(o.rolls) == 2)
+        direction = np.zeros(2)
+        for r in cut.rolls:
+            direction[r.finger] = np.sign(r.length)
+        far = direction * prof.perimeter
+        assert any(
+            disks_conflict(prof, *_schedule(e, far, speeds).T, radii) is not None for e in checked
+        )
+    with pytest.raises(ParameterError, match=r"`disk_gap` = -0.01 must be the disk centres' "):
+        next_roll(prof, loc, disk_gap=-0.01)
 
 
 def test_candidates_of_different_degrees_of_freedom_are_advised_alike() -> None:

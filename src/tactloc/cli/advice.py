@@ -18,7 +18,15 @@ FINGER_CHOICES = {"0": (0,), "1": (1,), "both": None}
 
 
 def advice_options(func: F) -> F:
-    """``--separation``, ``--finger`` and ``--max-roll`` (next-roll, localize --advise)."""
+    """``--separation``, ``--finger``, ``--max-roll`` and ``--disk-gap`` (next-roll, localize
+    --advise)."""
+    func = click.option(
+        "--disk-gap",
+        type=click.FloatRange(min=0.0, min_open=True),
+        default=None,
+        help="Two fingers: the disk centres' distance now (m, from the hand's kinematics); the "
+        "advised rolls keep the disks apart for the candidates it allows (default: for all).",
+    )(func)
     func = click.option(
         "--max-roll",
         type=click.FloatRange(min=0.0, min_open=True),
@@ -56,6 +64,7 @@ def next_roll(
     separation: float,
     finger: str,
     max_roll: float | None,
+    disk_gap: float | None,
     output: str,
 ) -> None:
     """Say which further roll tells the candidates of a localization apart.
@@ -78,6 +87,7 @@ def next_roll(
         separation=separation,
         fingers=FINGER_CHOICES[finger],
         max_roll=max_roll,
+        disk_gap=disk_gap,
     )
     doc = advice_to_json(report)
     with atomic_output(output) as fh:

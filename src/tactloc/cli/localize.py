@@ -221,6 +221,7 @@ def localize(
     separation: float,
     finger: str,
     max_roll: float | None,
+    disk_gap: float | None,
     prior: str | None,
     max_gap: float,
     follow: bool,
@@ -270,6 +271,7 @@ def localize(
                 "separation": separation,
                 "advise_fingers": FINGER_CHOICES[finger],
                 "max_roll": max_roll,
+                "disk_gap": disk_gap,
             }
             if advise
             else {}
@@ -292,7 +294,7 @@ def localize(
     if len(shape_paths) + len(shape_dirs) > 1 or shape_dirs or allow_flipped:
         if fmt == "mcap" or with_input:
             raise click.UsageError("--format mcap and --with-input take one shape, not a library")
-        drop = ("advise", "advise_fingers", "separation", "max_roll")
+        drop = ("advise", "advise_fingers", "separation", "max_roll", "disk_gap")
         rec_options = {k: v for k, v in options.items() if k not in drop}
         rec_options.update(separation=separation, max_roll=max_roll)
         _recognize(logs, [*shape_paths, *shape_dirs], allow_flipped, jobs, output, rec_options)

@@ -176,6 +176,7 @@ def advice_block(advice: Advice, shapes: Sequence[str] = ()) -> dict[str, Any]:
         "separation": advice.separation,
         "sigma_theta": advice.sigma_theta,
         "max_roll": advice.max_roll,
+        "disk_gap_m": advice.disk_gap,
         "symmetry": {
             "order": advice.symmetry.order,
             "shift_m": advice.symmetry.shift,

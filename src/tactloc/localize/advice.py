@@ -137,11 +137,17 @@ FALLBACK_SPEED = 0.01
 #: clearance a candidate has now.
 DISK_CLEARANCE = 0.2
 #: Two fingers: how far (a fraction of the roll's duration) either finger may run
-#: ahead of the schedule the disks are checked on (a hand's fingers do not keep
-#: their rates exactly).
-PACE_SKEW = 0.15
+#: ahead of the schedule the disks are checked on. 0: the schedule the advice
+#: states (both at once, each contact at its log speed), the clearance absorbing
+#: small departures; a skew of even 5 % of a long roll forbids most rolls that
+#: tell candidates apart (measured on the cam: 2 of 4 trials left without one).
+PACE_SKEW = 0.0
 #: Instants of each roll's schedule at which the disks are checked.
 MEET_SAMPLES = 2 * NEW_ROWS
+#: With the hand's disk-centre distance given (``disk_gap``): a candidate whose own
+#: distance differs from it by more than this fraction of r0 + r1 (plus 3 sigma of
+#: its contacts' positions) cannot be the truth, and its disks are not checked.
+DISK_GAP_TOLERANCE = 0.25
 
 
 @dataclass(frozen=True)
@@ -306,6 +312,8 @@ class Advice:
     notes: tuple[str, ...] = ()
     #: with several outlines (:func:`next_roll_among`): each considered candidate's outline
     candidate_shapes: tuple[int, ...] = ()
+    #: two fingers: the hand's disk-centre distance the disk check used (m), if given
+    disk_gap: float | None = None
 
     @property
     def needed(self) -> bool:
@@ -1056,22 +1064,23 @@ def _meeting(
     roll: FloatArray,
     rolled: FloatArray,
     span: float,
+    disk_gap: float | None = None,
     clearance: float = DISK_CLEARANCE,
     skew: float = PACE_SKEW,
 ) -> NDArray[np.bool_]:
     """Two fingers: for each prefix (k + 1) / NEW_ROWS of ``roll`` (F,), whether the two
     disks would come within ``clearance`` of meeting for any centre, (NEW_ROWS,).
 
-    The roll is executed as a hand rolls: both fingers at once, each turning
-    (relative to the object) at the rate it turned over the log (``rolled`` (F,)
-    over ``span`` seconds), until its contact has rolled its share; a finger's
-    contact then moves at r omega / (1 + r kappa), faster over concave stretches.
-    So on each centre's own outline finger f reaches arc a after
-    ``|Phi(e, e + a) + a / r| / omega_f`` seconds. Either finger may also run
-    ahead of the other by ``skew`` of the roll's duration. Disk centres
+    The roll is executed as the advice says: both fingers at once, each with its
+    contact moving at the speed it moved over the log (``rolled`` (F,) over
+    ``span`` seconds: u changing at its log rate, which a hand that watches u
+    keeps steady) until it has rolled its share; either finger may run ahead of
+    the other by ``skew`` of the roll's duration. Disk centres
     alpha(s) + r n_out(s) are evaluated on a grid of NEW_ROWS + 1 fractions of
     each finger's roll (a separable distance table per centre); only centres
-    that come close anywhere on it have their schedules checked.
+    that come close anywhere on it have their schedules checked. With
+    ``disk_gap`` (the hand's current disk-centre distance, m) only the centres
+    whose own distance agrees with it (:data:`DISK_GAP_TOLERANCE`) are checked.
     """
     n_rows = NEW_ROWS
     frac = np.arange(n_rows + 1) / n_rows
@@ -1085,28 +1094,31 @@ def _meeting(
         if not on.size:
             continue
         s = pts.end[on][:, :, None] + roll[None, :2, None] * frac[None, None, :]  # (n, 2, N+1)
-        first = pts.end[on][:, :2] - rolled[None, :2]  # where the log's roll began
-        ev = prof.evaluate(np.concatenate([s.ravel(), first.ravel()]))
+        ev = prof.evaluate(s.ravel())
         k = s.size
-        psi = ev.psi[:k].reshape(s.shape)
         rad = np.broadcast_to(r[None, :, None], s.shape).reshape(-1, 1)
         centre = (ev.point[:k] + rad * ev.normal_out[:k]).reshape(*s.shape, 2)
         gaps = np.linalg.norm(centre[:, 0, :, None, :] - centre[:, 1, None, :, :], axis=3)
         now = gaps[:, 0, 0]
         limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
         close = gaps < limit[:, None, None]  # (n, N+1, N+1)
-        hit = np.nonzero(np.any(close, axis=(1, 2)))[0]
+        possible = np.ones(on.size, dtype=bool)
+        if disk_gap is not None:
+            sig = np.where(np.isfinite(pts.sigma[on]), pts.sigma[on], 0.0)
+            slack = DISK_GAP_TOLERANCE * touch + 3.0 * np.sum(sig[:, :2], axis=1)
+            possible = np.abs(now - disk_gap) <= slack
+        hit = np.nonzero(possible & np.any(close, axis=(1, 2)))[0]
         if not hit.size:
             continue
-        # each finger's turning rate over the log (rad/s) and the time to each grid point
-        log_turn = np.abs(
-            psi[:, :, 0] - ev.psi[k:].reshape(on.size, 2) + rolled[None, :2] / r[None, :]
+        # each finger's contact at the speed it rolled at over the log (u changing at its
+        # log rate: what a hand that watches u keeps steady), the time to each grid point
+        speed = np.abs(rolled[:2]) / span if span > 0 else np.zeros(2)
+        speed = np.where(speed > 0, speed, np.max(speed))
+        speed = np.where(speed > 0, speed, FALLBACK_SPEED)
+        times = np.broadcast_to(
+            (np.abs(roll[:2, None]) * frac[None, :] / speed[:, None])[None],
+            (on.size, 2, n_rows + 1),
         )
-        omega = log_turn / span if span > 0 else np.zeros_like(log_turn)
-        omega = np.where(omega > 0, omega, np.max(omega, axis=1, keepdims=True))
-        omega = np.where(omega > 0, omega, 1.0)  # the log did not turn: any common rate
-        turn = np.abs(psi - psi[:, :, :1] + (roll[:2, None] * frac[None, :]) / r[:, None])
-        times = np.maximum.accumulate(turn, axis=2) / omega[:, :, None]  # (n, 2, N+1)
         for c in hit:
             t0, t1 = times[c, 0], times[c, 1]
             dur = np.maximum(t0[ends[:, 0]], t1[ends[:, 0]])[:, None]  # (N, 1)
@@ -1146,6 +1158,7 @@ def _option_length(
     speeds: FloatArray,
     width_limit: float,
     bands: Sequence[FloatArray] | None = None,
+    disk_gap: float | None = None,
 ) -> tuple[float, float, bool, FloatArray, bool]:
     """The shortest roll along ``direction`` that separates every centre pair and leaves
     every centre's own +-3 sigma narrower than ``width_limit`` distinct units (two
@@ -1207,7 +1220,8 @@ def _option_length(
             per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
         cut = NEW_ROWS
         if nf == 2:  # only the prefixes that keep the disks apart (for every centre)
-            meet = _meeting(atlas, pts, model.radii, roll, rolled, loc.t_end - loc.t_start)
+            span_log = loc.t_end - loc.t_start
+            meet = _meeting(atlas, pts, model.radii, roll, rolled, span_log, disk_gap)
             if np.any(meet):
                 meets, cut = True, int(np.argmax(meet))
                 per_centre[:, cut:] = -np.inf
@@ -1241,6 +1255,7 @@ def next_roll(
     rolled: tuple[float, ...] | None = None,
     symmetry_tolerance: float = SYMMETRY_TOLERANCE,
     max_candidates: int = defaults.MAX_CANDIDATES,
+    disk_gap: float | None = None,
 ) -> Advice:
     """The shortest further rolls after which the candidates of ``loc`` are told apart.
 
@@ -1266,6 +1281,14 @@ def next_roll(
         than this many distinct locations, as the too-little-information
         refusal counts them (:func:`~tactloc.localize.run.equivalent_candidates`),
         so that rolling as advised is not refused again.
+    disk_gap : float, optional
+        Two fingers: the distance between the two disk centres now (m), as the
+        hand's own kinematics gives it. A roll must keep the disks apart for
+        every candidate that could be the truth; without it every candidate
+        counts, and a candidate whose fingers sit side by side (which the hand
+        would rule out at once) can forbid every roll. With it, only
+        candidates whose disks are that far apart count
+        (:data:`DISK_GAP_TOLERANCE`).
 
     Returns
     -------
@@ -1284,6 +1307,7 @@ def next_roll(
         rolled=rolled,
         symmetry_tolerance=symmetry_tolerance,
         max_candidates=max_candidates,
+        disk_gap=disk_gap,
     )
 
 
@@ -1297,6 +1321,7 @@ def next_roll_among(
     symmetry_tolerance: float = SYMMETRY_TOLERANCE,
     max_candidates: int = defaults.MAX_CANDIDATES,
     between_outlines: bool = False,
+    disk_gap: float | None = None,
 ) -> Advice:
     """:func:`next_roll` for the candidates of one log on several outlines (which part is it):
     the roll after which the candidates of only one outline can remain.
@@ -1326,6 +1351,11 @@ def next_roll_among(
     if not (math.isfinite(max_roll) and max_roll > 0):
         raise ParameterError(
             f"`max_roll` = {max_roll!r} must be a positive length (m)", parameters=("max_roll",)
+        )
+    if disk_gap is not None and not (math.isfinite(disk_gap) and disk_gap > 0):
+        raise ParameterError(
+            f"`disk_gap` = {disk_gap!r} must be the disk centres' distance, a positive length (m)",
+            parameters=("disk_gap",),
         )
     fingers = tuple(range(nf)) if fingers is None else tuple(sorted(set(fingers)))
     if not fingers or any(f < 0 or f >= nf for f in fingers):
@@ -1417,7 +1447,7 @@ def next_roll_among(
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
         frac, worst, ok, best, meets = _option_length(
             atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
-            max_candidates, bands,
+            max_candidates, bands, disk_gap,
         )  # fmt: skip
         best_pair = np.maximum(best_pair, best)
         length = d * max_roll * frac
@@ -1490,6 +1520,7 @@ def next_roll_among(
         unseparated=tuple(unseparated),
         symmetry=atlas.symmetries[0],
         notes=tuple(notes),
+        disk_gap=disk_gap,
     )
 
 

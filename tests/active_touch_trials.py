@@ -5,7 +5,9 @@ A trial: a finger (or two, on a free object) rolls a short way from a random
 start, too short to localize uniquely; the localization's advice is taken (two
 fingers: given the disks' true distance, as the hand's kinematics would); the
 same motion then goes on with the advised roll (each finger's contact stops
-once it has rolled its advised arc length) and the extended log is localized.
+once it has rolled its advised arc length; one finger keeps its rate, two
+fingers roll at once with each contact at its log speed, the schedule the
+advice states) and the extended log is localized.
 It succeeds when one location (or one class of locations related by the
 outline's symmetry) remains and the truth is in it; the same with half the
 advised roll tells whether the advice is wildly conservative.
@@ -122,6 +124,64 @@ def _localize(profile: Profile, log: object, until: float, fingers: int) -> Loca
     )
 
 
+def _steady(
+    profile: Profile, s1: float, length: float, speed: float, radius: float,
+    t1: float, stop: float, w0: float, w_b: float,
+) -> PiecewiseLinear:  # fmt: skip
+    """A finger's angular velocity: ``w0`` until ``t1``, then what keeps its contact moving
+    at ``speed`` (m/s, u at a steady rate: the schedule the advice states) along the
+    outline from ``s1`` in the direction of ``length`` until ``stop``, then ``w_b`` (still
+    relative to the object). omega - omega_B = ds/dt (kappa + 1/r)."""
+    if length == 0.0 or stop <= t1:
+        return _steps([w0, w_b], [t1])
+    tau = np.linspace(0.0, stop - t1, 200)
+    s = s1 + math.copysign(speed, length) * tau
+    w = w_b + math.copysign(speed, length) * (profile.curvature(s) + 1.0 / radius)
+    eps = 1e-6
+    return PiecewiseLinear(np.r_[t1 - eps, t1 + tau, stop + eps], np.r_[w0, w, w_b])
+
+
+def _two_finger_roll(
+    profile: Profile, sim: object, loc: Localization, advice: Advice,
+    target: dict[int, float], scenario: object, t1: float, w0: list[float], w_b: float,
+    seed: int,
+) -> Trial:  # fmt: skip
+    """Two fingers: both roll at once, each contact at its log speed until it has rolled its
+    length (as the advice states), then the advised roll and half of it are localized."""
+    p = profile.perimeter
+    span = max(loc.t_end - loc.t_start, 1e-9)
+    speed = [max(abs(float(loc.rolled[g])) / span, 1e-6) for g in range(2)]
+    now = np.array([t1])
+    s1 = [float(sim.paths[g](now)[0]) for g in range(2)]  # type: ignore[attr-defined]
+    outcome: list[tuple[list[list[int]], bool] | None] = []
+    for frac in FRACTIONS:
+        stops = [t1 + frac * abs(target.get(g, 0.0)) / speed[g] for g in range(2)]
+        until = max(stops)
+        omegas = [
+            _steady(profile, s1[g], target.get(g, 0.0), speed[g], RADIUS, t1, stops[g], w0[g], w_b)
+            for g in range(2)
+        ]
+        try:
+            sim2 = simulate(scenario(omegas, until + 0.02, seed), profile)  # type: ignore[operator]
+            loc2 = _localize(profile, sim2.log, until, 2)
+        except ScenarioError as exc:
+            if frac == 1.0:
+                return Trial(f"skipped: {exc}"[:80], advice)
+            outcome.append(None)
+            continue
+        except (NoSolutionError, InsufficientDataError):
+            outcome.append(None)
+            continue
+        truth = np.mod([float(sim2.paths[g](np.array([loc2.t_end]))[0]) for g in range(2)], p)
+        groups = classes(loc2, profile)
+        outcome.append((groups, bool(groups) and _truth_in(loc2, groups[0], truth, p)))
+    full, half = outcome[:2]
+    resolved = full is not None and len(full[0]) == 1 and full[1]
+    wrong = full is not None and len(full[0]) == 1 and not full[1]
+    half_amb = half is None or len(half[0]) > 1
+    return Trial("advised", advice, resolved=resolved, wrong=wrong, half_ambiguous=half_amb)
+
+
 def run_trial(
     profile: Profile,
     rng: np.random.Generator,
@@ -180,6 +240,9 @@ def run_trial(
     # the advised roll: each finger keeps rolling (or turns back) until its contact has
     # moved by its length, then holds still relative to the object
     target = {r.finger: r.length for r in best.rolls}
+    if fingers == 2:
+        w0 = [float(first[g](np.zeros(1))[0]) for g in range(2)]
+        return _two_finger_roll(profile, sim, loc, advice, target, scenario, t1, w0, w_b, seed)
     speed = [abs(float(loc.rolled[g])) / max(t1, 1e-9) for g in range(fingers)]
     w0 = [float(first[g](np.zeros(1))[0]) for g in range(fingers)]
     after, horizon = [], t1

@@ -337,3 +337,17 @@ def test_candidates_of_different_degrees_of_freedom_are_advised_alike() -> None:
     assert a.direction == b.direction
     assert abs(b.length) == pytest.approx(abs(a.length), rel=0.1)
     assert mixed.unseparated == plain.unseparated
+
+
+@pytest.mark.slow
+def test_two_fingers_rolled_as_advised_are_told_apart_in_the_simulator() -> None:
+    """One of the benchmark's two-finger trials (benchmarks/active_touch.py --fingers 2
+    runs the full counts): both fingers roll at once as the advice states, each contact
+    at its log speed, given the hand's disk distance; one location remains."""
+    prof = _profile("ellipse", 8192)
+    trial = run_trial(prof, np.random.default_rng([7, 3]), 2)
+    assert trial.outcome == "advised", trial.outcome
+    assert trial.advice is not None
+    assert trial.advice.disk_gap is not None
+    assert trial.resolved
+    assert not trial.wrong

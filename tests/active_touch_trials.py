@@ -58,6 +58,11 @@ class Trial:
     half_ambiguous: bool = False  # more than one class left after half the roll
 
 
+#: One localization of the extended log: its locations (candidate groups) and whether
+#: the first holds the truth; None when it refused.
+Outcome = tuple[list[list[int]], bool] | None
+
+
 def classes(loc: Localization, profile: Profile) -> list[list[int]]:
     """The feasible candidates grouped into locations: closer than the distinct unit, or
     related by the outline's symmetry."""
@@ -148,12 +153,11 @@ def _two_finger_roll(
 ) -> Trial:  # fmt: skip
     """Two fingers: both roll at once, each contact at its log speed until it has rolled its
     length (as the advice states), then the advised roll and half of it are localized."""
-    p = profile.perimeter
     span = max(loc.t_end - loc.t_start, 1e-9)
     speed = [max(abs(float(loc.rolled[g])) / span, 1e-6) for g in range(2)]
     now = np.array([t1])
     s1 = [float(sim.paths[g](now)[0]) for g in range(2)]  # type: ignore[attr-defined]
-    outcome: list[tuple[list[list[int]], bool] | None] = []
+    outcome: list[Outcome] = []
     for frac in FRACTIONS:
         stops = [t1 + frac * abs(target.get(g, 0.0)) / speed[g] for g in range(2)]
         until = max(stops)
@@ -162,19 +166,36 @@ def _two_finger_roll(
             for g in range(2)
         ]
         try:
-            sim2 = simulate(scenario(omegas, until + 0.02, seed), profile)  # type: ignore[operator]
-            loc2 = _localize(profile, sim2.log, until, 2)
+            outcome.append(_rolled_on(profile, scenario(omegas, until + 0.02, seed), until, 2))  # type: ignore[operator]
         except ScenarioError as exc:
             if frac == 1.0:
                 return Trial(f"skipped: {exc}"[:80], advice)
             outcome.append(None)
-            continue
-        except (NoSolutionError, InsufficientDataError):
-            outcome.append(None)
-            continue
-        truth = np.mod([float(sim2.paths[g](np.array([loc2.t_end]))[0]) for g in range(2)], p)
-        groups = classes(loc2, profile)
-        outcome.append((groups, bool(groups) and _truth_in(loc2, groups[0], truth, p)))
+    return _verdict(advice, outcome)
+
+
+def _rolled_on(profile: Profile, sc: Scenario, until: float, fingers: int) -> Outcome:
+    """The extended log localized up to ``until``: its locations and whether the first
+    holds the truth; None when the localization refused.
+
+    Raises
+    ------
+    ScenarioError
+        When the extended motion is impossible.
+    """
+    p = profile.perimeter
+    sim2 = simulate(sc, profile)
+    try:
+        loc2 = _localize(profile, sim2.log, until, fingers)
+    except (NoSolutionError, InsufficientDataError):
+        return None
+    truth = np.mod([float(sim2.paths[g](np.array([loc2.t_end]))[0]) for g in range(fingers)], p)
+    groups = classes(loc2, profile)
+    return groups, bool(groups) and _truth_in(loc2, groups[0], truth, p)
+
+
+def _verdict(advice: Advice, outcome: list[Outcome]) -> Trial:
+    """The trial's result from the outcomes of the advised roll and of half of it."""
     full, half = outcome[:2]
     resolved = full is not None and len(full[0]) == 1 and full[1]
     wrong = full is not None and len(full[0]) == 1 and not full[1]
@@ -261,7 +282,7 @@ def run_trial(
         return Trial(f"skipped: {exc}"[:80], advice)
     grid = np.linspace(t1, horizon, 20001)
     moved = [long.paths[g](grid) - long.paths[g](np.array([t1]))[0] for g in range(fingers)]
-    outcome: list[tuple[list[list[int]], bool] | None] = []
+    outcome: list[Outcome] = []
     for frac in FRACTIONS:
         ends = []
         for g in range(fingers):
@@ -272,16 +293,7 @@ def run_trial(
             _steps([w0[g], after[g], w_b], [t1, max(e, t1 + 1e-5)]) for g, e in enumerate(ends)
         ]
         try:
-            sim2 = simulate(scenario(final, until + 0.02, seed), profile)
-            loc2 = _localize(profile, sim2.log, until, fingers)
-        except (NoSolutionError, InsufficientDataError, ScenarioError):
+            outcome.append(_rolled_on(profile, scenario(final, until + 0.02, seed), until, fingers))
+        except ScenarioError:
             outcome.append(None)
-            continue
-        truth = np.mod([float(sim2.paths[g](np.array([loc2.t_end]))[0]) for g in range(fingers)], p)
-        groups = classes(loc2, profile)
-        outcome.append((groups, bool(groups) and _truth_in(loc2, groups[0], truth, p)))
-    full, half = outcome[:2]
-    resolved = full is not None and len(full[0]) == 1 and full[1]
-    wrong = full is not None and len(full[0]) == 1 and not full[1]
-    half_amb = half is None or len(half[0]) > 1
-    return Trial("advised", advice, resolved=resolved, wrong=wrong, half_ambiguous=half_amb)
+    return _verdict(advice, outcome)

@@ -10,7 +10,7 @@ from tactloc.errors import InsufficientDataError, ParameterError
 from tactloc.geometry.curves import ellipse_curve
 from tactloc.geometry.profile import Profile
 from tactloc.io.shape_file import load_shape
-from tactloc.localize.advice import next_roll, symmetry_of
+from tactloc.localize.advice import DISK_GAP_TOLERANCE, next_roll, symmetry_of
 from tests.active_touch_trials import run_trial
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
@@ -292,7 +292,9 @@ def test_two_finger_rolls_stop_short_of_the_disks_meeting() -> None:
         c = [disk_centre(prof, [e[g]], radii[g])[0] for g in range(2)]
         return float(np.linalg.norm(c[0] - c[1]))
 
-    for hand, checked in ((None, ends), (gap, [e for e in ends if abs(apart(e) - gap) < 5e-3])):
+    # with the hand's distance, every candidate within the tolerance's fixed part is checked
+    near = [e for e in ends if abs(apart(e) - gap) < DISK_GAP_TOLERANCE * sum(radii)]
+    for hand, checked in ((None, ends), (gap, near)):
         advice = next_roll(prof, loc, disk_gap=hand)
         assert advice.disk_gap == hand
         assert any(o.disks_meet for o in advice.options)

@@ -132,16 +132,13 @@ PAIR_CHUNK = 512
 #: Rolling speed (m/s) assumed when the log did not roll at all (no speed to copy).
 FALLBACK_SPEED = 0.01
 #: Two fingers: a roll must keep the disks this fraction of r0 + r1 apart beyond
-#: touching, for every candidate and at any pace of the fingers (a candidate's
-#: contacts are only known to their sigma); never more than half of the
-#: clearance a candidate has now.
+#: touching, for every candidate, on the schedule the advice states (both at once,
+#: each contact at its log speed): the margin for a candidate known only to its
+#: sigma and a hand that does not keep the schedule exactly (checking every skew of
+#: even 5 % of a long roll forbade most rolls that tell candidates apart: 2 of 4
+#: cam trials left without one); never more than half of the clearance a
+#: candidate has now.
 DISK_CLEARANCE = 0.2
-#: Two fingers: how far (a fraction of the roll's duration) either finger may run
-#: ahead of the schedule the disks are checked on. 0: the schedule the advice
-#: states (both at once, each contact at its log speed), the clearance absorbing
-#: small departures; a skew of even 5 % of a long roll forbids most rolls that
-#: tell candidates apart (measured on the cam: 2 of 4 trials left without one).
-PACE_SKEW = 0.0
 #: Instants of each roll's schedule at which the disks are checked.
 MEET_SAMPLES = 2 * NEW_ROWS
 #: With the hand's disk-centre distance given (``disk_gap``): a candidate whose own
@@ -226,17 +223,18 @@ class RollOption:
     separates_all : bool
         Whether every pair reaches the advice's ``separation``.
     disks_meet : bool
-        Two fingers: whether rolling along this direction could bring the two
-        disks together for some candidate before ``max_roll``, whatever the
-        fingers' paces (only the rolls short of that were considered).
+        Two fingers: whether rolling along this direction (both at once, each
+        contact at its log speed) would bring the two disks together for some
+        candidate before ``max_roll`` (only the rolls short of that were
+        considered).
     """
 
     rolls: tuple[FingerRoll, ...]
     min_separation_sigma: float
     separates_all: bool
-    #: two fingers: the roll is cut where the two disks could come within
-    #: :data:`DISK_CLEARANCE` of meeting for some candidate, at any pace of the two
-    #: fingers (rolling farther along this direction is not offered)
+    #: two fingers: the roll is cut where the two disks would come within
+    #: :data:`DISK_CLEARANCE` of meeting for some candidate (rolling farther along
+    #: this direction is not offered)
     disks_meet: bool = False
 
     @property
@@ -1062,86 +1060,58 @@ def _meeting(
     pts: _Points,
     radii: tuple[float, ...],
     roll: FloatArray,
-    rolled: FloatArray,
-    span: float,
+    speeds: FloatArray,
     disk_gap: float | None = None,
     clearance: float = DISK_CLEARANCE,
-    skew: float = PACE_SKEW,
 ) -> NDArray[np.bool_]:
     """Two fingers: for each prefix (k + 1) / NEW_ROWS of ``roll`` (F,), whether the two
     disks would come within ``clearance`` of meeting for any centre, (NEW_ROWS,).
 
-    The roll is executed as the advice says: both fingers at once, each with its
-    contact moving at the speed it moved over the log (``rolled`` (F,) over
-    ``span`` seconds: u changing at its log rate, which a hand that watches u
-    keeps steady) until it has rolled its share; either finger may run ahead of
-    the other by ``skew`` of the roll's duration. Disk centres
-    alpha(s) + r n_out(s) are evaluated on a grid of NEW_ROWS + 1 fractions of
-    each finger's roll (a separable distance table per centre); only centres
-    that come close anywhere on it have their schedules checked. With
+    The roll is executed as the advice says: both fingers at once, each contact
+    moving at its log speed ``speeds[f]`` (m/s: u changing at its log rate,
+    which a hand that watches u keeps steady) until it has rolled its share.
+    Disk centres alpha(s) + r n_out(s) are evaluated on a grid of NEW_ROWS + 1
+    fractions of each finger's roll (a separable distance table per centre);
+    the schedule, the same for every centre, is looked up in it. With
     ``disk_gap`` (the hand's current disk-centre distance, m) only the centres
-    whose own distance agrees with it (:data:`DISK_GAP_TOLERANCE`) are checked.
+    whose own distance agrees with it (:data:`DISK_GAP_TOLERANCE`) count.
     """
     n_rows = NEW_ROWS
     frac = np.arange(n_rows + 1) / n_rows
     r = np.array([float(radii[0]), float(radii[1])])
     touch = float(r[0] + r[1])
-    meet = np.zeros(n_rows, dtype=bool)
-    ends = (np.arange(n_rows) + 1)[:, None]  # (N, 1): the grid index each prefix reaches
-    tau = np.linspace(0.0, 1.0, MEET_SAMPLES)[None, :]
+    close = np.zeros((n_rows + 1, n_rows + 1), dtype=bool)  # for some centre
     for g, prof in enumerate(atlas.profiles):
         on = np.nonzero(pts.shape == g)[0]
         if not on.size:
             continue
         s = pts.end[on][:, :, None] + roll[None, :2, None] * frac[None, None, :]  # (n, 2, N+1)
         ev = prof.evaluate(s.ravel())
-        k = s.size
         rad = np.broadcast_to(r[None, :, None], s.shape).reshape(-1, 1)
-        centre = (ev.point[:k] + rad * ev.normal_out[:k]).reshape(*s.shape, 2)
+        centre = (ev.point + rad * ev.normal_out).reshape(*s.shape, 2)
         gaps = np.linalg.norm(centre[:, 0, :, None, :] - centre[:, 1, None, :, :], axis=3)
         now = gaps[:, 0, 0]
         limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
-        close = gaps < limit[:, None, None]  # (n, N+1, N+1)
         possible = np.ones(on.size, dtype=bool)
         if disk_gap is not None:
             sig = np.where(np.isfinite(pts.sigma[on]), pts.sigma[on], 0.0)
             slack = DISK_GAP_TOLERANCE * touch + 3.0 * np.sum(sig[:, :2], axis=1)
             possible = np.abs(now - disk_gap) <= slack
-        hit = np.nonzero(possible & np.any(close, axis=(1, 2)))[0]
-        if not hit.size:
-            continue
-        # each finger's contact at the speed it rolled at over the log (u changing at its
-        # log rate: what a hand that watches u keeps steady), the time to each grid point
-        speed = np.abs(rolled[:2]) / span if span > 0 else np.zeros(2)
-        speed = np.where(speed > 0, speed, np.max(speed))
-        speed = np.where(speed > 0, speed, FALLBACK_SPEED)
-        times = np.broadcast_to(
-            (np.abs(roll[:2, None]) * frac[None, :] / speed[:, None])[None],
-            (on.size, 2, n_rows + 1),
-        )
-        for c in hit:
-            t0, t1 = times[c, 0], times[c, 1]
-            dur = np.maximum(t0[ends[:, 0]], t1[ends[:, 0]])[:, None]  # (N, 1)
-            t = dur * tau  # (N, M): each prefix's own schedule
-
-            i0 = _reached(times[c, 0], t, ends, roll[0])
-            lo = _reached(times[c, 1], t - skew * dur, ends, roll[1])
-            hi = _reached(times[c, 1], t + skew * dur, ends, roll[1])
-            count = np.concatenate(
-                [np.zeros((n_rows + 1, 1), dtype=int), np.cumsum(close[c], axis=1)], axis=1
-            )
-            meet |= np.any(count[i0, hi + 1] - count[i0, lo] > 0, axis=1)
-    return meet
-
-
-def _reached(times: FloatArray, t: FloatArray, ends: np.ndarray, roll: float) -> np.ndarray:
-    """The grid index a finger has reached by each time ``t`` (N, M), given the times
-    (N+1,) it reaches each, capped at each prefix's end ``ends`` (N, 1); 0 when it does
-    not roll."""
-    if roll == 0.0:
-        return np.zeros(t.shape, dtype=int)
-    at = np.searchsorted(times, t.ravel(), "right").reshape(t.shape) - 1
-    return np.asarray(np.minimum(np.maximum(at, 0), ends))
+        close |= np.any(gaps[possible] < limit[possible, None, None], axis=0)
+    if not np.any(close):
+        return np.zeros(n_rows, dtype=bool)
+    # prefix k: finger f's grid index at time t is t / step_f (step_f: the time one grid
+    # step takes it), capped at k + 1; its duration is the slower finger's
+    ends = (np.arange(n_rows) + 1)[:, None]  # (N, 1)
+    step = np.abs(roll[:2]) / n_rows / speeds[:2]  # (2,) s per grid step (0: does not roll)
+    dur = ends * np.max(step)
+    t = dur * np.linspace(0.0, 1.0, MEET_SAMPLES)[None, :]  # (N, M)
+    idx = [
+        np.minimum(np.floor(t / step[f] + 1e-9).astype(int), ends) if step[f] > 0
+        else np.zeros(t.shape, dtype=int)
+        for f in range(2)
+    ]  # fmt: skip
+    return np.asarray(np.any(close[idx[0], idx[1]], axis=1))
 
 
 def _option_length(
@@ -1220,8 +1190,7 @@ def _option_length(
             per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
         cut = NEW_ROWS
         if nf == 2:  # only the prefixes that keep the disks apart (for every centre)
-            span_log = loc.t_end - loc.t_start
-            meet = _meeting(atlas, pts, model.radii, roll, rolled, span_log, disk_gap)
+            meet = _meeting(atlas, pts, model.radii, roll, speeds, disk_gap)
             if np.any(meet):
                 meets, cut = True, int(np.argmax(meet))
                 per_centre[:, cut:] = -np.inf

@@ -75,8 +75,9 @@ MAX_CANDIDATES = defaults.MAX_CANDIDATES
 MIN_CONSISTENT = defaults.MIN_CONSISTENT
 #: The prefix before a slip must fit this comfortably: its best chi2 within this
 #: quantile of chi2(dof). Prefixes of readings from another object fit only
-#: barely (measured on the bundled shapes: above the 0.95 quantile every time,
-#: true slips below the mean).
+#: barely (measured on the bundled shapes: above the 0.95 quantile every time),
+#: while a true slip's prefix is above it only by chance (5 %: those are kept when
+#: the prefix ends in a lasting step, :data:`SLIP_STEP_CHI2`).
 SLIP_QUANTILE = 0.95
 #: Readings the longest prefix that fits may be stepped back when it fits only barely:
 #: its last readings can straddle the slip (each stream is interpolated between the
@@ -85,7 +86,8 @@ SLIP_STRADDLE = 3
 #: A prefix that fits, though not comfortably, still ends at a slip when the next
 #: reading alone adds more than this to the best chi2 (the 1e-6 tail of chi2 with
 #: one degree of freedom: a step of ~5 sigma, where another object's misfit creeps
-#: up a reading at a time) and the prefix's chi2 stays within this quantile.
+#: up a reading at a time), the one after it twice as much (the step lasts: not an
+#: isolated spike), and the prefix's chi2 stays within this quantile.
 SLIP_STEP_CHI2 = 23.9
 SLIP_STEP_QUANTILE = 0.99
 #: Shortest prefix tried when looking for where the readings stop fitting.
@@ -580,14 +582,38 @@ def _consistent_prefix(
         raise failure
     from scipy.special import chdtri
 
-    def comfortable_at(loc: Localization, quantile: float = SLIP_QUANTILE) -> bool:
-        c = min(loc.candidates, key=lambda c: c.chi2)
-        return c.dof <= 0 or c.chi2 <= float(chdtri(c.dof, 1.0 - quantile))
+    found: Localization = best  # the longest prefix that fits
 
-    # the next reading's misfit: a slip's is a step, another object's creeps up
-    after = failed.get(lo + 1)
-    step = (after if after is not None else math.nan) - min(c.chi2 for c in best.candidates)
-    abrupt = step > SLIP_STEP_CHI2 and comfortable_at(best, SLIP_STEP_QUANTILE)
+    def quantile_of(loc: Localization, q: float) -> tuple[Candidate, float]:
+        """The best candidate and the q quantile of chi2 at its degrees of freedom."""
+        c = min(loc.candidates, key=lambda c: c.chi2)
+        return c, float(chdtri(c.dof, 1.0 - q)) if c.dof > 0 else math.inf
+
+    def comfortable_at(loc: Localization, q: float = SLIP_QUANTILE) -> bool:
+        c, limit = quantile_of(loc, q)
+        return c.chi2 <= limit
+
+    def misfit(count: int) -> float:
+        """How much more the best chi2 of the first ``count`` readings is than the
+        prefix's (0 when they fit; nan when the refusal says no chi2)."""
+        if count not in failed:
+            try:
+                solve(profile, prefix(readings, count), noise)
+            except NoSolutionError as exc:
+                failed[count] = exc.chi2
+            else:
+                return 0.0
+        chi2 = failed[count]
+        return (chi2 if chi2 is not None else math.nan) - min(c.chi2 for c in found.candidates)
+
+    # the readings after the prefix: a slip's misfit is a lasting step (every reading
+    # after it misfits as much), an isolated spike's is left out once the next reading
+    # has come, and another object's creeps up a reading at a time
+    abrupt = False
+    if not comfortable_at(best) and comfortable_at(best, SLIP_STEP_QUANTILE):
+        abrupt = misfit(lo + 1) > SLIP_STEP_CHI2 and (
+            lo + 2 > n or misfit(lo + 2) > 2 * SLIP_STEP_CHI2
+        )
     back = lo
     while not comfortable_at(best) and back > max(lo - SLIP_STRADDLE, MIN_PREFIX_READINGS + 1):
         back -= 1
@@ -600,8 +626,7 @@ def _consistent_prefix(
     until = float(readings.t[lo - 1])
     stop = float(readings.t[lo])
     covered = (until - float(readings.t[0])) / span if span > 0 else 0.0
-    fit = min(best.candidates, key=lambda c: c.chi2)
-    comfortable = float(chdtri(fit.dof, 1.0 - SLIP_QUANTILE)) if fit.dof > 0 else math.inf
+    fit, comfortable = quantile_of(best, SLIP_QUANTILE)
     where = (
         f"only the readings up to t = {until:.6g} s ({100 * covered:.0f}% of "
         f"[{readings.t[0]:.6g}, {readings.t[-1]:.6g}] s) fit"

@@ -192,7 +192,7 @@ def per_log_records(repeats: int = 3) -> list[dict[str, Any]]:
 #: What `tactloc localize` imports from its dependencies (the CLI imports no more).
 DEPENDENCY_IMPORTS = (
     "import numpy, scipy.interpolate, scipy.optimize, scipy.special, scipy.spatial, "
-    "mcap.stream_reader, mcap.writer, yaml, click"
+    "mcap.stream_reader, mcap.writer, msgspec.json, yaml, click"
 )
 
 

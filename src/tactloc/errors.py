@@ -8,6 +8,9 @@ file, the field and the bad value, and say what would be valid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_NO_SOLUTION",
@@ -105,7 +108,10 @@ class NoSolutionError(TactlocError):
     A localization's refusal carries its best fit's ``chi2`` (of the readings,
     without any prior's term) and ``dof``, whether that fit's residuals looked
     like sensor noise (``noise_like``), and its ``cause``, so that a caller can
-    tell a misstated noise or radius from a misfit.
+    tell a misstated noise or radius from a misfit; a two-finger search's also
+    ``fits_under(noise)``: whether one of its best minima, refitted from where it
+    is, fits the same readings under another noise (a necessary condition for a
+    search under that noise to find anything, at a tenth of its cost).
     """
 
     exit_status = EXIT_NO_SOLUTION
@@ -127,6 +133,8 @@ class NoSolutionError(TactlocError):
         #: ``misfit`` (another object, a slip, a noise too small) or ``calibration``
         #: (the readings fit, but only with a radius far outside its prior)
         self.cause = cause
+        #: ``fits_under(noise) -> bool``, when the search kept its minima (else None)
+        self.fits_under: Callable[[Any], bool] | None = None
 
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:

@@ -253,3 +253,51 @@ def test_not_mcap_and_missing_files(tmp_path: Path) -> None:
         read_log(tmp_path / "gone.mcap")
     with pytest.raises(LogError, match=r"is a directory, not a log file"):
         read_log(tmp_path)
+
+
+_VALID_FORMS = [
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": 0.25}',
+    b'{"timestamp":{"sec":1,"nsec":6},"u":-1e-3}',
+    b'{ "u" : 3 , "timestamp" : { "nsec" : 7 , "sec" : 1 } }',  # key order, spacing, an int
+    b'{"timestamp": {"sec": 1, "nsec": 8}, "u": 0.5, "in_contact": false, "extra": [1, {"a": 2}]}',
+    b'{"timestamp": {"sec": 1, "nsec": 9},\n "u": 0.5, "in_contact": true}',  # a newline
+    b'{"timestamp": {"sec": 0, "nsec": 1500000000}, "u": 1E+2}',  # nsec past a second
+]
+_INVALID_FORMS = [
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": NaN}',
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": 1e999}',
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": true}',
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": "1"}',
+    b'{"timestamp": {"sec": 1.5, "nsec": 5}, "u": 1}',
+    b'{"timestamp": {"sec": 1, "nsec": 5}}',
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": 1, "in_contact": 1}',
+    b'{"timestamp": {"sec": 1, "nsec": -5}, "u": 1}',  # taken one by one (1 s less 5 ns)
+    b'{"timestamp": {"sec": 99999999999999, "nsec": 5}, "u": 1}',  # past int64 nanoseconds
+    b'{"timestamp": {"sec": 1, "nsec": 5}, "u": 1}, {"timestamp": {"sec": 1, "nsec": 6}, "u": 1}',
+    b"",
+    b"[1]",
+]
+
+
+def test_bulk_decoding_agrees_with_one_by_one() -> None:
+    """What the bulk decoder takes it decodes as the one-by-one decoder does (any key order,
+    spacing, extra fields); one message it does not take sends the batch one by one, which
+    names a bad one."""
+    from tactloc.io.log_file import _decode, _decode_bulk
+
+    one = [_decode(p, "/finger0/contact", "contact", "x.mcap") for p in _VALID_FORMS]
+    bulk = _decode_bulk(list(_VALID_FORMS), "contact")
+    assert bulk is not None
+    t_ns, vals, keep = bulk
+    assert t_ns.tolist() == [t for t, _, _ in one]
+    assert vals[:, 0].tolist() == [v[0] for _, v, _ in one]
+    assert keep is not None and keep.tolist() == [k for _, _, k in one]
+    for bad in _INVALID_FORMS:
+        assert _decode_bulk([_VALID_FORMS[0], bad], "contact") is None, bad
+    for bad in _INVALID_FORMS[:7]:  # refused one by one too, and named
+        with pytest.raises(LogError, match=r"x\.mcap: /finger0/contact: "):
+            _decode(bad, "/finger0/contact", "contact", "x.mcap")
+    angle = _decode_bulk([b'{"timestamp": {"sec": 2, "nsec": 0}, "angle": 1.5}'], "angle")
+    assert angle is not None and angle[2] is None and angle[1].tolist() == [[1.5]]
+    pose = _decode_bulk([b'{"timestamp": {"sec": 0, "nsec": 3}, "x": 1, "y": 2, "theta": 3}'], "pose")
+    assert pose is not None and pose[1].tolist() == [[1.0, 2.0, 3.0]]

@@ -12,7 +12,7 @@ import heapq
 import io
 import json
 import math
-import re
+import operator
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -23,7 +23,14 @@ from tactloc._types import Progress
 from tactloc.errors import LogError
 from tactloc.io.assemble import Collected, assemble
 from tactloc.io.files import open_input
-from tactloc.io.mcap_stream import Block, blocks, messages_of, summary_records
+from tactloc.io.mcap_stream import (
+    Block,
+    Walked,
+    blocks,
+    messages_of,
+    messages_of_blocks,
+    summary_records,
+)
 from tactloc.series import LogSetup, TactileLog
 
 __all__ = [
@@ -260,7 +267,6 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
         a field, a value is not finite, or a stream is too sparse to unwrap.
     """
     from mcap.records import Channel, Metadata
-    from mcap.stream_reader import breakup_chunk
 
     source = str(path)
     got = Collected(source)
@@ -278,45 +284,28 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
             if isinstance(rec, Channel):
                 channels[rec.id] = _channel(rec, wanted, source)
                 encodings.add(rec.message_encoding)
-        # chunks' messages wait here, per channel, to be decoded in bulk a few
-        # thousand at a time (a call's fixed cost is then shared by many chunks)
-        pending: dict[int, tuple[list[bytes], list[int]]] = {}
+        # consecutive chunks wait here to be located and decoded in bulk, a few thousand
+        # messages at a time (a call's fixed cost is then shared by many chunks)
+        batch: list[Block] = []
         waiting = 0
         for rec in blocks(fh, source, got.notes, progress):
             if isinstance(rec, Block):
-                walked = messages_of(rec.data)
-                if walked is not None:
-                    for inner in walked[1]:  # the chunk's schemas and channels first
-                        schema = _one_record(inner, channels, got, source, encodings)
-                        if schema is not None:
-                            schemas[schema[0]] = schema[1]
-                    if all(c in channels for c in walked[0]):
-                        for c, (payloads, times) in walked[0].items():
-                            held = pending.setdefault(c, ([], []))
-                            held[0].extend(payloads)
-                            held[1].extend(times)
-                            waiting += len(times)
-                        if waiting >= BULK_MESSAGES:
-                            _bulk(pending, channels, got, source)
-                            pending, waiting = {}, 0
-                        continue
-                _bulk(pending, channels, got, source)  # in file order
-                pending, waiting = {}, 0
-                for inner in breakup_chunk(rec.chunk):  # records one by one (checked above)
-                    schema = _one_record(inner, channels, got, source, encodings)
-                    if schema is not None:
-                        schemas[schema[0]] = schema[1]
+                batch.append(rec)
+                waiting += len(rec.data)
+                if waiting >= BULK_BYTES:
+                    _blocks(batch, channels, schemas, got, source, encodings)
+                    batch, waiting = [], 0
                 continue
+            _blocks(batch, channels, schemas, got, source, encodings)  # in file order
+            batch, waiting = [], 0
             if isinstance(rec, Metadata):
                 if rec.name == "tactloc":
                     metadata = dict(rec.metadata)
                 continue
-            _bulk(pending, channels, got, source)
-            pending, waiting = {}, 0
             schema = _one_record(rec, channels, got, source, encodings)
             if schema is not None:
                 schemas[schema[0]] = schema[1]
-        _bulk(pending, channels, got, source)
+        _blocks(batch, channels, schemas, got, source, encodings)
     finally:
         fh.close()
     if metadata is None:
@@ -390,9 +379,58 @@ def _message(
         got.drop(key[1], t)
 
 
-#: Messages of whole chunks gathered before they are decoded in bulk: the fixed cost
-#: of a decoding call is shared by many small chunks, the memory stays bounded.
-BULK_MESSAGES = 20_000
+#: Bytes of consecutive chunks gathered before their messages are located and decoded
+#: in bulk: the fixed costs of the numpy and decoding calls are shared by many small
+#: chunks (some 20 000 messages of the sizes tactloc writes), the memory stays bounded.
+BULK_BYTES = 2**21
+
+
+def _blocks(
+    batch: list[Block],
+    channels: dict[int, tuple[str, tuple[str, int] | None]],
+    schemas: dict[int, str],
+    got: Collected,
+    source: str,
+    encodings: set[str],
+) -> None:
+    """The messages of consecutive chunks: located from their indexes and decoded in bulk
+    where the indexes check out, else chunk by chunk (walked in bulk, or read record
+    by record where the walk cannot vouch for the order)."""
+    from mcap.stream_reader import breakup_chunk
+
+    if not batch:
+        return
+    if _take(messages_of_blocks(batch), channels, schemas, got, source, encodings):
+        return
+    for block in batch:
+        if not _take(messages_of(block.data), channels, schemas, got, source, encodings):
+            for inner in breakup_chunk(block.chunk):  # records one by one (checked already)
+                schema = _one_record(inner, channels, got, source, encodings)
+                if schema is not None:
+                    schemas[schema[0]] = schema[1]
+
+
+def _take(
+    walked: Walked | None,
+    channels: dict[int, tuple[str, tuple[str, int] | None]],
+    schemas: dict[int, str],
+    got: Collected,
+    source: str,
+    encodings: set[str],
+) -> bool:
+    """Walked chunks' schemas and channels registered, then their messages decoded in
+    bulk; False (nothing decoded) when a message's channel is unknown, so that the
+    chunks are read record by record."""
+    if walked is None:
+        return False
+    for inner in walked[1]:  # the chunks' schemas and channels first
+        schema = _one_record(inner, channels, got, source, encodings)
+        if schema is not None:
+            schemas[schema[0]] = schema[1]
+    if not all(c in channels for c in walked[0]):
+        return False
+    _bulk(walked[0], channels, got, source)
+    return True
 
 
 def _bulk(
@@ -401,8 +439,8 @@ def _bulk(
     got: Collected,
     source: str,
 ) -> None:
-    """Messages of known channels, channel by channel: in bulk where they are in the form
-    tactloc writes (:func:`_decode_bulk`), else one by one."""
+    """Messages of known channels, channel by channel: in bulk where every one of a
+    channel's messages is valid (:func:`_decode_bulk`), else one by one."""
     for channel, (payloads, times) in walked.items():
         topic, key = channels[channel]
         got.count_many(topic, len(times), min(times), max(times))
@@ -425,54 +463,75 @@ def _bulk(
             got.drop_many(key[1], t_ns[~touching])
 
 
-def _bulk_pattern(role: str) -> re.Pattern[bytes]:
-    """One format-1 message of ``role`` in the form tactloc (and most JSON writers) emit:
-    the timestamp first, then the fields in order, numbers in JSON's own grammar,
-    spaces or none around the punctuation, on one line."""
-    sp = rb"[ \t]*"
-    num = rb"(-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][-+]?[0-9]+)?)"
-    parts = [
-        rb"^\{" + sp + rb'"timestamp"' + sp + rb":" + sp + rb"\{" + sp + rb'"sec"' + sp + rb":"
-        + sp + rb"(0|[1-9][0-9]{0,11})" + sp + rb"," + sp + rb'"nsec"' + sp + rb":" + sp
-        + rb"(0|[1-9][0-9]{0,11})" + sp + rb"\}"
-    ]  # fmt: skip
-    for name in _FIELDS[role]:
-        parts.append(sp + rb"," + sp + b'"' + name.encode() + b'"' + sp + rb":" + sp + num)
+#: Largest ``sec`` the bulk decoder takes: sec * 1e9 + nsec must fit an int64 of
+#: nanoseconds (9.2e18); anything larger goes one by one and is named there.
+_BULK_MAX_SEC = 9_000_000_000
+#: Largest ``nsec`` the bulk decoder takes (the sum's headroom, as above).
+_BULK_MAX_NSEC = 10**17
+
+
+def _bulk_decoder(role: str) -> Any:
+    """A :mod:`msgspec` decoder of a JSON array of format-1 messages of ``role``: typed
+    (integer ``sec`` and ``nsec`` >= 0, numeric fields, ``in_contact`` a boolean),
+    unknown fields ignored, any key order or spacing, as the one-by-one decoder takes."""
+    from typing import Annotated
+
+    import msgspec
+
+    stamp = msgspec.defstruct(
+        "Stamp",
+        [
+            ("sec", Annotated[int, msgspec.Meta(ge=0, le=_BULK_MAX_SEC)]),
+            ("nsec", Annotated[int, msgspec.Meta(ge=0, le=_BULK_MAX_NSEC)]),
+        ],
+        gc=False,
+    )
+    fields: list[Any] = [("timestamp", stamp)]
+    fields += [(name, float) for name in _FIELDS[role]]
     if role == "contact":
-        parts.append(rb"(?:" + sp + rb"," + sp + rb'"in_contact"' + sp + rb":" + sp
-                     + rb"(true|false))?")  # fmt: skip
-    parts.append(sp + rb"\}" + sp + rb"$")
-    return re.compile(b"".join(parts), re.MULTILINE)
+        fields.append(("in_contact", bool, True))
+    message = msgspec.defstruct(f"{role.title()}Message", fields, gc=False)
+    return msgspec.json.Decoder(list[message])  # type: ignore[valid-type]
 
 
-#: The compiled patterns by role, made on first use (not at import: every command imports this).
-_BULK: dict[str, re.Pattern[bytes]] = {}
+#: The decoders by role, made on first use (not at import: every command imports this).
+_BULK: dict[str, Any] = {}
 
 
 def _decode_bulk(
     payloads: list[bytes], role: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
     """(t_ns (M,), values (M, fields), in contact (M,) or None) of messages of one role,
-    from one regular-expression pass over them joined by newlines; None unless every
-    message is in the form of :func:`_bulk_pattern` with finite values (the others
-    are decoded one by one, and named when they are bad)."""
-    pattern = _BULK.get(role)
-    if pattern is None:
-        pattern = _BULK[role] = _bulk_pattern(role)
-    rows = pattern.findall(b"\n".join(payloads))
-    if len(rows) != len(payloads) or not rows:
-        return None
-    width = len(_FIELDS[role])
-    table = np.array(rows, dtype=bytes).reshape(len(rows), -1)
+    decoded as one JSON array (:func:`_bulk_decoder`, about half a microsecond a
+    message); None when any message is not valid, typed format 1 with finite values
+    (they are then decoded one by one, and the bad one named)."""
+    import msgspec
+
+    decoder = _BULK.get(role)
+    if decoder is None:
+        decoder = _BULK[role] = _bulk_decoder(role)
     try:
-        t_ns = table[:, 0].astype(np.int64) * 1_000_000_000 + table[:, 1].astype(np.int64)
-        vals = table[:, 2 : 2 + width].astype(float)
-    except (ValueError, OverflowError):
+        msgs = decoder.decode(b"[" + b",".join(payloads) + b"]")
+    except msgspec.MsgspecError:  # invalid JSON, a wrong type, a number out of range
         return None
+    n = len(msgs)
+    if n != len(payloads) or not n:
+        return None  # a payload that is itself several JSON values ("1, 2")
+    stamps = [m.timestamp for m in msgs]
+    t_ns = np.fromiter(map(_SEC, stamps), np.int64, n) * 1_000_000_000
+    t_ns += np.fromiter(map(_NSEC, stamps), np.int64, n)
+    vals = np.empty((n, len(_FIELDS[role])))
+    for j, name in enumerate(_FIELDS[role]):
+        vals[:, j] = np.fromiter(map(operator.attrgetter(name), msgs), float, n)
     if not np.all(np.isfinite(vals)):
         return None
-    keep = table[:, 2 + width] != b"false" if role == "contact" else None
+    keep = np.fromiter(map(_IN_CONTACT, msgs), bool, n) if role == "contact" else None
     return t_ns, vals, keep
+
+
+_SEC = operator.attrgetter("sec")
+_NSEC = operator.attrgetter("nsec")
+_IN_CONTACT = operator.attrgetter("in_contact")
 
 
 def _channel(

@@ -16,6 +16,8 @@ import zlib
 from collections.abc import Callable, Generator, Iterator
 from typing import IO, Any
 
+import numpy as np
+
 from tactloc._types import Progress
 from tactloc.errors import LogError
 
@@ -24,6 +26,7 @@ __all__ = [
     "Block",
     "blocks",
     "messages_of",
+    "messages_of_blocks",
     "records",
     "summary_records",
     "tail_records",
@@ -93,13 +96,16 @@ def records(
 
 
 class Block:
-    """A chunk's decompressed, CRC-checked records (``data``), and the chunk itself."""
+    """A chunk's decompressed, CRC-checked records (``data``), the chunk itself, and the
+    bodies of the message index records that follow it (``indexes``: unchecked hints
+    of where its messages start, which :func:`messages_of` verifies against ``data``)."""
 
-    __slots__ = ("chunk", "data")
+    __slots__ = ("chunk", "data", "indexes")
 
-    def __init__(self, chunk: Any, data: bytes) -> None:
+    def __init__(self, chunk: Any, data: bytes, indexes: list[bytes] | None = None) -> None:
         self.chunk = chunk
         self.data = data
+        self.indexes = indexes if indexes is not None else []
 
 
 def blocks(
@@ -112,7 +118,8 @@ def blocks(
     The top-level records are walked here rather than by
     :class:`mcap.stream_reader.StreamReader`, which parses every message index
     entry and updates the data section's CRC read by read (together about 4 us a
-    message): headers and bodies are read whole, the message indexes skipped,
+    message): headers and bodies are read whole, the message indexes kept as
+    bytes with their chunk (a block comes once the record after them is read),
     the CRC taken over each record at once, and the data section's checked at
     its end record, where the pass stops (the summary after it holds nothing a
     reader of the data needs: :func:`summary_records` reads it).
@@ -143,6 +150,7 @@ def blocks(
     crc = zlib.crc32(magic)
     count = 0
     bad_chunks = 0
+    held: Block | None = None  # the last chunk, gathering its message indexes
     while True:
         head = fh.read(9)
         if not head:
@@ -157,6 +165,11 @@ def blocks(
             else:
                 body = fh.read(length)
                 problem = "a record is cut" if len(body) < length else ""
+        if held is not None and (problem or op != _MESSAGE_INDEX_OPCODE):
+            yield held
+            held = None
+            if progress is not None and total:
+                progress(fh.tell(), total)
         if problem:
             if count == 0:
                 raise LogError(f"{source}: not an MCAP file ({problem})") from None
@@ -176,6 +189,10 @@ def blocks(
             return
         crc = zlib.crc32(body, zlib.crc32(head, crc))
         count += 1
+        if op == _MESSAGE_INDEX_OPCODE:
+            if held is not None:
+                held.indexes.append(body)
+            continue
         if op not in _PARSERS and op != _MESSAGE_OPCODE:
             continue  # message indexes, attachments, statistics: not needed
         try:
@@ -194,9 +211,7 @@ def blocks(
                 bad_chunks += 1
                 notes.append(_chunk_note(source, rec, exc))
                 continue
-            yield Block(rec, data)
-            if progress is not None and total:
-                progress(fh.tell(), total)
+            held = Block(rec, data)
         elif rec is not None:
             yield rec
 
@@ -329,6 +344,7 @@ def _chunk_note(source: str, chunk: Any, exc: Exception) -> str:
 #: Message records (opcode, length, channel, sequence, log time, publish time).
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_OPCODE = 0x05
+_MESSAGE_INDEX_OPCODE = 0x07
 
 
 #: Opcodes of the records a chunk holds besides messages (MCAP spec).
@@ -336,25 +352,47 @@ _SCHEMA_OPCODE = 0x03
 _CHANNEL_OPCODE = 0x04
 
 
-def messages_of(data: bytes) -> tuple[dict[int, tuple[list[bytes], list[int]]], list[Any]] | None:
+#: Walked = per channel id the payloads and log times (ns) of its messages, and the
+#: chunk's schema and channel records.
+Walked = tuple[dict[int, tuple[list[bytes], list[int]]], list[Any]]
+
+
+def messages_of(data: bytes, indexes: list[bytes] | None = None) -> Walked | None:
     """A chunk's records: per channel id the payloads and log times (ns) of its message
     records, in order, and its schema and channel records (parsed, in order); None when
     the chunk holds any other record, a truncated one, or a message before the channel
     record of its id (its records are then read one by one,
     :func:`mcap.stream_reader.breakup_chunk`, as their order requires).
 
-    One pass of :mod:`struct` over the bytes: about a microsecond a message, a
-    fraction of what parsing each record into an object costs.
+    With the chunk's message indexes (``indexes``, :class:`Block`), the records are
+    located from them in bulk (:func:`messages_of_blocks`); otherwise one pass of
+    :mod:`struct` over the bytes: about a microsecond a message.
     """
+    if indexes:
+        walked = messages_of_blocks([Block(None, data, indexes)])
+        if walked is not None:
+            return walked
+    return _walk(data, 0, len(data), {}, [])
+
+
+def _walk(
+    data: bytes,
+    pos: int,
+    end: int,
+    out: dict[int, tuple[list[bytes], list[int]]],
+    others: list[Any],
+    *,
+    messages: bool = True,
+    positions: list[int] | None = None,
+) -> Walked | None:
+    """The records of ``data[pos:end]`` walked one by one into ``out`` and ``others``
+    (:func:`messages_of`); with ``messages=False`` only schema and channel records may
+    be there, and ``positions`` gets the offset of each."""
     from mcap.data_stream import ReadDataStream
     from mcap.records import Channel, Schema
 
-    out: dict[int, tuple[list[bytes], list[int]]] = {}
-    others: list[Any] = []
     unpack = _MESSAGE_HEAD.unpack_from
     head = _MESSAGE_HEAD.size
-    end = len(data)
-    pos = 0
     try:
         while pos < end:
             op, length, channel, _, log_time, _ = unpack(data, pos)
@@ -369,8 +407,12 @@ def messages_of(data: bytes) -> tuple[dict[int, tuple[list[bytes], list[int]]], 
                 if op == _CHANNEL_OPCODE and rec.id in out:
                     return None
                 others.append(rec)
+                if positions is not None:
+                    positions.append(pos)
                 pos = stop
                 continue
+            if not messages:
+                return None
             got = out.get(channel)
             if got is None:
                 got = out[channel] = ([], [])
@@ -382,22 +424,148 @@ def messages_of(data: bytes) -> tuple[dict[int, tuple[list[bytes], list[int]]], 
     return out, others
 
 
-def summary_records(fh: IO[bytes]) -> list[Any]:
-    """The schema and channel records of the file's summary section ([] when unreadable).
+#: A message record's head as numpy reads it (packed, as the file has it).
+_HEAD_DTYPE = np.dtype(
+    [("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
+     ("log_time", "<u8"), ("publish_time", "<u8")]
+)  # fmt: skip
 
-    Leaves ``fh`` at the start of the file.
+
+def messages_of_blocks(batch: list[Block]) -> Walked | None:
+    """:func:`messages_of` for consecutive chunks at once (their messages merged per
+    channel, in file order), located from their message indexes; None unless every
+    chunk has indexes and they check out.
+
+    The indexes are only hints (no CRC covers them): their offsets are gathered, the
+    records' heads read at once with numpy, and accepted only when every offset
+    points at a message record inside its own chunk, and the records end to end
+    cover each chunk, the gaps between them holding only schema and channel records
+    (walked one by one, each before the messages of its channel). Working on many
+    chunks at once shares numpy's fixed costs: about a tenth of a microsecond a
+    message, against a microsecond for the walk.
     """
-    from mcap.reader import SeekingReader
+    from mcap.records import Channel
+
+    parts = []
+    ends = []
+    base = 0
+    for block in batch:
+        if not block.indexes:
+            return None
+        pairs = []
+        for body in block.indexes:  # channel (u16), byte length (u32), (log time, offset)s
+            if int.from_bytes(body[2:6], "little") != len(body) - 6 or (len(body) - 6) % 16:
+                return None
+            pairs.append(body[6:])
+        offsets = np.frombuffer(b"".join(pairs), "<u8")[1::2]
+        if len(offsets) and offsets.max() >= len(block.data):
+            return None
+        parts.append(offsets.astype(np.int64) + base)
+        base += len(block.data)
+        ends.append(base)
+    data = batch[0].data if len(batch) == 1 else b"".join(b.data for b in batch)
+    size = len(data)
+    at = np.sort(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+    head = _MESSAGE_HEAD.size
+    if not len(at) or at[-1] > size - head:
+        return None
+    raw = np.frombuffer(data, np.uint8)
+    heads = raw[at[:, None] + np.arange(head)].view(_HEAD_DTYPE).ravel()
+    if np.any(heads["op"] != _MESSAGE_OPCODE) or np.any(heads["length"] > size):
+        return None
+    stops = at + 9 + heads["length"].astype(np.int64)  # (fields copied out: packed is slow)
+    # each chunk's end as an empty record, so that no record or gap crosses it
+    chunk_ends = np.asarray(ends, np.int64)
+    first = np.concatenate([at, chunk_ends])
+    last = np.concatenate([stops, chunk_ends])
+    order = np.lexsort((last, first))
+    first, last = first[order], last[order]
+    if np.any(last[:-1] > first[1:]):
+        return None  # overlapping records, one listed twice, or one past its chunk's end
+    others: list[Any] = []
+    positions: list[int] = []
+    gaps = np.flatnonzero(last[:-1] != first[1:])
+    starts = [0, *last[gaps].tolist()]
+    for a, b in zip(starts, [int(first[0]), *first[gaps + 1].tolist()], strict=True):
+        if a < b and _walk(data, a, b, {}, others, messages=False, positions=positions) is None:
+            return None  # a message the indexes miss, or a record of another kind
+    channels = heads["channel"].astype(np.int64)
+    for rec, pos in zip(others, positions, strict=True):
+        if isinstance(rec, Channel) and np.any(channels[at < pos] == rec.id):
+            return None  # a message before its channel record: read one by one
+    out: dict[int, tuple[list[bytes], list[int]]] = {}
+    order = np.argsort(channels, kind="stable")  # by channel, each in file order
+    cuts = np.flatnonzero(np.diff(channels[order])) + 1
+    firsts = (at[order] + head).tolist()
+    lasts = stops[order].tolist()
+    times = heads["log_time"][order].tolist()
+    ids = channels[order][np.r_[0, cuts]].tolist()
+    for channel, a, b in zip(ids, [0, *cuts.tolist()], [*cuts.tolist(), len(order)], strict=True):
+        out[channel] = (
+            [data[i:j] for i, j in zip(firsts[a:b], lasts[a:b], strict=True)],
+            times[a:b],
+        )
+    return out, others
+
+
+def summary_records(fh: IO[bytes]) -> list[Any]:
+    """The schema and channel records of the file's summary section ([] when there is
+    none, or it is damaged: its CRC fails, a record runs past it).
+
+    The footer gives where the summary starts; the section is read whole, checked
+    against the footer's CRC, and only its schema and channel records are parsed
+    (:class:`mcap.reader.SeekingReader` parses every chunk index too, a third of a
+    microsecond a message of a long log). Leaves ``fh`` at the start of the file.
+    """
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
 
     out: list[Any] = []
     try:
-        summary = SeekingReader(fh, validate_crcs=True).get_summary()
-        if summary is not None:
-            out = [*summary.schemas.values(), *summary.channels.values()]
-    except Exception:  # a damaged summary is not an error: the data section is read anyway
-        out = []
+        size = _size(fh)
+        if size >= 2 * len(_MAGIC) + _FOOTER.size:
+            fh.seek(size - len(_MAGIC) - _FOOTER.size)
+            footer = fh.read(_FOOTER.size + len(_MAGIC))
+            op, length, start, _, crc = _FOOTER.unpack_from(footer)
+            if (
+                op == _FOOTER_OPCODE
+                and length == _FOOTER.size - 9
+                and footer[_FOOTER.size :] == _MAGIC
+                and len(_MAGIC) <= start <= size - len(_MAGIC) - _FOOTER.size
+                and size - start <= MAX_RECORD_BYTES
+            ):
+                fh.seek(start)
+                section = fh.read(size - len(_MAGIC) - _FOOTER.size - start)
+                checked = footer[: _FOOTER.size - 4]  # the footer up to its CRC field
+                if start and (crc == 0 or zlib.crc32(checked, zlib.crc32(section)) == crc):
+                    out = _summary_of(section, Schema, Channel, ReadDataStream)
+    except (OSError, ValueError, EOFError, struct.error, UnicodeDecodeError):
+        out = []  # a damaged summary is not an error: the data section is read anyway
     fh.seek(0)
     return out
+
+
+def _summary_of(section: bytes, schema: Any, channel: Any, stream: Any) -> list[Any]:
+    """The schema and channel records of a summary section's bytes."""
+    out: list[Any] = []
+    pos, end = 0, len(section)
+    while pos < end:
+        op, length = _RECORD_HEAD.unpack_from(section, pos)
+        stop = pos + 9 + length
+        if stop > end:
+            return []
+        if op in (_SCHEMA_OPCODE, _CHANNEL_OPCODE):
+            body = stream(io.BytesIO(section[pos + 9 : stop]))
+            out.append(schema.read(body) if op == _SCHEMA_OPCODE else channel.read(body))
+        pos = stop
+    return out
+
+
+#: A record's opcode and length; the footer record (opcode, length, summary start,
+#: summary offset start, summary CRC).
+_RECORD_HEAD = struct.Struct("<BQ")
+_FOOTER = struct.Struct("<BQQQI")
+_FOOTER_OPCODE = 0x02
 
 
 def _decompressed(chunk: Any) -> bytes:

@@ -85,6 +85,18 @@ def _distinct_seeds(
     return seeds[pick], chi2[pick]
 
 
+#: When no seed fits on the few readings, this many of the best are still refined on
+#: all of them, for the refusal to report the misfit (the best on the few was the
+#: best on all in every bundled wrong-shape case; a refinement costs a fifth of a search).
+REPORT_REFITS = 2
+
+#: A refusal's best minima refitted, from where they are, to tell whether a search
+#: under a larger noise could find anything (:class:`~tactloc.errors.NoSolutionError`
+#: ``fits_under``): the minimizers of a larger noise's chi2 are the smaller's (every
+#: reading's weight scales alike; only the priors' share grows), so the best one
+#: stands for the search. (The second best, on a wrong shape, wanders for 70 steps.)
+RETRY_SEEDS = 1
+
 #: Readings the seeds' fits use (evenly spread): a seed's fit only has to find its
 #: minimum; the fits that fit (at SEED_QUANTILE) are refined on all readings. Two
 #: fingers' fits are most of a localization's time, and cost about linearly in this.
@@ -371,8 +383,9 @@ def localize_two_fingers(
                 np.argsort(chi2)[:PAIR_MIN_FITS],
             )
             seeds_ref = seeds_ref[keep]
-    # the seeds are fitted on a few readings, the survivors refined on all of them
-    few = thinned(full, PAIR_SEED_READINGS)
+    # the search's seeds are fitted on a few readings, the survivors refined on all of
+    # them; given seeds (earlier minima, few) are fitted on all readings at once
+    few = full if seeds is not None else thinned(full, PAIR_SEED_READINGS)
     seed_limit = acceptance_limit(few.count - unknowns)
     fits = [
         fit_two_fingers(
@@ -419,7 +432,7 @@ def localize_two_fingers(
                     limit=stop,
                     x0=f.parameters,
                 )
-                for f in chosen or fits[:FALLBACK_SEEDS]
+                for f in chosen or fits[:REPORT_REFITS]
             ],
             full.count - unknowns,
             lambda fs: distinct_minima(fs, chi2_on(full), profile.perimeter, with_eps),
@@ -441,7 +454,20 @@ def localize_two_fingers(
         kept = [profiled(f, pinned(f), 2) for f in kept]
 
     if not kept:
-        raise refusal("pair of locations", fits, dof, noise, limit, full, priors, refit)
+        exc = refusal("pair of locations", fits, dof, noise, limit, full, priors, refit)
+        best, stop = fits[:RETRY_SEEDS], limit
+
+        def fits_under(other: Noise) -> bool:
+            return any(
+                fit_two_fingers(
+                    profile, full, other, f.sigma_ref, calibrated, priors, limit=stop,
+                    x0=f.parameters,
+                ).chi2 <= stop
+                for f in best
+            )  # fmt: skip
+
+        exc.fits_under = fits_under
+        raise exc
     late = latency_instead("pair of locations", kept[0], full, priors, refit)
     if late is not None:
         raise late

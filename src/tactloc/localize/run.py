@@ -268,7 +268,7 @@ def localize_readings(
         if exc.cause == "calibration":
             raise  # the readings fit with another radius: not a slip, not another object
         larger = _noise_from_misfit(exc, noise)
-        retried = _solve_or_none(solve, profile, readings, larger)
+        retried = _solve_or_none(solve, profile, readings, larger, exc.fits_under)
         if retried is None or larger is None:
             loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
         else:
@@ -349,9 +349,18 @@ def _solve_or_none(
     profile: Profile,
     readings: Readings,
     noise: Noise | None,
+    fits_under: Callable[[Noise], bool] | None = None,
 ) -> Localization | None:
-    """The localization with ``noise``, or None when there is none to try or nothing fits."""
+    """The localization with ``noise``, or None when there is none to try or nothing fits.
+
+    ``fits_under`` (a refusal's, :class:`~tactloc.errors.NoSolutionError`) tells first
+    whether the refusal's best minima fit under ``noise``: the minimizers of a larger
+    noise's chi2 are those of the smaller (every reading's weight scales alike; only
+    the priors' share grows), so when none does, the search would find nothing
+    either, and is not run; when one does, the search runs, for every candidate."""
     if noise is None:
+        return None
+    if fits_under is not None and not fits_under(noise):
         return None
     try:
         return solve(profile, readings, noise)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -163,3 +164,24 @@ def test_when_several_parts_fit_the_advice_tells_them_apart(tmp_path: Path) -> N
     names = {c["shape"] for c in doc["advice"]["candidates"]}
     assert names == {f.name for f in rec.fitting}
     assert doc["advice"]["summary"].startswith("roll finger 0")
+
+
+def test_a_part_that_fits_only_before_a_slip_is_rejected_when_another_fits_throughout() -> None:
+    """The clean two-finger ellipse log: on the kidney alone its first half fits (a stretch
+    of the kidney looks like the ellipse over 14 mm), and the localization explains the rest
+    by a slip; against both, the ellipse fits every reading, so the kidney is rejected."""
+    log = SAMPLE_LOGS / "two-finger-ellipse-clean.mcap"
+    alone = recognize(log, [SHAPES / "kidney.yaml"])
+    assert alone.shapes[0].status == "fits"
+    assert alone.shapes[0].report is not None
+    assert alone.shapes[0].report.result.consistent_until is not None
+    rec = recognize(log, [SHAPES / "kidney.yaml", SHAPES / "ellipse.yaml"])
+    assert rec.recognized is not None and rec.recognized.name == "ellipse"
+    kidney = next(s for s in rec.shapes if s.name == "kidney")
+    assert kidney.status == "rejected" and kidney.exit_status == 3
+    assert kidney.reason is not None
+    assert re.match(
+        r"only the readings up to t = [0-9.]+ s fit \(a finger would have slipped after them\), "
+        r"while ellipse fits all of them: no slip is needed to explain the log",
+        kidney.reason,
+    )

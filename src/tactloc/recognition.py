@@ -223,6 +223,7 @@ def recognize(
             f"those that fit (u {common.u:.3g}, angle {common.angle:.3g} rad), so that their "
             "chi2 compare"
         )
+    fits = _without_needless_slips(fits)
     order = {"fits": 0, "refused": 1, "rejected": 2, "error": 3}
     ranked = sorted(
         [*fits, *errors],
@@ -252,6 +253,44 @@ def recognize(
         notes=tuple(notes),
         advice=advice,
     )
+
+
+def _without_needless_slips(fits: list[ShapeFit]) -> list[ShapeFit]:
+    """``fits`` with every shape that fits only a prefix of the readings (its localization
+    took a finger to have slipped after it) rejected when another shape fits them all:
+    a slip is one more hypothesis, which the log does not need.
+
+    A short prefix of one part's log can fit a stretch of another part (the readings of
+    a few centimetres of roll are locally alike); the localization on that one shape
+    alone can only explain the rest by a slip, and says so. Against a library, the
+    shape that explains every reading is the answer."""
+    whole = [
+        f for f in fits if f.report is not None and f.report.result.consistent_until is None
+    ]
+    if not whole:
+        return fits
+    best = min(whole, key=lambda f: f.score if f.score is not None else math.inf)
+    out = []
+    for f in fits:
+        until = f.report.result.consistent_until if f.report is not None else None
+        if until is None:
+            out.append(f)
+            continue
+        out.append(
+            dataclasses.replace(
+                f,
+                status="rejected",
+                report=None,
+                score=None,
+                reason=(
+                    f"only the readings up to t = {until:.6g} s fit (a finger would have "
+                    f"slipped after them), while {best.name} fits all of them: no slip is "
+                    "needed to explain the log"
+                ),
+                exit_status=NoSolutionError.exit_status,
+            )
+        )
+    return out
 
 
 def _similar(

@@ -142,7 +142,11 @@ class Readings:
         """
         if self.rate is not None:
             return self.rate
-        return np.array([stream_rate(self.t, u) for u in self.u]).reshape(self.u.shape)
+        derived: FloatArray | None = self.__dict__.get("_derived_rate")
+        if derived is None:  # computed once per object (every fit asks), not a field
+            derived = np.array([stream_rate(self.t, u) for u in self.u]).reshape(self.u.shape)
+            object.__setattr__(self, "_derived_rate", derived)
+        return derived
 
     def rolled(self, finger: int = 0) -> tuple[FloatArray, FloatArray]:
         r"""Arc lengths and total curvatures since the first instant.

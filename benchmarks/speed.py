@@ -12,7 +12,7 @@ Each function returns records ``{"name": ..., ...}`` named as the targets in
   profile computed once per shape, as batches do) on simulated sample-sized
   logs -- with the noise stated and with none stated (estimated) -- and on
   logs that fit nowhere (localized against another shape); the median of
-  three runs, the slowest variant counts.
+  five interleaved rounds, the slowest variant counts.
 * ``localize_command``: ``tactloc localize`` on the sample-sized sample logs
   as fresh processes, over ``import_dependencies`` (the slower log counts).
 * ``batch_logs_per_second``: ``tactloc localize FOLDER --jobs J`` on the
@@ -131,7 +131,7 @@ def _log_scenarios() -> dict[str, dict[str, Any]]:
     }
 
 
-def per_log_records(repeats: int = 3) -> list[dict[str, Any]]:
+def per_log_records(repeats: int = 5) -> list[dict[str, Any]]:
     """Warm in-process localization of sample-sized logs (answers and refusals)."""
     from tactloc.api import localize, simulate_log
     from tactloc.errors import TactlocError
@@ -139,7 +139,6 @@ def per_log_records(repeats: int = 3) -> list[dict[str, Any]]:
     kidney = SHAPES / "kidney.yaml"
     other = SHAPES / "limacon.yaml"
     profiles = {p: Profile(load_shape(p).curve) for p in (kidney, other)}
-    times: dict[str, float] = {}
     statuses: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         logs = {}
@@ -149,22 +148,23 @@ def per_log_records(repeats: int = 3) -> list[dict[str, Any]]:
         jobs = {name: (path, kidney) for name, path in logs.items()}
         jobs["one-no-fit"] = (logs["one"], other)
         jobs["two-no-fit"] = (logs["two"], other)
-        for name, (path, shape) in jobs.items():
 
-            def run(path: Path = path, shape: Path = shape) -> int:
-                try:
-                    localize(path, shape, profile=profiles[shape])
-                except TactlocError as exc:
-                    return exc.exit_status
-                return 0
+        def run(path: Path, shape: Path) -> int:
+            try:
+                localize(path, shape, profile=profiles[shape])
+            except TactlocError as exc:
+                return exc.exit_status
+            return 0
 
-            run()  # warm: imports, caches
-            runs = []
-            for _ in range(repeats):
+        for path, shape in jobs.values():
+            run(path, shape)  # warm: imports, caches
+        runs: dict[str, list[float]] = {name: [] for name in jobs}
+        for _ in range(repeats):  # interleaved: a shared machine's drift falls on all alike
+            for name, (path, shape) in jobs.items():
                 t0 = time.perf_counter()
-                statuses[name] = run()
-                runs.append(time.perf_counter() - t0)
-            times[name] = statistics.median(runs)
+                statuses[name] = run(path, shape)
+                runs[name].append(time.perf_counter() - t0)
+        times = {name: statistics.median(r) for name, r in runs.items()}
     answers = max(times["one"], times["one-unstated"], times["two"], times["two-unstated"])
     return [
         {

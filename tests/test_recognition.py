@@ -176,9 +176,11 @@ def test_a_part_that_fits_only_before_a_slip_is_rejected_when_another_fits_throu
     assert alone.shapes[0].report is not None
     assert alone.shapes[0].report.result.consistent_until is not None
     rec = recognize(log, [SHAPES / "kidney.yaml", SHAPES / "ellipse.yaml"])
-    assert rec.recognized is not None and rec.recognized.name == "ellipse"
+    assert rec.recognized is not None
+    assert rec.recognized.name == "ellipse"
     kidney = next(s for s in rec.shapes if s.name == "kidney")
-    assert kidney.status == "rejected" and kidney.exit_status == 3
+    assert kidney.status == "rejected"
+    assert kidney.exit_status == 3
     assert kidney.reason is not None
     assert re.match(
         r"only the readings up to t = [0-9.]+ s fit \(a finger would have slipped after them\), "

@@ -264,9 +264,7 @@ def _without_needless_slips(fits: list[ShapeFit]) -> list[ShapeFit]:
     a few centimetres of roll are locally alike); the localization on that one shape
     alone can only explain the rest by a slip, and says so. Against a library, the
     shape that explains every reading is the answer."""
-    whole = [
-        f for f in fits if f.report is not None and f.report.result.consistent_until is None
-    ]
+    whole = [f for f in fits if f.report is not None and f.report.result.consistent_until is None]
     if not whole:
         return fits
     best = min(whole, key=lambda f: f.score if f.score is not None else math.inf)

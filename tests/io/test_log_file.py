@@ -291,13 +291,19 @@ def test_bulk_decoding_agrees_with_one_by_one() -> None:
     t_ns, vals, keep = bulk
     assert t_ns.tolist() == [t for t, _, _ in one]
     assert vals[:, 0].tolist() == [v[0] for _, v, _ in one]
-    assert keep is not None and keep.tolist() == [k for _, _, k in one]
+    assert keep is not None
+    assert keep.tolist() == [k for _, _, k in one]
     for bad in _INVALID_FORMS:
         assert _decode_bulk([_VALID_FORMS[0], bad], "contact") is None, bad
     for bad in _INVALID_FORMS[:7]:  # refused one by one too, and named
         with pytest.raises(LogError, match=r"x\.mcap: /finger0/contact: "):
             _decode(bad, "/finger0/contact", "contact", "x.mcap")
     angle = _decode_bulk([b'{"timestamp": {"sec": 2, "nsec": 0}, "angle": 1.5}'], "angle")
-    assert angle is not None and angle[2] is None and angle[1].tolist() == [[1.5]]
-    pose = _decode_bulk([b'{"timestamp": {"sec": 0, "nsec": 3}, "x": 1, "y": 2, "theta": 3}'], "pose")
-    assert pose is not None and pose[1].tolist() == [[1.0, 2.0, 3.0]]
+    assert angle is not None
+    assert angle[2] is None
+    assert angle[1].tolist() == [[1.5]]
+    pose = _decode_bulk(
+        [b'{"timestamp": {"sec": 0, "nsec": 3}, "x": 1, "y": 2, "theta": 3}'], "pose"
+    )
+    assert pose is not None
+    assert pose[1].tolist() == [[1.0, 2.0, 3.0]]

@@ -34,7 +34,8 @@ def _merged(walks: list) -> dict:  # type: ignore[type-arg]
 @pytest.mark.parametrize("path", SAMPLES, ids=[p.stem for p in SAMPLES])
 def test_indexes_and_walk_agree_on_the_samples(path: Path) -> None:
     batch = _blocks(path)
-    assert batch and all(b.indexes for b in batch)
+    assert batch
+    assert all(b.indexes for b in batch)
     walks = [messages_of(b.data) for b in batch]
     assert all(w is not None for w in walks)
     for block, walk in zip(batch, walks, strict=True):
@@ -89,7 +90,8 @@ PARTS = [("c", 1, b""), ("m", 1, b'{"a": 1}'), ("c", 2, b""), ("m", 2, b"{}"), (
 def test_channel_records_between_messages_are_walked() -> None:
     data, entries = _chunk(PARTS)
     got = messages_of_blocks([Block(None, data, _indexes(entries))])
-    assert got is not None and got == messages_of(data)
+    assert got is not None
+    assert got == messages_of(data)
     assert got[0] == {1: ([b'{"a": 1}', b"[2]"], [1, 4]), 2: ([b"{}"], [3])}
     assert [r.id for r in got[1]] == [1, 2]
 
@@ -140,4 +142,5 @@ def test_a_record_may_not_run_into_the_next_chunk() -> None:
     assert messages_of_blocks(blocks_) is None
     whole = [Block(None, first, _indexes(e1)), Block(None, second, _indexes(e2))]
     got = messages_of_blocks(whole)
-    assert got is not None and got[0] == {1: ([b"{}", b"{}"], [0, 0])}
+    assert got is not None
+    assert got[0] == {1: ([b"{}", b"{}"], [0, 0])}

@@ -353,3 +353,38 @@ def test_two_fingers_rolled_as_advised_are_told_apart_in_the_simulator() -> None
     assert trial.advice.disk_gap is not None
     assert trial.resolved
     assert not trial.wrong
+
+
+def test_the_added_readings_are_as_noisy_as_the_logs_own() -> None:
+    """The advice gives the readings a roll adds the log's own variance factors (what
+    interpolation at the instants left of each stream's noise): halving every factor
+    advises what halving the noise's variance does, and a shorter roll than factors of 1."""
+    import dataclasses
+
+    from tactloc.localize.advice import log_factors
+
+    rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=SHORT,
+                   max_candidates=None)  # fmt: skip
+    loc = rep.result
+    assert loc.last is not None
+    assert len(loc.last.u_variance) == 1
+    assert 0.0 < loc.last.angle_variance[0] <= 1.0  # the angle is interpolated at u's instants
+    assert log_factors(loc) == ((loc.last.u_variance[0], loc.last.angle_variance[0]),)
+
+    def advised(factors: float | None, scale: float = 1.0) -> float:
+        last = loc.last
+        assert last is not None
+        if factors is None:
+            last = dataclasses.replace(last, u_variance=(), angle_variance=())
+        else:
+            last = dataclasses.replace(last, u_variance=(factors,), angle_variance=(factors,))
+        noise = dataclasses.replace(loc.noise, u=loc.noise.u * scale, angle=loc.noise.angle * scale)
+        best = next_roll(rep.profile, dataclasses.replace(loc, last=last, noise=noise)).best
+        assert best is not None
+        return abs(best.rolls[0].length)
+
+    ones = advised(1.0)
+    assert advised(None) == pytest.approx(ones)  # a document without them: samples
+    half = advised(0.5)
+    assert half == pytest.approx(advised(1.0, scale=np.sqrt(0.5)), rel=1e-6)
+    assert half < ones

@@ -292,6 +292,8 @@ def _last_to_json(loc: Localization) -> dict[str, Any]:
             "angle": list(last.angle),
             "u_rate": list(last.u_rate),
             "angle_rate": list(last.angle_rate),
+            **({"u_variance": list(last.u_variance)} if last.u_variance else {}),
+            **({"angle_variance": list(last.angle_variance)} if last.angle_variance else {}),
         }
     }
 
@@ -309,6 +311,8 @@ def _last_from_json(doc: Any, rd: _Reader) -> LastReading | None:
         angle=rd.numbers(last, "angle", w),
         u_rate=rd.numbers(last, "u_rate", w),
         angle_rate=rd.numbers(last, "angle_rate", w),
+        u_variance=rd.numbers(last, "u_variance", w) if "u_variance" in last else (),
+        angle_variance=rd.numbers(last, "angle_variance", w) if "angle_variance" in last else (),
     )
 
 

@@ -74,6 +74,8 @@ from tactloc.errors import ParameterError
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.localize.noise import (
+    SAMPLES,
+    Factors,
     pair_theta_sigma,
     pair_variance,
     reading_variance,
@@ -661,6 +663,17 @@ class _Model:
         )
 
 
+def log_factors(loc: Localization) -> tuple[Factors, ...]:
+    """Per finger, the (u, angle) variance of the localization's readings relative to one
+    sample's, on average (:attr:`~tactloc.localize.result.LastReading.u_variance`): the
+    further readings a roll adds are sampled as the log's were, and the candidates'
+    chi2 were computed with the same factors. Empty when the document does not say."""
+    last = loc.last
+    if last is None or not last.u_variance or len(last.u_variance) != len(last.angle_variance):
+        return ()
+    return tuple(zip(last.u_variance, last.angle_variance, strict=True))
+
+
 def _predict(
     atlas: _Atlas,
     which: np.ndarray,
@@ -669,6 +682,7 @@ def _predict(
     ell: FloatArray,
     rate: FloatArray,
     noise: object,
+    factors: tuple[Factors, ...] = (),
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     r"""Observables, Jacobians and variances of each point along the rows.
 
@@ -687,6 +701,9 @@ def _predict(
         Each finger's arc length from its current contact at each row.
     rate : ndarray, shape (F, R)
         d ell / dt at each row, m/s.
+    factors : tuple of (q_u, q_a), one per finger
+        The readings' variance relative to one sample's (:func:`log_factors`: as the
+        log's own readings were interpolated; empty: every reading a sample).
 
     Returns
     -------
@@ -706,23 +723,26 @@ def _predict(
     y = np.zeros((n, r, q))
     a = np.zeros((n, r, q, m))
     var = np.zeros((n, r, q))
+    q_of = factors if len(factors) == f else (SAMPLES,) * f
     if model.kind == "one":
         y[:, :, 0] = phi[:, 0]
         a[:, :, 0, 0] = kap[:, 0]
         a[:, :, 0, 1] = 1.0
-        var[:, :, 0] = reading_variance(noise, model.radii[0], kap[:, 0])
+        var[:, :, 0] = reading_variance(noise, model.radii[0], kap[:, 0], q_of[0])
     elif model.kind == "free":
         y[:, :, 0] = phi[:, 0] - phi[:, 1]
         a[:, :, 0, 0] = kap[:, 0]
         a[:, :, 0, 1] = -kap[:, 1]
         a[:, :, 0, 2] = 1.0
-        var[:, :, 0] = pair_variance(noise, (model.radii[0], model.radii[1]), kap[:, 0], kap[:, 1])
+        var[:, :, 0] = pair_variance(
+            noise, (model.radii[0], model.radii[1]), kap[:, 0], kap[:, 1], (q_of[0], q_of[1])
+        )
     else:
         for g in range(2):
             y[:, :, g] = phi[:, g]
             a[:, :, g, g] = kap[:, g]
             a[:, :, g, 2 + g] = 1.0
-            var[:, :, g] = reading_variance(noise, model.radii[g], kap[:, g])
+            var[:, :, g] = reading_variance(noise, model.radii[g], kap[:, g], q_of[g])
     sign = (1.0, -1.0) if model.kind == "free" else (1.0, 1.0)
     col = f + q
     for g, term, _ in model._calibration():
@@ -797,7 +817,7 @@ def _separations(
         ],
         axis=1,
     )
-    y, a, var = _predict(atlas, which, model, ends, ell, rate, loc.noise)
+    y, a, var = _predict(atlas, which, model, ends, ell, rate, loc.noise, log_factors(loc))
     count = np.concatenate(
         [np.full(OLD_ROWS, loc.readings / OLD_ROWS), np.full(NEW_ROWS, new_total / NEW_ROWS)]
     )
@@ -1000,14 +1020,17 @@ def _bands(
         axis = np.arange(k) * step
         grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
         which = np.full(grid.shape[0], g)
-        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise)
+        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise, log_factors(loc))
         w = per_row / var  # (N, R, q)
         reg = prior.copy()
         reg[:f] = 1.0 / step**2  # the shifts: within about a grid step
         normal = np.einsum("nrqa,nrq,nrqb->nab", ax, w, ax) + np.diag(reg)[None]
         inv = np.linalg.inv(normal)
         ayx = np.einsum("nrqa,nrq,nrq->na", ax, w, yx)
-        yc, _, _ = _predict(atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise)
+        yc, _, _ = _predict(
+            atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise,
+            log_factors(loc),
+        )  # fmt: skip
         for c, y in zip(idx, yc, strict=True):
             r = y[None] - yx  # (N, R, q)
             b = np.einsum("nrqa,nrq,rq->na", ax, w, y) - ayx

@@ -109,6 +109,12 @@ class LastReading:
     angle: tuple[float, ...]
     u_rate: tuple[float, ...]
     angle_rate: tuple[float, ...]
+    #: per finger, the mean noise variance of its u and angle readings relative to one
+    #: sample's (what interpolating the streams at the instants leaves: 1 at samples,
+    #: about 2/3 between; empty: every reading taken for a sample, as in documents
+    #: written before it): further readings of the same log are sampled alike
+    u_variance: tuple[float, ...] = ()
+    angle_variance: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -302,7 +308,16 @@ def last_reading(readings: Readings) -> LastReading:
         angle=tuple(float(x) for x in readings.angle[:, -1]),
         u_rate=tuple(float(x) for x in readings.rates()[:, -1]),
         angle_rate=tuple(float(x) for x in angle_rate),
+        u_variance=_mean_factor(readings.u_variance, readings.u.shape[0]),
+        angle_variance=_mean_factor(readings.angle_variance, readings.u.shape[0]),
     )
+
+
+def _mean_factor(factors: FloatArray | None, fingers: int) -> tuple[float, ...]:
+    """Per finger, the mean of a stream's variance factors (1 when every reading is a sample)."""
+    if factors is None:
+        return (1.0,) * fingers
+    return tuple(float(x) for x in np.mean(factors, axis=1))
 
 
 #: Readings through which a localization's last angle rate is fitted (a tenth of a

@@ -239,17 +239,18 @@ class _Piecewise:
             s = np.where(bad, 0.0, s)
         n = self.table.shape[0]
         # s >= 0 here (a value a rounding below 0 truncates to bin 0)
-        j = self.first[np.minimum((s * self.scale).astype(np.intp), self.bins - 1)]
+        # (np.take rather than fancy indexing: the same gather, a third faster on (M, C, 6))
+        j = np.take(self.first, np.minimum((s * self.scale).astype(np.intp), self.bins - 1))
         for _ in range(self.steps):
-            j += s >= self.x[np.minimum(j + 1, n)]
+            j += s >= np.take(self.x, np.minimum(j + 1, n))
         np.minimum(j, n - 1, out=j)
-        u = s - self.x[j]
+        u = s - np.take(self.x, j)
         powers = np.empty((s.size, 6))
         powers[:, 5] = 1.0
         powers[:, 4] = u
         for k in range(3, -1, -1):
             np.multiply(powers[:, k + 1], u, out=powers[:, k])
-        out: FloatArray = np.einsum("mk,mck->mc", powers, table[j])
+        out: FloatArray = np.einsum("mk,mck->mc", powers, np.take(table, j, axis=0))
         if bad is not None:
             out[bad] = np.nan
         return out

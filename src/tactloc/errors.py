@@ -136,6 +136,12 @@ class NoSolutionError(TactlocError):
         #: ``fits_under(noise) -> bool``, when the search kept its minima (else None)
         self.fits_under: Callable[[Any], bool] | None = None
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled (to a batch's or the online localizer's parent process) without
+        ``fits_under``: a closure over the search's own state, of no use elsewhere."""
+        state = {k: v for k, v in self.__dict__.items() if k != "fits_under"}
+        return (type(self), self.args, state)
+
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> None:
     """Raise :class:`ParameterError` unless ``value`` is finite and > 0 (>= 0 with ``allow_zero``).

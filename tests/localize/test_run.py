@@ -252,3 +252,35 @@ def test_thinned_seeding_then_all_readings_gives_the_same_answer(
         for ka, kb in zip(ca.contacts, cb.contacts, strict=True):
             # two least-squares runs from different seeds: the same minimum, to 1% of sigma
             assert kb.s_start == pytest.approx(ka.s_start, abs=0.01 * ka.sigma_s)
+
+
+def test_a_refusal_says_whether_its_minima_fit_under_a_larger_noise() -> None:
+    """The two-finger refusal's ``fits_under``: its best minimum refitted under another
+    noise (a necessary condition for the retry's search to find anything). A wrong
+    shape's does not fit under the noise refused, it does under one large enough, and
+    the refusal pickles without it (to a batch's or the online worker's parent)."""
+    import pickle
+
+    from tactloc.io.shape_file import load_shape
+    from tactloc.localize.free_object import localize_two_fingers
+    from tactloc.localize.noise import Noise
+    from tactloc.localize.readings import readings_at
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    rd = readings_at(log)
+    profile = Profile(load_shape(SHAPES / "limacon.yaml").curve)
+    noise = Noise(log.setup.noise_u or 0.004, log.setup.noise_angle or 0.0005, "log")
+    with pytest.raises(NoSolutionError, match="no pair of locations fits the readings") as info:
+        localize_two_fingers(profile, rd, noise)
+    exc = info.value
+    assert exc.fits_under is not None
+    assert exc.chi2 is not None
+    assert exc.dof
+    factor = float(np.sqrt(exc.chi2 / exc.dof))
+    assert not exc.fits_under(Noise(noise.u, noise.angle, "estimated"))
+    huge = Noise(noise.u * 10 * factor, noise.angle * 10 * factor, "estimated")
+    assert exc.fits_under(huge)
+    copy = pickle.loads(pickle.dumps(exc))
+    assert str(copy) == str(exc)
+    assert copy.chi2 == exc.chi2
+    assert copy.fits_under is None

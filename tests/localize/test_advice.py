@@ -388,3 +388,21 @@ def test_the_added_readings_are_as_noisy_as_the_logs_own() -> None:
     half = advised(0.5)
     assert half == pytest.approx(advised(1.0, scale=np.sqrt(0.5)), rel=1e-6)
     assert half < ones
+
+
+def test_candidates_on_two_copies_of_one_outline_are_never_told_apart() -> None:
+    """Across outlines two candidates are always two hypotheses, even at the same arc
+    length: the same localization on two copies of the kidney (another profile of the same
+    curve) leaves every pair unseparated. (A bug once took each probe's outline from the
+    candidates' degrees of freedom instead: the copies' twins then merged, and a roll was
+    advised that "separated" identical parts.)"""
+    from tactloc.localize.advice import next_roll_among
+
+    rep = localize(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap", KIDNEY, at=SHORT,
+                   max_candidates=None)  # fmt: skip
+    copy = Profile(load_shape(KIDNEY).curve)
+    advice = next_roll_among([(rep.profile, rep.result), (copy, rep.result)], between_outlines=True)
+    assert advice.best is None
+    feasible = sum(c.feasible for c in rep.result.candidates)
+    assert len(advice.unseparated) >= feasible
+    assert all(p.reason == "not_separated" for p in advice.unseparated)

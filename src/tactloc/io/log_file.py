@@ -269,21 +269,16 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
     from mcap.records import Channel, Metadata
 
     source = str(path)
-    got = Collected(source)
-    schemas: dict[int, str] = {}
-    # channel id -> (topic, stream key or None for topics format 1 does not use)
-    channels: dict[int, tuple[str, tuple[str, int] | None]] = {}
+    reading = _Reading(source)
+    got, encodings = reading.got, reading.encodings
     metadata: dict[str, str] | None = None
-    encodings: set[str] = set()
-    wanted = _topics(2)
     fh = open_input(path, "log", LogError)
     try:
         # channels from the summary first, when it is intact: a corrupt chunk that held
         # the channel records then loses only its own messages
         for rec in summary_records(fh):
             if isinstance(rec, Channel):
-                channels[rec.id] = _channel(rec, wanted, source)
-                encodings.add(rec.message_encoding)
+                reading.record(rec)
         # consecutive chunks wait here to be located and decoded in bulk, a few thousand
         # messages at a time (a call's fixed cost is then shared by many chunks)
         batch: list[Block] = []
@@ -293,19 +288,17 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
                 batch.append(rec)
                 waiting += len(rec.data)
                 if waiting >= BULK_BYTES:
-                    _blocks(batch, channels, schemas, got, source, encodings)
+                    reading.blocks(batch)
                     batch, waiting = [], 0
                 continue
-            _blocks(batch, channels, schemas, got, source, encodings)  # in file order
+            reading.blocks(batch)  # in file order
             batch, waiting = [], 0
             if isinstance(rec, Metadata):
                 if rec.name == "tactloc":
                     metadata = dict(rec.metadata)
                 continue
-            schema = _one_record(rec, channels, got, source, encodings)
-            if schema is not None:
-                schemas[schema[0]] = schema[1]
-        _blocks(batch, channels, schemas, got, source, encodings)
+            reading.record(rec)
+        reading.blocks(batch)
     finally:
         fh.close()
     if metadata is None:
@@ -335,132 +328,92 @@ def read_log(path: str | Path, progress: Progress | None = None) -> TactileLog:
     return assemble(got, setup)
 
 
-def _one_record(
-    rec: Any,
-    channels: dict[int, tuple[str, tuple[str, int] | None]],
-    got: Collected,
-    source: str,
-    encodings: set[str],
-) -> tuple[int, str] | None:
-    """A record of a chunk read one by one: a message is decoded, a channel registered;
-    returns (id, name) of a schema."""
-    from mcap.records import Channel, Message, Schema
-
-    if isinstance(rec, Message):
-        _message(rec.channel_id, rec.log_time, rec.data, channels, got, source)
-    elif isinstance(rec, Channel):
-        channels[rec.id] = _channel(rec, _topics(2), source)
-        encodings.add(rec.message_encoding)
-    elif isinstance(rec, Schema):
-        return rec.id, rec.name
-    return None
-
-
-def _message(
-    channel: int,
-    log_time: int,
-    data: bytes,
-    channels: dict[int, tuple[str, tuple[str, int] | None]],
-    got: Collected,
-    source: str,
-) -> None:
-    """One message: counted under its topic, decoded when format 1 uses the topic."""
-    chan = channels.get(channel)
-    if chan is None:
-        return
-    topic, key = chan
-    got.count(topic, log_time)
-    if key is None:
-        return
-    t, vals, keep = _decode(data, topic, key[0], source)
-    if keep:
-        got.add(key, topic, t, vals)
-    else:
-        got.drop(key[1], t)
-
-
 #: Bytes of consecutive chunks gathered before their messages are located and decoded
 #: in bulk: the fixed costs of the numpy and decoding calls are shared by many small
 #: chunks (some 20 000 messages of the sizes tactloc writes), the memory stays bounded.
 BULK_BYTES = 2**21
 
 
-def _blocks(
-    batch: list[Block],
-    channels: dict[int, tuple[str, tuple[str, int] | None]],
-    schemas: dict[int, str],
-    got: Collected,
-    source: str,
-    encodings: set[str],
-) -> None:
-    """The messages of consecutive chunks: located from their indexes and decoded in bulk
-    where the indexes check out, else chunk by chunk (walked in bulk, or read record
-    by record where the walk cannot vouch for the order)."""
-    from mcap.stream_reader import breakup_chunk
+class _Reading:
+    """What a pass over a format-1 log has gathered: the channels known so far (id ->
+    (topic, stream key or None for topics format 1 does not use)), their message
+    encodings, and the samples (:class:`~tactloc.io.assemble.Collected`)."""
 
-    if not batch:
-        return
-    if _take(messages_of_blocks(batch), channels, schemas, got, source, encodings):
-        return
-    for block in batch:
-        if not _take(messages_of(block.data), channels, schemas, got, source, encodings):
-            for inner in breakup_chunk(block.chunk):  # records one by one (checked already)
-                schema = _one_record(inner, channels, got, source, encodings)
-                if schema is not None:
-                    schemas[schema[0]] = schema[1]
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.got = Collected(source)
+        self.channels: dict[int, tuple[str, tuple[str, int] | None]] = {}
+        self.encodings: set[str] = set()
+        self.wanted = _topics(2)
 
+    def record(self, rec: Any) -> None:
+        """A record read one by one: a message decoded, a channel registered (schemas and
+        the rest need nothing)."""
+        from mcap.records import Channel, Message
 
-def _take(
-    walked: Walked | None,
-    channels: dict[int, tuple[str, tuple[str, int] | None]],
-    schemas: dict[int, str],
-    got: Collected,
-    source: str,
-    encodings: set[str],
-) -> bool:
-    """Walked chunks' schemas and channels registered, then their messages decoded in
-    bulk; False (nothing decoded) when a message's channel is unknown, so that the
-    chunks are read record by record."""
-    if walked is None:
-        return False
-    for inner in walked[1]:  # the chunks' schemas and channels first
-        schema = _one_record(inner, channels, got, source, encodings)
-        if schema is not None:
-            schemas[schema[0]] = schema[1]
-    if not all(c in channels for c in walked[0]):
-        return False
-    _bulk(walked[0], channels, got, source)
-    return True
+        if isinstance(rec, Message):
+            chan = self.channels.get(rec.channel_id)
+            if chan is None:
+                return
+            topic, key = chan
+            self.got.count(topic, rec.log_time)
+            if key is not None:
+                self._one(rec.data, topic, key)
+        elif isinstance(rec, Channel):
+            self.channels[rec.id] = _channel(rec, self.wanted, self.source)
+            self.encodings.add(rec.message_encoding)
 
+    def blocks(self, batch: list[Block]) -> None:
+        """The messages of consecutive chunks: located from their indexes and decoded in
+        bulk where the indexes check out, else chunk by chunk (walked in bulk, or read
+        record by record where the walk cannot vouch for the order)."""
+        from mcap.stream_reader import breakup_chunk
 
-def _bulk(
-    walked: dict[int, tuple[list[bytes], list[int]]],
-    channels: dict[int, tuple[str, tuple[str, int] | None]],
-    got: Collected,
-    source: str,
-) -> None:
-    """Messages of known channels, channel by channel: in bulk where every one of a
-    channel's messages is valid (:func:`_decode_bulk`), else one by one."""
-    for channel, (payloads, times) in walked.items():
-        topic, key = channels[channel]
-        got.count_many(topic, len(times), min(times), max(times))
-        if key is None:
-            continue
+        if not batch or self._take(messages_of_blocks(batch)):
+            return
+        for block in batch:
+            if not self._take(messages_of(block.data)):
+                for inner in breakup_chunk(block.chunk):  # records one by one (CRC checked)
+                    self.record(inner)
+
+    def _take(self, walked: Walked | None) -> bool:
+        """Walked chunks' channels registered, then their messages decoded in bulk; False
+        (nothing decoded) when a message's channel is unknown, so that the chunks are
+        read record by record."""
+        if walked is None:
+            return False
+        for inner in walked[1]:  # the chunks' schemas and channels first
+            self.record(inner)
+        if not all(c in self.channels for c in walked[0]):
+            return False
+        for channel, (payloads, times) in walked[0].items():
+            topic, key = self.channels[channel]
+            self.got.count_many(topic, len(times), min(times), max(times))
+            if key is not None:
+                self._many(payloads, topic, key)
+        return True
+
+    def _many(self, payloads: list[bytes], topic: str, key: tuple[str, int]) -> None:
+        """One channel's messages: in bulk where every one is valid (:func:`_decode_bulk`),
+        else one by one."""
         bulk = _decode_bulk(payloads, key[0])
         if bulk is None:
             for data in payloads:
-                t, vals, keep = _decode(data, topic, key[0], source)
-                if keep:
-                    got.add(key, topic, t, vals)
-                else:
-                    got.drop(key[1], t)
-            continue
+                self._one(data, topic, key)
+            return
         t_ns, values, touching = bulk
         if touching is None or touching.all():
-            got.add_many(key, topic, t_ns, values)
+            self.got.add_many(key, topic, t_ns, values)
         else:
-            got.add_many(key, topic, t_ns[touching], values[touching])
-            got.drop_many(key[1], t_ns[~touching])
+            self.got.add_many(key, topic, t_ns[touching], values[touching])
+            self.got.drop_many(key[1], t_ns[~touching])
+
+    def _one(self, data: bytes, topic: str, key: tuple[str, int]) -> None:
+        t, vals, keep = _decode(data, topic, key[0], self.source)
+        if keep:
+            self.got.add(key, topic, t, vals)
+        else:
+            self.got.drop(key[1], t)
 
 
 #: Largest ``sec`` the bulk decoder takes: sec * 1e9 + nsec must fit an int64 of

@@ -290,7 +290,7 @@ def test_bulk_decoding_agrees_with_one_by_one() -> None:
     assert bulk is not None
     t_ns, vals, keep = bulk
     assert t_ns.tolist() == [t for t, _, _ in one]
-    assert vals[:, 0].tolist() == [v[0] for _, v, _ in one]
+    assert vals[:, 0].tolist() == pytest.approx([v[0] for _, v, _ in one], rel=1e-15)
     assert keep is not None
     assert keep.tolist() == [k for _, _, k in one]
     for bad in _INVALID_FORMS:

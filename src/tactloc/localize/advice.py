@@ -1010,6 +1010,7 @@ def _bands(
     rate = np.repeat(rolled[:, None] / span, OLD_ROWS, 1)
     per_row = max(loc.readings, 1) / OLD_ROWS
     prior = model.prior()
+    factors = log_factors(loc)
     for g, prof in enumerate(atlas.profiles):
         idx = np.nonzero(pts.shape == g)[0]
         if idx.size == 0:
@@ -1020,7 +1021,7 @@ def _bands(
         axis = np.arange(k) * step
         grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
         which = np.full(grid.shape[0], g)
-        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise, log_factors(loc))
+        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise, factors)
         w = per_row / var  # (N, R, q)
         reg = prior.copy()
         reg[:f] = 1.0 / step**2  # the shifts: within about a grid step
@@ -1028,9 +1029,8 @@ def _bands(
         inv = np.linalg.inv(normal)
         ayx = np.einsum("nrqa,nrq,nrq->na", ax, w, yx)
         yc, _, _ = _predict(
-            atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise,
-            log_factors(loc),
-        )  # fmt: skip
+            atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise, factors
+        )
         for c, y in zip(idx, yc, strict=True):
             r = y[None] - yx  # (N, R, q)
             b = np.einsum("nrqa,nrq,rq->na", ax, w, y) - ayx

@@ -236,8 +236,9 @@ def command_records(repeats: int = 7) -> list[dict[str, Any]]:
     ]
 
 
-def batch_records(count: int = 80) -> list[dict[str, Any]]:
-    """Logs per second of ``tactloc localize FOLDER`` with 1 and all cores."""
+def batch_records(count: int = 80, rounds: int = 3) -> list[dict[str, Any]]:
+    """Logs per second of ``tactloc localize FOLDER`` with 1 and all cores (the best of
+    ``rounds``, the two interleaved so that the machine's drift falls on both alike)."""
     from batch import scenario
 
     from tactloc.api import simulate_log
@@ -252,16 +253,17 @@ def batch_records(count: int = 80) -> list[dict[str, Any]]:
             doc = scenario(k, rng)
             doc["shape"] = str(SHAPES / "kidney.yaml")
             simulate_log(doc, folder / f"log{k:03d}.mcap")
-        rates = {}
-        for jobs in sorted({1, jobs_all}):
-            out = Path(tmp) / f"out{jobs}.jsonl"
-            cmd = [
-                sys.executable, "-m", "tactloc.cli", "localize", str(folder),
-                "--shape", str(SHAPES / "kidney.yaml"), "--jobs", str(jobs), "-o", str(out),
-            ]  # fmt: skip
-            t0 = time.perf_counter()
-            subprocess.run(cmd, capture_output=True, check=False)
-            rates[jobs] = count / (time.perf_counter() - t0)
+        rates = dict.fromkeys(sorted({1, jobs_all}), 0.0)
+        for _ in range(rounds):
+            for jobs in rates:
+                out = Path(tmp) / f"out{jobs}.jsonl"
+                cmd = [
+                    sys.executable, "-m", "tactloc.cli", "localize", str(folder),
+                    "--shape", str(SHAPES / "kidney.yaml"), "--jobs", str(jobs), "-o", str(out),
+                ]  # fmt: skip
+                t0 = time.perf_counter()
+                subprocess.run(cmd, capture_output=True, check=False)
+                rates[jobs] = max(rates[jobs], count / (time.perf_counter() - t0))
     return [
         {
             "name": "batch_logs_per_second",

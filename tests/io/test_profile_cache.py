@@ -25,7 +25,7 @@ def _files_only() -> None:
 def test_a_profile_read_back_evaluates_as_the_one_built(tmp_path: Path, name: str) -> None:
     curve = load_shape(SHAPES / f"{name}.yaml").curve
     built = cached_profile(curve, 2048, tmp_path)
-    (kept,) = tmp_path.glob("profile-*.npz")
+    (kept,) = tmp_path.glob("profile-*.prof")
     assert cached_profile(curve, 2048, tmp_path) is built  # kept in memory
     profile_cache.clear_memory()
     read = cached_profile(curve, 2048, tmp_path)
@@ -54,7 +54,7 @@ def test_curves_and_resolutions_have_files_of_their_own(tmp_path: Path) -> None:
     cached_profile(kidney, 1024, tmp_path)
     cached_profile(kidney, 2048, tmp_path)
     cached_profile(ellipse, 1024, tmp_path)
-    assert len(list(tmp_path.glob("profile-*.npz"))) == 3
+    assert len(list(tmp_path.glob("profile-*.prof"))) == 3
     assert cached_profile(ellipse, 1024, tmp_path).perimeter == pytest.approx(
         Profile(ellipse, 1024).perimeter, abs=0
     )
@@ -63,15 +63,43 @@ def test_curves_and_resolutions_have_files_of_their_own(tmp_path: Path) -> None:
 def test_a_damaged_file_is_rebuilt(tmp_path: Path) -> None:
     curve = load_shape(SHAPES / "kidney.yaml").curve
     cached_profile(curve, 1024, tmp_path)
-    (path,) = tmp_path.glob("profile-*.npz")
+    (path,) = tmp_path.glob("profile-*.prof")
     whole = path.stat().st_size
     path.write_bytes(path.read_bytes()[: whole // 2])
     profile_cache.clear_memory()  # as a new process
     prof = cached_profile(curve, 1024, tmp_path)
     assert prof.perimeter == Profile(curve, 1024).perimeter
     assert path.stat().st_size == whole  # written anew
-    with np.load(path, allow_pickle=False) as data:
-        assert "_node_t" in data.files
+    assert "_node_t" in profile_cache._load_arrays(path.read_bytes())
+
+
+@pytest.mark.parametrize(
+    "damage",
+    ["flipped", "cut", "magic", "header"],
+)
+def test_a_file_damaged_anywhere_is_refused(damage: str) -> None:
+    state = {"a": np.arange(5.0), "b": np.arange(12, dtype=np.int64).reshape(3, 4)}
+    raw = profile_cache._dump_arrays(state)
+    back = profile_cache._load_arrays(raw)
+    assert set(back) == {"a", "b"}
+    assert np.array_equal(back["b"], state["b"])
+    assert back["b"].dtype == np.int64
+    bad = {
+        "flipped": raw[:-3] + bytes([raw[-3] ^ 1]) + raw[-2:],
+        "cut": raw[:-8],
+        "magic": b"X" + raw[1:],
+        "header": raw[:20] + b"[" + raw[21:],
+    }[damage]
+    with pytest.raises((ValueError, KeyError, TypeError)):
+        profile_cache._load_arrays(bad)
+
+
+def test_old_npz_files_are_removed_when_a_profile_is_written(tmp_path: Path) -> None:
+    old = tmp_path / "profile-0123-1024-abcd.npz"
+    old.write_bytes(b"format 1")
+    cached_profile(load_shape(SHAPES / "ellipse.yaml").curve, 512, tmp_path)
+    assert not old.exists()
+    assert len(list(tmp_path.glob("profile-*.prof"))) == 1
 
 
 def test_a_state_that_does_not_fit_together_is_refused() -> None:
@@ -101,10 +129,10 @@ def test_at_most_so_many_files_are_kept(tmp_path: Path, monkeypatch: pytest.Monk
     curve = load_shape(SHAPES / "ellipse.yaml").curve
     for i, res in enumerate((256, 512, 1024)):
         cached_profile(curve, res, tmp_path)
-        for f in tmp_path.glob("profile-*.npz"):  # distinct ages, oldest first
+        for f in tmp_path.glob("profile-*.prof"):  # distinct ages, oldest first
             if f"-{res}-" in f.name:
                 os.utime(f, (1000.0 + i, 1000.0 + i))
-    names = sorted(f.name.split("-")[2] for f in tmp_path.glob("profile-*.npz"))
+    names = sorted(f.name.split("-")[2] for f in tmp_path.glob("profile-*.prof"))
     assert names == ["1024", "512"]
 
 
@@ -126,7 +154,7 @@ def test_with_the_cache_off_nothing_is_written(
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     curve = load_shape(SHAPES / "ellipse.yaml").curve
     cached_profile(curve, 512)
-    assert not any(tmp_path.rglob("*.npz"))
+    assert not any(tmp_path.rglob("*.prof"))
 
 
 def test_a_profile_built_by_other_code_is_not_read(
@@ -136,4 +164,4 @@ def test_a_profile_built_by_other_code_is_not_read(
     cached_profile(curve, 512, tmp_path)
     monkeypatch.setattr(profile_cache, "_FINGERPRINT", "0123456789abcdef")
     cached_profile(curve, 512, tmp_path)
-    assert len(list(tmp_path.glob("profile-*.npz"))) == 2
+    assert len(list(tmp_path.glob("profile-*.prof"))) == 2

@@ -1,5 +1,5 @@
 """``python -m tactloc.cli``."""
 
-from tactloc.cli import main
+from tactloc.cli import entry
 
-main()
+entry()

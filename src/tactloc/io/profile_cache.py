@@ -3,10 +3,11 @@
 Building a :class:`~tactloc.geometry.profile.Profile` evaluates the curve at
 every node of its parameter grid: 50 ms for the kidney at the default
 resolution, 0.7 s for the c-clip, every time a command starts. So
-:func:`cached_profile` keeps each profile it builds as a ``.npz`` file (plain
-arrays, no pickles: ``allow_pickle=False``) in the cache directory and reads
-it back (a few milliseconds) the next time the same curve is asked for at the
-same resolution.
+:func:`cached_profile` keeps each profile it builds as a ``.prof`` file (plain
+arrays, no pickles: a JSON header naming each array's dtype, shape and place,
+then the arrays' bytes, CRC-32 checked) in the cache directory and reads it
+back (one read, a few milliseconds; an ``.npz`` of the same arrays took 15-20 ms
+to open) the next time the same curve is asked for at the same resolution.
 
 * **Where**: ``$TACTLOC_CACHE_DIR``, else ``$XDG_CACHE_HOME/tactloc``, else
   ``~/.cache/tactloc``. ``TACTLOC_CACHE_DIR`` set to ``off`` (or ``0``,
@@ -25,12 +26,13 @@ same resolution.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import struct
 import tempfile
-import zipfile
+import zlib
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -51,8 +53,13 @@ __all__ = [
 CACHE_ENV = "TACTLOC_CACHE_DIR"
 #: Values of CACHE_ENV that turn the cache off.
 _OFF = {"", "0", "off", "none", "false", "no"}
-#: Version of the arrays :meth:`Profile.state` writes; part of every key.
-STATE_FORMAT = 1
+#: Version of the arrays :meth:`Profile.state` writes and of the file holding them;
+#: part of every key (2: one flat ``.prof`` file, was an ``.npz``).
+STATE_FORMAT = 2
+#: A profile file's first bytes.
+_MAGIC = b"TACTLOC-PROFILE\n"
+#: Each array starts at a multiple of this many bytes (numpy's aligned loads).
+_ALIGN = 64
 #: Profile files kept (about 7 MB each at the default resolution); the least
 #: recently used beyond this are removed when a new one is written.
 MAX_CACHED_PROFILES = 64
@@ -94,7 +101,7 @@ def clear_memory() -> None:
 
 
 def _path(folder: Path, curve: Curve, resolution: int) -> Path:
-    return folder / f"profile-{curve.sha256()[:32]}-{int(resolution)}-{_fingerprint()}.npz"
+    return folder / f"profile-{curve.sha256()[:32]}-{int(resolution)}-{_fingerprint()}.prof"
 
 
 def cached_profile(
@@ -139,26 +146,76 @@ def _read(path: Path, curve: Curve, resolution: int) -> Profile | None:
     """The profile kept at ``path``, or None when it is absent, damaged or of another
     resolution."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            state = {k: data[k] for k in data.files}
+        state = _load_arrays(path.read_bytes())
         prof = Profile.from_state(curve, state)
         if prof.resolution == int(resolution):
             os.utime(path)  # recently used
             return prof
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # absent or damaged
+    except (OSError, ValueError, KeyError, TypeError):  # absent or damaged
         pass
     return None
+
+
+def _dump_arrays(arrays: dict[str, np.ndarray]) -> bytes:
+    """``arrays`` as one file's bytes: magic, header length, JSON header, the arrays.
+
+    The header lists, per array, its name, dtype (``dtype.str``), shape and byte
+    offset from the start of the data, and the data's length and CRC-32.
+    """
+    entries, offset, blobs = [], 0, []
+    for name, value in arrays.items():
+        a = np.ascontiguousarray(value)
+        pad = -offset % _ALIGN
+        blobs.append(b"\0" * pad)
+        offset += pad
+        entries.append([name, a.dtype.str, list(a.shape), offset])
+        blobs.append(a.tobytes())
+        offset += a.nbytes
+    data = b"".join(blobs)
+    header = json.dumps(
+        {"arrays": entries, "length": len(data), "crc32": zlib.crc32(data)}
+    ).encode()
+    head = _MAGIC + struct.pack("<I", len(header)) + header
+    return head + b"\0" * (-len(head) % _ALIGN) + data
+
+
+def _load_arrays(raw: bytes) -> dict[str, np.ndarray]:
+    """The arrays of :func:`_dump_arrays`' bytes (views of ``raw``, read-only).
+
+    Raises
+    ------
+    ValueError, KeyError, TypeError
+        When the bytes are not such a file, are cut short or fail their CRC.
+    """
+    if not raw.startswith(_MAGIC):
+        raise ValueError("not a profile file")
+    at = len(_MAGIC)
+    (size,) = struct.unpack_from("<I", raw, at)
+    at += 4
+    header = json.loads(raw[at : at + size])
+    at += size
+    at += -at % _ALIGN
+    data = memoryview(raw)[at:]
+    if len(data) != int(header["length"]) or zlib.crc32(data) != int(header["crc32"]):
+        raise ValueError("a profile file cut short or damaged")
+    out = {}
+    for name, dtype, shape, offset in header["arrays"]:
+        kind = np.dtype(dtype)
+        if kind.hasobject:
+            raise ValueError("object arrays are not read")
+        count = int(np.prod(shape, dtype=np.int64))
+        out[str(name)] = np.frombuffer(data, kind, count, int(offset)).reshape(shape)
+    return out
 
 
 def _write(path: Path, prof: Profile) -> None:
     """Keep ``prof`` at ``path`` (atomically); a directory that cannot be written is skipped."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".profile-", suffix=".npz", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=".profile-", suffix=".prof", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                arrays: dict[str, Any] = dict(prof.state())
-                np.savez(fh, **arrays)
+                fh.write(_dump_arrays(dict(prof.state())))
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -169,7 +226,10 @@ def _write(path: Path, prof: Profile) -> None:
 
 
 def _trim(folder: Path) -> None:
-    """Remove the least recently used profiles beyond MAX_CACHED_PROFILES."""
-    files = sorted(folder.glob("profile-*.npz"), key=lambda f: f.stat().st_mtime, reverse=True)
+    """Remove the least recently used profiles beyond MAX_CACHED_PROFILES (and the
+    ``.npz`` files of format 1, which no key names any more)."""
+    for old in folder.glob("profile-*.npz"):
+        old.unlink(missing_ok=True)
+    files = sorted(folder.glob("profile-*.prof"), key=lambda f: f.stat().st_mtime, reverse=True)
     for old in files[MAX_CACHED_PROFILES:]:
         old.unlink(missing_ok=True)

@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from tactloc import defaults
 from tactloc.errors import ShapeError
 from tactloc.geometry.curves import (
     Curve,
@@ -454,8 +455,10 @@ _BUILDERS: dict[str, Callable[[_Context, dict[str, Any], float], Curve]] = {
 }
 
 
-#: Resolution of the profile used to validate an outline (orientation, simplicity).
-CHECK_RESOLUTION = 4096
+#: Resolution of the profile used to validate an outline (orientation, simplicity):
+#: the one a localization uses by default, so that a command reads or builds one
+#: profile, not two (self_intersection samples at most SIMPLE_TEST_SAMPLES of it).
+CHECK_RESOLUTION = defaults.RESOLUTION
 
 
 def _check_outline(ctx: _Context, curve: Curve) -> None:

@@ -4,6 +4,7 @@
 Usage::
 
     python benchmarks/replan.py [--shapes NAME ...] [--omega 0.8] [--seeds 2] [--jobs 2]
+                                [--radius-sigma S] [--min-duration SECONDS]
                                 [--json FILE] [--check]
 
 For every shape (default: the bundled ones), both signs of a 30 % error in the
@@ -43,20 +44,20 @@ ROLL = (1.5, -1.2)
 TARGETS = {"every": 10.0, "half": 3.0}
 
 
-def one(args: tuple[str, float, float, int, float | None]) -> dict[str, Any]:
+def one(args: tuple[str, float, float, int, float | None, float | None]) -> dict[str, Any]:
     from tests.replan_trials import Trial, every, run_trial
 
     from tactloc.errors import TactlocError
     from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
 
-    name, omega, error, seed, radius_sigma = args
+    name, omega, error, seed, radius_sigma, min_duration = args
     shape = load_shape(ROOT / "shapes" / f"{name}.yaml")
     prof = Profile(shape.curve)
     p = prof.perimeter
     trial = Trial(
         shape, prof, (START[0] * p, START[1] * p), ROLL, omega, error, seed=seed,
-        radius_sigma=radius_sigma,
+        radius_sigma=radius_sigma, min_duration=min_duration,
     )  # fmt: skip
     out: dict[str, Any] = {"shape": name, "omega": omega, "error": error, "seed": seed}
     try:
@@ -92,11 +93,19 @@ def main() -> int:
         help="the radius prior of every localization (default: tactloc's, 0.03; a calibrated "
         "hand's is about 0.003)",
     )
+    ap.add_argument(
+        "--min-duration",
+        type=float,
+        default=None,
+        help="slow every first plan shorter than this many seconds down to it (default: each "
+        "plan the shortest the fingers' fastest turn allows; some then last half a second, "
+        "where 'every 0.5 s' replans once or never)",
+    )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
     work = [
-        (name, args.omega, err, seed, args.radius_sigma)
+        (name, args.omega, err, seed, args.radius_sigma, args.min_duration)
         for name in args.shapes
         for err in (0.3, -0.3)
         for seed in range(args.seeds)

@@ -47,6 +47,9 @@ class Trial:
     seed: int = 0
     #: the relative 1-sigma of the radius prior of every localization (None: the default)
     radius_sigma: float | None = None
+    #: the first plan's shortest duration (s): a plan the fingers' fastest turn would end
+    #: sooner is slowed to it (None: the shortest within max_omega, however short)
+    min_duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,11 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
         loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
         max_omega=trial.max_omega,
     )  # fmt: skip
+    if trial.min_duration is not None and plan.plan.duration < trial.min_duration:
+        plan = plan_grasp_from(
+            loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
+            max_omega=trial.max_omega, duration=trial.min_duration,
+        )  # fmt: skip
     original = plan
     begin = trial.roll
     history.add(plan, begin)

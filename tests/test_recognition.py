@@ -166,10 +166,16 @@ def test_when_several_parts_fit_the_advice_tells_them_apart(tmp_path: Path) -> N
     assert doc["advice"]["summary"].startswith("roll finger 0")
 
 
-def test_a_part_that_fits_only_before_a_slip_is_rejected_when_another_fits_throughout() -> None:
+def test_a_part_that_fits_only_before_a_slip_is_rejected_when_another_fits_throughout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """The clean two-finger ellipse log: on the kidney alone its first half fits (a stretch
-    of the kidney looks like the ellipse over 14 mm), and the localization explains the rest
-    by a slip; against both, the ellipse fits every reading, so the kidney is rejected."""
+    of the kidney looks like the ellipse over 14 mm), and, the readings after it left
+    unchecked, the localization explains the rest by a slip; against both, the ellipse
+    fits every reading, so the kidney is rejected."""
+    from tactloc.localize import run
+
+    monkeypatch.setattr(run, "SLIP_AFTER_FRACTION", 2.0)  # never: this guard alone
     log = SAMPLE_LOGS / "two-finger-ellipse-clean.mcap"
     alone = recognize(log, [SHAPES / "kidney.yaml"])
     assert alone.shapes[0].status == "fits"

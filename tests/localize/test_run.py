@@ -105,6 +105,29 @@ def test_a_log_from_another_object_has_no_fit(log: str, shape: str, what: str, w
         assert "only the readings up to" in msg
 
 
+def test_readings_that_fit_before_a_slip_but_nowhere_after_it_are_no_slip(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The clean two-finger ellipse log on the kidney: its first half fits a stretch of the
+    kidney within the noise floor, the second half fits nowhere. A slip would leave the
+    fingers rolling on the kidney, so the readings after it would fit somewhere: refused,
+    both causes named; with that check off, the old answer (a slip) comes back."""
+    from tactloc.localize import run
+
+    log = SAMPLE_LOGS / "two-finger-ellipse-clean.mcap"
+    with pytest.raises(
+        NoSolutionError,
+        match=r"only the readings up to t = [0-9.]+ s \(52% of .*\) fit, but the readings after "
+        r"t = [0-9.]+ s fit nowhere either \(best chi2 [0-9.e+]+ with \d+ degrees of freedom\): "
+        r"after a slip the fingers roll on on the same object, so one slip does not explain "
+        r"the misfit; a finger kept slipping, or the log comes from another object",
+    ) as info:
+        localize(log, KIDNEY)
+    assert info.value.exit_status == 3
+    monkeypatch.setattr(run, "SLIP_AFTER_FRACTION", 2.0)
+    assert localize(log, KIDNEY).result.consistent_until is not None
+
+
 def test_an_early_slip_needs_a_lower_min_consistent(tmp_path: Path) -> None:
     path, t_slip = _slipped(tmp_path, "one-finger-kidney-noisy", 0, 0.15, 0.3)
     with pytest.raises(NoSolutionError, match=r"less than the 20% taken for a slip"):

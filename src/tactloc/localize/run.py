@@ -90,6 +90,10 @@ SLIP_STRADDLE = 3
 #: isolated spike), and the prefix's chi2 stays within this quantile.
 SLIP_STEP_CHI2 = 23.9
 SLIP_STEP_QUANTILE = 0.99
+#: The readings after a supposed slip (from SLIP_STRADDLE readings past it) must fit
+#: somewhere on the object when they span at least this fraction of the log (None: the
+#: ``min_consistent`` a slip must leave before it); else no single slip explains the log.
+SLIP_AFTER_FRACTION: float | None = None
 #: Shortest prefix tried when looking for where the readings stop fitting.
 MIN_PREFIX_READINGS = 4
 #: Most readings a localization uses, evenly spread over the log (the first and
@@ -136,6 +140,12 @@ def prefix(readings: Readings, count: int) -> Readings:
     """The first ``count`` readings, their contact rates from themselves alone: the
     stream's rate near the end of a prefix feels the slip after it."""
     return dataclasses.replace(readings.subset(slice(0, count)), rate=None)
+
+
+def suffix(readings: Readings, first: int) -> Readings:
+    """The readings from index ``first`` on, their contact rates from themselves alone
+    (as :func:`prefix`: the rate near the start of a suffix would feel the slip)."""
+    return dataclasses.replace(readings.subset(slice(first, readings.count)), rate=None)
 
 
 def _solve(
@@ -650,6 +660,24 @@ def _consistent_prefix(
             f"{SLIP_QUANTILE:g} quantile {comfortable:.4g} of {fit.dof} degrees of freedom), as "
             "readings from another object do: before a slip the readings fit well"
         ) from None
+    # after a slip the fingers roll on on the same object (elsewhere on it): when the
+    # readings after it are as many as a slip must leave before it, and fit nowhere,
+    # no single slip explains the misfit (another object's readings can fit for a while)
+    after = lo + SLIP_STRADDLE
+    least = min_consistent if SLIP_AFTER_FRACTION is None else SLIP_AFTER_FRACTION
+    if after < n and float(readings.t[-1] - readings.t[after]) >= least * span:
+        try:
+            solve(profile, suffix(readings, after), noise)
+        except NoSolutionError as exc:
+            rest = f"{exc.chi2:.4g}" if exc.chi2 is not None else "no finite chi2"
+            raise NoSolutionError(
+                f"{failure}; {where}, but the readings after t = {readings.t[after]:.6g} s fit "
+                f"nowhere either (best chi2 {rest} with {exc.dof} degrees of freedom): after a "
+                "slip the fingers roll on on the same object, so one slip does not explain "
+                "the misfit; a finger kept slipping, or the log comes from another object"
+            ) from None
+        except InsufficientDataError:  # too little to say: no evidence against the slip
+            pass
     return dataclasses.replace(
         best,
         consistent_until=until,

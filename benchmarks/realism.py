@@ -255,6 +255,22 @@ def markdown(rows: list[dict[str, Any]], seeds: int, seconds: float) -> str:
         "[--draw radius,latency,gain]` (one finger, 50 random outlines, every default prior;",
         "the RMS of the error over sigma_s, honest near 1).",
         "",
+        "Whether a log of another outline passes for this one is measured apart too:",
+        "`python benchmarks/wrong_shape.py --trials 60` (seeded pairs of random outlines,",
+        "a log on one localized on the other with the default priors; the last run's",
+        "records in `benchmarks/last_wrong_shape.json`). Measured 2026-12-20: one finger",
+        "55 of 58 refused, 3 answered with several locations; two fingers on a free object",
+        "40 of 52 refused, 12 answered with several (2-17 candidates: the readings, 8-20 %",
+        "of the perimeter rolled, do not tell the two outlines apart there), and none with",
+        "one location. Rolling on (`--advise`) or giving both outlines (`--shape A --shape",
+        "B`) is what tells them apart. A wrong outline can still pass with one location:",
+        "in an earlier ad hoc run of 43 two-finger trials, one did (two random splines of",
+        "186 and 193 mm, 24 and 18 mm rolled, both radii fitted 7.5 % small, 2.5 prior",
+        "sigmas each, chi2 290 of 221 degrees of freedom: under the acceptance limit).",
+        "A slip is only taken when the readings after it fit somewhere too (the clean",
+        "two-finger ellipse log fitted a stretch of the kidney for half its readings, and",
+        "was answered as a slip before that check).",
+        "",
     ]
     for case, title in CASES.items():
         out += [

@@ -160,3 +160,28 @@ def test_chi2_is_calibrated_when_the_instants_fall_between_samples(kidney: Profi
         ratios.append(best.chi2 / best.dof)
     # chi2 / dof of ~300 readings scatters by ~0.08 per log; six pooled by ~0.035
     assert float(np.mean(ratios)) == pytest.approx(1.0, abs=0.12)
+
+
+def test_the_interpolation_variance_is_that_of_a_two_sample_blend() -> None:
+    """Against a reading-by-reading reference: at a fraction w between the samples either
+    side, (1 - w)^2 + w^2 of a sample's variance; 1 at a sample, outside the samples and
+    between two samples of one instant."""
+    from tactloc.localize.readings import interpolation_variance
+
+    def reference(t: float, ts: np.ndarray) -> float:
+        if ts.size < 2 or t <= ts[0] or t >= ts[-1]:
+            return 1.0
+        k = int(np.searchsorted(ts, t, "right"))
+        a, b = ts[k - 1], ts[k]
+        w = 0.0 if b <= a else (t - a) / (b - a)
+        return (1.0 - w) ** 2 + w**2
+
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        ts = np.sort(rng.uniform(0.0, 1.0, int(rng.integers(1, 12))))
+        if ts.size > 2 and rng.random() < 0.3:
+            ts[1] = ts[2]  # two samples of one instant
+        t = np.r_[rng.uniform(-0.2, 1.2, int(rng.integers(1, 8))), ts]
+        got = interpolation_variance(t, ts)
+        want = np.array([reference(float(x), ts) for x in t])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)

@@ -1206,7 +1206,7 @@ def _interp(series: _Series, at_ns: IntArray, ref: int) -> tuple[FloatArray, Flo
     """A stream's values at ``at_ns`` (linear interpolation; the few samples around only)
     and their variance factors (:func:`~tactloc.localize.readings.interpolation_variance`)."""
     times = series.times
-    lo = max(int(np.searchsorted(times, int(at_ns[0]))) - 1, 0)
-    hi = min(int(np.searchsorted(times, int(at_ns[-1]), "right")) + 1, series.n)
+    lo = max(int(times.searchsorted(int(at_ns[0]))) - 1, 0)
+    hi = min(int(times.searchsorted(int(at_ns[-1]), "right")) + 1, series.n)
     t, ts = (at_ns - ref) / 1e9, (times[lo:hi] - ref) / 1e9
     return np.asarray(np.interp(t, ts, series.values[lo:hi])), interpolation_variance(t, ts)

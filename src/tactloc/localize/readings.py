@@ -246,11 +246,17 @@ def interpolation_variance(t: FloatArray, ts: FloatArray) -> FloatArray:
     t = np.asarray(t, dtype=float)
     if ts.size < 2:
         return np.ones(t.shape)
-    hi = np.clip(np.searchsorted(ts, t, "right"), 1, ts.size - 1)
-    lo = hi - 1
-    gap = ts[hi] - ts[lo]
-    w = np.clip(np.where(gap > 0, (t - ts[lo]) / np.where(gap > 0, gap, 1.0), 0.0), 0.0, 1.0)
-    return np.asarray((1.0 - w) ** 2 + w**2)
+    # (ufuncs and methods rather than np.clip / np.where: the online follower calls this
+    # for every stream at every update, on a sample or two)
+    hi = np.minimum(np.maximum(ts.searchsorted(t, "right"), 1), ts.size - 1)
+    before = ts[hi - 1]
+    gap = ts[hi] - before
+    flat = gap <= 0
+    gap[flat] = 1.0
+    w = (t - before) / gap
+    w[flat] = 0.0
+    w = np.minimum(np.maximum(w, 0.0), 1.0)
+    return np.asarray(1.0 - 2.0 * w * (1.0 - w))
 
 
 def _seconds(series: TimeSeries, t_ref_ns: int) -> FloatArray:

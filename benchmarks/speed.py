@@ -12,11 +12,13 @@ Each function returns records ``{"name": ..., ...}`` named as the targets in
   profile computed once per shape, as batches do) on simulated sample-sized
   logs -- with the noise stated and with none stated (estimated) -- and on
   logs that fit nowhere (localized against another shape); the median of
-  five interleaved rounds, the slowest variant counts.
+  nine interleaved rounds (five left the refusal's ratio to the answers,
+  0.94 in instructions, anywhere in 0.86-1.05 here), the slowest variant counts.
 * ``localize_command``: ``tactloc localize`` on the sample-sized sample logs
   as fresh processes, over ``import_dependencies`` (the slower log counts).
 * ``batch_logs_per_second``: ``tactloc localize FOLDER --jobs J`` on the
-  half-and-half mix of ``benchmarks/batch.py``, J = 1 and all cores.
+  half-and-half mix of ``benchmarks/batch.py``, J = 1 and all cores (the best
+  of three interleaved rounds each).
 * ``read_per_message`` / ``info_long_log`` / ``localize_long_log``: the
   10-minute 1 kHz two-finger log of ``benchmarks/long_log.py``: CPU seconds
   per message of reading it (:func:`tactloc.io.recording.read_recording`),
@@ -131,7 +133,7 @@ def _log_scenarios() -> dict[str, dict[str, Any]]:
     }
 
 
-def per_log_records(repeats: int = 5) -> list[dict[str, Any]]:
+def per_log_records(repeats: int = 9) -> list[dict[str, Any]]:
     """Warm in-process localization of sample-sized logs (answers and refusals)."""
     from tactloc.api import localize, simulate_log
     from tactloc.errors import TactlocError

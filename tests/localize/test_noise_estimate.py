@@ -92,3 +92,42 @@ def test_a_slip_is_still_a_slip_when_the_log_states_no_noise(kidney: Profile) ->
     assert loc.consistent_until <= float(rd.t[k0])
     assert loc.noise.source == "default"  # not estimated from the prefix
     assert np.isfinite(loc.candidates[0].chi2)
+
+
+def test_a_first_localization_whose_noise_needs_no_rescaling_keeps_its_profiled_sigmas(
+    kidney: Profile,
+) -> None:
+    """With no noise stated, the first localization is found without the sigmas' profile
+    likelihood (its residuals only give the noise); when the noise it assumed turns out
+    right (within NOISE_TOLERANCE) it is the one kept, so its candidates are refitted
+    with it: the same candidates and sigmas as when that noise is stated."""
+    from tactloc.localize import run
+
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.05, PiecewiseLinear.constant(2.0)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=5,
+    )
+    rd = readings_at(simulate(sc, kidney).log)
+    stated = localize_readings(kidney, rd, Noise(0.004, 0.0005, "log"), priors=PRIOR)
+    best = min(stated.candidates, key=lambda c: c.chi2)
+    factor = (best.chi2 / best.dof) ** 0.5
+    assert abs(factor - 1.0) < run.NOISE_TOLERANCE  # the stated noise needs no rescaling
+    assumed = localize_readings(kidney, rd, Noise(0.004, 0.0005, "default"), priors=PRIOR)
+    assert assumed.noise.source == "default"  # kept: not re-estimated
+    assert len(assumed.candidates) == len(stated.candidates)
+    for a, b in zip(assumed.candidates, stated.candidates, strict=True):
+        assert a.chi2 == pytest.approx(b.chi2, rel=1e-7)  # (refitted from its seeds)
+        (ka,), (kb,) = a.contacts, b.contacts
+        assert ka.s_end == pytest.approx(kb.s_end, abs=1e-7)
+        assert ka.sigma_s == pytest.approx(kb.sigma_s, rel=1e-4)  # profiled, as stated
+    unprofiled = run._solve(
+        kidney, rd, Noise(0.004, 0.0005, "default"), object_free=False, method="search",
+        calibrated=False, starts=1, seed=0, priors=PRIOR, sigmas=False,
+    )  # fmt: skip
+    assert any(
+        u.contacts[0].sigma_s != pytest.approx(b.contacts[0].sigma_s, rel=1e-2)
+        for u, b in zip(unprofiled.candidates, stated.candidates, strict=True)
+    )  # (so the refit is what gives the sigmas above)

@@ -299,6 +299,7 @@ def localize_two_fingers(
     seed: int | None = 0,
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     seeds: FloatArray | None = None,
+    sigmas: bool = True,
 ) -> Localization:
     """Every pair of locations of two fingers on a free object consistent with ``readings``.
 
@@ -317,7 +318,8 @@ def localize_two_fingers(
     ``seeds`` (S, 2), when given, replaces the search: the fits start there
     (``s + r u`` of each finger at the last reading, metres), as when the same
     readings are localized again with a smaller noise (the candidates of the
-    larger noise hold every one of the smaller's).
+    larger noise hold every one of the smaller's). ``sigmas=False``: as for
+    :func:`~tactloc.localize.stationary.localize_one_finger`.
 
     Raises
     ------
@@ -450,7 +452,7 @@ def localize_two_fingers(
 
         return held
 
-    if any(p.fitted or p.latency_fitted or p.gain_fitted for p in priors):
+    if sigmas and any(p.fitted or p.latency_fitted or p.gain_fitted for p in priors):
         kept = [profiled(f, pinned(f), 2) for f in kept]
 
     if not kept:

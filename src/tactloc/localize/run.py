@@ -160,16 +160,22 @@ def _solve(
     seed: int | None,
     priors: tuple[FingerPrior, ...],
     seeds: np.ndarray | None = None,
+    sigmas: bool = True,
 ) -> Localization:
-    """One localization; ``seeds`` (S, F) replace the search (:func:`localize_readings`)."""
+    """One localization; ``seeds`` (S, F) replace the search (:func:`localize_readings`);
+    ``sigmas=False`` skips the calibration's profile likelihood (the sigmas stay linearized:
+    a first localization whose noise is then estimated)."""
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
         one = None if seeds is None else np.asarray(seeds)[:, 0]
-        return localize_one_finger(profile, readings, noise, method=method, prior=pr[0], seeds=one)
+        return localize_one_finger(
+            profile, readings, noise, method=method, prior=pr[0], seeds=one, sigmas=sigmas
+        )
     if not object_free:
         return localize_stationary_pair(
-            profile, readings, noise, method=method, priors=(pr[0], pr[1]), seeds=seeds
-        )
+            profile, readings, noise, method=method, priors=(pr[0], pr[1]), seeds=seeds,
+            sigmas=sigmas,
+        )  # fmt: skip
     return localize_two_fingers(
         profile,
         readings,
@@ -180,6 +186,7 @@ def _solve(
         seed=seed,
         priors=(pr[0], pr[1]),
         seeds=seeds,
+        sigmas=sigmas,
     )
 
 
@@ -272,8 +279,12 @@ def localize_readings(
     )
     if seeds is not None:
         solve = functools.partial(solve, seeds=np.asarray(seeds, dtype=float))
+    # with no noise stated, the first localization only gives the residuals the noise is
+    # estimated from (and the candidates, or the search, of the next): its sigmas' profile
+    # likelihood is left for the localization that is kept
+    estimating = noise.source == "default"
     try:
-        loc = solve(profile, readings, noise)
+        loc = solve(profile, readings, noise, sigmas=not estimating)
     except NoSolutionError as exc:
         if exc.cause == "calibration":
             raise  # the readings fit with another radius: not a slip, not another object
@@ -296,7 +307,7 @@ def localize_readings(
             )
     if loc.noise.source == "default" and loc.consistent_until is None:
         # (after a slip the prefix's residuals say nothing of the rest: no estimate)
-        loc = _with_estimated_noise(solve, profile, readings, loc, seeds)
+        loc = _with_estimated_noise(solve, profile, readings, loc, seeds, estimating)
     loc = _check_calibration(loc, priors)
     if readings.count < every:
         loc = dataclasses.replace(
@@ -418,8 +429,13 @@ def _with_estimated_noise(
     readings: Readings,
     loc: Localization,
     given: np.ndarray | None = None,
+    unprofiled: bool = False,
 ) -> Localization:
     """The log states no noise: rescale it to the best candidate's residuals and localize again.
+
+    ``unprofiled``: ``loc`` was found with ``sigmas=False``; when it is the one kept (the
+    noise needs no rescaling, or the residuals say nothing of it), its candidates are
+    refitted where they are with the sigmas' profile likelihood.
 
     The residuals give sigma_a^2 + sigma_u^2 (1 + r kappa)^2, not the two streams
     apart, so both are scaled together. With the noise estimated, chi2 is near
@@ -428,6 +444,17 @@ def _with_estimated_noise(
     (neither white nor AR(1)): then the noise is not estimated from them.
     """
     first = loc
+
+    def kept_first() -> Localization:
+        if not unprofiled:
+            return first
+        seeds = candidate_seeds(first, readings)
+        seeds = given if seeds is None else seeds
+        try:
+            return solve(profile, readings, first.noise, seeds=seeds)
+        except NoSolutionError:  # (the same candidates refitted: not expected)
+            return solve(profile, readings, first.noise, seeds=given)
+
     for _ in range(NOISE_ITERATIONS):
         best = min(loc.candidates, key=lambda c: c.chi2)
         if not best.noise_like or best.dof <= 0:
@@ -436,7 +463,7 @@ def _with_estimated_noise(
         if abs(factor - 1.0) < NOISE_TOLERANCE:
             break
         if not 1.0 / MAX_NOISE_FACTOR <= factor <= MAX_NOISE_FACTOR:
-            return first
+            return kept_first()
         # a smaller noise keeps a subset of the candidates (every chi2 grows, the weights'
         # ratio stays): they are refitted where they are; a larger one searches again
         seeds = candidate_seeds(loc, readings) if factor < 1.0 else None
@@ -444,9 +471,9 @@ def _with_estimated_noise(
         try:
             loc = solve(profile, readings, _scaled(loc.noise, factor), seeds=seeds)
         except NoSolutionError:
-            return first
+            return kept_first()
     if loc is first:
-        return first
+        return kept_first()
     return dataclasses.replace(
         loc,
         notes=(

@@ -267,6 +267,7 @@ def localize_one_finger(
     finger: int = 0,
     prior: FingerPrior = NO_PRIOR,
     seeds: FloatArray | None = None,
+    sigmas: bool = True,
 ) -> Localization:
     """Every location of one finger on a stationary object consistent with ``readings``.
 
@@ -277,6 +278,10 @@ def localize_one_finger(
     ``seeds`` (S,), when given, replaces the search: the fits start there
     (``s + r u`` at the last reading, metres), as when candidates already
     known are refined on more readings (:class:`tactloc.localize.online.Localizer`).
+    ``sigmas=False`` leaves out the profile likelihood of the calibration
+    (:func:`~tactloc.localize.pipeline.profiled`): the candidates' sigmas are then
+    the linearized ones (a localization whose noise is about to be estimated
+    afresh, whose sigmas nobody reads).
 
     Raises
     ------
@@ -300,10 +305,10 @@ def localize_one_finger(
         continua = _continua(profile, readings, noise, intervals, finger, limit)
         starts = starts[~_inside(profile, starts, continua)]
         # seeds are starts at the first reading (sigma = s + r u, the same at eps = 0)
-        sigmas = _screen(profile, readings, noise, starts + r * u0, finger, limit, prior)
+        refs = _screen(profile, readings, noise, starts + r * u0, finger, limit, prior)
     else:
-        sigmas, continua = np.asarray(seeds, dtype=float).reshape(-1), []
-    fits = [fit_one_finger(profile, readings, noise, float(sg), finger, prior) for sg in sigmas]
+        refs, continua = np.asarray(seeds, dtype=float).reshape(-1), []
+    fits = [fit_one_finger(profile, readings, noise, float(sg), finger, prior) for sg in refs]
     with_eps = (0,) if prior.fitted else ()
 
     def chi2_on(rd: Readings) -> Callable[[FloatArray], FloatArray]:
@@ -341,7 +346,7 @@ def localize_one_finger(
 
         return held
 
-    if prior.fitted or prior.latency_fitted or prior.gain_fitted:
+    if sigmas and (prior.fitted or prior.latency_fitted or prior.gain_fitted):
         kept = [profiled(f, pinned(f), 1) for f in kept]
 
     late = latency_instead("location", kept[0], full, (prior,), refit) if kept else None
@@ -493,11 +498,13 @@ def localize_stationary_pair(
     method: str = "search",
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     seeds: FloatArray | None = None,
+    sigmas: bool = True,
 ) -> Localization:
     """Two fingers on a stationary object: each finger on its own, then every combination.
 
     ``seeds`` (S, 2), when given, replaces the searches: each finger's fits start
-    at its column's distinct values (as for :func:`localize_one_finger`).
+    at its column's distinct values (as for :func:`localize_one_finger`);
+    ``sigmas`` as there.
     """
     per = []
     for i in range(2):
@@ -505,7 +512,7 @@ def localize_stationary_pair(
         one = dataclasses.replace(readings.finger(i), rate=None, spans=(), notes=())
         per.append(
             localize_one_finger(
-                profile, one, noise, method=method, prior=priors[i], seeds=mine
+                profile, one, noise, method=method, prior=priors[i], seeds=mine, sigmas=sigmas
             ).candidates
         )
     cands = []

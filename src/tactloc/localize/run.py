@@ -291,7 +291,9 @@ def localize_readings(
         larger = _noise_from_misfit(exc, noise)
         retried = _solve_or_none(solve, profile, readings, larger, exc.fits_under)
         if retried is None or larger is None:
-            loc = _consistent_prefix(solve, profile, readings, noise, exc, min_consistent)
+            loc = _consistent_prefix(
+                solve, profile, readings, noise, exc, min_consistent, searched=seeds is None
+            )
         else:
             loc = dataclasses.replace(
                 retried,
@@ -594,8 +596,13 @@ def _consistent_prefix(
     noise: Noise,
     failure: NoSolutionError,
     min_consistent: float,
+    searched: bool = True,
 ) -> Localization:
-    """The localization of the longest prefix that fits, or ``failure`` made more precise."""
+    """The localization of the longest prefix that fits, or ``failure`` made more precise.
+
+    ``searched``: ``solve`` searches the whole outline (no given seeds); only then can
+    the readings after a supposed slip, which start elsewhere, be found to fit nowhere.
+    """
     n = readings.count
     lo, hi = MIN_PREFIX_READINGS - 1, n  # prefix of `lo` fits (assumed), of `hi` does not
     best: Localization | None = None
@@ -692,7 +699,7 @@ def _consistent_prefix(
     # no single slip explains the misfit (another object's readings can fit for a while)
     after = lo + SLIP_STRADDLE
     least = min_consistent if SLIP_AFTER_FRACTION is None else SLIP_AFTER_FRACTION
-    if after < n and float(readings.t[-1] - readings.t[after]) >= least * span:
+    if searched and after < n and float(readings.t[-1] - readings.t[after]) >= least * span:
         try:
             solve(profile, suffix(readings, after), noise)
         except NoSolutionError as exc:

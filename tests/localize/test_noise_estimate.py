@@ -23,9 +23,11 @@ def kidney() -> Profile:
     return Profile(load_shape(SHAPES / "kidney.yaml").curve)
 
 
-def _log(prof: Profile, seed: int) -> object:
+def _log(prof: Profile, seed: int, start: float | None = None) -> object:
+    """One finger rolling 3 s at 2 rad/s from ``start`` (m; default 0.03 + 0.05 seed)."""
+    s0 = 0.03 + 0.05 * seed if start is None else start
     sc = Scenario(
-        fingers=(FingerMotion(0.006, 0.03 + 0.05 * seed, PiecewiseLinear.constant(2.0)),),
+        fingers=(FingerMotion(0.006, s0, PiecewiseLinear.constant(2.0)),),
         duration=3.0,
         noise_u=0.004,
         noise_angle=0.0005,
@@ -103,14 +105,7 @@ def test_a_first_localization_whose_noise_needs_no_rescaling_keeps_its_profiled_
     with it: the same candidates and sigmas as when that noise is stated."""
     from tactloc.localize import run
 
-    sc = Scenario(
-        fingers=(FingerMotion(0.006, 0.05, PiecewiseLinear.constant(2.0)),),
-        duration=3.0,
-        noise_u=0.004,
-        noise_angle=0.0005,
-        seed=5,
-    )
-    rd = readings_at(simulate(sc, kidney).log)
+    rd = readings_at(_log(kidney, 5, start=0.05))  # type: ignore[arg-type]
     stated = localize_readings(kidney, rd, Noise(0.004, 0.0005, "log"), priors=PRIOR)
     best = min(stated.candidates, key=lambda c: c.chi2)
     factor = (best.chi2 / best.dof) ** 0.5

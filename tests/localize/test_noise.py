@@ -17,6 +17,7 @@ from tactloc.localize.noise import (
     reading_variance,
     resolve_noise,
     theta_sigma,
+    variance_scale,
 )
 from tests.conftest import SHAPES
 
@@ -185,3 +186,25 @@ def test_the_interpolation_variance_is_that_of_a_two_sample_blend() -> None:
         got = interpolation_variance(t, ts)
         want = np.array([reference(float(x), ts) for x in t])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+
+
+def test_variance_scale_bounds_every_readings_variance_growth() -> None:
+    """chi2 under a larger noise is at least chi2 / variance_scale at any parameters:
+    every reading's variance (floors, interpolation factors and curvatures included)
+    grows by at most that factor, and by that factor where one stream dominates."""
+    rng = np.random.default_rng(4)
+    kappa = rng.normal(0.0, 60.0, 2000)
+    factors = (rng.uniform(0.5, 1.0, 2000), rng.uniform(0.5, 1.0, 2000))
+    for a, b in [
+        (Noise(0.004, 0.0005), Noise(0.012, 0.0005)),
+        (Noise(0.004, 0.0005), Noise(0.005, 0.004)),
+        (Noise(0.0, 0.0), Noise(0.004, 0.0005)),
+        (Noise(0.004, 0.0005), Noise(0.002, 0.0001)),  # smaller: at least 1
+    ]:
+        scale = variance_scale(a, b)
+        assert scale >= 1.0
+        ratio = reading_variance(b, 0.006, kappa, factors) / reading_variance(
+            a, 0.006, kappa, factors
+        )
+        assert np.all(ratio <= scale * (1.0 + 1e-12))
+    assert variance_scale(Noise(0.004, 0.0), Noise(0.012, 0.0)) == pytest.approx(9.0)

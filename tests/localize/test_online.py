@@ -323,3 +323,36 @@ def test_streams_whose_first_samples_come_late_keep_the_logs_reference() -> None
     assert final is not None
     assert online.t_ref_ns == data.t_ref_ns
     assert final.t_end == pytest.approx(whole.t_end)
+
+
+def test_a_reanchoring_spread_over_updates_ends_within_a_few_of_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A step-at-a-time re-anchoring ends once a step moves no parameter by more than
+    ANCHOR_TOLERANCE of its sigma (it used to chase the minimum the new readings move,
+    15-30 updates), and where it ends the estimate is that of a whole refit."""
+    from tactloc.localize import tracking
+
+    steps: dict[Follower, list[bool]] = {}  # (the followers held: no id is reused)
+    ends: list[float] = []
+    refit = tracking.Follower.refit
+
+    def counted(self: Follower, profile: Profile, stream: Stream, iterations: int = 0) -> bool:
+        done = refit(self, profile, stream, iterations)
+        if iterations == 1:
+            steps.setdefault(self, []).append(done)
+            if done:
+                sd = np.sqrt(np.diag(np.linalg.inv(self.info)))
+                whole = copy.deepcopy(self)
+                refit(whole, profile, stream)
+                ends.append(float(np.max(np.abs(whole.x - self.x) / sd)))
+        return done
+
+    monkeypatch.setattr(tracking.Follower, "refit", counted)
+    data = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    online = Localizer(_profile("kidney"), data.setup)
+    _replay(online, samples_of(data))
+    runs = [k for k in steps.values() if k[-1]]  # the followers' re-anchorings that ended
+    assert runs
+    assert max(len(k) for k in runs) <= 12
+    assert max(ends) < 0.05

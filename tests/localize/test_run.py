@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tactloc.api import localize
+from tactloc.api import localize, simulate_log
 from tactloc.errors import InsufficientDataError, NoSolutionError, TactlocError
 from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
@@ -307,3 +308,88 @@ def test_a_refusal_says_whether_its_minima_fit_under_a_larger_noise() -> None:
     assert str(copy) == str(exc)
     assert copy.chi2 == exc.chi2
     assert copy.fits_under is None
+
+
+def test_a_refusal_refits_under_a_larger_noise_only_where_the_bound_allows_a_fit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``fits_under`` refits nothing when the best chi2 divided by the variances' growth
+    (:func:`~tactloc.localize.noise.variance_scale`, a lower bound of chi2 under the
+    other noise) is still above the limit; it refits when the bound allows a fit."""
+    from tactloc.io.shape_file import load_shape
+    from tactloc.localize import free_object
+    from tactloc.localize.noise import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.result import acceptance_limit
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    rd = readings_at(log)
+    profile = Profile(load_shape(SHAPES / "limacon.yaml").curve)
+    noise = Noise(log.setup.noise_u or 0.004, log.setup.noise_angle or 0.0005, "log")
+    with pytest.raises(NoSolutionError) as info:
+        free_object.localize_two_fingers(profile, rd, noise)
+    exc = info.value
+    assert exc.fits_under is not None
+    assert exc.chi2 is not None
+    assert exc.dof
+    limit = acceptance_limit(exc.dof)
+    calls: list[float] = []
+    fit = free_object.fit_two_fingers
+
+    def counted(*args: object, **kw: object) -> object:
+        out = fit(*args, **kw)  # type: ignore[arg-type]
+        calls.append(out.chi2)
+        return out
+
+    monkeypatch.setattr(free_object, "fit_two_fingers", counted)
+    short = math.sqrt(0.5 * exc.chi2 / limit)  # the bound: chi2 at least twice the limit
+    assert not exc.fits_under(Noise(noise.u * short, noise.angle * short, "estimated"))
+    assert calls == []
+    enough = math.sqrt(2.0 * exc.chi2 / limit)
+    assert exc.fits_under(Noise(noise.u * enough, noise.angle * enough, "estimated"))
+    assert len(calls) == 1
+
+
+def test_a_short_two_finger_log_seeds_loosely_and_refines_its_candidates(tmp_path: Path) -> None:
+    """With no more readings than the seeds' fits use, the search's fits (to the seeds'
+    tolerance) are refined on the same readings: the candidates are those the fits from
+    the candidates' own places (to the final tolerance) give."""
+    from tactloc.io.shape_file import load_shape
+    from tactloc.localize.free_object import PAIR_SEED_READINGS, localize_two_fingers
+    from tactloc.localize.noise import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import candidate_seeds
+
+    path = tmp_path / "short.mcap"
+    simulate_log(
+        {
+            "shape": str(SHAPES / "kidney.yaml"),
+            "duration": 1.2,
+            "object": {"free": True, "omega": 0.3},
+            "rates": {"contact": 100, "angle": 250},
+            "noise": {"u": 0.003, "angle": 0.0005},
+            "seed": 5,
+            "fingers": [
+                {"radius": 0.006, "start": {"fraction": 0.1}, "omega": 2.0},
+                {"radius": 0.005, "start": {"fraction": 0.6}, "omega": -1.8},
+            ],
+        },
+        path,
+    )
+    rd = readings_at(read_log(path))
+    assert rd.count <= PAIR_SEED_READINGS
+    profile = Profile(load_shape(SHAPES / "kidney.yaml").curve)
+    noise = Noise(0.003, 0.0005, "log")
+    loc = localize_two_fingers(profile, rd, noise, sigmas=False)
+    seeds = candidate_seeds(loc, rd)
+    assert seeds is not None
+    again = localize_two_fingers(profile, rd, noise, seeds=seeds, sigmas=False)
+    assert len(again.candidates) == len(loc.candidates)
+    for a in loc.candidates:
+        b = min(
+            again.candidates,
+            key=lambda c: max(abs(k.s_end - j.s_end) for k, j in zip(a.contacts, c.contacts)),
+        )
+        assert b.chi2 == pytest.approx(a.chi2, rel=1e-8)
+        for k, j in zip(a.contacts, b.contacts, strict=True):
+            assert j.s_end == pytest.approx(k.s_end, abs=1e-3 * k.sigma_s)

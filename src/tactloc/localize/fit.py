@@ -28,6 +28,7 @@ of radii :math:`r/(1 + a)`, so a part-size error lands in :math:`\epsilon` too.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -64,15 +65,17 @@ SEED_XTOL = 1e-8
 FIT_MAX_EVALUATIONS = 60
 #: A seed's first run (``limit`` given) gets this many evaluations: fits that fit
 #: converge well within it; a run cut short goes on unless it is hopeless, in runs
-#: of as many, FIT_MAX_EVALUATIONS in all, while it is not stalled far off.
+#: of as many, FIT_MAX_EVALUATIONS more at most, while it is not stalled far off.
 SEED_EVALUATIONS = 20
 #: A seed's run that ends above this multiple of its readings' acceptance limit (its
 #: largest HOPELESS_TRIM of residuals left out) is hopeless: it is reported as it
 #: stands, without more runs, the weights' refresh or the outliers' second run.
 HOPELESS_FACTOR = 50.0
-#: A seed's further run that lowers chi2 (trimmed) by less than this fraction and
-#: leaves it above FAR_FACTOR times the limit has stalled off any fit, and the fit
-#: stops there. Measured on 2800 seed fits that ran past SEED_EVALUATIONS
+#: A seed's run that ends above FAR_FACTOR times the limit (trimmed) and whose second
+#: half lowered chi2 by less than this fraction has stalled off any fit, and the fit
+#: stops there (judged within the run, it saves the further run that used to tell
+#: it: 4-14 evaluations of a misfit polishing its minimum to the tolerance, a fifth
+#: of a refusal's time). Measured on 2800 seed fits that ran past SEED_EVALUATIONS
 #: (``benchmarks/active_touch.py --fingers 2``, ``benchmarks/realism.py``): every
 #: one that ended fitting was below 1.5 times the limit or still falling by 10 % a
 #: run; readings of another shape stall at 10-50 times, polishing a minimum that
@@ -305,6 +308,16 @@ def _sd(cov: FloatArray, slot: int | None) -> float:
 HOPELESS_TRIM = 0.02
 
 
+def _stalled(history: list[float]) -> bool:
+    """Whether the least chi2 of a run's evaluations ``history`` fell by less than
+    :data:`STALL_FRACTION` over the run's second half."""
+    half = len(history) // 2
+    if half == 0:
+        return False
+    before, after = min(history[: len(history) - half]), min(history)
+    return bool(math.isfinite(before) and after > (1.0 - STALL_FRACTION) * before)
+
+
 def _trimmed(z: FloatArray) -> float:
     """The sum of squares of the weighted residuals ``z``, their largest HOPELESS_TRIM
     left out."""
@@ -398,16 +411,22 @@ def _solve(
     if pin is None:
         if limit is None:
             return _lm(res, jac, x, FIT_MAX_EVALUATIONS, tol)[0]
-        x, fun, converged = _lm(res, jac, x, SEED_EVALUATIONS, tol)
-        level = _trimmed(fun)
-        for _ in range(FIT_MAX_EVALUATIONS // SEED_EVALUATIONS):
+        history: list[float] = []  # chi2 at every evaluation of the current run
+
+        def tracked(p: FloatArray) -> FloatArray:
+            z = res(p)
+            ss = float(z @ z)
+            history.append(ss if math.isfinite(ss) else math.inf)
+            return z
+
+        for _ in range(1 + FIT_MAX_EVALUATIONS // SEED_EVALUATIONS):
+            history.clear()
+            x, fun, converged = _lm(tracked, jac, x, SEED_EVALUATIONS, tol)
+            level = _trimmed(fun)
             if converged or level > HOPELESS_FACTOR * limit:
                 break
-            x, fun, converged = _lm(res, jac, x, SEED_EVALUATIONS, tol)
-            now = _trimmed(fun)
-            if now > FAR_FACTOR * limit and now > (1.0 - STALL_FRACTION) * level:
+            if level > FAR_FACTOR * limit and _stalled(history):
                 break
-            level = now
         return x
     i = 0 if not isinstance(pin, tuple) else pin[0]
     free = np.arange(x.size) != i

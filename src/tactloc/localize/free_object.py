@@ -28,6 +28,7 @@ from tactloc.localize.noise import (
     offset_chi2,
     pair_theta_sigma,
     pair_variance,
+    variance_scale,
 )
 from tactloc.localize.pipeline import (
     FALLBACK_SEEDS,
@@ -385,9 +386,11 @@ def localize_two_fingers(
                 np.argsort(chi2)[:PAIR_MIN_FITS],
             )
             seeds_ref = seeds_ref[keep]
-    # the search's seeds are fitted on a few readings, the survivors refined on all of
-    # them; given seeds (earlier minima, few) are fitted on all readings at once
-    few = full if seeds is not None else thinned(full, PAIR_SEED_READINGS)
+    # the search's seeds are fitted on a few readings (to SEED_XTOL: a misfit converges
+    # only linearly, and most seeds misfit), the survivors refined on all of them; given
+    # seeds (earlier minima, few) are fitted on all readings at once
+    searched = seeds is None
+    few = thinned(full, PAIR_SEED_READINGS) if searched else full
     seed_limit = acceptance_limit(few.count - unknowns)
     fits = [
         fit_two_fingers(
@@ -398,7 +401,7 @@ def localize_two_fingers(
             calibrated,
             priors,
             limit=seed_limit,
-            tol=FIT_XTOL if few is full else SEED_XTOL,
+            tol=SEED_XTOL if searched else FIT_XTOL,
         )
         for a, b in seeds_ref
     ]
@@ -415,12 +418,15 @@ def localize_two_fingers(
         return chi2
 
     fits = distinct_minima(fits, chi2_on(few), profile.perimeter, with_eps)
-    if few is full:
+    loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
+    chosen = [f for f in fits if f.chi2 <= loose]
+    if not searched or (few is full and not chosen):
+        # (the search's seeds fitted on every reading already: their misfit is reported
+        # as it stands)
         kept = [f for f in fits if f.chi2 <= limit]
     else:
-        loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
-        chosen = [f for f in fits if f.chi2 <= loose]
-        # none does: the best few are refined to report their misfit on all readings
+        # none does: the best few are refined to report their misfit on all readings (to
+        # the seeds' tolerance: a misfit's chi2 is reported to 4 digits)
         stop = None if chosen else acceptance_limit(full.count - unknowns)
         fits, kept, dof, limit = refined(
             [
@@ -433,6 +439,7 @@ def localize_two_fingers(
                     priors,
                     limit=stop,
                     x0=f.parameters,
+                    tol=FIT_XTOL if chosen else SEED_XTOL,
                 )
                 for f in chosen or fits[:REPORT_REFITS]
             ],
@@ -460,8 +467,12 @@ def localize_two_fingers(
         best, stop = fits[:RETRY_SEEDS], limit
 
         def fits_under(other: Noise) -> bool:
+            # (no refit where even the bound says it cannot fit: chi2 falls by at most
+            # the variances' growth)
+            scale = variance_scale(noise, other)
             return any(
-                fit_two_fingers(
+                f.chi2 <= scale * stop
+                and fit_two_fingers(
                     profile, full, other, f.sigma_ref, calibrated, priors, limit=stop,
                     x0=f.parameters,
                 ).chi2 <= stop

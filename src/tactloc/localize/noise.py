@@ -59,6 +59,7 @@ __all__ = [
     "resolve_noise",
     "resolve_priors",
     "theta_sigma",
+    "variance_scale",
 ]
 
 #: Sensor noise assumed when neither the log nor the caller gives it (rad, 1 sigma).
@@ -305,6 +306,15 @@ def reading_variance(
     vu = np.maximum(np.multiply(qu, su**2), floor)
     va = np.maximum(np.multiply(qa, sa**2), floor)
     return np.asarray(va + vu * (1.0 + radius * np.asarray(kappa, dtype=float)) ** 2)
+
+
+def variance_scale(noise: Noise, other: Noise) -> float:
+    """The most a reading's variance (:func:`reading_variance`, and the pairs' alike)
+    grows from ``noise`` to ``other``, at least 1: each term scales with its stream's
+    floored sigma squared. So chi2 under ``other`` is at least chi2 under ``noise``
+    divided by it, at any parameters (the priors' term, unscaled, included)."""
+    (su, sa), (ou, oa) = noise.floored, other.floored
+    return max(1.0, (ou / su) ** 2, (oa / sa) ** 2)
 
 
 def reading_weights(

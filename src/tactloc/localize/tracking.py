@@ -95,6 +95,12 @@ REFIT_DECREMENT = 1e-6
 #: gets before the refit stops.
 REFIT_DAMPING = 1e-4
 REFIT_DAMPINGS = 6
+#: A re-anchoring spread over updates (a step each) ends once a step moves no
+#: parameter by more than this fraction of its sigma: each update's readings move
+#: the minimum by about that much, so chasing it further only costs updates (it
+#: took 15-30 steps, 1e-3 to 1e-2 sigma each, on the bundled kidney log), and the
+#: recursive steps keep the estimate within a fraction of a sigma of it anyway.
+ANCHOR_TOLERANCE = 1e-2
 
 
 @dataclass(frozen=True)
@@ -382,8 +388,8 @@ class Follower:
         self, profile: Profile, x: FloatArray, u: FloatArray, rate: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         s = self.paths(x, u, rate)
-        ev = profile.evaluate(s.ravel())
-        return ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape)
+        psi, kappa = profile.psi_kappa(s.ravel())
+        return psi.reshape(s.shape), kappa.reshape(s.shape)
 
     # -- starting and re-anchoring -----------------------------------------------------------
     @classmethod
@@ -624,6 +630,10 @@ class Follower:
                 # the last of a step-at-a-time re-anchoring: its trial stands (the weights
                 # of the point before; the next step starts afresh anyway)
                 chi2, z, _, info, grad, raw_ss, kappa = trial
+                sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
+                converged = bool(
+                    np.all(np.abs(taken) <= ANCHOR_TOLERANCE * np.where(sd > 0, sd, 1.0))
+                )
                 break
             chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
@@ -808,9 +818,7 @@ def update_all(followers: list[Follower], profile: Profile, stream: Stream, star
     n = u.shape[1]
     lead = followers[0]
     x = np.stack([f.x for f in followers])
-    s = lead.paths(x, u, rate)  # (C, F, n)
-    ev = profile.evaluate(s.ravel())
-    psi, kappa = ev.psi.reshape(s.shape), ev.kappa.reshape(s.shape)
+    psi, kappa = lead._evaluate(profile, x, u, rate)  # (C, F, n)
     z, jm, raw = lead.rows_at(
         x, u, angle, rate, psi, kappa, factors=stream.factors(start)
     )  # (C, m), (C, m, p), (C, m)

@@ -393,3 +393,39 @@ def test_a_short_two_finger_log_seeds_loosely_and_refines_its_candidates(tmp_pat
         assert b.chi2 == pytest.approx(a.chi2, rel=1e-8)
         for k, j in zip(a.contacts, b.contacts, strict=True):
             assert j.s_end == pytest.approx(k.s_end, abs=1e-3 * k.sigma_s)
+
+
+@pytest.mark.parametrize("log", ["one-finger-kidney-noisy", "two-finger-kidney-noisy"])
+def test_a_refusal_without_diagnosis_leaves_out_the_latency_probe(
+    log: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``diagnose=False`` (the slip's shortest prefix, which only asks whether the readings
+    fit) refuses as ``diagnose=True`` does, with the same best chi2, without the probe."""
+    from tactloc.io.shape_file import load_shape
+    from tactloc.localize import pipeline
+    from tactloc.localize.noise import Noise
+    from tactloc.localize.readings import readings_at
+    from tactloc.localize.run import _solve
+
+    data = read_log(SAMPLE_LOGS / f"{log}.mcap")
+    rd = readings_at(data)
+    profile = Profile(load_shape(SHAPES / "limacon.yaml").curve)
+    noise = Noise(data.setup.noise_u or 0.004, data.setup.noise_angle or 0.0005, "log")
+    probes: list[object] = []
+    probe = pipeline._latency_probe
+
+    def counted(*args: object) -> object:
+        probes.append(args)
+        return probe(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(pipeline, "_latency_probe", counted)
+    kw = {"object_free": True, "method": "search", "calibrated": False, "starts": 10, "seed": 0}
+    refusals = {}
+    for diagnose in (True, False):
+        probes.clear()
+        with pytest.raises(NoSolutionError, match="fits the readings") as info:
+            _solve(profile, rd, noise, priors=(), diagnose=diagnose, **kw)  # type: ignore[arg-type]
+        refusals[diagnose] = (info.value.chi2, len(probes))
+    assert refusals[True][1] == 1
+    assert refusals[False][1] == 0
+    assert refusals[False][0] == pytest.approx(refusals[True][0], rel=1e-9)

@@ -301,6 +301,7 @@ def localize_two_fingers(
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     seeds: FloatArray | None = None,
     sigmas: bool = True,
+    diagnose: bool = True,
 ) -> Localization:
     """Every pair of locations of two fingers on a free object consistent with ``readings``.
 
@@ -319,8 +320,8 @@ def localize_two_fingers(
     ``seeds`` (S, 2), when given, replaces the search: the fits start there
     (``s + r u`` of each finger at the last reading, metres), as when the same
     readings are localized again with a smaller noise (the candidates of the
-    larger noise hold every one of the smaller's). ``sigmas=False``: as for
-    :func:`~tactloc.localize.stationary.localize_one_finger`.
+    larger noise hold every one of the smaller's). ``sigmas=False`` and
+    ``diagnose=False``: as for :func:`~tactloc.localize.stationary.localize_one_finger`.
 
     Raises
     ------
@@ -463,7 +464,9 @@ def localize_two_fingers(
         kept = [profiled(f, pinned(f), 2) for f in kept]
 
     if not kept:
-        exc = refusal("pair of locations", fits, dof, noise, limit, full, priors, refit)
+        exc = refusal(
+            "pair of locations", fits, dof, noise, limit, full, priors, refit if diagnose else None
+        )
         best, stop = fits[:RETRY_SEEDS], limit
 
         def fits_under(other: Noise) -> bool:

@@ -161,20 +161,23 @@ def _solve(
     priors: tuple[FingerPrior, ...],
     seeds: np.ndarray | None = None,
     sigmas: bool = True,
+    diagnose: bool = True,
 ) -> Localization:
     """One localization; ``seeds`` (S, F) replace the search (:func:`localize_readings`);
     ``sigmas=False`` skips the calibration's profile likelihood (the sigmas stay linearized:
-    a first localization whose noise is then estimated)."""
+    a first localization whose noise is then estimated); ``diagnose=False`` skips a
+    refusal's latency probe (a caller that only asks whether the readings fit)."""
     pr = (*priors, NO_PRIOR, NO_PRIOR)
     if readings.u.shape[0] == 1:
         one = None if seeds is None else np.asarray(seeds)[:, 0]
         return localize_one_finger(
-            profile, readings, noise, method=method, prior=pr[0], seeds=one, sigmas=sigmas
-        )
+            profile, readings, noise, method=method, prior=pr[0], seeds=one, sigmas=sigmas,
+            diagnose=diagnose,
+        )  # fmt: skip
     if not object_free:
         return localize_stationary_pair(
             profile, readings, noise, method=method, priors=(pr[0], pr[1]), seeds=seeds,
-            sigmas=sigmas,
+            sigmas=sigmas, diagnose=diagnose,
         )  # fmt: skip
     return localize_two_fingers(
         profile,
@@ -187,6 +190,7 @@ def _solve(
         priors=(pr[0], pr[1]),
         seeds=seeds,
         sigmas=sigmas,
+        diagnose=diagnose,
     )
 
 
@@ -590,7 +594,7 @@ def _spike_notes(loc: Localization) -> list[str]:
 
 
 def _consistent_prefix(
-    solve: Callable[[Profile, Readings, Noise], Localization],
+    solve: Callable[..., Localization],
     profile: Profile,
     readings: Readings,
     noise: Noise,
@@ -615,7 +619,8 @@ def _consistent_prefix(
     shortest = int(np.searchsorted(readings.t - readings.t[0], min_consistent * span)) + 1
     if MIN_PREFIX_READINGS < shortest < n:
         try:
-            best = solve(profile, prefix(readings, shortest), noise)
+            # (only whether it fits: its refusal, discarded, needs no latency probe)
+            best = solve(profile, prefix(readings, shortest), noise, diagnose=False)
         except NoSolutionError:
             raise NoSolutionError(
                 f"{failure}; the readings fit for less than the {100 * min_consistent:.0f}% "

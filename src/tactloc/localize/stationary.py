@@ -268,6 +268,7 @@ def localize_one_finger(
     prior: FingerPrior = NO_PRIOR,
     seeds: FloatArray | None = None,
     sigmas: bool = True,
+    diagnose: bool = True,
 ) -> Localization:
     """Every location of one finger on a stationary object consistent with ``readings``.
 
@@ -281,7 +282,9 @@ def localize_one_finger(
     ``sigmas=False`` leaves out the profile likelihood of the calibration
     (:func:`~tactloc.localize.pipeline.profiled`): the candidates' sigmas are then
     the linearized ones (a localization whose noise is about to be estimated
-    afresh, whose sigmas nobody reads).
+    afresh, whose sigmas nobody reads). ``diagnose=False``: a refusal leaves out the
+    latency probe (the refit that tells a late contact stream from a misfit), for a
+    caller that only asks whether the readings fit (a slip's shortest prefix).
 
     Raises
     ------
@@ -355,7 +358,9 @@ def localize_one_finger(
     cands = [_candidate(profile, full, noise, f, finger) for f in kept]
     cands += [_continuum_candidate(profile, full, c, finger, dof) for c in continua]
     if not cands:
-        raise refusal("location", fits, dof, noise, limit, full, (prior,), refit)
+        raise refusal(
+            "location", fits, dof, noise, limit, full, (prior,), refit if diagnose else None
+        )
     return ranked(full, noise, method, cands, 1, False, profile.perimeter)
 
 
@@ -499,12 +504,13 @@ def localize_stationary_pair(
     priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
     seeds: FloatArray | None = None,
     sigmas: bool = True,
+    diagnose: bool = True,
 ) -> Localization:
     """Two fingers on a stationary object: each finger on its own, then every combination.
 
     ``seeds`` (S, 2), when given, replaces the searches: each finger's fits start
     at its column's distinct values (as for :func:`localize_one_finger`);
-    ``sigmas`` as there.
+    ``sigmas`` and ``diagnose`` as there.
     """
     per = []
     for i in range(2):
@@ -512,7 +518,14 @@ def localize_stationary_pair(
         one = dataclasses.replace(readings.finger(i), rate=None, spans=(), notes=())
         per.append(
             localize_one_finger(
-                profile, one, noise, method=method, prior=priors[i], seeds=mine, sigmas=sigmas
+                profile,
+                one,
+                noise,
+                method=method,
+                prior=priors[i],
+                seeds=mine,
+                sigmas=sigmas,
+                diagnose=diagnose,
             ).candidates
         )
     cands = []

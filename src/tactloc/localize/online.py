@@ -163,6 +163,8 @@ class _Series:
     def __init__(self) -> None:
         self.t = np.empty(64, dtype=np.int64)
         self.v = np.empty(64)
+        self.med = np.full(64, np.nan)  # the median-filtered values, once computed
+        self.rate = np.full(64, np.nan)  # du/dt at each sample, once computed
         self.n = 0
         self.raw = 0.0  # the last value as given (for unwrapping)
         self.low, self.high = math.inf, -math.inf  # of the values so far
@@ -174,6 +176,8 @@ class _Series:
         if self.n == self.t.shape[0]:
             self.t = np.concatenate([self.t, np.empty_like(self.t)])
             self.v = np.concatenate([self.v, np.empty_like(self.v)])
+            self.med = np.concatenate([self.med, np.full(self.med.shape, np.nan)])
+            self.rate = np.concatenate([self.rate, np.full(self.rate.shape, np.nan)])
         unwrapped = value if not self.n else self.v[self.n - 1] + _wrap(value - self.raw)
         self.t[self.n], self.v[self.n] = t, unwrapped
         self.low, self.high = min(self.low, unwrapped), max(self.high, unwrapped)
@@ -210,6 +214,42 @@ class _Series:
         dk = np.convolve(t, kern, mode="valid")
         times = (self.t[first : last + 1] - ref) / 1e9
         return np.asarray(du / dk), times
+
+    def rate_at(self, j: int, half: int) -> float:
+        """:meth:`rates` at sample ``j`` alone, in floats, cached (each sample's rate, and
+        each median, is computed once: an update needs the one or two around its reading).
+        Needs ``half + 2`` samples either side of ``j``."""
+        r = float(self.rate[j])
+        if r == r:  # (not NaN: computed)
+            return r
+        m = DESPIKE_WINDOW // 2
+        num = 0.0
+        for k in range(-half, half + 1):
+            med = float(self.med[j + k])
+            if med != med:
+                med = sorted(self.v[j + k - m : j + k + m + 1].tolist())[m]
+                self.med[j + k] = med
+            num += k * med
+        base = int(self.t[j])
+        den = sum(k * (int(self.t[j + k]) - base) for k in range(-half, half + 1)) / 1e9
+        r = num / den
+        self.rate[j] = r
+        return r
+
+    def at(self, when: int) -> tuple[float, float]:
+        """The value at ``when`` (ns; linear interpolation, the end values outside) and its
+        variance factor (:func:`~tactloc.localize.readings.interpolation_variance`): one
+        instant in floats, as :func:`_interp` has it for many."""
+        n = self.n
+        j = int(self.t[:n].searchsorted(when))  # the first sample at or after it
+        if j < n and int(self.t[j]) == when:
+            return float(self.v[j]), 1.0
+        if j == 0 or j >= n:
+            return float(self.v[min(j, n - 1)]), 1.0
+        t0, t1 = int(self.t[j - 1]), int(self.t[j])
+        w = (when - t0) / (t1 - t0)
+        v0 = float(self.v[j - 1])
+        return v0 + w * (float(self.v[j]) - v0), 1.0 - 2.0 * w * (1.0 - w)
 
 
 def _wrap(x: float) -> float:
@@ -764,6 +804,8 @@ class Localizer:
         ref = self._ref()
         at_ns = t0[self._read : end]
         self._read = end
+        if at_ns.size == 1 and self._new_reading(int(at_ns[0]), ref):
+            return 1
         t = (at_ns - ref) / 1e9
         f = self.setup.fingers
         u, angle, rate = np.empty((f, t.size)), np.empty((f, t.size)), np.zeros((f, t.size))
@@ -784,6 +826,36 @@ class Localizer:
                 rate[i] = np.interp(t, tr, r)
         self._stream.append(t, u, angle, rate, qu, qa)
         return int(t.size)
+
+    def _new_reading(self, at: int, ref: int) -> bool:
+        """:meth:`_new_readings` for one instant ``at`` (ns), in floats (an update's usual
+        case): False, and nothing appended, when a contact stream's rate window does not
+        fit inside it yet (the whole stream's rule is then needed)."""
+        assert self._stream is not None
+        f = self.setup.fingers
+        u, angle, rate, qu, qa = ([0.0] * f for _ in range(5))
+        for i in range(f):
+            u[i], qu[i] = self._u[i].at(at)
+            angle[i], qa[i] = self._angle[i].at(at)
+            if self._rated:
+                series, half = self._u[i], self._rate_half(i)
+                times = series.times
+                edge = half + DESPIKE_WINDOW // 2
+                a = max(int(times.searchsorted(at, "right")) - 1, edge)
+                b = min(int(times.searchsorted(at, "left")), series.n - 1)
+                if not a <= b <= series.n - 1 - edge or b - a > 1:
+                    return False
+                ra = series.rate_at(a, half)
+                ta = int(times[a])
+                if b == a or at <= ta:
+                    rate[i] = ra
+                else:
+                    tb = int(times[b])
+                    rb = series.rate_at(b, half)
+                    rate[i] = rb if at >= tb else ra + (at - ta) / (tb - ta) * (rb - ra)
+        col = np.array([u, angle, rate, qu, qa])[:, :, None]  # (5, F, 1)
+        self._stream.append(np.array([(at - ref) / 1e9]), col[0], col[1], col[2], col[3], col[4])
+        return True
 
     def _follow(self) -> None:
         assert self._stream is not None

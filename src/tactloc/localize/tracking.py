@@ -63,7 +63,14 @@ from tactloc.localize.fit import (
     OUTLIER_SIGMAS,
     noise_correlation,
 )
-from tactloc.localize.noise import NO_PRIOR, SAMPLES, FingerPrior, Noise, reading_variance
+from tactloc.localize.noise import (
+    NO_PRIOR,
+    NOISE_FLOOR,
+    SAMPLES,
+    FingerPrior,
+    Noise,
+    reading_variance,
+)
 from tactloc.localize.readings import Readings
 from tactloc.localize.result import Candidate, Fitted, LastReading, acceptance_limit, fitted_of
 
@@ -355,6 +362,79 @@ class Follower:
             zs.append(w * raw)
             js.append(w[..., None] * jac)
         return np.concatenate(zs, -1), np.concatenate(js, -2), np.concatenate(raws, -1)
+
+    def rows_one(
+        self,
+        xs: list[list[float]],
+        u: list[float],
+        angle: list[float],
+        rate: list[float],
+        q: tuple[list[float], list[float]],
+        profile: Profile,
+    ) -> tuple[list[list[float]], list[list[list[float]]], list[list[float]]]:
+        """:meth:`rows_at` for one reading (an online update's usual case), in plain floats:
+        the same (C, B), (C, B, size) and (C, B) values, as nested lists, for followers
+        ``xs`` (C lists of parameters), the reading's u, angle and rate of each finger and
+        its variance factors ``q`` (qu, qa), the paths evaluated on ``profile`` in one
+        call. A few dozen float operations a follower instead of some forty numpy calls
+        on arrays of one element."""
+        lay, m = self.lay, self.model
+        fingers = range(m.fingers)
+        su, sa = m.noise.floored
+        floor = NOISE_FLOOR**2  # as :func:`~tactloc.localize.noise.reading_variance` has it
+        vu = [max(q[0][i] * su**2, floor) for i in fingers]
+        va = [max(q[1][i] * sa**2, floor) for i in fingers]
+        eps = [lay.eps.get(i) for i in fingers]
+        tau = [lay.tau.get(i) for i in fingers]
+        gain = [lay.gain.get(i) for i in fingers]
+        gauge = [self._gauge(i) for i in fingers]
+        au, ar = [float(a) for a in self.anchor_u], [float(a) for a in self.anchor_rate]
+        paths = []
+        for x in xs:
+            for i in fingers:
+                ei, ti = eps[i], tau[i]
+                e = x[ei] if ei is not None else 0.0
+                t = x[ti] if ti is not None else 0.0
+                paths.append(x[i] - m.radii[i] * (1.0 + e) * (u[i] - au[i] + t * (rate[i] - ar[i])))
+        psi, kappa = profile.psi_kappa(np.asarray(paths))
+        psi_l, kappa_l = psi.tolist(), kappa.tolist()
+        size, two_pi = lay.size, 2.0 * math.pi
+        zs, jms, raws = [], [], []
+        for c, x in enumerate(xs):
+            zc, jc, rc = [], [], []
+            for b, block in enumerate(m.blocks):
+                y = var = 0.0
+                jac = [0.0] * size
+                for i, sign in block:
+                    r, k = m.radii[i], kappa_l[c * m.fingers + i]
+                    ei, ti, gi = eps[i], tau[i], gain[i]
+                    e = x[ei] if ei is not None else 0.0
+                    t = x[ti] if ti is not None else 0.0
+                    y += sign * (angle[i] + u[i] - psi_l[c * m.fingers + i])
+                    var += va[i] + vu[i] * (1.0 + r * k) ** 2
+                    jac[i] = -sign * k
+                    if ei is not None:
+                        jac[ei] = sign * k * r * (u[i] - au[i] + t * (rate[i] - ar[i]))
+                    if ti is not None:
+                        y += sign * t * rate[i]
+                        jac[ti] = sign * (rate[i] + k * r * (1.0 + e) * (rate[i] - ar[i]))
+                    if gi is not None:
+                        du = u[i] - gauge[i]
+                        y -= sign * x[gi] * du
+                        jac[gi] = -sign * du
+                o = lay.offset[b]
+                if o is not None:
+                    y -= x[o]
+                    jac[o] = -1.0
+                w = 1.0 / math.sqrt(var)
+                raw = (y + math.pi) % two_pi - math.pi
+                rc.append(raw)
+                zc.append(w * raw)
+                jc.append([w * j for j in jac])
+            zs.append(zc)
+            jms.append(jc)
+            raws.append(rc)
+        return zs, jms, raws
 
     def _prior(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """The priors' term of chi2 at ``x``, its gradient (half of it: the convention of
@@ -811,9 +891,22 @@ def update_all(followers: list[Follower], profile: Profile, stream: Stream, star
     """Give readings ``start`` onwards of ``stream`` to every follower, as one computation:
     the followers of one search share the model and the anchor, so their paths, one
     profile evaluation, their rows and the recursive update are stacked (a leading
-    axis of followers); only a follower with a suspected spike is taken on its own."""
-    if not followers:
+    axis of followers); only a follower with a suspected spike is taken on its own.
+    One reading (an online update's usual case) takes a path in floats
+    (:func:`_update_one`): the same numbers, without numpy's cost per call on arrays of
+    one element."""
+    if not followers or start >= stream.count:
         return
+    if stream.count - start == 1:  # (the usual update: one reading)
+        _update_one(followers, profile, stream, start)
+    else:
+        _update_stacked(followers, profile, stream, start)
+
+
+def _update_stacked(
+    followers: list[Follower], profile: Profile, stream: Stream, start: int
+) -> None:
+    """:func:`update_all` on arrays stacked over the followers (any number of readings)."""
     _, u, angle, rate = stream.view(start)
     n = u.shape[1]
     lead = followers[0]
@@ -854,6 +947,59 @@ def update_all(followers: list[Follower], profile: Profile, stream: Stream, star
         f.chi2 += float(dchi2[k])
         f._raw_ss += float(dss[k])
         f.rows += zq.shape[1]
+
+
+def _gate_rows(f: Follower) -> list[list[float]]:
+    """The follower's gate (a recent covariance) as nested lists, zero when not finite
+    (as :func:`update_all` takes it); cached until the gate is replaced."""
+    cached = f.__dict__.get("_gate_cache")
+    if cached is None or cached[0] is not f._gate:
+        g = f._gate
+        rows: list[list[float]] = (
+            g.tolist() if bool(np.all(np.isfinite(g))) else np.zeros_like(g).tolist()
+        )
+        cached = f.__dict__["_gate_cache"] = (g, rows)
+    out: list[list[float]] = cached[1]
+    return out
+
+
+def _update_one(followers: list[Follower], profile: Profile, stream: Stream, start: int) -> None:
+    """:func:`update_all` for one new reading (``start == stream.count - 1``): the same
+    gate and recursive step, its rows in floats (:meth:`Follower.rows_one`) and each
+    follower's step on its own (a few numpy calls on (size, size), none on one-element
+    arrays)."""
+    lead = followers[0]
+    _, u, angle, rate = stream.view(start)
+    qu, qa = stream.factors(start)
+    zs, jms, raws = lead.rows_one(
+        [f.x.tolist() for f in followers], u[:, 0].tolist(), angle[:, 0].tolist(),
+        rate[:, 0].tolist(), (qu[:, 0].tolist(), qa[:, 0].tolist()), profile,
+    )  # fmt: skip
+    limit = OUTLIER_SIGMAS**2
+    for f, z, jrows, raw in zip(followers, zs, jms, raws, strict=True):
+        gate = _gate_rows(f)
+        scale2 = max(1.0, f.chi2 / max(f.dof, 1))
+        level = 0.0
+        for zb, jr in zip(z, jrows, strict=True):
+            spread = sum(
+                a * sum(g * b for g, b in zip(row, jr, strict=True))
+                for a, row in zip(jr, gate, strict=True)
+            )
+            level = max(level, zb * zb / ((1.0 + spread) * scale2))
+        jm = np.array(jrows)
+        if level > limit or f.pending:
+            f._judged(profile, stream, start, np.array(z), jm, np.array(raw), np.array([level]))
+            continue
+        zv = np.array(z)
+        info = f.info + jm.T @ jm
+        grad = jm.T @ zv
+        step = -_solve(info, grad)
+        f.x = f.x + step
+        f.info = info
+        f._covariance = None
+        f.chi2 += sum(v * v for v in z) + float(grad @ step)
+        f._raw_ss += sum(v * v for v in raw)
+        f.rows += len(z)
 
 
 def _solve(info: FloatArray, grad: FloatArray) -> FloatArray:

@@ -11,6 +11,7 @@ import pytest
 from tactloc.api import localize, simulate_log
 from tactloc.errors import NoSolutionError
 from tactloc.geometry.profile import Profile
+from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.localize.free_object import localize_two_fingers
@@ -18,7 +19,7 @@ from tactloc.localize.noise import Noise
 from tactloc.localize.readings import readings_at
 from tactloc.localize.stationary import localize_stationary_pair
 from tactloc.simulate import FingerMotion, Scenario, simulate
-from tests.conftest import SHAPES
+from tests.conftest import SAMPLE_LOGS, SHAPES
 from tests.localize.reference2 import brute_force_pairs
 from tests.localize.test_one_finger_search import random_profile
 from tests.localize.truth import arc_distance, true_s
@@ -224,3 +225,34 @@ def test_distinct_exact_pairs_are_never_merged(tmp_path: Path) -> None:
     )
     assert any(c.overlaps for c in rep.result.candidates)
     assert any("intervals overlap" in n for n in rep.notes)
+
+
+@pytest.mark.parametrize("until", [0.30, 0.36, 0.40, 0.44, 0.46, 0.50])
+def test_a_short_roll_lists_the_true_pair(until: float, kidney: Profile) -> None:
+    """On a short roll the instant equations place a seed millimetres off along the
+    valley of the two correlated contacts, where it screens far above the limit: the
+    seeds are also screened a few Gauss-Newton steps down the valley. Before that, the
+    first 0.40-0.46 s of the noisy kidney log (calibrated angles) listed one wrong pair
+    alone (a confident wrong answer)."""
+    from tactloc.localize.noise import resolve_noise, resolve_priors
+    from tactloc.localize.run import localize_readings, prefix
+
+    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    noise = resolve_noise(None, None, log.setup.noise_u, log.setup.noise_angle)
+    priors = resolve_priors(None, None, log.setup, None, None)
+    rd = readings_at(log.realigned(priors.latency))
+    part = prefix(rd, int(np.searchsorted(rd.t, until)))
+    loc = localize_readings(
+        kidney, part, noise, object_free=True, calibrated=log.setup.angles_calibrated,
+        priors=priors.fingers, max_candidates=None,
+    )  # fmt: skip
+    p = kidney.perimeter
+    truth = [true_s(log, i, rd.t_ref_ns, loc.t_end, p) for i in range(2)]
+    near = [
+        c
+        for c in loc.candidates
+        if all(
+            arc_distance(k.s_end, truth[k.finger], p) <= 4.0 * k.sigma_s + 1e-4 for k in c.contacts
+        )
+    ]
+    assert near, [[round(k.s_end, 4) for k in c.contacts] for c in loc.candidates]

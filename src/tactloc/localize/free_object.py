@@ -16,6 +16,7 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc._types import FloatArray
+from tactloc.geometry.periodic import wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.continua import pair_continua, piece_seeds
@@ -238,6 +239,82 @@ SCREEN_READINGS = 100
 PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
 
 
+#: Before they are screened, the seeds are also moved by this many damped Gauss-Newton
+#: steps of chi2 (offset fitted, the calibration at its prior mean), and screened both
+#: where they were found and where the steps took them. On a short roll the instant
+#: equations place a seed millimetres off along the long valley of two correlated
+#: contacts, where its chi2 is thousands of times the limit and it ranks behind wrong
+#: seeds: on the first 0.44 s of the noisy kidney log (calibrated angles) the true pair
+#: was not fitted, and one wrong pair was reported alone.
+POLISH_STEPS = 3
+#: Levenberg-Marquardt damping of those steps (a near Gauss-Newton step).
+POLISH_DAMPING = 1e-3
+#: The most one step moves a contact, as a fraction of the perimeter: a seed stays near
+#: the basin it was found in (and the seed as found is screened too).
+POLISH_MAX_STEP = 0.03
+
+
+def _polished(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    seeds: FloatArray,
+    calibrated: bool,
+) -> FloatArray:
+    """The seeds (S, 2) after :data:`POLISH_STEPS` damped Gauss-Newton steps of their
+    chi2, vectorized over the seeds on at most :data:`SCREEN_READINGS` readings; a step
+    is kept only where it lowers chi2.
+
+    The residual of reading k is ``y_k - psi(a - r0 u0_k) + psi(b - r1 u1_k) - D``, so
+    its derivatives are ``-kappa_0`` in a and ``+kappa_1`` in b; the offset D (fitted
+    unless the angles are calibrated) is profiled out by centring the weighted columns.
+    """
+    few = thinned(readings, SCREEN_READINGS)
+    r0, r1 = few.radii[0], few.radii[1]
+    u0, u1 = few.u[0], few.u[1]
+    y = (few.angle[0] + u0) - (few.angle[1] + u1)
+    factors = (few.variance_factors(0), few.variance_factors(1))
+    x = np.array(seeds, dtype=float)
+    shape = (x.shape[0], u0.size)
+
+    def at(x: FloatArray) -> tuple[FloatArray, ...]:
+        p0, k0 = profile.psi_kappa((x[:, :1] - r0 * u0[None, :]).ravel())
+        p1, k1 = profile.psi_kappa((x[:, 1:2] - r1 * u1[None, :]).ravel())
+        p0, k0, p1, k1 = (v.reshape(shape) for v in (p0, k0, p1, k1))
+        w = 1.0 / np.sqrt(pair_variance(noise, (r0, r1), k0, k1, factors))
+        res = y[None, :] - (p0 - p1)
+        if not calibrated:
+            res = res - np.angle(np.sum(w**2 * np.exp(1j * res), axis=1))[:, None]
+        z = w * wrap_angle(res)
+        return z, w, k0, k1, np.sum(z * z, axis=1)
+
+    z, w, k0, k1, chi2 = at(x)
+    limit = POLISH_MAX_STEP * profile.perimeter
+    for _ in range(POLISH_STEPS):
+        ja, jb = -w * k0, w * k1
+        if not calibrated:
+            ww = np.sum(w * w, axis=1, keepdims=True)
+            ja = ja - w * (np.sum(w * ja, axis=1, keepdims=True) / ww)
+            jb = jb - w * (np.sum(w * jb, axis=1, keepdims=True) / ww)
+        aa = np.sum(ja * ja, axis=1) * (1.0 + POLISH_DAMPING)
+        bb = np.sum(jb * jb, axis=1) * (1.0 + POLISH_DAMPING)
+        ab = np.sum(ja * jb, axis=1)
+        ga, gb = np.sum(ja * z, axis=1), np.sum(jb * z, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            det = aa * bb - ab * ab
+            step = -np.column_stack([bb * ga - ab * gb, aa * gb - ab * ga]) / det[:, None]
+            big = np.max(np.abs(step), axis=1, keepdims=True)
+            step = step * np.minimum(1.0, limit / big)
+        step[~np.isfinite(step)] = 0.0
+        tz, tw, tk0, tk1, tchi2 = at(x + step)
+        better = tchi2 < chi2
+        x[better] += step[better]
+        keep = better[:, None]
+        z, w, k0, k1 = (np.where(keep, t, o) for t, o in ((tz, z), (tw, w), (tk0, k0), (tk1, k1)))
+        chi2 = np.where(better, tchi2, chi2)
+    return x
+
+
 def _screen_chi2(
     profile: Profile,
     readings: Readings,
@@ -377,7 +454,10 @@ def localize_two_fingers(
             seeds_ref = rng.uniform(0.0, profile.perimeter, (FALLBACK_SEEDS, 2)) + u_first
         if seeds_ref.shape[0]:
             # the chi2 valley of two fingers can be long and narrow (the contacts are
-            # correlated): keep the seeds inside the screen and always the best few
+            # correlated): keep the seeds inside the screen and always the best few,
+            # each screened where it was found and a few steps down the valley
+            stepped = _polished(profile, readings, noise, seeds_ref, calibrated)
+            seeds_ref = np.concatenate([seeds_ref, stepped])
             chi2 = _screen_chi2(profile, readings, noise, seeds_ref, calibrated, priors)
             seeds_ref, chi2 = _distinct_seeds(seeds_ref, chi2, SEED_CELL * profile.perimeter)
             # (none inside is no sign that nothing fits: on a long log a seed a grid cell

@@ -239,9 +239,9 @@ SCREEN_READINGS = 100
 PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
 
 
-#: Before they are screened, the seeds are also moved by this many damped Gauss-Newton
-#: steps of chi2 (offset fitted, the calibration at its prior mean), and screened both
-#: where they were found and where the steps took them. On a short roll the instant
+#: Before they are screened, the seeds are moved by this many damped Gauss-Newton steps
+#: of chi2 (offset fitted, the calibration at its prior mean; a step is taken only where
+#: it lowers chi2, so a seed stays in the basin it was found in). On a short roll the instant
 #: equations place a seed millimetres off along the long valley of two correlated
 #: contacts, where its chi2 is thousands of times the limit and it ranks behind wrong
 #: seeds: on the first 0.44 s of the noisy kidney log (calibrated angles) the true pair
@@ -249,9 +249,12 @@ PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
 POLISH_STEPS = 3
 #: Levenberg-Marquardt damping of those steps (a near Gauss-Newton step).
 POLISH_DAMPING = 1e-3
-#: The most one step moves a contact, as a fraction of the perimeter: a seed stays near
-#: the basin it was found in (and the seed as found is screened too).
+#: The most one step moves a contact, as a fraction of the perimeter (a step too long
+#: for the quadratic model could leap a ridge).
 POLISH_MAX_STEP = 0.03
+#: Readings the steps use (evenly spread): they only have to follow the valley, which
+#: a few dozen readings of the roll define.
+POLISH_READINGS = 40
 
 
 def _polished(
@@ -261,20 +264,23 @@ def _polished(
     seeds: FloatArray,
     calibrated: bool,
 ) -> FloatArray:
-    """The seeds (S, 2) after :data:`POLISH_STEPS` damped Gauss-Newton steps of their
-    chi2, vectorized over the seeds on at most :data:`SCREEN_READINGS` readings; a step
-    is kept only where it lowers chi2.
+    """The seeds (S', 2), one per :data:`SEED_CELL` (the instant triples find each pair
+    again), after :data:`POLISH_STEPS` damped Gauss-Newton steps of their chi2,
+    vectorized over the seeds on at most :data:`POLISH_READINGS` readings; a step is
+    kept only where it lowers chi2.
 
     The residual of reading k is ``y_k - psi(a - r0 u0_k) + psi(b - r1 u1_k) - D``, so
     its derivatives are ``-kappa_0`` in a and ``+kappa_1`` in b; the offset D (fitted
     unless the angles are calibrated) is profiled out by centring the weighted columns.
     """
-    few = thinned(readings, SCREEN_READINGS)
+    few = thinned(readings, POLISH_READINGS)
     r0, r1 = few.radii[0], few.radii[1]
     u0, u1 = few.u[0], few.u[1]
     y = (few.angle[0] + u0) - (few.angle[1] + u1)
     factors = (few.variance_factors(0), few.variance_factors(1))
-    x = np.array(seeds, dtype=float)
+    cells = np.floor(np.asarray(seeds) / (SEED_CELL * profile.perimeter)).astype(np.int64)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    x = np.array(np.asarray(seeds)[np.sort(first)], dtype=float)
     shape = (x.shape[0], u0.size)
 
     def at(x: FloatArray) -> tuple[FloatArray, ...]:
@@ -455,9 +461,8 @@ def localize_two_fingers(
         if seeds_ref.shape[0]:
             # the chi2 valley of two fingers can be long and narrow (the contacts are
             # correlated): keep the seeds inside the screen and always the best few,
-            # each screened where it was found and a few steps down the valley
-            stepped = _polished(profile, readings, noise, seeds_ref, calibrated)
-            seeds_ref = np.concatenate([seeds_ref, stepped])
+            # each screened a few steps down the valley from where it was found
+            seeds_ref = _polished(profile, readings, noise, seeds_ref, calibrated)
             chi2 = _screen_chi2(profile, readings, noise, seeds_ref, calibrated, priors)
             seeds_ref, chi2 = _distinct_seeds(seeds_ref, chi2, SEED_CELL * profile.perimeter)
             # (none inside is no sign that nothing fits: on a long log a seed a grid cell

@@ -103,3 +103,26 @@ def test_one_readings_update_is_the_stacked_update(name: str) -> None:
     # (random parameters misfit this reading by hundreds of sigma: a spike, left out for
     # now; unless the wrapped residual happens to be small)
     assert a[2].pending == [start] or a[2].rows > 40
+
+
+def test_one_instants_interpolation_and_rate_are_the_streams() -> None:
+    """``_Series.at`` and the cached ``_Series.rate_at`` (one instant, in floats) against
+    ``_interp`` and ``_Series.rates`` (the arrays they stand in for)."""
+    from tactloc.localize import online
+
+    rng = np.random.default_rng(7)
+    series = online._Series()
+    t = np.cumsum(rng.integers(8_000_000, 12_000_000, 200))
+    for when, value in zip(t.tolist(), np.cumsum(rng.normal(0.01, 0.003, 200)).tolist()):
+        series.add(int(when), value)
+    series.add(int(t[-1]) + 10_000_000, 3.0)  # a wrap (unwrapped by add) and growth
+    ref = int(t[0]) - 5_000_000
+    for when in [int(t[0]) - 1, int(t[0]), int(t[50]), int(t[50]) + 3_333_333, int(t[-1]) + 1]:
+        v, q = series.at(when)
+        vs, qs = online._interp(series, np.array([when]), ref)
+        assert v == pytest.approx(float(vs[0]), rel=1e-12, abs=1e-12)
+        assert q == pytest.approx(float(qs[0]), rel=1e-9)
+    half = 10
+    rates, _ = series.rates(20, 180, half, ref)
+    for j in (20, 21, 100, 180, 100):  # (100 twice: the cached value)
+        assert series.rate_at(j, half) == pytest.approx(float(rates[j - 20]), rel=1e-9, abs=1e-12)

@@ -278,9 +278,8 @@ def _polished(
     u0, u1 = few.u[0], few.u[1]
     y = (few.angle[0] + u0) - (few.angle[1] + u1)
     factors = (few.variance_factors(0), few.variance_factors(1))
-    cells = np.floor(np.asarray(seeds) / (SEED_CELL * profile.perimeter)).astype(np.int64)
-    _, first = np.unique(cells, axis=0, return_index=True)
-    x = np.array(np.asarray(seeds)[np.sort(first)], dtype=float)
+    order = np.zeros(len(seeds))  # (no screen yet: the first of each cell)
+    x = np.array(_distinct_seeds(np.asarray(seeds), order, SEED_CELL * profile.perimeter)[0])
     shape = (x.shape[0], u0.size)
 
     def at(x: FloatArray) -> tuple[FloatArray, ...]:

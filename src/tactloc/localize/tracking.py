@@ -276,6 +276,7 @@ class Follower:
         self.anchored_at = 0  # readings at the last re-anchoring
         self._covariance: FloatArray | None = None  # inverse of info, when computed
         self._gate = np.full((self.lay.size, self.lay.size), np.inf)  # a recent covariance
+        self._gate_cache: tuple[FloatArray, list[list[float]]] | None = None  # (_gate_rows)
         self.inflation = 1.0
         self._raw_ss = 0.0  # sum of the squared residuals in radians (the RMS reported)
         #: a continuation's general prior (its mean and information), in place of the
@@ -952,15 +953,14 @@ def _update_stacked(
 def _gate_rows(f: Follower) -> list[list[float]]:
     """The follower's gate (a recent covariance) as nested lists, zero when not finite
     (as :func:`update_all` takes it); cached until the gate is replaced."""
-    cached = f.__dict__.get("_gate_cache")
+    cached = f._gate_cache
     if cached is None or cached[0] is not f._gate:
         g = f._gate
         rows: list[list[float]] = (
             g.tolist() if bool(np.all(np.isfinite(g))) else np.zeros_like(g).tolist()
         )
-        cached = f.__dict__["_gate_cache"] = (g, rows)
-    out: list[list[float]] = cached[1]
-    return out
+        cached = f._gate_cache = (g, rows)
+    return cached[1]
 
 
 def _update_one(followers: list[Follower], profile: Profile, stream: Stream, start: int) -> None:
@@ -990,16 +990,7 @@ def _update_one(followers: list[Follower], profile: Profile, stream: Stream, sta
         if level > limit or f.pending:
             f._judged(profile, stream, start, np.array(z), jm, np.array(raw), np.array([level]))
             continue
-        zv = np.array(z)
-        info = f.info + jm.T @ jm
-        grad = jm.T @ zv
-        step = -_solve(info, grad)
-        f.x = f.x + step
-        f.info = info
-        f._covariance = None
-        f.chi2 += sum(v * v for v in z) + float(grad @ step)
-        f._raw_ss += sum(v * v for v in raw)
-        f.rows += len(z)
+        f._absorb(np.array(z), jm, np.array(raw))
 
 
 def _solve(info: FloatArray, grad: FloatArray) -> FloatArray:

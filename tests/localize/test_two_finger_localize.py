@@ -227,26 +227,22 @@ def test_distinct_exact_pairs_are_never_merged(tmp_path: Path) -> None:
     assert any("intervals overlap" in n for n in rep.notes)
 
 
-@pytest.mark.parametrize("until", [0.30, 0.36, 0.40, 0.44, 0.46, 0.50])
-def test_a_short_roll_lists_the_true_pair(until: float, kidney: Profile) -> None:
-    """On a short roll the instant equations place a seed millimetres off along the
-    valley of the two correlated contacts, where it screens far above the limit: the
-    seeds are also screened a few Gauss-Newton steps down the valley. Before that, the
-    first 0.40-0.46 s of the noisy kidney log (calibrated angles) listed one wrong pair
-    alone (a confident wrong answer)."""
+def _lists_truth(profile: Profile, log_path: Path, until: float, calibrated: bool) -> None:
+    """The first ``until`` s of the log, every candidate listed: one of them within 4 of
+    its sigmas (plus 0.1 mm) of the true contacts."""
     from tactloc.localize.noise import resolve_noise, resolve_priors
     from tactloc.localize.run import localize_readings, prefix
 
-    log = read_log(SAMPLE_LOGS / "two-finger-kidney-noisy.mcap")
+    log = read_log(log_path)
     noise = resolve_noise(None, None, log.setup.noise_u, log.setup.noise_angle)
     priors = resolve_priors(None, None, log.setup, None, None)
     rd = readings_at(log.realigned(priors.latency))
     part = prefix(rd, int(np.searchsorted(rd.t, until)))
     loc = localize_readings(
-        kidney, part, noise, object_free=True, calibrated=log.setup.angles_calibrated,
+        profile, part, noise, object_free=True, calibrated=calibrated,
         priors=priors.fingers, max_candidates=None,
     )  # fmt: skip
-    p = kidney.perimeter
+    p = profile.perimeter
     truth = [true_s(log, i, rd.t_ref_ns, loc.t_end, p) for i in range(2)]
     near = [
         c
@@ -255,4 +251,46 @@ def test_a_short_roll_lists_the_true_pair(until: float, kidney: Profile) -> None
             arc_distance(k.s_end, truth[k.finger], p) <= 4.0 * k.sigma_s + 1e-4 for k in c.contacts
         )
     ]
-    assert near, [[round(k.s_end, 4) for k in c.contacts] for c in loc.candidates]
+    assert near, (truth, [[round(k.s_end, 4) for k in c.contacts] for c in loc.candidates])
+
+
+@pytest.mark.parametrize("until", [0.30, 0.36, 0.40, 0.44, 0.46, 0.50])
+def test_a_short_roll_lists_the_true_pair(until: float, kidney: Profile) -> None:
+    """On a short roll the instant equations place a seed millimetres off along the
+    valley of the two correlated contacts, where it screens far above the limit: the
+    seeds are also screened a few Gauss-Newton steps down the valley. Before that, the
+    first 0.40-0.46 s of the noisy kidney log (calibrated angles) listed one wrong pair
+    alone (a confident wrong answer)."""
+    log = SAMPLE_LOGS / "two-finger-kidney-noisy.mcap"
+    _lists_truth(kidney, log, until, calibrated=read_log(log).setup.angles_calibrated)
+
+
+#: Short rolls (benchmarks/short_rolls.py, seed 1) whose truth the search missed: on the
+#: c-clip both contacts on its near-arcs (the seeds 15 mm off needed 5-6 valley steps,
+#: three were taken), on the ellipse the truth's basin (chi2 70.8, behind a ridge of
+#: 164) with no seed within 35 mm (the branch samples `ALONG_SPACING` reach it).
+LONG_VALLEYS = {
+    "c-clip": (724160, 0.332, (0.8909, -2.249), (0.2534, 1.232), 0.9),
+    "ellipse": (872310, -0.009, (0.2145, 1.247), (0.5895, -1.571), 0.6),
+}
+
+
+@pytest.mark.parametrize("name", sorted(LONG_VALLEYS))
+def test_a_short_roll_along_a_long_valley_lists_the_true_pair(name: str, tmp_path: Path) -> None:
+    seed, omega, (f0, w0), (f1, w1), until = LONG_VALLEYS[name]
+    doc = {
+        "shape": str(SHAPES / f"{name}.yaml"),
+        "duration": 1.5,
+        "rates": {"contact": 100, "angle": 250},
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "jitter": 0.0005,
+        "seed": seed,
+        "object": {"free": True, "omega": omega},
+        "fingers": [
+            {"radius": 0.006, "start": {"fraction": f0}, "omega": w0},
+            {"radius": 0.005, "start": {"fraction": f1}, "omega": w1},
+        ],
+    }
+    simulate_log(doc, tmp_path / "roll.mcap")
+    profile = Profile(load_shape(SHAPES / f"{name}.yaml").curve)
+    _lists_truth(profile, tmp_path / "roll.mcap", until, calibrated=True)

@@ -123,3 +123,44 @@ def test_global_algorithm_gives_the_same_set(seed: int) -> None:
     fast_set = np.column_stack([fast.s, fast.sigma])
     paper_set = np.column_stack([paper.s, paper.sigma])
     assert same_pairs(prof, pr, fast_set, paper_set)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_points_along_the_branches_lie_on_them_within_the_band(seed: int) -> None:
+    """``along``: points ``spacing`` apart in s on the first equation's branches wherever
+    the second is within the band; with noisy differences the true pair is near one."""
+    rng = np.random.default_rng(900 + seed)
+    prof = Profile(load_shape(SHAPES / "kidney.yaml").curve)
+    p = prof.perimeter
+    s0, g0 = rng.uniform(0, p, 2)
+    l1, m1 = 0.01 * rng.choice([-1, 1]), 0.01 * rng.choice([-1, 1])
+    exact = problem_from_truth(prof, s0, g0, (l1, 2 * l1), (m1, 2 * m1))
+    noisy = PairProblem(exact.lengths0, exact.lengths1, tuple(d + 0.003 for d in exact.deltas))
+    band, spacing = 0.02, 0.02 * p
+    got = search_pairs(prof, noisy, band, spacing)
+    assert got.along.shape[0] > 0
+    f1, f2 = noisy.residuals(prof, got.along[:, 0], got.along[:, 1])
+    assert np.max(np.abs(f1)) < 1e-3  # on a branch (to the grid's interpolation)
+    assert np.max(np.abs(f2)) < band + 1e-3
+    # about `spacing` apart in s, on the grid
+    steps = np.diff(np.unique(np.round(got.along[:, 0] / prof.h).astype(int)))
+    assert np.all(steps >= round(spacing / prof.h) - 1)
+    # brute force: at each s of the subgrid, every sigma where F_1 changes sign on a fine
+    # grid and |F_2| is well inside the band has an along point there
+    every = round(spacing / prof.h)
+    s_sub = np.arange(0, prof.resolution, every) * prof.h
+    g = np.linspace(0.0, p, 4001)[:-1]
+    ss, gg = np.meshgrid(s_sub, g, indexing="ij")
+    r1 = noisy.residuals(prof, ss.ravel(), gg.ravel())[0].reshape(ss.shape)
+    i, j = np.nonzero(np.signbit(r1) != np.signbit(np.roll(r1, -1, axis=1)))
+    root = g[j] + (g[1] - g[0]) * r1[i, j] / (r1[i, j] - np.roll(r1, -1, axis=1)[i, j])
+    f2_ref = noisy.residuals(prof, s_sub[i], root)[1]
+    inner = np.abs(f2_ref) < band / 2
+    assert np.any(inner)
+    for a, b in zip(s_sub[i][inner], root[inner], strict=True):
+        gap = np.abs((got.along - np.array([a, b]) + p / 2) % p - p / 2)
+        assert np.any((gap[:, 0] < 1e-9) & (gap[:, 1] < 1e-3 * p)), (a, b)
+    # none without a spacing; the narrower band's points are the wider's
+    assert search_pairs(prof, noisy, band).along.shape[0] == 0
+    fewer = search_pairs(prof, noisy, band, spacing, along_band=band / 2).along
+    assert 0 < fewer.shape[0] <= got.along.shape[0]

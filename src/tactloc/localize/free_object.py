@@ -233,22 +233,40 @@ def _pair_chi2(
     return calibrated_chi2(w, y[None, :] - m, not calibrated, columns, sigmas) + extra
 
 
+#: Besides the equations' solutions and near-solutions, the search seeds points this
+#: fraction of the perimeter apart along each branch of the first equation wherever the
+#: second is within its band: noise moves an instant solution far along a long, flat
+#: valley (both contacts where the curvature hardly changes), past a basin that all
+#: the readings tell apart (an ellipse, 0.6 s: the truth's basin, chi2 70.8 behind a
+#: ridge of 164, had no seed within 35 mm; the valley steps reach 1-2 % of it).
+ALONG_SPACING = 0.02
+
+
 #: Readings the radius-error screen of two-finger seeds uses at most.
 SCREEN_READINGS = 100
 #: Radius errors (prior sigmas) at which two-finger seeds are screened, per finger.
 PAIR_SCREEN_EPS = (-2.0, 0.0, 2.0)
 
 
-#: Before they are screened, the seeds are moved by this many damped Gauss-Newton steps
-#: of chi2 (offset fitted, the calibration at its prior mean; a step is taken only where
-#: it lowers chi2, so a seed stays in the basin it was found in). On a short roll the instant
-#: equations place a seed millimetres off along the long valley of two correlated
-#: contacts, where its chi2 is thousands of times the limit and it ranks behind wrong
-#: seeds: on the first 0.44 s of the noisy kidney log (calibrated angles) the true pair
-#: was not fitted, and one wrong pair was reported alone.
-POLISH_STEPS = 3
-#: Levenberg-Marquardt damping of those steps (a near Gauss-Newton step).
+#: Before they are screened, the seeds are moved by at most this many damped
+#: Gauss-Newton (Levenberg-Marquardt) steps of chi2 (offset fitted, the calibration at
+#: its prior mean; a step is taken only where it lowers chi2, so a seed stays in the
+#: basin it was found in). On a short roll the instant equations place a seed
+#: millimetres off along the long valley of two correlated contacts, where its chi2 is
+#: thousands of times the limit and it ranks behind wrong seeds: on the first 0.44 s of
+#: the noisy kidney log (calibrated angles) the true pair was not fitted, and one wrong
+#: pair was reported alone. With both contacts on near arcs (a c-clip's two rims) the
+#: equations leave a seed 15 mm off and it needs 5-6 steps: three left the truth out.
+POLISH_STEPS = 8
+#: Levenberg-Marquardt damping of those steps at its smallest (a near Gauss-Newton
+#: step); a step that does not lower chi2 is retried with POLISH_BACKOFF times the
+#: damping, a step that does has it divided by that again.
 POLISH_DAMPING = 1e-3
+POLISH_BACKOFF = 10.0
+#: A seed stops once a step lowers its chi2 by less than this fraction (it is at the
+#: bottom of its valley to the screen's needs), or its damping passes POLISH_STUCK.
+POLISH_CONVERGED = 0.02
+POLISH_STUCK = 1e3
 #: The most one step moves a contact, as a fraction of the perimeter (a step too long
 #: for the quadratic model could leap a ridge).
 POLISH_MAX_STEP = 0.03
@@ -265,9 +283,9 @@ def _polished(
     calibrated: bool,
 ) -> FloatArray:
     """The seeds (S', 2), one per :data:`SEED_CELL` (the instant triples find each pair
-    again), after :data:`POLISH_STEPS` damped Gauss-Newton steps of their chi2,
-    vectorized over the seeds on at most :data:`POLISH_READINGS` readings; a step is
-    kept only where it lowers chi2.
+    again), after at most :data:`POLISH_STEPS` damped Gauss-Newton steps of their chi2,
+    vectorized over the seeds still moving, on at most :data:`POLISH_READINGS`
+    readings; a step is kept only where it lowers chi2.
 
     The residual of reading k is ``y_k - psi(a - r0 u0_k) + psi(b - r1 u1_k) - D``, so
     its derivatives are ``-kappa_0`` in a and ``+kappa_1`` in b; the offset D (fitted
@@ -280,9 +298,9 @@ def _polished(
     factors = (few.variance_factors(0), few.variance_factors(1))
     order = np.zeros(len(seeds))  # (no screen yet: the first of each cell)
     x = np.array(_distinct_seeds(np.asarray(seeds), order, SEED_CELL * profile.perimeter)[0])
-    shape = (x.shape[0], u0.size)
 
     def at(x: FloatArray) -> tuple[FloatArray, ...]:
+        shape = (x.shape[0], u0.size)
         p0, k0 = profile.psi_kappa((x[:, :1] - r0 * u0[None, :]).ravel())
         p1, k1 = profile.psi_kappa((x[:, 1:2] - r1 * u1[None, :]).ravel())
         p0, k0, p1, k1 = (v.reshape(shape) for v in (p0, k0, p1, k1))
@@ -294,29 +312,42 @@ def _polished(
         return z, w, k0, k1, np.sum(z * z, axis=1)
 
     z, w, k0, k1, chi2 = at(x)
+    damping = np.full(x.shape[0], POLISH_DAMPING)
+    active = np.arange(x.shape[0])
     limit = POLISH_MAX_STEP * profile.perimeter
     for _ in range(POLISH_STEPS):
-        ja, jb = -w * k0, w * k1
+        if active.size == 0:
+            break
+        wa, za = w[active], z[active]
+        ja, jb = -wa * k0[active], wa * k1[active]
         if not calibrated:
-            ww = np.sum(w * w, axis=1, keepdims=True)
-            ja = ja - w * (np.sum(w * ja, axis=1, keepdims=True) / ww)
-            jb = jb - w * (np.sum(w * jb, axis=1, keepdims=True) / ww)
-        aa = np.sum(ja * ja, axis=1) * (1.0 + POLISH_DAMPING)
-        bb = np.sum(jb * jb, axis=1) * (1.0 + POLISH_DAMPING)
+            ww = np.sum(wa * wa, axis=1, keepdims=True)
+            ja = ja - wa * (np.sum(wa * ja, axis=1, keepdims=True) / ww)
+            jb = jb - wa * (np.sum(wa * jb, axis=1, keepdims=True) / ww)
+        aa = np.sum(ja * ja, axis=1) * (1.0 + damping[active])
+        bb = np.sum(jb * jb, axis=1) * (1.0 + damping[active])
         ab = np.sum(ja * jb, axis=1)
-        ga, gb = np.sum(ja * z, axis=1), np.sum(jb * z, axis=1)
+        ga, gb = np.sum(ja * za, axis=1), np.sum(jb * za, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             det = aa * bb - ab * ab
             step = -np.column_stack([bb * ga - ab * gb, aa * gb - ab * ga]) / det[:, None]
             big = np.max(np.abs(step), axis=1, keepdims=True)
             step = step * np.minimum(1.0, limit / big)
         step[~np.isfinite(step)] = 0.0
-        tz, tw, tk0, tk1, tchi2 = at(x + step)
-        better = tchi2 < chi2
-        x[better] += step[better]
-        keep = better[:, None]
-        z, w, k0, k1 = (np.where(keep, t, o) for t, o in ((tz, z), (tw, w), (tk0, k0), (tk1, k1)))
-        chi2 = np.where(better, tchi2, chi2)
+        tz, tw, tk0, tk1, tchi2 = at(x[active] + step)
+        better = tchi2 < chi2[active]
+        took = active[better]
+        x[took] += step[better]
+        z[took], w[took], k0[took], k1[took] = tz[better], tw[better], tk0[better], tk1[better]
+        gain = np.where(better, 1.0 - tchi2 / np.maximum(chi2[active], 1e-300), 0.0)
+        chi2[took] = tchi2[better]
+        damping[active] = np.where(
+            better,
+            np.maximum(damping[active] / POLISH_BACKOFF, POLISH_DAMPING),
+            damping[active] * POLISH_BACKOFF,
+        )
+        moving = np.where(better, gain >= POLISH_CONVERGED, damping[active] <= POLISH_STUCK)
+        active = active[moving]
     return x
 
 
@@ -422,6 +453,7 @@ def localize_two_fingers(
     band = PAIR_BAND_SIGMAS * max(
         pair_theta_sigma(profile, noise, (r0, r1)) / math.sqrt(2 * width + 1), 1e-9
     )
+    noise_band = band  # (the along-branch seeds: where noise alone leaves the equations)
     lengths = [float(np.ptp(readings.radii[i] * readings.u[i])) for i in range(2)]
     band += sum(
         radius_band(profile, lengths[i], priors[i]) + latency_band(profile, readings, i, priors[i])
@@ -436,18 +468,19 @@ def localize_two_fingers(
     else:
         found: list[FloatArray] = []
         despiked = readings.despiked()
+        spacing = ALONG_SPACING * profile.perimeter
         for k1, k2 in _instant_pairs(readings.count):  # up to four triples
             problem = _pair_problem_at(despiked, k1, k2, width)
+            banded = search_pairs(profile, problem, band, spacing, noise_band)
             if method == "global":
                 from tactloc.localize.two_finger import global_pairs
 
                 pairs = global_pairs(profile, problem)
-                near = search_pairs(profile, problem, band).near
             else:
-                pairs = search_pairs(profile, problem, band)
-                near = pairs.near
+                pairs = banded
             found.append(np.column_stack([pairs.s, pairs.sigma]) + u_first)
-            found.append(near + u_first)
+            found.append(banded.near + u_first)
+            found.append(banded.along + u_first)
         # rolls that stay on pieces of constant curvature (straight edges, arcs) leave
         # flat valleys the instant search finds only in part: seed every pair of such
         # pieces long enough for the two rolls, each roll centred on its piece

@@ -89,6 +89,10 @@ class PairSet:
     #: unpolished near-solutions, shape (K, 2): where the second equation comes within
     #: ``band`` of zero along a branch of the first without crossing it (noisy data)
     near: FloatArray = field(default_factory=lambda: np.empty((0, 2)))
+    #: unpolished points every ``spacing`` along each branch of the first equation where
+    #: the second is within ``band`` of zero, shape (K, 2) (a long, flat valley: noise
+    #: moves the equations' solution far along it, past a basin of all the readings)
+    along: FloatArray = field(default_factory=lambda: np.empty((0, 2)))
 
 
 def newton_pairs(
@@ -167,12 +171,20 @@ def monotone_pieces(values: FloatArray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(turns, ends, strict=True)]
 
 
-def search_pairs(profile: Profile, problem: PairProblem, band: float = 0.0) -> PairSet:
+def search_pairs(
+    profile: Profile,
+    problem: PairProblem,
+    band: float = 0.0,
+    spacing: float = 0.0,
+    along_band: float | None = None,
+) -> PairSet:
     """Every solution (s, sigma) of the two equations (vectorized branches + Newton).
 
     With ``band`` > 0 also return, in ``near``, every local minimum of |F_2| below
     ``band`` along each branch (seeds for noisy data, where close intersections
-    of the two curves may vanish).
+    of the two curves may vanish), and with ``spacing`` > 0 (m), in ``along``, the
+    points about ``spacing`` apart in s along each branch where |F_2| is below
+    ``along_band`` (default ``band``).
     """
     n = profile.resolution
     h = profile.h
@@ -187,6 +199,9 @@ def search_pairs(profile: Profile, problem: PairProblem, band: float = 0.0) -> P
     starts_s: list[FloatArray] = []
     starts_g: list[FloatArray] = []
     near: list[FloatArray] = []
+    along: list[FloatArray] = []
+    every = max(1, round(spacing / h)) if spacing > 0 else 0
+    wide = band if along_band is None else along_band
     for a, b in monotone_pieces(chi1):  # a few dozen pieces; each pass is vectorized over s
         k = np.arange(a, b + 1)
         sp = k * h  # sigma along the piece, increasing
@@ -205,21 +220,25 @@ def search_pairs(profile: Profile, problem: PairProblem, band: float = 0.0) -> P
             starts_s.append(s_grid[j] + w * h)
             sig_next = np.roll(sig, -1)[j]
             starts_g.append(sig[j] + w * (sig_next - sig[j]))
+        af = np.abs(f)
         if band > 0:
-            af = np.abs(f)
             lm = inside & (af <= band) & (af <= np.roll(af, 1)) & (af <= np.roll(af, -1))
             q = np.flatnonzero(lm)
             if q.size > MAX_NEAR:
                 q = q[np.argsort(af[q])[:MAX_NEAR]]
             near.append(np.column_stack([s_grid[q], sig[q]]))
+        if every and wide > 0:
+            q = np.flatnonzero(inside & (af <= wide) & (np.arange(n) % every == 0))
+            along.append(np.column_stack([s_grid[q], sig[q]]))
     near_all = np.concatenate(near) if near else np.empty((0, 2))
+    along_all = np.concatenate(along) if along else np.empty((0, 2))
     if not starts_s:
-        return PairSet(np.empty(0), np.empty(0), 0, near_all)
+        return PairSet(np.empty(0), np.empty(0), 0, near_all, along_all)
     s0 = np.concatenate(starts_s)
     g0 = np.concatenate(starts_g)
     s, sg = newton_pairs(profile, problem, s0, g0)
     order = np.argsort(s)
-    return PairSet(s[order], sg[order], int(s0.size), near_all)
+    return PairSet(s[order], sg[order], int(s0.size), near_all, along_all)
 
 
 # --- the later paper's global algorithm ------------------------------------------

@@ -171,6 +171,16 @@ def monotone_pieces(values: FloatArray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(turns, ends, strict=True)]
 
 
+def _next(a: np.ndarray) -> np.ndarray:
+    """``a`` shifted cyclically by one, ``out[i] = a[i + 1]`` (np.roll(a, -1), cheaper)."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def _prev(a: np.ndarray) -> np.ndarray:
+    """``out[i] = a[i - 1]`` cyclically (np.roll(a, 1))."""
+    return np.concatenate((a[-1:], a[:-1]))
+
+
 def search_pairs(
     profile: Profile,
     problem: PairProblem,
@@ -202,6 +212,7 @@ def search_pairs(
     along: list[FloatArray] = []
     every = max(1, round(spacing / h)) if spacing > 0 else 0
     wide = band if along_band is None else along_band
+    nan = np.full(n, np.nan)
     for a, b in monotone_pieces(chi1):  # a few dozen pieces; each pass is vectorized over s
         k = np.arange(a, b + 1)
         sp = k * h  # sigma along the piece, increasing
@@ -209,20 +220,29 @@ def search_pairs(
         yp = chi2[k % n]
         rising = xp[-1] >= xp[0]
         xs, ss = (xp, sp) if rising else (xp[::-1], sp[::-1])
-        sig = np.interp(v, xs, ss)  # sigma on this branch; clamped outside its range
-        f = phi2 - np.interp(sig, sp, yp) - d2
         inside = (v >= xs[0]) & (v <= xs[-1])
-        fn = np.roll(f, -1)
-        cross = (np.signbit(f) != np.signbit(fn)) & (inside | np.roll(inside, -1))
+        if not inside.any():
+            continue
+        # sigma on this branch (clamped outside its range) and F_2 there, only where they
+        # are read: inside the branch's range and one grid step either side (NaN elsewhere)
+        inside_next = _next(inside)
+        ext = np.flatnonzero(inside | inside_next | _prev(inside))
+        sig = nan.copy()
+        sig[ext] = np.interp(v[ext], xs, ss)
+        f = nan.copy()
+        f[ext] = phi2[ext] - np.interp(sig[ext], sp, yp) - d2
+        fn = _next(f)
+        cross = (np.signbit(f) != np.signbit(fn)) & (inside | inside_next)
         j = np.flatnonzero(cross)
         if j.size:
             w = f[j] / (f[j] - fn[j])  # the crossing inside the cell, linearly
             starts_s.append(s_grid[j] + w * h)
-            sig_next = np.roll(sig, -1)[j]
+            sig_next = sig[(j + 1) % n]
             starts_g.append(sig[j] + w * (sig_next - sig[j]))
         af = np.abs(f)
         if band > 0:
-            lm = inside & (af <= band) & (af <= np.roll(af, 1)) & (af <= np.roll(af, -1))
+            with np.errstate(invalid="ignore"):
+                lm = inside & (af <= band) & (af <= _prev(af)) & (af <= _next(af))
             q = np.flatnonzero(lm)
             if q.size > MAX_NEAR:
                 q = q[np.argsort(af[q])[:MAX_NEAR]]

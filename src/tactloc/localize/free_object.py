@@ -16,7 +16,7 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc._types import FloatArray
-from tactloc.geometry.periodic import wrap_angle
+from tactloc.geometry.periodic import cyclic_difference, wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.continua import pair_continua, piece_seeds
@@ -35,6 +35,7 @@ from tactloc.localize.pipeline import (
     FALLBACK_SEEDS,
     FEASIBILITY_SAMPLES,
     MAX_FIT_READINGS,
+    SAME_MINIMUM_RISE,
     SCREEN_FACTOR,
     distinct_minima,
     held_start,
@@ -402,6 +403,62 @@ def _screen_chi2(
     return np.asarray(scale * best)
 
 
+#: Seeds (after the valley steps and the screen, best first) closer than this fraction
+#: of the perimeter to a better one, with chi2 monotone all the way along the straight
+#: line between them, are not fitted (:func:`_basin_twins_dropped`): the instant triples
+#: find one pair again and again, and the steps gather such seeds a millimetre apart in
+#: one basin, whose fits end in one minimum that distinct_minima then keeps once (the
+#: speed run's logs: 20 -> 17 fits on the kidney, 19 -> 15 on the limacon refusal). Of
+#: benchmarks/short_rolls.py's 168 cases, 5 (28-100 candidates each, on plateaus) list
+#: one fewer (one examined: within its sigma, 1-4 mm, of others); at 5e-3, 11 listed 1-4
+#: fewer.
+TWIN_SEED_CELL = 2e-3
+#: The points of that line at which chi2 must not rise (ends excluded): dense, so that a
+#: basin between the two (a dip, then a rise) shows.
+TWIN_SEED_POINTS = 7
+
+
+def _basin_twins_dropped(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    seeds: FloatArray,
+    calibrated: bool,
+    priors: tuple[FingerPrior, FingerPrior],
+) -> FloatArray:
+    """The seeds (S, 2, best first) without those within :data:`TWIN_SEED_CELL` of a
+    better kept seed (both contacts) with chi2 (on ``readings``, the calibration at its
+    prior mean) monotone along the straight line between the two, at
+    :data:`TWIN_SEED_POINTS` points (:data:`~tactloc.localize.pipeline.SAME_MINIMUM_RISE`
+    of slack): one slope of one basin. A seed beyond a ridge, or beyond a basin between
+    the two (chi2 falls, then rises), is kept. (The screen's order is not this chi2's:
+    it takes the best of a grid of radius errors.)"""
+    p = profile.perimeter
+    n = seeds.shape[0]
+    if n < 2:
+        return seeds
+    gap = cyclic_difference(seeds[None, :, :], seeds[:, None, :], p)  # [i, j] = j - i
+    close = np.tril(np.max(np.abs(gap), axis=2) < TWIN_SEED_CELL * p, -1)  # j < i
+    i, j = np.nonzero(close)
+    if i.size == 0:
+        return seeds
+    t = np.linspace(0.0, 1.0, TWIN_SEED_POINTS + 2)
+    line = seeds[i][:, None, :] + t[None, :, None] * gap[i, j][:, None, :]
+    eps = np.array([[p_.mean if p_.fitted else 0.0 for p_ in priors]])
+    c = _pair_chi2(
+        profile, readings, noise, line.reshape(-1, 2), calibrated, priors,
+        np.repeat(eps, line.shape[0] * line.shape[1], axis=0),
+    ).reshape(line.shape[:2])  # fmt: skip
+    slack = SAME_MINIMUM_RISE * (1.0 + c[:, :-1])
+    step = np.diff(c, axis=1)
+    monotone = np.all(step <= slack, axis=1) | np.all(step >= -slack, axis=1)
+    dropped = np.zeros(n, dtype=bool)
+    for a, b, ok in zip(i, j, monotone, strict=True):  # (pairs in order of i, then j)
+        if ok and not dropped[b]:
+            dropped[a] = True
+    return seeds[~dropped]
+
+
 def localize_two_fingers(
     profile: Profile,
     readings: Readings,
@@ -510,6 +567,8 @@ def localize_two_fingers(
     searched = seeds is None
     few = thinned(full, PAIR_SEED_READINGS) if searched else full
     seed_limit = acceptance_limit(few.count - unknowns)
+    if searched:
+        seeds_ref = _basin_twins_dropped(profile, few, noise, seeds_ref, calibrated, priors)
     fits = [
         fit_two_fingers(
             profile,

@@ -31,6 +31,7 @@ __all__ = [
     "MAX_FIT_READINGS",
     "MAX_PLAUSIBLE_LATENCY",
     "RADIUS_PRIOR_RANGE",
+    "SAME_MINIMUM_RISE",
     "SCREEN_FACTOR",
     "distinct_minima",
     "fit_coordinates",

@@ -235,8 +235,10 @@ def _pair_chi2(
 
 
 #: Besides the equations' solutions and near-solutions, the search seeds points this
-#: fraction of the perimeter apart along each branch of the first equation wherever the
-#: second is within its band: noise moves an instant solution far along a long, flat
+#: fraction of the perimeter apart along each branch of the first equation (of the
+#: first, whole-roll, instant triple) wherever the second is within the noise band
+#: (not widened for the calibration, which on long rolls covers most of a branch): noise
+#: moves an instant solution far along a long, flat
 #: valley (both contacts where the curvature hardly changes), past a basin that all
 #: the readings tell apart (an ellipse, 0.6 s: the truth's basin, chi2 70.8 behind a
 #: ridge of 164, had no seed within 35 mm; the valley steps reach 1-2 % of it).
@@ -526,9 +528,11 @@ def localize_two_fingers(
         found: list[FloatArray] = []
         despiked = readings.despiked()
         spacing = ALONG_SPACING * profile.perimeter
-        for k1, k2 in _instant_pairs(readings.count):  # up to four triples
+        for k, (k1, k2) in enumerate(_instant_pairs(readings.count)):  # up to four triples
             problem = _pair_problem_at(despiked, k1, k2, width)
-            banded = search_pairs(profile, problem, band, spacing, noise_band)
+            # (the branch samples of the first, the whole roll's, triple only: the others
+            # sample the same valleys again)
+            banded = search_pairs(profile, problem, band, spacing if k == 0 else 0.0, noise_band)
             if method == "global":
                 from tactloc.localize.two_finger import global_pairs
 

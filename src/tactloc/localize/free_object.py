@@ -571,7 +571,7 @@ def localize_two_fingers(
     searched = seeds is None
     few = thinned(full, PAIR_SEED_READINGS) if searched else full
     seed_limit = acceptance_limit(few.count - unknowns)
-    if searched:
+    if searched and method != "lm":  # (the earlier paper's baseline fits every start)
         seeds_ref = _basin_twins_dropped(profile, few, noise, seeds_ref, calibrated, priors)
     fits = [
         fit_two_fingers(

@@ -178,7 +178,17 @@ def _continuum(
     if not any(free):
         return None
     cov = np.asarray(c.covariance, dtype=float) if c.covariance is not None else None
-    coupled = all(free) and cov is not None and bool(np.all(np.isfinite(cov))) and _rank_one(cov)
+    # (two straight edges leave psi(s0) - psi(s1) constant wherever both contacts are on
+    # them: the readings do not couple the two, whatever the covariance of a fit that
+    # stopped where one path reaches a fillet says)
+    straight = all(h is not None and h[2] == 0.0 for h in held)
+    coupled = (
+        all(free)
+        and not straight
+        and cov is not None
+        and bool(np.all(np.isfinite(cov)))
+        and _rank_one(cov)
+    )
     contacts = list(c.contacts)
     ranges: list[tuple[float, float] | None] = [None, None]
     for i, k in enumerate(c.contacts):

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +46,7 @@ __all__ = [
     "OneFingerFit",
     "TwoFingerFit",
     "fit_one_finger",
+    "fit_two_finger_seeds",
     "fit_two_fingers",
     "noise_correlation",
     "outliers",
@@ -242,12 +244,12 @@ class OneFingerFit:
 
 
 def _path(
-    sigma_ref: float,
+    sigma_ref: float | FloatArray,
     radius: float,
-    eps: float,
+    eps: float | FloatArray,
     u_ref: float,
     u: FloatArray,
-    tau: float = 0.0,
+    tau: float | FloatArray = 0.0,
     rate: FloatArray | None = None,
     rate_ref: float = 0.0,
 ) -> FloatArray:
@@ -258,7 +260,7 @@ def _path(
     whatever eps and tau.
     """
     v = np.asarray(u, dtype=float) - u_ref
-    if tau and rate is not None:
+    if rate is not None and (isinstance(tau, np.ndarray) or tau):  # (an array: fitted)
         v = v + tau * (np.asarray(rate, dtype=float) - rate_ref)
     return np.asarray(sigma_ref - radius * u_ref - radius * (1.0 + eps) * v)
 
@@ -706,6 +708,193 @@ class TwoFingerFit:
         )  # fmt: skip
 
 
+class _PairModel:
+    r"""The model of :func:`fit_two_fingers`, batched over parameter vectors.
+
+    Parameters ``P`` have shape (K, n_par), in the fit's layout: sigma_0,
+    sigma_1, [D], the radius error eps of each finger with a fitted radius,
+    the latency tau of each with a fitted latency, the u gain of each with a
+    fitted gain. The residual of reading k is
+
+    .. math::
+
+        w_k\,\mathrm{wrap}\big(y_k + \tau_0 \dot u_{0k} - \tau_1 \dot u_{1k}
+        - \psi(s_{0k}) + \psi(s_{1k}) - D\big),
+
+    :math:`y = (angle_0 + u_0) - (angle_1 + u_1)` less the fitted gains' terms,
+    followed by one residual per fitted calibration parameter (its prior).
+    """
+
+    def __init__(
+        self,
+        profile: Profile,
+        readings: Readings,
+        noise: Noise,
+        calibrated: bool,
+        priors: tuple[FingerPrior, FingerPrior],
+    ) -> None:
+        self.profile = profile
+        self.noise = noise
+        self.calibrated = calibrated
+        self.r = readings.radii[:2]
+        u = self.u = readings.u[:2]
+        self.ur = (float(u[0, -1]), float(u[1, -1]))
+        self.du = u - u[:, -1:]
+        self.y = (readings.angle[0] + u[0]) - (readings.angle[1] + u[1])
+        nd = self.nd = 0 if calibrated else 1
+        any_tau = any(p.latency_fitted for p in priors)
+        self.rate = readings.rates()[:2] if any_tau else np.zeros_like(u)
+        self.drate = self.rate - self.rate[:, -1:]
+        fingers = range(2)
+        self.eps_slot = {
+            i: 2 + nd + k for k, i in enumerate(i for i in fingers if priors[i].fitted)
+        }
+        first = 2 + nd + len(self.eps_slot)
+        self.tau_slot = {
+            i: first + k for k, i in enumerate(i for i in fingers if priors[i].latency_fitted)
+        }
+        first += len(self.tau_slot)
+        self.g_slot = {
+            i: first + k for k, i in enumerate(i for i in fingers if priors[i].gain_fitted)
+        }
+        self.sigmas = np.array(
+            [priors[i].sigma for i in self.eps_slot]
+            + [priors[i].latency_sigma for i in self.tau_slot]
+            + [priors[i].gain_sigma for i in self.g_slot]
+        )
+        self.means = np.array(
+            [priors[i].mean for i in self.eps_slot]
+            + [0.0] * (len(self.tau_slot) + len(self.g_slot))
+        )
+        self.n = u.shape[1]
+        self.n_par = 2 + nd + self.sigmas.size
+        self.factors = (readings.variance_factors(0), readings.variance_factors(1))
+        # the Jacobian's rows of the priors are constant: filled once, copied per call
+        self.jac_template = np.zeros((self.n + self.sigmas.size, self.n_par))
+        if self.sigmas.size:
+            self.jac_template[self.n :, 2 + nd :] = np.diag(1.0 / self.sigmas)
+
+    def eps_tau(self, P: FloatArray) -> tuple[list[FloatArray | float], list[FloatArray | float]]:
+        """Each finger's eps and tau: shape (K, 1) each for ``P`` (K, n_par), scalars for
+        ``P`` (n_par,); the float 0 where not fitted."""
+        e: list[FloatArray | float] = [0.0, 0.0]
+        tau: list[FloatArray | float] = [0.0, 0.0]
+        for i, j in self.eps_slot.items():
+            e[i] = _column(P, j)
+        for i, j in self.tau_slot.items():
+            tau[i] = _column(P, j)
+        return e, tau
+
+    def paths(self, P: FloatArray) -> FloatArray:
+        """Both fingers' contact arc lengths at every reading, shape (K, 2n) (finger 0's
+        first; (2n,) for ``P`` (n_par,)): :func:`_path`'s, with its differences taken
+        once."""
+        e, tau = self.eps_tau(P)
+        n = self.n
+        out = np.empty((*P.shape[:-1], 2 * n))
+        for i in (0, 1):
+            part = out[..., i * n : (i + 1) * n]
+            v = self.du[i] + tau[i] * self.drate[i] if i in self.tau_slot else self.du[i]
+            np.multiply(self.r[i] * (1.0 + e[i]), v, out=part)
+            np.subtract(_column(P, i) - self.r[i] * self.ur[i], part, out=part)
+        return out
+
+    def weights(self, P: FloatArray) -> FloatArray:
+        """1 / the readings' sigma at the paths of ``P``, shape (K, n) ((n,) for ``P``
+        (n_par,))."""
+        k = self.profile.curvature(self.paths(P).ravel()).reshape(*P.shape[:-1], -1)
+        n = self.n
+        var = pair_variance(
+            self.noise, (self.r[0], self.r[1]), k[..., :n], k[..., n:], self.factors
+        )
+        return np.asarray(1.0 / np.sqrt(var))
+
+    def model(self, P: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """psi(s_0) - psi(s_1), kappa(s_0), kappa(s_1), shape (K, n) each ((n,) for ``P``
+        (n_par,))."""
+        psi, kap = self.profile.psi_kappa(self.paths(P).ravel())  # one call: its fixed cost once
+        shape = (*P.shape[:-1], 2 * self.n)
+        psi, kap = psi.reshape(shape), kap.reshape(shape)
+        n = self.n
+        return psi[..., :n] - psi[..., n:], kap[..., :n], kap[..., n:]
+
+    def model_y(self, P: FloatArray) -> FloatArray:
+        """The readings' side of the residual, shape (K, n) ((n,) for ``P`` (n_par,))."""
+        _, tau = self.eps_tau(P)
+        out = self.y + tau[0] * self.rate[0] - tau[1] * self.rate[1]
+        for i, j in self.g_slot.items():  # absolute u: calibrated angles keep the constant
+            out = out - _SIGN[i] * _column(P, j) * self.u[i]
+        return np.asarray(out)
+
+    def offset(self, P: FloatArray) -> FloatArray | float:
+        """D, shape (K, 1) (a scalar for ``P`` (n_par,); 0 with calibrated angles)."""
+        return 0.0 if self.calibrated else _column(P, 2)
+
+    def prior_res(self, P: FloatArray) -> FloatArray:
+        """The priors' residuals, shape (K, m) ((m,) for ``P`` (n_par,))."""
+        return np.asarray((P[..., 2 + self.nd :] - self.means) / self.sigmas)
+
+    def raw(self, P: FloatArray, m: FloatArray) -> FloatArray:
+        """The readings' unweighted residuals (rad), shape of ``m`` (of :meth:`model`)."""
+        return wrap_angle(self.model_y(P) - m - self.offset(P))
+
+    def residual(self, P: FloatArray, W: FloatArray, m: FloatArray) -> FloatArray:
+        """Every weighted residual, shape (K, n + m) ((n + m,) for ``P`` (n_par,)), from
+        ``m`` of :meth:`model`."""
+        return np.concatenate((W * self.raw(P, m), self.prior_res(P)), axis=-1)
+
+    def columns(self, W: FloatArray, k0: FloatArray, k1: FloatArray, P: FloatArray) -> FloatArray:
+        """The Jacobian of :meth:`residual`, shape (K, n + m, n_par) ((n + m, n_par) for
+        ``P`` (n_par,))."""
+        e, tau = self.eps_tau(P)
+        k = (k0, k1)
+        n, r = self.n, self.r
+        template = self.jac_template
+        jm: FloatArray = (
+            template.copy() if P.ndim == 1 else np.repeat(template[None], P.shape[0], axis=0)
+        )
+        jm[..., :n, 0] = -W * k0
+        jm[..., :n, 1] = W * k1
+        if not self.calibrated:
+            jm[..., :n, 2] = -W
+        for i, j in self.eps_slot.items():
+            jm[..., :n, j] = _SIGN[i] * W * k[i] * r[i] * (self.du[i] + tau[i] * self.drate[i])
+        for i, j in self.tau_slot.items():
+            jm[..., :n, j] = (
+                _SIGN[i] * W * (self.rate[i] + k[i] * r[i] * (1.0 + e[i]) * self.drate[i])
+            )
+        for i, j in self.g_slot.items():
+            jm[..., :n, j] = -_SIGN[i] * W * self.u[i]
+        return jm
+
+    def starts(self, starts: FloatArray, pin: tuple[int, float] | None = None) -> FloatArray:
+        """Every parameter's start, shape (K, n_par), from ``starts`` (K, 2) (sigma_0,
+        sigma_1): D from the circular mean of the residuals, the calibration at its
+        prior means."""
+        base = np.array(starts, dtype=float).reshape(-1, 2)
+        if pin is not None:
+            base[:, pin[0]] = pin[1]
+        k = base.shape[0]
+        x = np.concatenate(
+            (base, np.zeros((k, self.nd)), np.broadcast_to(self.means, (k, self.means.size))),
+            axis=1,
+        )
+        if not self.calibrated:
+            x[:, 2] = np.angle(np.mean(np.exp(1j * (self.model_y(x) - self.model(x)[0])), axis=1))
+        return x
+
+
+#: Signs of the two fingers' terms in the residual (finger 0's minus finger 1's).
+_SIGN = (1.0, -1.0)
+
+
+def _column(P: FloatArray, j: int) -> FloatArray | float:
+    """Parameter ``j`` of ``P``: shape (K, 1) for ``P`` (K, n_par), so that it
+    broadcasts over readings; a scalar for ``P`` (n_par,) (a scalar's arithmetic is
+    several times an array's speed, and a single fit is mostly such arithmetic)."""
+    return P[:, j : j + 1] if P.ndim == 2 else P[j]
+
+
 def fit_two_fingers(
     profile: Profile,
     readings: Readings,
@@ -718,6 +907,7 @@ def fit_two_fingers(
     limit: float | None = None,
     x0: FloatArray | None = None,
     tol: float = FIT_XTOL,
+    iterate: bool = True,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
@@ -726,111 +916,44 @@ def fit_two_fingers(
     rest (a point of the profile likelihood; ``drop``, ``limit`` and ``x0`` as
     in :func:`fit_one_finger`). ``tol``: Levenberg-Marquardt's relative
     tolerances (:data:`SEED_XTOL` for a seed's fit that is refined afterwards).
+    ``iterate=False``: the fit at ``x0`` as it stands (no iterations, weights'
+    refresh or outliers' second run), for a seed whose batched fit
+    (:func:`fit_two_finger_seeds`) ended hopeless or stalled far off.
     """
-    r = readings.radii[:2]
-    u = readings.u[:2]
-    ur = (float(u[0, -1]), float(u[1, -1]))
-    du = u - u[:, -1:]
-    y = (readings.angle[0] + u[0]) - (readings.angle[1] + u[1])
-    nd = 0 if calibrated else 1
-    any_tau = any(p.latency_fitted for p in priors)
-    rate = readings.rates()[:2] if any_tau else np.zeros_like(u)
-    drate = rate - rate[:, -1:]
-    # parameter layout: sigma_0, sigma_1, [D], [eps of each fitted finger], [tau of each]
-    eps_slot = {i: 2 + nd + k for k, i in enumerate(i for i in range(2) if priors[i].fitted)}
-    n_eps = len(eps_slot)
-    tau_slot = {
-        i: 2 + nd + n_eps + k for k, i in enumerate(i for i in range(2) if priors[i].latency_fitted)
-    }
-    n_tau = len(tau_slot)
-    g_slot = {
-        i: 2 + nd + n_eps + n_tau + k
-        for k, i in enumerate(i for i in range(2) if priors[i].gain_fitted)
-    }
-    sigmas = np.array(
-        [priors[i].sigma for i in eps_slot]
-        + [priors[i].latency_sigma for i in tau_slot]
-        + [priors[i].gain_sigma for i in g_slot]
-    )
-    means = np.array([priors[i].mean for i in eps_slot] + [0.0] * (n_tau + len(g_slot)))
-    sign = (1.0, -1.0)
-
-    def unpack(p: FloatArray) -> tuple[list[float], list[float]]:
-        e = [float(p[eps_slot[i]]) if i in eps_slot else 0.0 for i in range(2)]
-        tau = [float(p[tau_slot[i]]) if i in tau_slot else 0.0 for i in range(2)]
-        return e, tau
-
-    def paths(p: FloatArray) -> list[FloatArray]:
-        e, tau = unpack(p)
-        return [
-            _path(p[i], r[i], e[i], ur[i], u[i], tau[i], rate[i], rate[i, -1]) for i in range(2)
-        ]
-
-    n = u.shape[1]
-
-    factors = (readings.variance_factors(0), readings.variance_factors(1))
-
-    def weights(p: FloatArray) -> FloatArray:
-        k = profile.curvature(np.concatenate(paths(p)))  # one call: its fixed cost once
-        var = pair_variance(noise, (r[0], r[1]), k[:n], k[n:], factors)
-        return np.asarray(1.0 / np.sqrt(var))
-
-    def model(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        psi, kap = profile.psi_kappa(np.concatenate(paths(p)))
-        return psi[:n] - psi[n:], kap[:n], kap[n:]
-
-    def model_y(p: FloatArray) -> FloatArray:
-        _, tau = unpack(p)
-        out = y + tau[0] * rate[0] - tau[1] * rate[1]
-        for i, j in g_slot.items():  # absolute u: calibrated angles keep the constant
-            out = out - sign[i] * float(p[j]) * u[i]
-        return np.asarray(out)
-
-    base = np.array(start, dtype=float)
-    if pin is not None:
-        base[pin[0]] = pin[1]
-    x = np.r_[base, np.zeros(nd), means]
+    pm = _PairModel(profile, readings, noise, calibrated, priors)
+    u = pm.u
+    nd = pm.nd
+    x = pm.starts(np.array([start], dtype=float), pin)[0]
     if x0 is not None and np.size(x0) == x.size:
         x = np.array(x0, dtype=float)
         if pin is not None:
             x[pin[0]] = pin[1]
-    elif not calibrated:
-        x[2] = float(np.angle(np.mean(np.exp(1j * (y - model(x)[0])))))
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         key = (float(p[0]), float(p[1]), *(float(v) for v in p[2 + nd :]))
         if key not in cache:
             cache.clear()
-            cache[key] = model(p)
+            cache[key] = pm.model(p)
         return cache[key]
 
-    def prior_res(p: FloatArray) -> FloatArray:
-        return np.asarray((p[2 + nd :] - means) / sigmas)
-
-    # the Jacobian's rows of the priors are constant: filled once, copied per call
-    n_par = 2 + nd + sigmas.size
-    jac_template = np.zeros((n + sigmas.size, n_par))
-    jac_template[n:, 2 + nd :] = np.diag(1.0 / sigmas) if sigmas.size else 0.0
-
-    def columns(w: FloatArray, k0: FloatArray, k1: FloatArray, p: FloatArray) -> FloatArray:
-        e, tau = unpack(p)
-        k = (k0, k1)
-        jm: FloatArray = jac_template.copy()
-        jm[:n, 0] = -w * k0
-        jm[:n, 1] = w * k1
-        if not calibrated:
-            jm[:n, 2] = -w
-        for i, j in eps_slot.items():
-            jm[:n, j] = sign[i] * w * k[i] * r[i] * (du[i] + tau[i] * drate[i])
-        for i, j in tau_slot.items():
-            jm[:n, j] = sign[i] * w * (rate[i] + k[i] * r[i] * (1.0 + e[i]) * drate[i])
-        for i, j in g_slot.items():
-            jm[:n, j] = -sign[i] * w * u[i]
-        return jm
+    weights, prior_res, model_y, columns, model = (
+        pm.weights,
+        pm.prior_res,
+        pm.model_y,
+        pm.columns,
+        pm.model,
+    )
 
     def d_of(p: FloatArray) -> float:
         return 0.0 if calibrated else float(p[2])
+
+    def unpack(p: FloatArray) -> tuple[list[float], list[float]]:
+        e, tau = pm.eps_tau(p)
+        return [float(v) for v in e], [float(v) for v in tau]
+
+    eps_slot, tau_slot, g_slot = pm.eps_slot, pm.tau_slot, pm.g_slot
+    rate, ur = pm.rate, pm.ur
 
     keep = np.ones(u.shape[1])
     if drop is not None:
@@ -850,6 +973,9 @@ def fit_two_fingers(
                 _, k0, k1 = at(p)
                 return columns(w, k0, k1, p)
 
+            if not iterate:  # (reported as it stands: as a hopeless seed's fit is)
+                hopeless = True
+                break
             x = _solve(res, jac, x, pin, limit, tol)
             if limit is not None and _beyond(res(x)[: u.shape[1]], HOPELESS_FACTOR * limit):
                 hopeless = True
@@ -903,3 +1029,215 @@ def fit_two_fingers(
             *(f"gamma{i}" for i in g_slot),
         ),
     )
+
+
+#: Levenberg-Marquardt damping of the batched seed fits at the start, relative to the
+#: diagonal of J^T J (Marquardt's scaling, as MINPACK's): a Gauss-Newton step, as
+#: MINPACK's first is when it is within its (wide) trust region. A valley of two
+#: correlated contacts has eigenvalues of J^T J a millionth of its diagonal: a damping
+#: of 1e-3 there turned the first steps towards steepest descent, and a seed near the
+#: truth on the cam ended in the next minimum (8 mm off) rather than in MINPACK's; as a
+#: floor, it left 20 steps short of convergence (linear). The damping then follows
+#: Nielsen's rule (by how well the linear model predicted the step's gain: no
+#: oscillation between a failed and a kept step, as fixed factors have), never below
+#: SEED_MIN_DAMPING. (No step bound: one of 3 % of the perimeter left seeds of another
+#: shape's readings at 50-100 times the limit where MINPACK's reached 1.8.)
+SEED_DAMPING = 1e-9
+SEED_MIN_DAMPING = 1e-12
+#: A failed step's damping is at least this (Marquardt's usual start): doubling up
+#: from a Gauss-Newton step's took a misfit's seeds six failed steps of their twenty.
+SEED_FALLBACK_DAMPING = 1e-3
+#: A batched seed fit whose damping passes this has no step left that lowers chi2:
+#: it is at its minimum to rounding.
+SEED_STUCK = 1e12
+
+
+def fit_two_finger_seeds(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    starts: FloatArray,
+    calibrated: bool = False,
+    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
+    limit: float | None = None,
+    tol: float = SEED_XTOL,
+) -> list[TwoFingerFit]:
+    """:func:`fit_two_fingers` from each of ``starts`` (S, 2), metres, batched: every
+    Levenberg-Marquardt step is taken for all seeds at once, on one evaluation of the
+    curve (a seed's own fit pays an evaluation's fixed cost, which on a few hundred
+    readings is most of it, at every step).
+
+    The fits go as :func:`fit_two_fingers`' do: at most :data:`SEED_EVALUATIONS`
+    steps with the weights of the start; a seed that ends hopeless
+    (:data:`HOPELESS_FACTOR` times ``limit``), or stalled far off
+    (:data:`FAR_FACTOR`, :data:`STALL_FRACTION`), stands as it is; one that
+    converged (MINPACK's tests, to ``tol``) has its weights refreshed once and is
+    refitted with the new weights unless they are settled (:func:`_refreshed`),
+    then refitted once more without its isolated spikes (:func:`outliers`) if it
+    has any. A seed that neither converged nor stalled in its steps goes on in
+    :func:`fit_two_fingers` (MINPACK) from where it got to.
+
+    Returns
+    -------
+    list of TwoFingerFit
+        One per start, in order.
+    """
+    starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+
+    def fit(p: FloatArray, **how: Any) -> TwoFingerFit:
+        return fit_two_fingers(
+            profile, readings, noise, (float(p[0]), float(p[1])), calibrated, priors,
+            limit=limit, tol=tol, **how,
+        )  # fmt: skip
+
+    if starts.shape[0] < BATCH_MIN_SEEDS:
+        return [fit(p) for p in starts]
+    pm = _PairModel(profile, readings, noise, calibrated, priors)
+    x = pm.starts(starts)
+    k_all, n = x.shape[0], pm.n
+    group = max(1, EVAL_POINTS // (2 * n))  # seeds per evaluation of the curve
+    keep = np.ones((k_all, n))
+    handed = np.zeros(k_all, dtype=bool)  # to fit_two_fingers, from where they got to
+    drop: list[tuple[int, ...] | None] = [None] * k_all
+    todo = np.arange(k_all)  # the seeds of this attempt
+    for attempt in range(2):
+        w = pm.weights(x[todo]) * keep[todo]
+        moving = np.arange(todo.size)  # (into todo) fitted with the weights w
+        stands = np.zeros(todo.size, dtype=bool)  # hopeless or stalled: as it is
+        for _ in range(2):  # weights depend weakly on the solution: refresh once
+            idx = todo[moving]
+            for g in range(0, idx.size, group):
+                part = slice(g, g + group)
+                x[idx[part]], converged, stop = _batched_lm(
+                    pm, x[idx[part]], w[moving[part]], limit, tol
+                )
+                handed[idx[part][~converged & ~stop]] = True
+                stands[moving[part][stop]] = True
+            moving = moving[~handed[todo[moving]] & ~stands[moving]]
+            if moving.size == 0:
+                break
+            fresh = pm.weights(x[todo[moving]]) * keep[todo[moving]]
+            z = pm.residual(x[todo[moving]], fresh, pm.model(x[todo[moving]])[0])[:, :n]
+            settled = np.array(
+                [_refreshed(w[m], fresh[k], z[k], limit)[1] for k, m in enumerate(moving)],
+                dtype=bool,
+            )
+            w[moving] = fresh
+            moving = moving[~settled]
+            if moving.size == 0:
+                break
+        if attempt == 1:
+            break
+        # isolated spikes: refitted once without them (the seeds that stand are not)
+        fitted = todo[~handed[todo] & ~stands]
+        if fitted.size == 0:
+            break
+        wf = pm.weights(x[fitted])
+        raw = pm.raw(x[fitted], pm.model(x[fitted])[0])
+        again = []
+        for k, i in enumerate(fitted):
+            bad = outliers(wf[k] * raw[k])
+            if bad.any():
+                keep[i] = (~bad).astype(float)
+                drop[i] = tuple(int(j) for j in np.flatnonzero(bad))
+                again.append(i)
+        todo = np.array(again, dtype=int)
+        if todo.size == 0:
+            break
+    return [
+        fit(p, x0=p) if handed[i] else fit(p, x0=p, iterate=False, drop=drop[i])
+        for i, p in enumerate(x)
+    ]
+
+
+#: Fewer seeds than this are fitted one by one (MINPACK): a batched step of one seed
+#: costs about 1.5 times one of MINPACK's evaluations, and takes more of them to the
+#: tolerance of a final fit (the speed run's two-finger logs, 499 readings).
+BATCH_MIN_SEEDS = 3
+#: Points of the curve evaluated at once by the batched seed fits (the fast
+#: evaluation's block: its temporaries stay small).
+EVAL_POINTS = 1 << 16
+
+
+def _batched_lm(
+    pm: _PairModel, x: FloatArray, w: FloatArray, limit: float | None, tol: float
+) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+    """At most :data:`SEED_EVALUATIONS` Levenberg-Marquardt steps of every seed at once
+    (parameters ``x`` (S, n_par), weights ``w`` (S, n)): the parameters after, whether
+    each converged, and whether each stands as it is (hopeless, or stalled far off:
+    see :func:`fit_two_finger_seeds`; never without ``limit``)."""
+    x = np.array(x, dtype=float)
+    n = pm.n
+
+    def evaluate(p: FloatArray, wp: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        m, k0, k1 = pm.model(p)
+        z = pm.residual(p, wp, m)
+        with np.errstate(invalid="ignore", over="ignore"):
+            chi2 = np.einsum("kn,kn->k", z, z)
+        return z, pm.columns(wp, k0, k1, p), np.where(np.isfinite(chi2), chi2, np.inf)
+
+    z, jm, chi2 = evaluate(x, w)
+    k_all = x.shape[0]
+    damping = np.full(k_all, SEED_DAMPING)
+    growth = np.full(k_all, 2.0)  # the damping's factor after a failed step
+    norms = np.zeros_like(x)
+    history = np.full((k_all, SEED_EVALUATIONS + 1), np.inf)
+    history[:, 0] = chi2
+    converged = ~np.isfinite(chi2)  # (nothing to do from a start off the curve's model)
+    active = np.flatnonzero(~converged)
+    eye = np.eye(pm.n_par)
+    for it in range(SEED_EVALUATIONS):
+        if active.size == 0:
+            break
+        ja, za = jm[active], z[active]
+        jt = ja.transpose(0, 2, 1)
+        a = jt @ ja  # (batched BLAS: einsum's loops take several times as long)
+        grad = (jt @ za[:, :, None])[:, :, 0]
+        # MINPACK's scaling: the largest squared column norm so far, 1 where it is 0 (a
+        # parameter the readings do not move yet, as a contact on a straight edge)
+        norms[active] = np.maximum(norms[active], np.diagonal(a, axis1=1, axis2=2))
+        diag = np.where(norms[active] > 0, norms[active], 1.0)
+        lhs = a + (damping[active, None] * diag)[:, :, None] * eye
+        try:
+            step = -np.linalg.solve(lhs, grad[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            step = -np.einsum("kpq,kq->kp", np.linalg.pinv(lhs), grad)
+        step[~np.all(np.isfinite(step), axis=1)] = 0.0
+        tz, tj, tchi2 = evaluate(x[active] + step, w[active])
+        before = chi2[active]
+        better = tchi2 < before
+        took = active[better]
+        x[took] += step[better]
+        z[took], jm[took], chi2[took] = tz[better], tj[better], tchi2[better]
+        # Nielsen's damping: by the ratio of the actual to the linear model's reduction
+        # (no oscillation between a failed and a kept step, as fixed factors have)
+        predicted = -np.einsum("kp,kp->k", step, 2.0 * grad + (a @ step[:, :, None])[:, :, 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = np.where(predicted > 0, (before - tchi2) / predicted, 0.0)
+        shrink = np.maximum(1.0 / 3.0, 1.0 - (2.0 * np.clip(rho, 0.0, 1.0) - 1.0) ** 3)
+        damping[active] = np.where(
+            better,
+            np.maximum(damping[active] * shrink, SEED_MIN_DAMPING),
+            np.maximum(damping[active] * growth[active], SEED_FALLBACK_DAMPING),
+        )
+        growth[active] = np.where(better, 2.0, 2.0 * growth[active])
+        history[active, it + 1] = chi2[active]
+        # MINPACK's tests: the scaled step within xtol of the scaled parameters, or chi2
+        # lowered by less than ftol (both ``tol``)
+        scale = np.sqrt(diag)
+        small = np.linalg.norm(scale * step, axis=1) <= tol * np.linalg.norm(
+            scale * x[active], axis=1
+        )
+        small |= before - tchi2 <= tol * before
+        done = np.where(better, small, damping[active] > SEED_STUCK)
+        converged[active[done]] = True
+        active = active[~done]
+    stands = np.zeros(k_all, dtype=bool)
+    if limit is not None:
+        kept = max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * n)))  # as _trimmed
+        level = np.sum(np.sort(z[:, :n] ** 2, axis=1)[:, :kept], axis=1)
+        # (a seed not converged took every step: chi2 over the second half, as _stalled)
+        mid = history[:, SEED_EVALUATIONS - SEED_EVALUATIONS // 2]
+        stalled = ~converged & (chi2 > (1.0 - STALL_FRACTION) * mid)
+        stands = (level > HOPELESS_FACTOR * limit) | ((level > FAR_FACTOR * limit) & stalled)
+    return x, converged, stands

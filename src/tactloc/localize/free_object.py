@@ -20,7 +20,13 @@ from tactloc.geometry.periodic import cyclic_difference, wrap_angle
 from tactloc.geometry.profile import Profile
 from tactloc.kinematics.rolling import single_contact_problem
 from tactloc.localize.continua import pair_continua, piece_seeds
-from tactloc.localize.fit import FIT_XTOL, SEED_XTOL, TwoFingerFit, fit_two_fingers
+from tactloc.localize.fit import (
+    FIT_XTOL,
+    SEED_XTOL,
+    TwoFingerFit,
+    fit_two_finger_seeds,
+    fit_two_fingers,
+)
 from tactloc.localize.noise import (
     NO_PRIOR,
     FingerPrior,
@@ -573,19 +579,27 @@ def localize_two_fingers(
     seed_limit = acceptance_limit(few.count - unknowns)
     if searched and method != "lm":  # (the earlier paper's baseline fits every start)
         seeds_ref = _basin_twins_dropped(profile, few, noise, seeds_ref, calibrated, priors)
-    fits = [
-        fit_two_fingers(
-            profile,
-            few,
-            noise,
-            (float(a), float(b)),
-            calibrated,
-            priors,
-            limit=seed_limit,
-            tol=SEED_XTOL if searched else FIT_XTOL,
+    if searched and method != "lm":
+        # (batched: every seed's step at once; the baseline's random starts and given
+        # seeds, fitted to the final tolerance, one by one with MINPACK)
+        fits = fit_two_finger_seeds(
+            profile, few, noise, seeds_ref, calibrated, priors, seed_limit, SEED_XTOL
         )
-        for a, b in seeds_ref
-    ]
+    else:
+        tol = SEED_XTOL if searched else FIT_XTOL
+        fits = [
+            fit_two_fingers(
+                profile,
+                few,
+                noise,
+                (float(a), float(b)),
+                calibrated,
+                priors,
+                limit=seed_limit,
+                tol=tol,
+            )
+            for a, b in seeds_ref
+        ]
 
     def chi2_on(rd: Readings) -> Callable[[FloatArray], FloatArray]:
         def chi2(x: FloatArray) -> FloatArray:

@@ -345,8 +345,7 @@ def _refreshed(
     WEIGHT_REFRESH_TOLERANCE of the old, or (a seed's fit, ``limit`` given) even their
     largest drop leaves chi2 (its weighted residuals ``z`` now) above FAR_FACTOR times
     the limit: the refit ends in the same basin, which does not fit."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(old > 0, new / np.where(old > 0, old, 1.0), 1.0)
+    ratio = np.where(old > 0, new / np.where(old > 0, old, 1.0), 1.0)
     if bool(np.all(np.abs(ratio - 1.0) <= WEIGHT_REFRESH_TOLERANCE)):
         return new, True
     floor = float(np.min(ratio[old > 0], initial=1.0)) ** 2 * _trimmed(z)
@@ -1172,8 +1171,7 @@ def _batched_lm(
     def evaluate(p: FloatArray, wp: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         m, k0, k1 = pm.model(p)
         z = pm.residual(p, wp, m)
-        with np.errstate(invalid="ignore", over="ignore"):
-            chi2 = np.einsum("kn,kn->k", z, z)
+        chi2 = np.einsum("kn,kn->k", z, z)  # (NaN where a path left the model: no warning)
         return z, pm.columns(wp, k0, k1, p), np.where(np.isfinite(chi2), chi2, np.inf)
 
     z, jm, chi2 = evaluate(x, w)
@@ -1212,8 +1210,10 @@ def _batched_lm(
         # Nielsen's damping: by the ratio of the actual to the linear model's reduction
         # (no oscillation between a failed and a kept step, as fixed factors have)
         predicted = -np.einsum("kp,kp->k", step, 2.0 * grad + (a @ step[:, :, None])[:, :, 0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rho = np.where(predicted > 0, (before - tchi2) / predicted, 0.0)
+        # (np.errstate costs a step's tenth: divide only where it is defined)
+        rho = np.divide(
+            before - tchi2, predicted, out=np.zeros_like(predicted), where=predicted > 0
+        )
         shrink = np.maximum(1.0 / 3.0, 1.0 - (2.0 * np.clip(rho, 0.0, 1.0) - 1.0) ** 3)
         damping[active] = np.where(
             better,

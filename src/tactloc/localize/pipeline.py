@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tactloc._types import FloatArray
 from tactloc.errors import NoSolutionError
@@ -49,6 +50,7 @@ __all__ = [
     "radius_departures",
     "refined",
     "refusal",
+    "same_minima",
     "same_minimum",
 ]
 
@@ -198,14 +200,33 @@ def same_minimum(
     ``a`` in them. Distinct minima are separated by a ridge; one minimum found
     from two seeds is not.
     """
+    return bool(same_minima(chi2, a, np.atleast_2d(b), perimeter, periodic)[0])
+
+
+def same_minima(
+    chi2: Callable[[FloatArray], FloatArray],
+    a: FloatArray,
+    others: FloatArray,
+    perimeter: float,
+    periodic: int | None = None,
+) -> NDArray[np.bool_]:
+    """:func:`same_minimum` of ``a`` (d,) with each row of ``others`` (K, d), shape (K,),
+    from one evaluation of ``chi2`` for all the lines (its fixed cost once)."""
     n = a.size if periodic is None else periodic
-    b = np.r_[a[:n] + cyclic_difference(b[:n], a[:n], perimeter), b[n:]]
-    if float(np.max(np.abs(b - a))) <= SAME_MINIMUM_DISTANCE * perimeter:
-        return True
-    t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])[:, None]
-    c = chi2(a[None, :] + t * (b - a)[None, :])
-    top = max(float(c[0]), float(c[-1]))
-    return float(np.max(c[1:-1])) <= top + SAME_MINIMUM_RISE * (1.0 + top)
+    b = np.array(others, dtype=float).reshape(-1, a.size)
+    if b.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    b[:, :n] = a[:n] + cyclic_difference(b[:, :n], a[:n], perimeter)
+    near = np.max(np.abs(b - a), axis=1) <= SAME_MINIMUM_DISTANCE * perimeter
+    same: NDArray[np.bool_] = near.copy()
+    far = np.flatnonzero(~near)
+    if far.size:
+        t = np.array([0.0, *SAME_MINIMUM_POINTS, 1.0])
+        pts = a[None, None, :] + t[None, :, None] * (b[far] - a)[:, None, :]  # (F, T, d)
+        c = chi2(pts.reshape(-1, a.size)).reshape(far.size, t.size)
+        top = np.maximum(c[:, 0], c[:, -1])
+        same[far] = np.max(c[:, 1:-1], axis=1) <= top + SAME_MINIMUM_RISE * (1.0 + top)
+    return same
 
 
 def fit_coordinates(f: OneFingerFit | TwoFingerFit, with_eps: tuple[int, ...]) -> FloatArray:
@@ -230,15 +251,20 @@ def distinct_minima(
     lose exact solutions.
     """
     kept: list[_Fit] = []
+    coords: list[FloatArray] = []
     periodic = len(np.atleast_1d(np.asarray(fits[0].sigma_ref))) if fits else 0
-    for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits at most
+    for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits, hundreds on a few readings
         x = fit_coordinates(f, with_eps)
-        if not any(
-            _within(f, k, periodic, perimeter)
-            and same_minimum(chi2, x, fit_coordinates(k, with_eps), perimeter, periodic)
-            for k in kept
+        # (the kept fits within reach, their lines checked in one evaluation of chi2)
+        near = [i for i, k in enumerate(kept) if _within(f, k, periodic, perimeter)]
+        if (
+            not near
+            or not same_minima(
+                chi2, x, np.array([coords[i] for i in near]), perimeter, periodic
+            ).any()
         ):
             kept.append(f)
+            coords.append(x)
     return kept
 
 

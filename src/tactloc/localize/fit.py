@@ -1056,25 +1056,25 @@ def fit_two_finger_seeds(
     readings: Readings,
     noise: Noise,
     starts: FloatArray,
-    calibrated: bool = False,
-    priors: tuple[FingerPrior, FingerPrior] = (NO_PRIOR, NO_PRIOR),
-    limit: float | None = None,
+    calibrated: bool,
+    priors: tuple[FingerPrior, FingerPrior],
+    limit: float,
     tol: float = SEED_XTOL,
 ) -> list[TwoFingerFit]:
-    """:func:`fit_two_fingers` from each of ``starts`` (S, 2), metres, batched: every
+    """:func:`fit_two_fingers` from each of ``starts`` (S, 2), metres, with a seed's
+    ``limit`` (its readings' acceptance limit of chi2), batched: every
     Levenberg-Marquardt step is taken for all seeds at once, on one evaluation of the
     curve (a seed's own fit pays an evaluation's fixed cost, which on a few hundred
     readings is most of it, at every step).
 
-    The fits go as :func:`fit_two_fingers`' do: at most :data:`SEED_EVALUATIONS`
-    steps with the weights of the start; a seed that ends hopeless
-    (:data:`HOPELESS_FACTOR` times ``limit``), or stalled far off
-    (:data:`FAR_FACTOR`, :data:`STALL_FRACTION`), stands as it is; one that
-    converged (MINPACK's tests, to ``tol``) has its weights refreshed once and is
-    refitted with the new weights unless they are settled (:func:`_refreshed`),
-    then refitted once more without its isolated spikes (:func:`outliers`) if it
-    has any. A seed that neither converged nor stalled in its steps goes on in
-    :func:`fit_two_fingers` (MINPACK) from where it got to.
+    The fits go as :func:`fit_two_fingers`' do, seed by seed: runs of
+    :data:`SEED_EVALUATIONS` steps (:func:`_batched_solve`, as :func:`_solve`); a
+    seed that ends hopeless (:data:`HOPELESS_FACTOR` times ``limit``) stands as it
+    is; the others have their weights refreshed and are refitted with the new weights
+    unless those are settled (:func:`_refreshed`), then refitted once more without
+    their isolated spikes (:func:`outliers`) if they have any. Seeds whose runs go on
+    when fewer than :data:`BATCH_MIN_SEEDS` do are finished by :func:`fit_two_fingers`
+    (MINPACK) from where they got to.
 
     Returns
     -------
@@ -1096,23 +1096,23 @@ def fit_two_finger_seeds(
     k_all, n = x.shape[0], pm.n
     group = max(1, EVAL_POINTS // (2 * n))  # seeds per evaluation of the curve
     keep = np.ones((k_all, n))
-    handed = np.zeros(k_all, dtype=bool)  # to fit_two_fingers, from where they got to
     drop: list[tuple[int, ...] | None] = [None] * k_all
+    handed = np.zeros(k_all, dtype=bool)  # to fit_two_fingers, from where they got to
     todo = np.arange(k_all)  # the seeds of this attempt
     for attempt in range(2):
         w = pm.weights(x[todo]) * keep[todo]
         moving = np.arange(todo.size)  # (into todo) fitted with the weights w
-        stands = np.zeros(todo.size, dtype=bool)  # hopeless or stalled: as it is
+        hopeless = np.zeros(todo.size, dtype=bool)  # stands as it is
         for _ in range(2):  # weights depend weakly on the solution: refresh once
             idx = todo[moving]
             for g in range(0, idx.size, group):
                 part = slice(g, g + group)
-                x[idx[part]], converged, stop = _batched_lm(
+                x[idx[part]], lost, alone = _batched_solve(
                     pm, x[idx[part]], w[moving[part]], limit, tol
                 )
-                handed[idx[part][~converged & ~stop]] = True
-                stands[moving[part][stop]] = True
-            moving = moving[~handed[todo[moving]] & ~stands[moving]]
+                hopeless[moving[part][lost]] = True
+                handed[idx[part][alone]] = True
+            moving = moving[~hopeless[moving] & ~handed[todo[moving]]]
             if moving.size == 0:
                 break
             fresh = pm.weights(x[todo[moving]]) * keep[todo[moving]]
@@ -1127,8 +1127,8 @@ def fit_two_finger_seeds(
                 break
         if attempt == 1:
             break
-        # isolated spikes: refitted once without them (the seeds that stand are not)
-        fitted = todo[~handed[todo] & ~stands]
+        # isolated spikes: refitted once without them (not the hopeless seeds')
+        fitted = todo[~hopeless & ~handed[todo]]
         if fitted.size == 0:
             break
         wf = pm.weights(x[fitted])
@@ -1149,6 +1149,30 @@ def fit_two_finger_seeds(
     ]
 
 
+def _batched_solve(
+    pm: _PairModel, x: FloatArray, w: FloatArray, limit: float, tol: float
+) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+    """:func:`_solve`'s runs for a seed (``limit`` given), for every seed at once: runs of
+    :data:`SEED_EVALUATIONS` steps (:func:`_batched_lm`), FIT_MAX_EVALUATIONS more at
+    most, a seed going on while it has neither converged nor become hopeless nor stalled
+    far off. The parameters after; which seeds ended hopeless; which are to go on one by
+    one (:func:`fit_two_fingers`, from where they got to): those still going when fewer
+    than BATCH_MIN_SEEDS are."""
+    x = np.array(x, dtype=float)
+    going = np.arange(x.shape[0])
+    level = np.zeros(x.shape[0])
+    alone = np.zeros(x.shape[0], dtype=bool)
+    for _ in range(1 + FIT_MAX_EVALUATIONS // SEED_EVALUATIONS):
+        x[going], converged, level[going], stalled = _batched_lm(pm, x[going], w[going], tol)
+        lv = level[going]
+        done = converged | (lv > HOPELESS_FACTOR * limit) | ((lv > FAR_FACTOR * limit) & stalled)
+        going = going[~done]
+        if going.size < BATCH_MIN_SEEDS:
+            alone[going] = True
+            break
+    return x, (level > HOPELESS_FACTOR * limit) & ~alone, alone
+
+
 #: Fewer seeds than this are fitted one by one (MINPACK): a batched step of one seed
 #: costs about 1.5 times one of MINPACK's evaluations, and takes more of them to the
 #: tolerance of a final fit (the speed run's two-finger logs, 499 readings).
@@ -1159,12 +1183,13 @@ EVAL_POINTS = 1 << 16
 
 
 def _batched_lm(
-    pm: _PairModel, x: FloatArray, w: FloatArray, limit: float | None, tol: float
-) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+    pm: _PairModel, x: FloatArray, w: FloatArray, tol: float
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray, NDArray[np.bool_]]:
     """At most :data:`SEED_EVALUATIONS` Levenberg-Marquardt steps of every seed at once
-    (parameters ``x`` (S, n_par), weights ``w`` (S, n)): the parameters after, whether
-    each converged, and whether each stands as it is (hopeless, or stalled far off:
-    see :func:`fit_two_finger_seeds`; never without ``limit``)."""
+    (parameters ``x`` (S, n_par), weights ``w`` (S, n)), one run of :func:`_lm` each:
+    the parameters after, whether each converged, the readings' chi2 at the end with
+    the largest HOPELESS_TRIM of residuals left out (:func:`_trimmed`), and whether
+    each stalled (:func:`_stalled` of the run)."""
     x = np.array(x, dtype=float)
     n = pm.n
 
@@ -1232,12 +1257,9 @@ def _batched_lm(
         done = np.where(better, small, damping[active] > SEED_STUCK)
         converged[active[done]] = True
         active = active[~done]
-    stands = np.zeros(k_all, dtype=bool)
-    if limit is not None:
-        kept = max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * n)))  # as _trimmed
-        level = np.sum(np.sort(z[:, :n] ** 2, axis=1)[:, :kept], axis=1)
-        # (a seed not converged took every step: chi2 over the second half, as _stalled)
-        mid = history[:, SEED_EVALUATIONS - SEED_EVALUATIONS // 2]
-        stalled = ~converged & (chi2 > (1.0 - STALL_FRACTION) * mid)
-        stands = (level > HOPELESS_FACTOR * limit) | ((level > FAR_FACTOR * limit) & stalled)
-    return x, converged, stands
+    kept = max(1, int(np.ceil((1.0 - HOPELESS_TRIM) * n)))  # as _trimmed
+    level = np.sum(np.sort(z[:, :n] ** 2, axis=1)[:, :kept], axis=1)
+    # (a seed not converged took every step: chi2 over the second half, as _stalled)
+    mid = history[:, SEED_EVALUATIONS - SEED_EVALUATIONS // 2]
+    stalled = ~converged & (chi2 > (1.0 - STALL_FRACTION) * mid)
+    return x, converged, level, stalled

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -920,13 +919,31 @@ def fit_two_fingers(
     (:func:`fit_two_finger_seeds`) ended hopeless or stalled far off.
     """
     pm = _PairModel(profile, readings, noise, calibrated, priors)
+    return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol, iterate)
+
+
+def _pair_fit(
+    pm: _PairModel,
+    readings: Readings,
+    start: tuple[float, float],
+    pin: tuple[int, float] | None,
+    drop: tuple[int, ...] | None,
+    limit: float | None,
+    x0: FloatArray | None,
+    tol: float,
+    iterate: bool,
+) -> TwoFingerFit:
+    """:func:`fit_two_fingers` on the model ``pm`` of its readings (the batched seed fits
+    build one for all their seeds)."""
     u = pm.u
     nd = pm.nd
-    x = pm.starts(np.array([start], dtype=float), pin)[0]
-    if x0 is not None and np.size(x0) == x.size:
+    calibrated = pm.calibrated
+    if x0 is not None and np.size(x0) == pm.n_par:
         x = np.array(x0, dtype=float)
         if pin is not None:
             x[pin[0]] = pin[1]
+    else:
+        x = pm.starts(np.array([start], dtype=float), pin)[0]
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray, FloatArray]] = {}
 
     def at(p: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -960,8 +977,10 @@ def fit_two_fingers(
     # a second time without the outliers the first one found (unless they are given)
     hopeless = False
     for attempt in range(1 if drop is not None else 2):
-        w = weights(x) * keep
-        for _ in range(2):  # weights depend weakly on the solution: refresh once
+        # (not iterating: the fit at x0 as it stands, as a hopeless seed's fit is)
+        hopeless = hopeless or not iterate
+        w = weights(x) * keep if iterate else np.ones(0)
+        for _ in range(2 if iterate else 0):  # weights depend weakly on the solution: refresh once
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return np.concatenate(
@@ -972,9 +991,6 @@ def fit_two_fingers(
                 _, k0, k1 = at(p)
                 return columns(w, k0, k1, p)
 
-            if not iterate:  # (reported as it stands: as a hopeless seed's fit is)
-                hopeless = True
-                break
             x = _solve(res, jac, x, pin, limit, tol)
             if limit is not None and _beyond(res(x)[: u.shape[1]], HOPELESS_FACTOR * limit):
                 hopeless = True
@@ -1082,16 +1098,18 @@ def fit_two_finger_seeds(
         One per start, in order.
     """
     starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+    pm = _PairModel(profile, readings, noise, calibrated, priors)
 
-    def fit(p: FloatArray, **how: Any) -> TwoFingerFit:
-        return fit_two_fingers(
-            profile, readings, noise, (float(p[0]), float(p[1])), calibrated, priors,
-            limit=limit, tol=tol, **how,
-        )  # fmt: skip
+    def fit(
+        p: FloatArray,
+        x0: FloatArray | None = None,
+        go: bool = True,
+        spikes: tuple[int, ...] | None = None,
+    ) -> TwoFingerFit:
+        return _pair_fit(pm, readings, (float(p[0]), float(p[1])), None, spikes, limit, x0, tol, go)
 
     if starts.shape[0] < BATCH_MIN_SEEDS:
         return [fit(p) for p in starts]
-    pm = _PairModel(profile, readings, noise, calibrated, priors)
     x = pm.starts(starts)
     k_all, n = x.shape[0], pm.n
     group = max(1, EVAL_POINTS // (2 * n))  # seeds per evaluation of the curve
@@ -1144,7 +1162,7 @@ def fit_two_finger_seeds(
         if todo.size == 0:
             break
     return [
-        fit(p, x0=p) if handed[i] else fit(p, x0=p, iterate=False, drop=drop[i])
+        fit(p, x0=p) if handed[i] else fit(p, x0=p, go=False, spikes=drop[i])
         for i, p in enumerate(x)
     ]
 

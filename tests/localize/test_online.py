@@ -303,6 +303,27 @@ def test_a_background_localizer_closes_its_worker() -> None:
     assert online._executor is None
 
 
+def _niceness() -> int:
+    import os
+
+    return os.nice(0)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "nice"), reason="no process priorities here")
+def test_the_background_worker_runs_at_a_lower_priority_than_its_caller() -> None:
+    """Its searches are background work: where they share a core with the updates, the
+    updates go first (WORKER_NICENESS)."""
+    from tactloc.localize import online as on
+
+    data = read_log(SAMPLE_LOGS / "one-finger-kidney-noisy.mcap")
+    with Localizer(_profile("kidney"), data.setup, background=True) as loc:
+        loc.update(samples_of(data)[:20])
+        assert loc._executor is not None
+        worker = loc._executor.submit(_niceness).result(timeout=60)
+    assert on.WORKER_NICENESS > 0
+    assert worker == min(_niceness() + on.WORKER_NICENESS, 19)
+
+
 def test_streams_whose_first_samples_come_late_keep_the_logs_reference() -> None:
     """t_ref is the smallest finger timestamp even when a stream's first samples arrive
     after another's (the instants then equal localize's)."""

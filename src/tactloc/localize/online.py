@@ -28,6 +28,7 @@ the localization pipeline itself, seeded where the followers are
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Iterable
@@ -1224,9 +1225,19 @@ def _search(settings: _Settings, log: TactileLog) -> _Outcome | None:
 
 _WORKER_SETTINGS: list[_Settings] = []
 
+#: The background worker's niceness (added to the caller's): its searches are
+#: background work, and where they share a core with the caller's updates, the
+#: updates (a millisecond's work, due every 10 ms) should not wait behind them.
+WORKER_NICENESS = 10
+
 
 def _init_worker(settings: _Settings) -> None:
     _WORKER_SETTINGS[:] = [settings]
+    import os
+
+    if hasattr(os, "nice"):
+        with contextlib.suppress(OSError):  # (not allowed: it runs at the caller's)
+            os.nice(WORKER_NICENESS)
 
 
 def _search_in_worker(log: TactileLog) -> _Outcome | None:

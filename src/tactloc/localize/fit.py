@@ -915,8 +915,8 @@ def fit_two_fingers(
     in :func:`fit_one_finger`). ``tol``: Levenberg-Marquardt's relative
     tolerances (:data:`SEED_XTOL` for a seed's fit that is refined afterwards).
     ``iterate=False``: the fit at ``x0`` as it stands (no iterations, weights'
-    refresh or outliers' second run), for a seed whose batched fit
-    (:func:`fit_two_finger_seeds`) ended hopeless or stalled far off.
+    refresh or outliers' search; ``drop`` still leaves readings out), as
+    :func:`fit_two_finger_seeds` reports the seeds it fitted in its batch.
     """
     pm = _PairModel(profile, readings, noise, calibrated, priors)
     return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol, iterate)

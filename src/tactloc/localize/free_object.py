@@ -577,11 +577,11 @@ def localize_two_fingers(
     searched = seeds is None
     few = thinned(full, PAIR_SEED_READINGS) if searched else full
     seed_limit = acceptance_limit(few.count - unknowns)
-    if searched and method != "lm":  # (the earlier paper's baseline fits every start)
-        seeds_ref = _basin_twins_dropped(profile, few, noise, seeds_ref, calibrated, priors)
     if searched and method != "lm":
-        # (batched: every seed's step at once; the baseline's random starts and given
-        # seeds, fitted to the final tolerance, one by one with MINPACK)
+        # the search's seeds: twins dropped, the rest fitted in one batch (every seed's
+        # step at once); the earlier paper's baseline fits every one of its random starts,
+        # and given seeds are fitted to the final tolerance, one by one with MINPACK
+        seeds_ref = _basin_twins_dropped(profile, few, noise, seeds_ref, calibrated, priors)
         fits = fit_two_finger_seeds(
             profile, few, noise, seeds_ref, calibrated, priors, seed_limit, SEED_XTOL
         )

@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import os
 from collections.abc import Iterable
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -1233,8 +1234,6 @@ WORKER_NICENESS = 10
 
 def _init_worker(settings: _Settings) -> None:
     _WORKER_SETTINGS[:] = [settings]
-    import os
-
     if hasattr(os, "nice"):
         with contextlib.suppress(OSError):  # (not allowed: it runs at the caller's)
             os.nice(WORKER_NICENESS)

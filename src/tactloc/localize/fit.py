@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from tactloc._types import FloatArray
 from tactloc.geometry.periodic import wrap_angle
-from tactloc.geometry.profile import Profile
+from tactloc.geometry.profile import EVAL_BLOCK, Profile
 from tactloc.localize.noise import NO_PRIOR, FingerPrior, Noise, pair_variance, reading_weights
 from tactloc.localize.readings import Readings
 
@@ -905,7 +905,6 @@ def fit_two_fingers(
     limit: float | None = None,
     x0: FloatArray | None = None,
     tol: float = FIT_XTOL,
-    iterate: bool = True,
 ) -> TwoFingerFit:
     """Refine (sigma_0, sigma_1) from ``start`` by Levenberg-Marquardt over all readings.
 
@@ -914,12 +913,9 @@ def fit_two_fingers(
     rest (a point of the profile likelihood; ``drop``, ``limit`` and ``x0`` as
     in :func:`fit_one_finger`). ``tol``: Levenberg-Marquardt's relative
     tolerances (:data:`SEED_XTOL` for a seed's fit that is refined afterwards).
-    ``iterate=False``: the fit at ``x0`` as it stands (no iterations, weights'
-    refresh or outliers' search; ``drop`` still leaves readings out), as
-    :func:`fit_two_finger_seeds` reports the seeds it fitted in its batch.
     """
     pm = _PairModel(profile, readings, noise, calibrated, priors)
-    return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol, iterate)
+    return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol, True)
 
 
 def _pair_fit(
@@ -934,7 +930,9 @@ def _pair_fit(
     iterate: bool,
 ) -> TwoFingerFit:
     """:func:`fit_two_fingers` on the model ``pm`` of its readings (the batched seed fits
-    build one for all their seeds)."""
+    build one for all their seeds). ``iterate=False``: the fit at ``x0`` as it stands
+    (no iterations, weights' refresh or outliers' search; ``drop`` still leaves readings
+    out), as :func:`fit_two_finger_seeds` reports the seeds it fitted in its batch."""
     u = pm.u
     nd = pm.nd
     calibrated = pm.calibrated
@@ -1112,7 +1110,7 @@ def fit_two_finger_seeds(
         return [fit(p) for p in starts]
     x = pm.starts(starts)
     k_all, n = x.shape[0], pm.n
-    group = max(1, EVAL_POINTS // (2 * n))  # seeds per evaluation of the curve
+    group = max(1, EVAL_BLOCK // (2 * n))  # seeds per evaluation (the fast path's block)
     keep = np.ones((k_all, n))
     drop: list[tuple[int, ...] | None] = [None] * k_all
     handed = np.zeros(k_all, dtype=bool)  # to fit_two_fingers, from where they got to
@@ -1195,9 +1193,6 @@ def _batched_solve(
 #: costs about 1.5 times one of MINPACK's evaluations, and takes more of them to the
 #: tolerance of a final fit (the speed run's two-finger logs, 499 readings).
 BATCH_MIN_SEEDS = 3
-#: Points of the curve evaluated at once by the batched seed fits (the fast
-#: evaluation's block: its temporaries stay small).
-EVAL_POINTS = 1 << 16
 
 
 def _batched_lm(

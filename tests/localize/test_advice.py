@@ -406,3 +406,167 @@ def test_candidates_on_two_copies_of_one_outline_are_never_told_apart() -> None:
     feasible = sum(c.feasible for c in rep.result.candidates)
     assert len(advice.unseparated) >= feasible
     assert all(p.reason == "not_separated" for p in advice.unseparated)
+
+
+def test_a_non_linear_refit_ends_at_a_minimum_of_the_misfit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The two-finger rivals in the way are refitted to the truth's predicted readings
+    (``advice._refitted``). Checked with scipy's Levenberg-Marquardt on the same rows
+    (every parameter fitted at once, not the offset and calibrations eliminated),
+    started where each refit ended: a refit that merged lies in the truth's basin (the
+    fit goes on to the truth), any other at a minimum (the fit neither moves it nor lowers
+    its misfit), never above where it started."""
+    from scipy.optimize import least_squares
+    from scipy.special import chdtri
+
+    from tactloc.geometry.periodic import cyclic_difference
+    from tactloc.localize import advice as adv
+    from tactloc.localize.result import CHI2_QUANTILE
+
+    prof, _, loc = _two_finger_log("limacon", (0.1, 0.6), (2.3, -1.7), 0.4, 3)
+    calls: list[tuple[tuple[object, ...], tuple[np.ndarray, np.ndarray]]] = []
+    real = adv._refitted
+
+    def spy(*args: object) -> tuple[np.ndarray, np.ndarray]:
+        out = real(*args)  # type: ignore[arg-type]
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(adv, "_refitted", spy)
+    next_roll(prof, loc)
+    assert calls, "no pair was refitted"
+    (atlas, which, _, model, ends, pairs, reference, rows, prefix, unit, _), (z, end) = calls[0]
+    r_end = adv.OLD_ROWS + prefix + 1
+    ell, rate, count = (x[..., :r_end] for x in rows)
+    factors = adv.log_factors(loc)
+    prior, f = model.prior(), model.fingers
+    chi2, dof, infl = reference
+    new = float(np.sum(count[adv.OLD_ROWS :]))
+    merged = 0
+    picked = np.linspace(0, pairs.shape[0] - 1, 30).round().astype(int)
+    for q in picked:
+        i, j = pairs[q]
+        y_t, _, _ = adv._predict(atlas, which[[i]], model, ends[[i]], ell, rate, loc.noise, factors)
+
+        def residuals(p: np.ndarray, j: int = j, y_t: np.ndarray = y_t, q: int = q) -> np.ndarray:
+            at = (end[q] + p[:f])[None]
+            y, a, var = adv._predict(atlas, which[[j]], model, at, ell, rate, loc.noise, factors)
+            r = np.sqrt(count[None, :, None] / var) * (
+                y_t - y - np.einsum("prqa,a->prq", a[..., f:], p[f:])
+            )
+            return np.r_[r.ravel(), np.sqrt(prior[f:]) * p[f:]]
+
+        fit = least_squares(residuals, np.zeros(prior.size), method="lm", xtol=1e-12, ftol=1e-12)
+        moved = end[q] + fit.x[:f]
+        gap = np.max(np.abs(cyclic_difference(moved, ends[i], prof.perimeter)))
+        if np.isinf(z[q]):
+            merged += 1
+            assert gap < unit, (q, gap)
+            continue
+        allowed = max(float(chdtri(dof[q] + new, 1.0 - CHI2_QUANTILE)) - chi2[q] - new, 0.0)
+        ours = (z[q] * np.sqrt(infl[q]) + np.sqrt(allowed)) ** 2
+        assert ours == pytest.approx(2 * fit.cost, rel=1e-3, abs=1e-6), q
+        start = adv._projected(atlas, which[[j]], model, ends[[j]], y_t, (ell, rate, count),
+                               loc.noise, factors)[0][0]  # fmt: skip
+        assert ours <= start * (1 + 1e-9), q
+    assert 0 < merged < picked.size  # the case has both kinds
+
+
+def test_non_linear_refits_only_shorten_the_advice(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the refits off (no prefix tried), the linearized test alone advises at least as
+    long a roll, in every direction."""
+    from tactloc.localize import advice as adv
+
+    prof, _, loc = _two_finger_log("limacon", (0.2, 0.7), (2.3, -1.7), 0.4, 1)
+    with_refits = next_roll(prof, loc)
+    monkeypatch.setattr(adv, "NONLINEAR_TRIES", 0)
+    linear = next_roll(prof, loc)
+
+    def lengths(a: object) -> dict[tuple[tuple[int, int], ...], float]:
+        out = {}
+        for o in a.options:  # type: ignore[attr-defined]
+            if o.separates_all:
+                key = tuple((r.finger, int(np.sign(r.length))) for r in o.rolls)
+                out[key] = o.total_length
+        return out
+
+    a, b = lengths(with_refits), lengths(linear)
+    assert set(b) <= set(a)
+    assert all(a[k] <= b[k] * (1 + 1e-9) for k in b)
+    assert sum(a.values()) < sum(b.values())  # and shorter somewhere on this case
+
+
+def test_a_roll_the_refits_shorten_is_checked_against_the_whole_torus(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A roll the non-linear refits make shorter must leave no contact pair anywhere that
+    still passes (``advice._no_rival_left``): right after the log (the first row of the
+    roll) the other candidates still fit, so it refuses there; further on, some shortened
+    roll stands."""
+    from tactloc.localize import advice as adv
+
+    prof, _, loc = _two_finger_log("limacon", (0.2, 0.7), (2.3, -1.7), 0.4, 1)
+    calls: list[tuple[tuple[object, ...], bool]] = []
+    real = adv._no_rival_left
+
+    def spy(*args: object) -> bool:
+        out = real(*args)  # type: ignore[arg-type]
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(adv, "_no_rival_left", spy)
+    next_roll(prof, loc)
+    assert calls, "no roll was shortened"
+    atlas, pts, model, _, rows, _, separation, spread, possible = calls[0][0]
+    assert sum(c.feasible for c in loc.candidates) > 1
+    assert not real(atlas, pts, model, loc, rows, 0, separation, spread, possible)  # type: ignore[arg-type]
+    assert any(out for _, out in calls)  # and some shortened roll stood
+
+
+def test_the_truth_variants_lie_along_the_fits_valley() -> None:
+    """With two fingers the truth is tried a sigma either side along the major axis of its
+    fit's covariance: anti-correlated contacts move against each other (a sigma of each
+    the same way would be across the valley, where no reading of the log fits)."""
+    from tactloc.localize import advice as adv
+
+    pts = adv._Points(
+        candidate=np.array([0, 1]),
+        end=np.array([[0.10, 0.20], [0.30, 0.05]]),
+        sigma=np.array([[0.002, 0.003], [0.001, 0.004]]),
+        chi2=np.array([10.0, 11.0]),
+        dof=np.array([12.0, 12.0]),
+        inflation=np.ones(2),
+        unit=0.002,
+        valley=np.array([[1.0, -0.7], [0.4, 1.0]]),
+        shape=np.zeros(2, dtype=int),
+    )
+    ends, of = adv._truths(pts, np.array([0, 1]))
+    assert of.tolist() == [0, 0, 0, 1, 1, 1]
+    assert np.allclose(ends[:3], [[0.10, 0.20], [0.102, 0.197], [0.098, 0.203]])
+    assert np.allclose(ends[3:], [[0.30, 0.05], [0.301, 0.054], [0.299, 0.046]])
+
+
+def test_a_candidate_the_hands_disk_distance_rules_out_is_no_truth_to_tell_apart() -> None:
+    """Given the hand's disk-centre distance, a centre whose disks are much nearer (or
+    farther) cannot be the truth: its pairs as the truth are dropped, as a rival it stays.
+    Checked against the disk centres alpha(s) + r n_out(s) computed here."""
+    from tactloc.localize import advice as adv
+
+    prof = _profile("kidney")
+    p = prof.perimeter
+    end = np.array([[0.1 * p, 0.6 * p], [0.3 * p, 0.31 * p]])
+    pts = adv._Points(
+        candidate=np.array([0, 1]), end=end, sigma=np.full((2, 2), 1e-4),
+        chi2=np.ones(2), dof=np.ones(2), inflation=np.ones(2), unit=0.01 * p,
+        valley=np.ones((2, 2)), shape=np.zeros(2, dtype=int),
+    )  # fmt: skip
+    r = 0.005
+    ev = prof.evaluate(end.ravel())
+    centres = (ev.point + r * ev.normal_out).reshape(2, 2, 2)
+    gaps = np.linalg.norm(centres[:, 0] - centres[:, 1], axis=1)
+    assert gaps[0] > 3 * gaps[1]
+    assert adv._could_be_truth(adv._Atlas((prof,), (adv.symmetry_of(prof),)), pts, (r, r),
+                               float(gaps[0])).tolist() == [True, False]  # fmt: skip
+    atlas = adv._Atlas((prof,), (adv.symmetry_of(prof),))
+    assert adv._could_be_truth(atlas, pts, (r, r), None).tolist() == [True, True]

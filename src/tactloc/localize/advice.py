@@ -37,8 +37,11 @@ freedom; n new readings). The separation, in noise sigmas, is
 beyond what the test allows the two candidates' predicted readings lie. A pair
 counts as told apart when z reaches ``separation``, for the truth at its fitted
 contact and :data:`TRUTH_SIGMAS` of its sigma either side (its own
-uncertainty). A rejected candidate is tried at many positions around it (see
-:func:`_probes`): its refit may slide beyond the reach of the linearization.
+uncertainty; variants beyond the linear range pulled in, :func:`_variant_sigma`). A
+rejected candidate is tried at many positions around it (see :func:`_probes`): its refit
+may slide beyond the reach of the linearization; with two fingers the rivals still in the
+way at a prefix are refitted non-linearly (:func:`_refitted`), and one that ends on the
+truth is the truth.
 The roll must also leave every candidate, were it the truth, narrower than the
 too-little-information refusal's ``max_candidates`` distinct locations.
 
@@ -61,8 +64,9 @@ the fitted offset absorbs (:attr:`Symmetry.independent`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,6 +85,7 @@ from tactloc.localize.noise import (
     reading_variance,
     theta_sigma,
 )
+from tactloc.localize.pipeline import SAME_MINIMUM_POINTS, SAME_MINIMUM_RISE, SAME_MINIMUM_SIGMAS
 from tactloc.localize.result import CHI2_QUANTILE, Localization
 
 __all__ = [
@@ -546,11 +551,7 @@ def _probes(
     count = 0
     for c in range(n):
         e = pts.end[c]
-        sig = pts.sigma[c]
-        if TRUTH_SIGMAS > 0 and np.all(sig > 0) and np.all(np.isfinite(sig)):
-            variants = np.stack([e, e + TRUTH_SIGMAS * sig, e - TRUTH_SIGMAS * sig])
-        else:
-            variants = e[None, :]
+        variants = _truths(pts, np.array([c]))[0]
         if f == 1:
             mesh = offsets[:, None]
         else:  # along the fit's valley (both contacts slide together), and across it a little
@@ -769,6 +770,30 @@ def _direction_set(fingers: tuple[int, ...], count: int) -> FloatArray:
     return np.asarray(d / np.max(np.abs(d), axis=1, keepdims=True))
 
 
+def _rows(
+    loc: Localization, rolled: FloatArray, roll: FloatArray, new_total: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The rows standing for the log's readings and the roll's: each finger's arc length from
+    its current contact (F, R), its rate (F, R, m/s), and the readings each row stands for
+    (R,); R = OLD_ROWS + NEW_ROWS, the old rows first."""
+    tau_old = (np.arange(OLD_ROWS) + 0.5) / OLD_ROWS - 1.0
+    tau_new = (np.arange(NEW_ROWS) + 0.5) / NEW_ROWS
+    ell = np.concatenate([rolled[:, None] * tau_old[None, :], roll[:, None] * tau_new[None, :]], 1)
+    span = max(loc.t_end - loc.t_start, 1e-9)
+    duration = max(new_total / max(loc.readings, 1) * span, 1e-9)
+    rate = np.concatenate(
+        [
+            np.repeat(rolled[:, None] / span, OLD_ROWS, 1),
+            np.repeat(roll[:, None] / duration, NEW_ROWS, 1),
+        ],
+        axis=1,
+    )
+    count = np.concatenate(
+        [np.full(OLD_ROWS, loc.readings / OLD_ROWS), np.full(NEW_ROWS, new_total / NEW_ROWS)]
+    )
+    return ell, rate, count
+
+
 def _separations(
     atlas: _Atlas,
     which: np.ndarray,
@@ -805,22 +830,8 @@ def _separations(
     """
     from scipy.special import chdtri
 
-    tau_old = (np.arange(OLD_ROWS) + 0.5) / OLD_ROWS - 1.0
-    tau_new = (np.arange(NEW_ROWS) + 0.5) / NEW_ROWS
-    ell = np.concatenate([rolled[:, None] * tau_old[None, :], roll[:, None] * tau_new[None, :]], 1)
-    span = max(loc.t_end - loc.t_start, 1e-9)
-    duration = max(new_total / max(loc.readings, 1) * span, 1e-9)
-    rate = np.concatenate(
-        [
-            np.repeat(rolled[:, None] / span, OLD_ROWS, 1),
-            np.repeat(roll[:, None] / duration, NEW_ROWS, 1),
-        ],
-        axis=1,
-    )
+    ell, rate, count = _rows(loc, rolled, roll, new_total)
     y, a, var = _predict(atlas, which, model, ends, ell, rate, loc.noise, log_factors(loc))
-    count = np.concatenate(
-        [np.full(OLD_ROWS, loc.readings / OLD_ROWS), np.full(NEW_ROWS, new_total / NEW_ROWS)]
-    )
     w = count[None, :, None] / var  # (n, R, q)
     rivals = np.unique(np.r_[pairs[:, 1], own[0]])
     slot = np.zeros(ends.shape[0], dtype=int)
@@ -854,15 +865,7 @@ def _separations(
         d = np.maximum(s0 - np.einsum("pka,pka->pk", b, x), 0.0)
         slide = x[:, 1:, : model.fingers]  # (p, NEW, F)
         moved = ends[jj][:, None, :] + slide
-        merged = np.zeros(slide.shape[:2], dtype=bool)
-        for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
-            on = (which[ii] == g) & (which[jj] == g)  # across outlines: never one location
-            if not np.any(on):
-                continue
-            for shift in sym.vectors(prof.perimeter, model.fingers):
-                gap = cyclic_difference(moved[on], ends[ii[on]][:, None, :] + shift,
-                                        prof.perimeter)  # fmt: skip
-                merged[on] |= np.max(np.abs(gap), axis=2) < unit
+        merged = _merged(atlas, which[ii], which[jj], moved, ends[ii], unit)
         far = np.max(np.abs(slide), axis=2) > reach
         # the chi2 the rival may gain and still pass: the limit less the truth's own chi2
         allowed = np.maximum(limits[dof_class[part]] - chi2[part, None] - new_count, 0.0)
@@ -870,6 +873,248 @@ def _separations(
         out[part] = np.where(merged | far, np.inf, z)
         raw[part] = np.where(merged, np.inf, z)
     return out, raw, sigma
+
+
+def _merged(
+    atlas: _Atlas,
+    which_t: np.ndarray,
+    which_r: np.ndarray,
+    moved: FloatArray,
+    truth: FloatArray,
+    unit: float,
+) -> NDArray[np.bool_]:
+    """Whether each refitted rival ``moved`` (p, K, F) lies within ``unit`` of its truth
+    ``truth`` (p, F) or of a symmetry image of it (one location then), (p, K); across
+    outlines (``which_t`` != ``which_r``) never."""
+    merged = np.zeros(moved.shape[:2], dtype=bool)
+    for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
+        on = (which_t == g) & (which_r == g)
+        if not np.any(on):
+            continue
+        for shift in sym.vectors(prof.perimeter, moved.shape[2]):
+            gap = cyclic_difference(moved[on], truth[on][:, None, :] + shift, prof.perimeter)
+            merged[on] |= np.max(np.abs(gap), axis=2) < unit
+    return merged
+
+
+#: Two fingers: the rivals a linearized refit leaves in the way at a prefix of the roll
+#: are refitted non-linearly (:func:`_refitted`) when there are at most this many probe
+#: pairs of them (earlier prefixes, with more, are left to the linear test) ...
+NONLINEAR_PAIRS = 512
+#: ... at up to this many prefixes per roll tried (evenly spread, the shortest first);
+#: the passes then narrow the roll around the one found.
+NONLINEAR_TRIES = 6
+#: Levenberg-Marquardt steps of a non-linear refit at most (a slide along a curved valley
+#: onto the truth took 5-12 Gauss-Newton steps in the cases measured; a slide of 4 cm to
+#: another minimum on the limacon, 20-50).
+NONLINEAR_STEPS = 50
+#: A refit has converged when its contacts move less than this fraction of the
+#: distinct unit in a step.
+NONLINEAR_XTOL = 1e-3
+#: Runs of a refit: the readings' weights (their variance depends on the curvature under
+#: the rival) are held within a run, so that a step that lowers the linearized misfit
+#: lowers the misfit (with the weights moving along, a refit could fail every step and
+#: keep its start), and refreshed where the run ended.
+NONLINEAR_RUNS = 2
+#: The damping a refit starts from (relative to the contacts' reduced normal matrix:
+#: a Gauss-Newton first step) and returns to after steps that lower the misfit; after a
+#: failed step it is at least 1e-3.
+NONLINEAR_DAMPING = 1e-9
+
+
+def _projected(
+    atlas: _Atlas,
+    which: np.ndarray,
+    model: _Model,
+    e: FloatArray,
+    y_t: FloatArray,
+    rows: tuple[FloatArray, FloatArray, FloatArray],
+    noise: object,
+    factors: tuple[Factors, ...],
+    var: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    r"""The misfit of candidates at contacts ``e`` (p, F) to readings ``y_t`` (p, R, q)
+    over ``rows`` (:func:`_rows`, cut to R), their offset and calibrations fitted (the
+    contacts held):
+
+    .. math:: D(e) = \min_p \sum_k w_k (y_{t,k} - y_k(e) - A_k p)^2 + p^T \Sigma^{-1} p,
+
+    with the contacts' normal matrix and right side with the linear parameters
+    eliminated (:math:`S = N_{ss} - N_{sl} N_{ll}^{-1} N_{ls}`, :math:`g = r_s - N_{sl}
+    N_{ll}^{-1} r_l`: a step in the contacts alone, the offset re-fitted, which a damping
+    of the whole system would bend when a contact that does not roll and the offset are
+    nearly one) and the readings' variances, shapes (p,), (p, F, F), (p, F), (p, R, q).
+    ``var``: the variances to weigh with (default: the candidates' own at ``e``)."""
+    ell, rate, count = rows
+    f = model.fingers
+    y, a, own = _predict(atlas, which, model, e, ell, rate, noise, factors)
+    var = own if var is None else var
+    w = count[None, :, None] / var
+    res = y_t - y
+    normal = np.einsum("prq,prqa,prqb->pab", w, a, a) + np.diag(model.prior())[None]
+    rhs = np.einsum("prq,prq,prqa->pa", w, res, a)
+    lin = normal[:, f:, f:]
+    lin = (
+        lin
+        + RIDGE * np.eye(lin.shape[1]) * np.max(np.einsum("paa->pa", lin), axis=1)[:, None, None]
+    )
+    both = np.linalg.solve(lin, np.concatenate([rhs[:, f:, None], normal[:, f:, :f]], axis=2))
+    x, cross = both[:, :, 0], both[:, :, 1:]
+    d = np.einsum("prq,prq->p", w, res**2) - np.einsum("pa,pa->p", rhs[:, f:], x)
+    reduced = normal[:, :f, :f] - np.einsum("pla,plb->pab", normal[:, f:, :f], cross)
+    grad = rhs[:, :f] - np.einsum("pla,pl->pa", normal[:, f:, :f], x)
+    return np.maximum(d, 0.0), reduced, grad, var
+
+
+#: A truth variant (:data:`TRUTH_SIGMAS` either side of a centre) is pulled in towards the
+#: centre until its misfit to the centre's readings on the log is at most this many
+#: times TRUTH_SIGMAS^2 (the chi2 a variant that far along a straight valley has): a
+#: sigma beyond the linear range (a two-finger fit's valley that curves, sigma_s
+#: of metres on an outline of 17 cm) would otherwise put the "truth" where no
+#: reading of the log fits.
+VARIANT_MISFIT = 4.0
+#: Halvings of an over-long variant's offset at most.
+VARIANT_HALVINGS = 12
+
+
+def _variant_sigma(
+    atlas: _Atlas, pts: _Points, model: _Model, loc: Localization, rolled: FloatArray
+) -> FloatArray:
+    """Per centre, the sigma (n, F) whose :data:`TRUTH_SIGMAS` either side its truth
+    variants are tried at: its own, halved until both variants fit the log as a variant
+    should (:data:`VARIANT_MISFIT`); 0 where it has none."""
+    ell, rate, count = _rows(loc, rolled, np.zeros_like(rolled), 0.0)
+    rows = (ell[:, :OLD_ROWS], rate[:, :OLD_ROWS], count[:OLD_ROWS])
+    factors = log_factors(loc)
+    sig = np.where(np.isfinite(pts.sigma), pts.sigma, 0.0)
+    use = np.all(sig > 0, axis=1)
+    if not np.any(use):
+        return sig
+    idx = np.nonzero(use)[0]
+    y_c, _, _ = _predict(atlas, pts.shape[idx], model, pts.end[idx], *rows[:2], loc.noise, factors)
+    scale = np.ones(idx.size)
+    limit = VARIANT_MISFIT * TRUTH_SIGMAS**2
+    for _ in range(VARIANT_HALVINGS):
+        worst = np.zeros(idx.size)
+        for sign in (1.0, -1.0):
+            along = sig[idx] * np.where(pts.valley[idx] < 0, -1.0, 1.0)
+            at = pts.end[idx] + sign * TRUTH_SIGMAS * scale[:, None] * along
+            d = _projected(atlas, pts.shape[idx], model, at, y_c, rows, loc.noise, factors)[0]
+            worst = np.maximum(worst, d)
+        over = worst > limit
+        if not np.any(over):
+            break
+        scale[over] *= 0.5
+    sig[idx] *= scale[:, None]
+    return sig
+
+
+def _refitted(
+    atlas: _Atlas,
+    which: np.ndarray,
+    loc: Localization,
+    model: _Model,
+    ends: FloatArray,
+    pairs: np.ndarray,
+    reference: tuple[FloatArray, FloatArray, FloatArray],
+    rows: tuple[FloatArray, FloatArray, FloatArray],
+    prefix: int,
+    unit: float,
+    spread: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    r"""Separation (sigma) of probe pairs at one prefix of the roll, the rival refitted
+    non-linearly, shape (pairs,), +inf where the refit reaches the truth (one location);
+    and where each refit ended, (pairs, F) (m, not wrapped).
+
+    The linearized refit of :func:`_separations` moves a rival along the tangent of its
+    chi2 valley; where the valley curves (two fingers, a long valley of contact pairs)
+    it neither reaches the truth nor separates from it, and holds the advised roll at
+    several times what the localization needs. Here the rival's contacts are refitted
+    by Levenberg-Marquardt to the truth's predicted readings (old rows and the first
+    ``prefix + 1`` new ones) with its offset and calibrations eliminated at each
+    position (:math:`D(e) = \min_p \sum_k w_k (y_{i,k} - y_k(e) - A_k p)^2 + p^T
+    \Sigma^{-1} p`, p the linear parameters), from the probe's position; a step is taken
+    only where it lowers D.
+
+    A rival that ends within :data:`~tactloc.localize.pipeline.SAME_MINIMUM_SIGMAS` of
+    the truth (``spread`` (pairs, F): the truth's sigma after the prefix) with no rise of D
+    on the line between them beyond
+    :data:`~tactloc.localize.pipeline.SAME_MINIMUM_RISE` is one minimum with it, as the
+    localization decides (a flat valley along which the refit was still creeping).
+
+    ``rows``: :func:`_rows` of the roll; ``reference``: per pair, the truth centre's
+    chi2, degrees of freedom and noise inflation.
+    """
+    from scipy.special import chdtri
+
+    ell, rate, count = rows
+    r_end = OLD_ROWS + prefix + 1
+    ell, rate, count = ell[:, :r_end], rate[:, :r_end], count[:r_end]
+    ii, jj = pairs[:, 0], pairs[:, 1]
+    factors = log_factors(loc)
+    y_t, _, _ = _predict(atlas, which[ii], model, ends[ii], ell, rate, loc.noise, factors)
+    f = model.fingers
+
+    def solved(
+        e: FloatArray, idx: np.ndarray, var: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        return _projected(
+            atlas, which[jj[idx]], model, e, y_t[idx], (ell, rate, count), loc.noise, factors,
+            var,
+        )  # fmt: skip
+
+    e = ends[jj].copy()
+    every = np.arange(e.shape[0])
+    for _ in range(NONLINEAR_RUNS):  # the weights held within a run, refreshed between
+        d, normal, rhs, var = solved(e, every)
+        damping = np.full(e.shape[0], NONLINEAR_DAMPING)
+        going = np.ones(e.shape[0], dtype=bool)
+        eye = np.eye(f)
+        for _ in range(NONLINEAR_STEPS):
+            idx = np.nonzero(going)[0]
+            if idx.size == 0:
+                break
+            nm = normal[idx]
+            diag = np.maximum(np.einsum("paa->pa", nm), 1e-300)[:, :, None] * eye
+            step = np.linalg.solve(nm + (damping[idx, None, None] + RIDGE) * diag,
+                                   rhs[idx][..., None])[..., 0]  # fmt: skip
+            trial = e[idx] + step
+            d_t, n_t, r_t, _ = solved(trial, idx, var[idx])
+            better = d_t < d[idx]
+            up = idx[better]
+            e[up], d[up], normal[up], rhs[up] = trial[better], d_t[better], n_t[better], r_t[better]
+            damping[up] = np.maximum(damping[up] / 3.0, NONLINEAR_DAMPING)
+            damping[idx[~better]] = np.maximum(damping[idx[~better]] * 4.0, 1e-3)
+            small = np.max(np.abs(step), axis=1) < NONLINEAR_XTOL * unit
+            going[idx[small | (damping[idx] > 1e8)]] = False
+    d = solved(e, every)[0]  # at the weights where the refit ended
+    merged = _merged(atlas, which[ii], which[jj], e[:, None, :], ends[ii], unit)[:, 0]
+    chi2, dof, infl = reference
+    new = float(np.sum(count[OLD_ROWS:]))
+    # one minimum by the localization's own rule: within SAME_MINIMUM_SIGMAS of the truth
+    # (its sigma after the prefix) and no rise of chi2 on the line between them
+    gap = np.stack(
+        [
+            cyclic_difference(e[:, g], ends[ii, g], atlas.profiles[0].perimeter)
+            if len(atlas.profiles) == 1
+            else e[:, g] - ends[ii, g]
+            for g in range(f)
+        ],
+        axis=1,
+    )
+    near = np.all(np.abs(gap) <= SAME_MINIMUM_SIGMAS * spread, axis=1)
+    near &= ~merged & (which[ii] == which[jj])
+    if np.any(near):
+        idx = np.nonzero(near)[0]
+        top = d[idx] + SAME_MINIMUM_RISE * (1.0 + chi2[idx] + new + d[idx])
+        flat = np.ones(idx.size, dtype=bool)
+        for t in SAME_MINIMUM_POINTS:
+            d_t = solved(ends[ii[idx]] + t * gap[idx], idx)[0]
+            flat &= d_t <= top
+        merged[idx[flat]] = True
+    allowed = np.maximum(chdtri(dof + new, 1.0 - CHI2_QUANTILE) - chi2 - new, 0.0)
+    z = (np.sqrt(d) - np.sqrt(allowed)) / np.sqrt(infl)
+    return np.where(merged, np.inf, z), e
 
 
 #: A rejected candidate's refit is tried at positions one distinct unit apart
@@ -893,7 +1138,8 @@ def _rival_grid(window: float, spacing: float, fingers: int, pairs: int) -> int:
 
 
 #: Passes that re-centre the refit window and the roll's resolution on the
-#: length found (the window must reach as far as the roll goes).
+#: length found (the window must reach as far as the roll goes); a pass whose wider
+#: window finds rivals the length found before does not separate doubles the roll.
 PASSES = 4
 
 
@@ -1004,37 +1250,14 @@ def _bands(
 
     n, f = pts.end.shape
     out: list[FloatArray] = [np.zeros((0, f))] * n
-    tau_old = (np.arange(OLD_ROWS) + 0.5) / OLD_ROWS - 1.0
-    ell = rolled[:, None] * tau_old[None, :]
-    span = max(loc.t_end - loc.t_start, 1e-9)
-    rate = np.repeat(rolled[:, None] / span, OLD_ROWS, 1)
-    per_row = max(loc.readings, 1) / OLD_ROWS
-    prior = model.prior()
-    factors = log_factors(loc)
-    for g, prof in enumerate(atlas.profiles):
+    ell, rate, count = _rows(loc, rolled, np.zeros_like(rolled), 0.0)
+    rows = (ell[:, :OLD_ROWS], rate[:, :OLD_ROWS], count[:OLD_ROWS])
+    for g in range(len(atlas.profiles)):
         idx = np.nonzero(pts.shape == g)[0]
         if idx.size == 0:
             continue
-        p = prof.perimeter
-        k = int(min(BAND_GRID, max(8, math.ceil(p / pts.unit))))
-        step = p / k
-        axis = np.arange(k) * step
-        grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
-        which = np.full(grid.shape[0], g)
-        yx, ax, var = _predict(atlas, which, model, grid, ell, rate, loc.noise, factors)
-        w = per_row / var  # (N, R, q)
-        reg = prior.copy()
-        reg[:f] = 1.0 / step**2  # the shifts: within about a grid step
-        normal = np.einsum("nrqa,nrq,nrqb->nab", ax, w, ax) + np.diag(reg)[None]
-        inv = np.linalg.inv(normal)
-        ayx = np.einsum("nrqa,nrq,nrq->na", ax, w, yx)
-        yc, _, _ = _predict(
-            atlas, np.full(idx.size, g), model, pts.end[idx], ell, rate, loc.noise, factors
-        )
-        for c, y in zip(idx, yc, strict=True):
-            r = y[None] - yx  # (N, R, q)
-            b = np.einsum("nrqa,nrq,rq->na", ax, w, y) - ayx
-            d = np.einsum("nrq,nrq->n", w, r**2) - np.einsum("na,nab,nb->n", b, inv, b)
+        grid, misfit = _torus_misfit(atlas, g, model, loc, rows, pts.end[idx], pts.unit)
+        for c, d in zip(idx, misfit, strict=True):
             dof = float(pts.dof[c])
             now = float(chdtri(dof, 1.0 - CHI2_QUANTILE)) - float(pts.chi2[c])
             later = float(chdtri(BAND_GROWTH * dof, 1.0 - CHI2_QUANTILE)) - BAND_GROWTH * dof
@@ -1045,6 +1268,49 @@ def _bands(
                 fits = fits[np.linspace(0, fits.size - 1, most).round().astype(int)]
             out[int(c)] = grid[fits]
     return out
+
+
+def _torus_misfit(
+    atlas: _Atlas,
+    g: int,
+    model: _Model,
+    loc: Localization,
+    rows: tuple[FloatArray, FloatArray, FloatArray],
+    truths: FloatArray,
+    unit: float,
+) -> tuple[FloatArray, FloatArray]:
+    r"""Two fingers: the torus of contact pairs of outline ``g`` at :data:`BAND_GRID`
+    positions per finger at most (one distinct ``unit`` apart below it), shape (N, 2), and
+    each position's misfit to the readings predicted for each of ``truths`` (n, 2) over
+    ``rows`` (:func:`_rows`, cut), its nuisance parameters fitted (its contacts' shifts
+    within about a grid step, the offset, the calibrations within their priors), (n, N):
+
+    .. math:: D(x) = \min_p \sum_k n_k w_k (y_c - y_x - A_x p)_k^2 + p^T \Sigma^{-1} p.
+    """
+    ell, rate, count = rows
+    f = model.fingers
+    prof = atlas.profiles[g]
+    k = int(min(BAND_GRID, max(8, math.ceil(prof.perimeter / unit))))
+    step = prof.perimeter / k
+    axis = np.arange(k) * step
+    grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
+    factors = log_factors(loc)
+    yx, ax, var = _predict(atlas, np.full(grid.shape[0], g), model, grid, ell, rate, loc.noise,
+                           factors)  # fmt: skip
+    w = count[None, :, None] / var  # (N, R, q)
+    reg = model.prior()
+    reg[:f] = 1.0 / step**2  # the shifts: within about a grid step
+    normal = np.einsum("nrqa,nrq,nrqb->nab", ax, w, ax) + np.diag(reg)[None]
+    inv = np.linalg.inv(normal)
+    ayx = np.einsum("nrqa,nrq,nrq->na", ax, w, yx)
+    yc, _, _ = _predict(atlas, np.full(truths.shape[0], g), model, truths, ell, rate, loc.noise,
+                        factors)  # fmt: skip
+    out = np.empty((truths.shape[0], grid.shape[0]))
+    for c, y in enumerate(yc):
+        r = y[None] - yx  # (N, R, q)
+        b = np.einsum("nrqa,nrq,rq->na", ax, w, y) - ayx
+        out[c] = np.einsum("nrq,nrq->n", w, r**2) - np.einsum("na,nab,nb->n", b, inv, b)
+    return grid, np.maximum(out, 0.0)
 
 
 def _all_probes(
@@ -1076,6 +1342,39 @@ def _all_probes(
         which.append(np.full(one.end.shape[0], g))
         count += one.end.shape[0]
     return _Probes(np.concatenate(ends), truth, rival), np.concatenate(which)
+
+
+def _possible(
+    sigma: FloatArray, gap: FloatArray, touch: float, disk_gap: float | None
+) -> NDArray[np.bool_]:
+    """Which centres (contacts' sigmas ``sigma`` (n, 2), disk-centre distances ``gap`` (n,))
+    could be the truth given the hand's disk-centre distance ``disk_gap`` (all without it):
+    within :data:`DISK_GAP_TOLERANCE` of ``touch`` = r0 + r1, plus 3 sigma of their
+    contacts."""
+    if disk_gap is None:
+        return np.ones(gap.shape, dtype=bool)
+    sig = np.where(np.isfinite(sigma), sigma, 0.0)
+    slack = DISK_GAP_TOLERANCE * touch + 3.0 * np.sum(sig[:, :2], axis=1)
+    return np.asarray(np.abs(gap - disk_gap) <= slack)
+
+
+def _could_be_truth(
+    atlas: _Atlas, pts: _Points, radii: tuple[float, ...], disk_gap: float | None
+) -> NDArray[np.bool_]:
+    """Two fingers: which centres (n,) could be the truth by the hand's disk distance
+    (:func:`_possible`)."""
+    out = np.ones(pts.end.shape[0], dtype=bool)
+    if disk_gap is None:
+        return out
+    r = np.array([float(radii[0]), float(radii[1])])
+    for g, prof in enumerate(atlas.profiles):
+        on = np.nonzero(pts.shape == g)[0]
+        if on.size:
+            ev = prof.evaluate(pts.end[on].ravel())
+            c = (ev.point + np.tile(r, on.size)[:, None] * ev.normal_out).reshape(on.size, 2, 2)
+            gap = np.linalg.norm(c[:, 0] - c[:, 1], axis=1)
+            out[on] = _possible(pts.sigma[on], gap, float(r.sum()), disk_gap)
+    return out
 
 
 def _meeting(
@@ -1115,11 +1414,7 @@ def _meeting(
         gaps = np.linalg.norm(centre[:, 0, :, None, :] - centre[:, 1, None, :, :], axis=3)
         now = gaps[:, 0, 0]
         limit = touch + np.minimum(clearance * touch, 0.5 * np.maximum(now - touch, 0.0))
-        possible = np.ones(on.size, dtype=bool)
-        if disk_gap is not None:
-            sig = np.where(np.isfinite(pts.sigma[on]), pts.sigma[on], 0.0)
-            slack = DISK_GAP_TOLERANCE * touch + 3.0 * np.sum(sig[:, :2], axis=1)
-            possible = np.abs(now - disk_gap) <= slack
+        possible = _possible(pts.sigma[on], now, touch, disk_gap)
         close |= np.any(gaps[possible] < limit[possible, None, None], axis=0)
     if not np.any(close):
         return np.zeros(n_rows, dtype=bool)
@@ -1137,6 +1432,159 @@ def _meeting(
     return np.asarray(np.any(close[idx[0], idx[1]], axis=1))
 
 
+#: Two fingers: a roll the non-linear refits shortened is checked against the whole torus
+#: (:func:`_no_rival_left`), and the rivals found there refitted, at most this many
+#: (more: not checked, the linear answer stands).
+VERIFY_REFITS = 4096
+
+
+def _truths(pts: _Points, idx: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+    """The centres ``idx`` as the truth, each at its contact and :data:`TRUTH_SIGMAS` of its
+    sigma either side (as :func:`_probes` tries them), shape (k, F), and the centre of each.
+
+    Either side is along the fit's valley: with two fingers each contact's sigma signed as
+    the major axis of the covariance is (both contacts move together, or against each
+    other when they are anti-correlated; across the valley a sigma each way is a misfit
+    of many, a truth no reading of the log fits)."""
+    ends, of = [], []
+    for c in idx:
+        e = pts.end[c]
+        sig = pts.sigma[c] * np.where(pts.valley[c] < 0, -1.0, 1.0)
+        if TRUTH_SIGMAS > 0 and np.all(np.abs(sig) > 0) and np.all(np.isfinite(sig)):
+            ends += [e, e + TRUTH_SIGMAS * sig, e - TRUTH_SIGMAS * sig]
+            of += [c] * 3
+        else:
+            ends.append(e)
+            of.append(c)
+    return np.array(ends), np.array(of, dtype=int)
+
+
+def _no_rival_left(
+    atlas: _Atlas,
+    pts: _Points,
+    model: _Model,
+    loc: Localization,
+    rows: tuple[FloatArray, FloatArray, FloatArray],
+    prefix: int,
+    separation: float,
+    spread: FloatArray,
+    possible: NDArray[np.bool_] | None = None,
+) -> bool:
+    """Whether, after ``prefix + 1`` of the roll's rows (``rows``: :func:`_rows`), no contact
+    pair anywhere on the torus would still pass the acceptance test were any centre (or a
+    truth variant of one: ``pts.sigma`` as :func:`_variant_sigma` gives it) the truth:
+    every position of :func:`_torus_misfit` within ``separation`` of passing and apart
+    from the centre is refitted (:func:`_refitted`) and must merge with it or separate.
+
+    The probes stand for the candidates' windows and the bands of the log's readings
+    (positions that fit the log); a roll the refits make shorter than the linearized
+    test's can leave a location that was none of those (a contact the roll does not move,
+    left to the log's readings alone), so such a roll is checked against every
+    position. ``spread`` (n, NEW_ROWS, F): each centre's sigma after each prefix;
+    ``possible`` (n,): the centres that could be the truth (default: all).
+    """
+    from scipy.special import chdtri
+
+    ell, rate, count = rows
+    r_end = OLD_ROWS + prefix + 1
+    cut = (ell[:, :r_end], rate[:, :r_end], count[:r_end])
+    new = float(np.sum(count[OLD_ROWS:r_end]))
+    ends: list[FloatArray] = []
+    pairs: list[np.ndarray] = []
+    which: list[np.ndarray] = []
+    owner: list[np.ndarray] = []
+    count_ = 0
+    for g, (prof, sym) in enumerate(zip(atlas.profiles, atlas.symmetries, strict=True)):
+        idx = np.nonzero((pts.shape == g) & (True if possible is None else possible))[0]
+        if idx.size == 0:
+            continue
+        truth, of = _truths(pts, idx)
+        grid, misfit = _torus_misfit(atlas, g, model, loc, cut, truth, pts.unit)
+        limit = chdtri(pts.dof[of] + new, 1.0 - CHI2_QUANTILE)
+        allowed = np.maximum(limit - pts.chi2[of] - new, 0.0)
+        z = (np.sqrt(misfit) - np.sqrt(allowed)[:, None]) / np.sqrt(pts.inflation[of])[:, None]
+        for e, c, zc in zip(truth, of, z, strict=True):
+            near = np.nonzero(zc < separation)[0]
+            if near.size == 0:
+                continue
+            here = np.broadcast_to(e, (near.size, 2))
+            near = near[_apart(here, grid[near], sym, prof.perimeter, pts.unit)]
+            if near.size == 0:
+                continue
+            ends += [e[None], grid[near]]
+            which.append(np.full(near.size + 1, g))
+            rivals = count_ + 1 + np.arange(near.size)
+            pairs.append(np.stack([np.full(near.size, count_), rivals], axis=1))
+            owner.append(np.full(near.size, c))
+            count_ += near.size + 1
+    if not pairs:
+        return True
+    pair = np.concatenate(pairs)
+    if pair.shape[0] > VERIFY_REFITS:
+        return False
+    own = np.concatenate(owner)
+    ref = (pts.chi2[own], pts.dof[own], pts.inflation[own])
+    z_refit, _ = _refitted(
+        atlas, np.concatenate(which), loc, model, np.concatenate(ends), pair, ref, rows, prefix,
+        pts.unit, spread[own, prefix],
+    )  # fmt: skip
+    return bool(np.all(z_refit >= separation))
+
+
+def _refit_subset(
+    atlas: _Atlas,
+    which: np.ndarray,
+    loc: Localization,
+    model: _Model,
+    ends: FloatArray,
+    pairs: np.ndarray,
+    reference: tuple[FloatArray, FloatArray, FloatArray],
+    rows: tuple[FloatArray, FloatArray, FloatArray],
+    unit: float,
+    spread: FloatArray,
+    sel: np.ndarray,
+    prefix: int,
+) -> FloatArray:
+    """:func:`_refitted` of the probe pairs ``sel`` at ``prefix`` (``spread`` (pairs, NEW_ROWS,
+    F): each pair's truth's sigma after each prefix), their separations."""
+    ref = (reference[0][sel], reference[1][sel], reference[2][sel])
+    return _refitted(
+        atlas, which, loc, model, ends, pairs[sel], ref, rows, prefix, unit, spread[sel, prefix]
+    )[0]
+
+
+def _first_refitted(
+    sep: FloatArray,
+    own: np.ndarray,
+    centre_pairs: int,
+    separation: float,
+    usable: NDArray[np.bool_],
+    refit: Callable[[np.ndarray, int], FloatArray],
+) -> tuple[int, FloatArray] | None:
+    """The first of up to :data:`NONLINEAR_TRIES` prefixes (among ``usable``, (NEW_ROWS,),
+    where at most :data:`NONLINEAR_PAIRS` probe pairs are in the way) at which every probe
+    pair in the way (linearized separation ``sep`` (pairs, NEW_ROWS) under
+    ``separation``) separates or merges when refitted (``refit(pairs, prefix)``), and
+    each centre pair's separation there (``own``: each probe pair's centre pair);
+    None when none does."""
+    blocking = sep < separation
+    count = np.sum(blocking, axis=0)
+    tries = np.nonzero(usable & (count <= NONLINEAR_PAIRS))[0]
+    if tries.size > NONLINEAR_TRIES:
+        tries = tries[np.linspace(0, tries.size - 1, NONLINEAR_TRIES).round().astype(int)]
+    for k in tries:
+        sel = np.nonzero(blocking[:, k])[0]
+        column = sep[:, k].copy()
+        if sel.size:
+            column[sel] = refit(sel, int(k))
+            if np.any(column[sel] < separation):
+                continue
+        per_centre = np.full(centre_pairs, np.inf)
+        np.minimum.at(per_centre, own, column)
+        return int(k), per_centre
+    return None
+
+
 def _option_length(
     atlas: _Atlas,
     loc: Localization,
@@ -1152,6 +1600,7 @@ def _option_length(
     width_limit: float,
     bands: Sequence[FloatArray] | None = None,
     disk_gap: float | None = None,
+    variants: FloatArray | None = None,
 ) -> tuple[float, float, bool, FloatArray, bool]:
     """The shortest roll along ``direction`` that separates every centre pair and leaves
     every centre's own +-3 sigma narrower than ``width_limit`` distinct units (two
@@ -1162,17 +1611,20 @@ def _option_length(
     the disks would meet along it).
     """
     nf = pts.end.shape[1]
+    at = pts if variants is None else dataclasses.replace(pts, sigma=variants)
+    possible = _could_be_truth(atlas, pts, model.radii, disk_gap) if nf == 2 else None
     base = float(np.max(np.abs(rolled))) + pts.unit
     if nf == 1:  # the whole outline: a location no candidate stands for may fit later
         base = max(p.perimeter for p in atlas.profiles) / 2
     window, span = base, max_roll
     best = np.full(cpairs.shape[0], -np.inf)
     found = (1.0, -math.inf, False)
-    meets = False
+    meets = separated = False
+    verified: tuple[float, float, bool] | None = None  # a pass's refitted roll, checked
     for _ in range(PASSES):
         reach = min(window, base) if nf == 1 else window  # one finger: half the outline at most
         grid = _rival_grid(reach, pts.unit, nf, cpairs.shape[0])
-        probes, which = _all_probes(atlas, pts, window, grid, bands)
+        probes, which = _all_probes(atlas, at, window, grid, bands)
         rows, owner = [], []
         for k, (ct, cc) in enumerate(cpairs):
             tt, rr = np.meshgrid(probes.truth[ct], probes.rival[cc], indexing="ij")
@@ -1208,9 +1660,9 @@ def _option_length(
         per_centre = np.full((cpairs.shape[0], NEW_ROWS), np.inf)
         np.minimum.at(per_centre, own, sep)
         if nf == 2:  # where every probe slid far (one finger: the window is the outline)
-            fallback = np.full_like(per_centre, np.inf)
-            np.minimum.at(fallback, own, raw)
-            per_centre = np.where(np.isinf(per_centre), fallback, per_centre)
+            sep = np.where(np.isinf(per_centre)[own], raw, sep)
+            per_centre[:] = np.inf
+            np.minimum.at(per_centre, own, sep)
         cut = NEW_ROWS
         if nf == 2:  # only the prefixes that keep the disks apart (for every centre)
             meet = _meeting(atlas, pts, model.radii, roll, speeds, disk_gap)
@@ -1224,11 +1676,42 @@ def _option_length(
         # `max_candidates` distinct locations (its +-3 sigma counted as the refusal counts)
         narrow = np.all(6 * np.max(sigma, axis=2) < width_limit * pts.unit, axis=0)
         ok = np.nonzero((worst >= separation) & narrow)[0]
+        hit = None
+        if nf == 2:  # an earlier prefix where the rivals in the way refit onto the truth
+            usable = narrow.copy()
+            usable[min(int(ok[0]) if ok.size else cut, cut) :] = False
+            rows_ = _rows(loc, rolled, roll, reads_per_second * duration)
+            reference = (pts.chi2[truth_centre], pts.dof[truth_centre], pts.inflation[truth_centre])
+            refit = functools.partial(
+                _refit_subset, atlas, which, loc, model, probes.end, pairs, reference, rows_,
+                pts.unit, sigma[truth_centre],
+            )  # fmt: skip
+            hit = _first_refitted(sep, own, cpairs.shape[0], separation, usable, refit)
+            if hit is not None and not _no_rival_left(
+                atlas, at, model, loc, rows_, hit[0], separation, sigma, possible
+            ):
+                hit = None
+            if hit is not None:
+                per_centre[:, hit[0]] = hit[1]
+                worst[hit[0]] = float(np.min(hit[1], initial=np.inf))
+                ok = np.array([hit[0]])
         k = int(ok[0]) if ok.size else int(np.argmax(worst))
         length = span * (k + 1) / NEW_ROWS
-        found = (length / max_roll, float(worst[k]), bool(ok.size))
-        if not ok.size:
+        now = (length / max_roll, float(worst[k]), bool(ok.size))
+        if verified is not None and (not ok.size or now[0] >= verified[0]):
+            found = verified  # a shorter roll, checked against the whole torus, stands
             break
+        found = now
+        if hit is not None:
+            verified = now
+        if not ok.size:
+            if not separated or span >= max_roll:
+                break
+            # the wider window found rivals the roll found before does not separate: longer
+            span = min(max_roll, 2.0 * span)
+            window = max(window, base + span)
+            continue
+        separated = True
         wider = base + length
         finer = min(max_roll, 2.0 * length)
         if wider <= 1.05 * window and finer >= 0.95 * span:
@@ -1405,6 +1888,9 @@ def next_roll_among(
     if between_outlines:
         pairs = pairs[pts.shape[pairs[:, 0]] != pts.shape[pairs[:, 1]]]
         twins = {}
+    truth = _could_be_truth(atlas, pts, radii, disk_gap) if nf == 2 else None
+    if truth is not None:  # a centre the hand's disk distance rules out is no truth to
+        pairs = pairs[truth[pairs[:, 0]]]  # tell apart from (but a rival still)
     sigma_t = max(
         theta_sigma(prof, loc.noise, radii[0])
         if nf == 1
@@ -1436,10 +1922,11 @@ def next_roll_among(
     wide = wide and not between_outlines
     scan = nf == 2 and 0 < pts.end.shape[0] <= BAND_MAX_CENTRES and pairs.shape[0] > 0
     bands = _bands(atlas, pts, model, loc, rolled_arr) if scan else None
+    variants = _variant_sigma(atlas, pts, model, loc, rolled_arr) if pairs.shape[0] else None
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
         frac, worst, ok, best, meets = _option_length(
             atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
-            max_candidates, bands, disk_gap,
+            max_candidates, bands, disk_gap, variants,
         )  # fmt: skip
         best_pair = np.maximum(best_pair, best)
         length = d * max_roll * frac

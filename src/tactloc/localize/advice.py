@@ -1093,15 +1093,10 @@ def _refitted(
     new = float(np.sum(count[OLD_ROWS:]))
     # one minimum by the localization's own rule: within SAME_MINIMUM_SIGMAS of the truth
     # (its sigma after the prefix) and no rise of chi2 on the line between them
-    gap = np.stack(
-        [
-            cyclic_difference(e[:, g], ends[ii, g], atlas.profiles[0].perimeter)
-            if len(atlas.profiles) == 1
-            else e[:, g] - ends[ii, g]
-            for g in range(f)
-        ],
-        axis=1,
-    )
+    gap = e - ends[ii]
+    for g, prof in enumerate(atlas.profiles):  # each pair on its truth's outline
+        on = which[ii] == g
+        gap[on] = cyclic_difference(e[on], ends[ii[on]], prof.perimeter)
     near = np.all(np.abs(gap) <= SAME_MINIMUM_SIGMAS * spread, axis=1)
     near &= ~merged & (which[ii] == which[jj])
     if np.any(near):
@@ -1601,10 +1596,13 @@ def _option_length(
     bands: Sequence[FloatArray] | None = None,
     disk_gap: float | None = None,
     variants: FloatArray | None = None,
+    possible: NDArray[np.bool_] | None = None,
 ) -> tuple[float, float, bool, FloatArray, bool]:
     """The shortest roll along ``direction`` that separates every centre pair and leaves
     every centre's own +-3 sigma narrower than ``width_limit`` distinct units (two
-    fingers: and keeps the disks apart for every centre, :func:`_meeting`).
+    fingers: and keeps the disks apart for every centre, :func:`_meeting`). ``variants``:
+    the centres' sigmas for their truth variants (:func:`_variant_sigma`); ``possible``:
+    the centres that could be the truth (:func:`_could_be_truth`; default all).
 
     Returns (fraction of ``max_roll``, its smallest separation, whether it
     separates all, each centre pair's best separation along the way, whether
@@ -1612,7 +1610,6 @@ def _option_length(
     """
     nf = pts.end.shape[1]
     at = pts if variants is None else dataclasses.replace(pts, sigma=variants)
-    possible = _could_be_truth(atlas, pts, model.radii, disk_gap) if nf == 2 else None
     base = float(np.max(np.abs(rolled))) + pts.unit
     if nf == 1:  # the whole outline: a location no candidate stands for may fit later
         base = max(p.perimeter for p in atlas.profiles) / 2
@@ -1926,7 +1923,7 @@ def next_roll_among(
     for d in _direction_set(fingers, nf) if pairs.shape[0] or wide else ():
         frac, worst, ok, best, meets = _option_length(
             atlas, loc, model, pts, pairs, d, max_roll, separation, rolled_arr, rate, speeds,
-            max_candidates, bands, disk_gap, variants,
+            max_candidates, bands, disk_gap, variants, truth,
         )  # fmt: skip
         best_pair = np.maximum(best_pair, best)
         length = d * max_roll * frac

@@ -109,3 +109,25 @@ def test_fits_many_sigmas_apart_are_never_merged_as_one_minimum() -> None:
     far = [one(0.100, 100.0), one(0.100 + 2 * SAME_MINIMUM_SIGMAS * SD, 101.0)]
     kept = distinct_minima(far, flat, 1.0)
     assert [f.sigma_ref for f in kept] == [0.100, 0.100 + 2 * SAME_MINIMUM_SIGMAS * SD]
+
+
+def test_the_best_few_distinct_minima_are_the_first_of_them_all() -> None:
+    """``most``: what a refusal reports (its best few distinct minima) is the start of the
+    whole list, twins of a kept fit dropped before they count."""
+    from tactloc.localize.pipeline import distinct_minima
+
+    def bowls(x: np.ndarray) -> np.ndarray:  # basins every 0.1 m, ridges between
+        return 100.0 * (1.0 + np.cos(2.0 * np.pi * (x[:, 0] - 0.05) / 0.1 + np.pi))
+
+    fits = [
+        one(0.350, 103.0),
+        one(0.150, 100.0),
+        one(0.150 + 0.5 * SD, 100.5),  # the best one's twin
+        one(0.250, 102.0),
+        one(0.050, 101.0),
+    ]
+    every = distinct_minima(fits, bowls, 1.0)
+    assert [f.sigma_ref for f in every] == [0.150, 0.050, 0.250, 0.350]
+    for most in (1, 2, 3, 9):
+        best = distinct_minima(fits, bowls, 1.0, most=most)
+        assert [f.sigma_ref for f in best] == [f.sigma_ref for f in every[:most]]

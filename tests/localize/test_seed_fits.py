@@ -152,3 +152,28 @@ def test_contacts_the_readings_do_not_move_stay_where_they_start() -> None:
     for b, s in zip(batched, starts, strict=True):
         assert np.allclose(b.sigma_ref, s, atol=1e-9)
         assert b.chi2 <= limit
+
+
+def test_fits_standing_in_one_batch_are_each_seeds_own() -> None:
+    """The seeds a batch reports as they stand (:func:`fit._pair_fits_standing`, one curve
+    evaluation for all) are the fits each would be alone: the same chi2 (against the
+    residuals summed directly, without the readings left out), dof, outliers and
+    covariance."""
+    prof, rd, truth = _log("kidney", 0.2, 0.7, 6)
+    pm = fit._PairModel(prof, rd, NOISE, False, PRIORS)
+    rng = np.random.default_rng(6)
+    x = pm.starts(np.vstack([truth, rng.uniform(0.0, prof.perimeter, (4, 2))]))
+    x[:, 3:] += rng.normal(0.0, 0.01, (x.shape[0], x.shape[1] - 3))  # calibrations off 0
+    drops: list[tuple[int, ...] | None] = [None, (3, 40), None, (0,), None]
+    together = fit._pair_fits_standing(pm, rd, x, drops)
+    for k, f in enumerate(together):
+        alone = fit._pair_fits_standing(pm, rd, x[k : k + 1], [drops[k]])[0]
+        keep = np.ones(pm.n, dtype=bool)
+        keep[list(drops[k] or ())] = False
+        z = pm.residual(x[k], pm.weights(x[k]), pm.model(x[k])[0])
+        assert f.chi2 == pytest.approx(float(np.sum(z[: pm.n][keep] ** 2) + np.sum(z[pm.n :] ** 2)))
+        assert f.chi2 == pytest.approx(alone.chi2, rel=1e-12)
+        assert f.dof == alone.dof == int(np.count_nonzero(keep)) - 3
+        assert f.outliers == alone.outliers == tuple(drops[k] or ())
+        assert np.allclose(f.parameter_covariance, alone.parameter_covariance, rtol=1e-9)
+        assert f.sigma_ref == (float(x[k, 0]), float(x[k, 1]))

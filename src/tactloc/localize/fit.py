@@ -915,7 +915,7 @@ def fit_two_fingers(
     tolerances (:data:`SEED_XTOL` for a seed's fit that is refined afterwards).
     """
     pm = _PairModel(profile, readings, noise, calibrated, priors)
-    return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol, True)
+    return _pair_fit(pm, readings, start, pin, drop, limit, x0, tol)
 
 
 def _pair_fit(
@@ -927,12 +927,10 @@ def _pair_fit(
     limit: float | None,
     x0: FloatArray | None,
     tol: float,
-    iterate: bool,
 ) -> TwoFingerFit:
     """:func:`fit_two_fingers` on the model ``pm`` of its readings (the batched seed fits
-    build one for all their seeds). ``iterate=False``: the fit at ``x0`` as it stands
-    (no iterations, weights' refresh or outliers' search; ``drop`` still leaves readings
-    out), as :func:`fit_two_finger_seeds` reports the seeds it fitted in its batch."""
+    build one for all their seeds; the fits they report as they stand are
+    :func:`_pair_fits_standing`'s)."""
     u = pm.u
     nd = pm.nd
     calibrated = pm.calibrated
@@ -962,23 +960,14 @@ def _pair_fit(
     def d_of(p: FloatArray) -> float:
         return 0.0 if calibrated else float(p[2])
 
-    def unpack(p: FloatArray) -> tuple[list[float], list[float]]:
-        e, tau = pm.eps_tau(p)
-        return [float(v) for v in e], [float(v) for v in tau]
-
-    eps_slot, tau_slot, g_slot = pm.eps_slot, pm.tau_slot, pm.g_slot
-    rate, ur = pm.rate, pm.ur
-
     keep = np.ones(u.shape[1])
     if drop is not None:
         keep[list(drop)] = 0.0
     # a second time without the outliers the first one found (unless they are given)
     hopeless = False
     for attempt in range(1 if drop is not None else 2):
-        # (not iterating: the fit at x0 as it stands, as a hopeless seed's fit is)
-        hopeless = hopeless or not iterate
-        w = weights(x) * keep if iterate else np.ones(0)
-        for _ in range(2 if iterate else 0):  # weights depend weakly on the solution: refresh once
+        w = weights(x) * keep
+        for _ in range(2):  # weights depend weakly on the solution: refresh once
 
             def res(p: FloatArray, w: FloatArray = w) -> FloatArray:
                 return np.concatenate(
@@ -1005,25 +994,45 @@ def _pair_fit(
         if not bad.any():
             break
         keep = (~bad).astype(float)
-    inl, rho, inflation, dt = _residual_stats(w * raw, keep, readings.t)
-    full = _inverse(columns(w / np.sqrt(inflation), k0, k1, x))
-    e, tau = unpack(x)
+    return _pair_result(pm, readings.t, x, w, raw, keep, k0, k1)
+
+
+def _pair_result(
+    pm: _PairModel,
+    t: FloatArray,
+    x: FloatArray,
+    w: FloatArray,
+    raw: FloatArray,
+    keep: FloatArray,
+    k0: FloatArray,
+    k1: FloatArray,
+) -> TwoFingerFit:
+    """The fit at parameters ``x`` (n_par,) of the model ``pm`` (readings at times ``t``):
+    its weights ``w``, unweighted residuals ``raw`` and curvatures ``k0``, ``k1`` there
+    (each (n,)), and which readings it keeps (``keep``, 1 or 0)."""
+    inl, rho, inflation, dt = _residual_stats(w * raw, keep, t)
+    full = _inverse(pm.columns(w / np.sqrt(inflation), k0, k1, x))
+    e, tau = pm.eps_tau(x)
+    eps_slot, tau_slot, g_slot = pm.eps_slot, pm.tau_slot, pm.g_slot
+    rate = pm.rate
+    d = 0.0 if pm.calibrated else float(x[2])
+    prior = pm.prior_res(x)
     gr = [_gain_and_radius(x, full, eps_slot.get(i), g_slot.get(i)) for i in range(2)]
     return TwoFingerFit(
         sigma_ref=(float(x[0]), float(x[1])),
         offset=float(wrap_angle(np.array([d]))[0]),
         covariance=full[:2, :2],
-        chi2=float(np.sum((w * raw) ** 2) + np.sum(prior_res(x) ** 2)),
-        prior_chi2=float(np.sum(prior_res(x) ** 2)),
-        dof=int(np.count_nonzero(inl) - (2 if calibrated else 3)),
+        chi2=float(np.sum((w * raw) ** 2) + np.sum(prior**2)),
+        prior_chi2=float(np.sum(prior**2)),
+        dof=int(np.count_nonzero(inl) - (2 if pm.calibrated else 3)),
         residual=float(np.sqrt(np.mean(raw[inl] ** 2))),
-        eps=(e[0], e[1]),
+        eps=(float(e[0]), float(e[1])),
         eps_sigma=(_sd(full, eps_slot.get(0)), _sd(full, eps_slot.get(1))),
-        u_ref=ur,
+        u_ref=pm.ur,
         outliers=tuple(int(k) for k in np.flatnonzero(~inl)),
         correlation_time=_tau(rho, inflation, dt),
         noise_like=_noise_like((w * raw)[inl], rho, inflation),
-        latency=(tau[0], tau[1]),
+        latency=(float(tau[0]), float(tau[1])),
         latency_sigma=(_sd(full, tau_slot.get(0)), _sd(full, tau_slot.get(1))),
         rate_ref=(float(rate[0, -1]), float(rate[1, -1])),
         u_gain=(gr[0][0], gr[1][0]),
@@ -1036,12 +1045,33 @@ def _pair_fit(
         names=(
             "s0",
             "s1",
-            *(() if calibrated else ("offset",)),
+            *(() if pm.calibrated else ("offset",)),
             *(f"eps{i}" for i in eps_slot),
             *(f"latency{i}" for i in tau_slot),
             *(f"gamma{i}" for i in g_slot),
         ),
     )
+
+
+def _pair_fits_standing(
+    pm: _PairModel, readings: Readings, x: FloatArray, drops: list[tuple[int, ...] | None]
+) -> list[TwoFingerFit]:
+    """The fits at parameters ``x`` (K, n_par) as they stand (no iterations, weights'
+    refresh or outliers' search), each without the readings of its ``drops`` entry, on
+    one evaluation of the curve for them all (a seed's own pays the evaluation's fixed
+    cost, most of it on a few hundred readings): how :func:`fit_two_finger_seeds`
+    reports the seeds it fitted in its batch. K 2n points at most EVAL_BLOCK."""
+    keep = np.ones((x.shape[0], pm.n))
+    for k, drop in enumerate(drops):
+        if drop is not None:
+            keep[k, list(drop)] = 0.0
+    w = pm.weights(x) * keep
+    m, k0, k1 = pm.model(x)
+    raw = pm.raw(x, m)
+    return [
+        _pair_result(pm, readings.t, x[k], w[k], raw[k], keep[k], k0[k], k1[k])
+        for k in range(x.shape[0])
+    ]
 
 
 #: Levenberg-Marquardt damping of the batched seed fits at the start, relative to the
@@ -1098,13 +1128,8 @@ def fit_two_finger_seeds(
     starts = np.asarray(starts, dtype=float).reshape(-1, 2)
     pm = _PairModel(profile, readings, noise, calibrated, priors)
 
-    def fit(
-        p: FloatArray,
-        x0: FloatArray | None = None,
-        go: bool = True,
-        spikes: tuple[int, ...] | None = None,
-    ) -> TwoFingerFit:
-        return _pair_fit(pm, readings, (float(p[0]), float(p[1])), None, spikes, limit, x0, tol, go)
+    def fit(p: FloatArray, x0: FloatArray | None = None) -> TwoFingerFit:
+        return _pair_fit(pm, readings, (float(p[0]), float(p[1])), None, None, limit, x0, tol)
 
     if starts.shape[0] < BATCH_MIN_SEEDS:
         return [fit(p) for p in starts]
@@ -1159,10 +1184,14 @@ def fit_two_finger_seeds(
         todo = np.array(again, dtype=int)
         if todo.size == 0:
             break
-    return [
-        fit(p, x0=p) if handed[i] else fit(p, x0=p, go=False, spikes=drop[i])
-        for i, p in enumerate(x)
-    ]
+    out: list[TwoFingerFit | None] = [fit(p, x0=p) if handed[i] else None for i, p in enumerate(x)]
+    standing = np.flatnonzero(~handed)
+    for g in range(0, standing.size, group):
+        idx = standing[g : g + group]
+        fits = _pair_fits_standing(pm, readings, x[idx], [drop[int(i)] for i in idx])
+        for i, f in zip(idx, fits, strict=True):
+            out[int(i)] = f
+    return [f for f in out if f is not None]
 
 
 def _batched_solve(

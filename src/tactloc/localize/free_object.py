@@ -612,8 +612,11 @@ def localize_two_fingers(
 
         return chi2
 
-    fits = distinct_minima(fits, chi2_on(few), profile.perimeter, with_eps)
     loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
+    # (none within the seeds' test: a refusal reports the best few distinct minima only,
+    # and comparing the rest, a refusal's twentieth, would tell nothing)
+    most = None if any(f.chi2 <= loose for f in fits) else REPORT_REFITS
+    fits = distinct_minima(fits, chi2_on(few), profile.perimeter, with_eps, most)
     chosen = [f for f in fits if f.chi2 <= loose]
     if not searched or (few is full and not chosen):
         # (the search's seeds fitted on every reading already: their misfit is reported

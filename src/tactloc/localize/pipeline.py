@@ -241,6 +241,7 @@ def distinct_minima(
     chi2: Callable[[FloatArray], FloatArray],
     perimeter: float,
     with_eps: tuple[int, ...] = (),
+    most: int | None = None,
 ) -> list[_Fit]:
     """The fits, best first, with every one that converged to a minimum already kept dropped.
 
@@ -248,12 +249,15 @@ def distinct_minima(
     fingers ``with_eps`` after the arc lengths). Distinct minima are all kept,
     however close: their uncertainty boxes may overlap
     (:func:`tactloc.localize.result.ranked` says so), but merging them would
-    lose exact solutions.
+    lose exact solutions. ``most``: only the best ``most`` distinct minima (the
+    rest are not looked at): what a refusal reports of fits none of which fits.
     """
     kept: list[_Fit] = []
     coords: list[FloatArray] = []
     periodic = len(np.atleast_1d(np.asarray(fits[0].sigma_ref))) if fits else 0
     for f in sorted(fits, key=lambda f: f.chi2):  # a few dozen fits, hundreds on a few readings
+        if most is not None and len(kept) >= most:
+            break
         x = fit_coordinates(f, with_eps)
         # (the kept fits within reach, their lines checked in one evaluation of chi2)
         near = [i for i, k in enumerate(kept) if _within(f, k, periodic, perimeter)]

@@ -321,7 +321,9 @@ def localize_one_finger(
 
         return chi2
 
-    fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps)
+    # (none fits: a refusal reports the best distinct minimum only)
+    most = None if any(f.chi2 <= limit for f in fits) else 1
+    fits = distinct_minima(fits, chi2_on(readings), profile.perimeter, with_eps, most)
     rate0 = readings.rates()[finger][:1] if prior.latency_fitted else None
     accepted = [f for f in fits if f.chi2 <= limit]
     starts = np.array([float(f.s_at(np.array([u0]), r, rate0)[0]) for f in accepted])

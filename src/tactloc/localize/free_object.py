@@ -613,8 +613,8 @@ def localize_two_fingers(
         return chi2
 
     loose = acceptance_limit(few.count - unknowns, SEED_QUANTILE)
-    # (none within the seeds' test: a refusal reports the best few distinct minima only,
-    # and comparing the rest, a refusal's twentieth, would tell nothing)
+    # (none within the seeds' test: a refusal reports and refines the best few distinct
+    # minima only; comparing the rest, line by line, took a twentieth of its time)
     most = None if any(f.chi2 <= loose for f in fits) else REPORT_REFITS
     fits = distinct_minima(fits, chi2_on(few), profile.perimeter, with_eps, most)
     chosen = [f for f in fits if f.chi2 <= loose]

@@ -570,3 +570,76 @@ def test_a_candidate_the_hands_disk_distance_rules_out_is_no_truth_to_tell_apart
                                float(gaps[0])).tolist() == [True, False]  # fmt: skip
     atlas = adv._Atlas((prof,), (adv.symmetry_of(prof),))
     assert adv._could_be_truth(atlas, pts, (r, r), None).tolist() == [True, True]
+
+
+def test_held_finger_rolls_are_checked_from_the_first_passing_prefix_doubling() -> None:
+    """``advice._held_finger_checked``: the first prefix the whole-torus check clears, and
+    those after it, trying the first of the linearized test's, then at least twice as
+    long each time, HELD_FINGER_CHECKS at most."""
+    from tactloc.localize import advice as adv
+
+    ok = np.arange(2, 41)
+    tried: list[int] = []
+
+    def from_ten(j: int) -> bool:
+        tried.append(j)
+        return j >= 10
+
+    assert adv._held_finger_checked(ok, from_ten).tolist() == list(range(11, 41))
+    assert tried == [2, 5, 11]
+    tried.clear()
+    assert adv._held_finger_checked(ok, lambda j: tried.append(j) or False).size == 0
+    assert tried == [2, 5, 11, 23][: adv.HELD_FINGER_CHECKS]
+
+
+@pytest.mark.slow
+def test_a_roll_of_one_of_two_fingers_leaves_no_pair_that_still_fits(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """One of the benchmark's two-finger ellipse trials (seed 14): the linearized test
+    passes 11 mm of finger 0 alone, and after it a pair with finger 1 34 mm (5 sigma) from
+    the truth's still fit within 11.5 of the truth's chi2 (the simulator, at the full
+    counts of benchmarks/active_touch.py). A roll of one finger is now checked against the
+    whole torus, and every one offered as separating has passed that check."""
+    import tests.active_touch_trials as trials
+    from tactloc.localize import advice as adv
+
+    seen: dict[str, object] = {}
+
+    class CapturedError(Exception):
+        """The trial's localization, taken where the advice would be asked for."""
+
+    def capture(profile: Profile, loc: object, **kw: object) -> None:
+        seen.update(profile=profile, loc=loc, kw=kw)
+        raise CapturedError
+
+    monkeypatch.setattr(trials, "next_roll", capture)
+    prof = _profile("ellipse", 8192)
+    with pytest.raises(CapturedError):
+        run_trial(prof, np.random.default_rng([14, 3]), 2)
+    checks: list[tuple[int, bool]] = []
+    real = adv._no_rival_left
+
+    def spy(*args: object) -> bool:
+        out = real(*args)  # type: ignore[arg-type]
+        checks.append((int(args[5]), out))  # type: ignore[call-overload]
+        return out
+
+    monkeypatch.setattr(adv, "_no_rival_left", spy)
+    advice = next_roll(prof, seen["loc"], **seen["kw"])  # type: ignore[arg-type]
+    assert checks
+    assert not all(out for _, out in checks)  # some roll of one finger was refused
+    assert advice.best is not None
+    assert advice.best.separates_all
+
+    def short_of_finger_0(a: object) -> bool:  # the 11 mm of finger 0 alone
+        return any(
+            len(o.rolls) == 1 and o.rolls[0].finger == 0 and abs(o.rolls[0].length) < 0.02
+            for o in a.options  # type: ignore[attr-defined]
+            if o.separates_all
+        )
+
+    assert not short_of_finger_0(advice)
+    # without the check, the linearized test alone offers it
+    monkeypatch.setattr(adv, "_held_finger_checked", lambda ok, clear: ok)
+    assert short_of_finger_0(next_roll(prof, seen["loc"], **seen["kw"]))  # type: ignore[arg-type]

@@ -1580,6 +1580,35 @@ def _first_refitted(
     return None
 
 
+#: Two fingers, a roll of one finger that the linearized test passed: the prefixes checked
+#: against the whole torus (:func:`_held_finger_checked`) at most.
+HELD_FINGER_CHECKS = 4
+
+
+def _held_finger_checked(ok: NDArray[np.intp], clear: Callable[[int], bool]) -> NDArray[np.intp]:
+    """The prefixes of ``ok`` (increasing row indices where the linearized test separates
+    every pair) from the first one ``clear`` passes on: ``ok[0]``, then the first at
+    least twice as long as the last one tried, :data:`HELD_FINGER_CHECKS` at most
+    (none: empty). ``clear(j)``: whether no rival is left after row ``j``.
+
+    A roll of one finger leaves the other where the log's readings alone put it: the
+    probes stand for the candidates' windows and the log's bands, and a contact pair
+    that none of them stands for (the rolling finger's contact as the truth's, the
+    other anywhere along the valley its readings leave) can still fit after the roll
+    (an ellipse: after an advised 11 mm of finger 0 alone, a pair with finger 1 34 mm,
+    5 sigma, from the truth's fitted within 11.5 of the truth's chi2). So such a roll
+    stands only where no contact pair anywhere on the torus is left
+    (:func:`_no_rival_left`), as a roll the refits shortened does.
+    """
+    j, tried = 0, 0
+    while j < ok.size and tried < HELD_FINGER_CHECKS:
+        if clear(int(ok[j])):
+            return ok[j:]
+        tried += 1
+        j = int(np.searchsorted(ok, 2 * int(ok[j]) + 1))
+    return ok[:0]
+
+
 def _option_length(
     atlas: _Atlas,
     loc: Localization,
@@ -1692,6 +1721,18 @@ def _option_length(
                 per_centre[:, hit[0]] = hit[1]
                 worst[hit[0]] = float(np.min(hit[1], initial=np.inf))
                 ok = np.array([hit[0]])
+            elif ok.size and np.any(direction == 0):
+
+                def clear(
+                    j: int,
+                    rows_: tuple[FloatArray, FloatArray, FloatArray] = rows_,
+                    spread: FloatArray = sigma,
+                ) -> bool:
+                    return _no_rival_left(
+                        atlas, at, model, loc, rows_, j, separation, spread, possible
+                    )
+
+                ok = _held_finger_checked(ok, clear)
         k = int(ok[0]) if ok.size else int(np.argmax(worst))
         length = span * (k + 1) / NEW_ROWS
         now = (length / max_roll, float(worst[k]), bool(ok.size))

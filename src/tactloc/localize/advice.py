@@ -1646,7 +1646,7 @@ def _option_length(
     best = np.full(cpairs.shape[0], -np.inf)
     found = (1.0, -math.inf, False)
     meets = separated = False
-    verified: tuple[float, float, bool] | None = None  # a pass's refitted roll, checked
+    verified: tuple[float, float, bool] | None = None  # a pass's roll the torus check cleared
     for _ in range(PASSES):
         reach = min(window, base) if nf == 1 else window  # one finger: half the outline at most
         grid = _rival_grid(reach, pts.unit, nf, cpairs.shape[0])
@@ -1703,6 +1703,7 @@ def _option_length(
         narrow = np.all(6 * np.max(sigma, axis=2) < width_limit * pts.unit, axis=0)
         ok = np.nonzero((worst >= separation) & narrow)[0]
         hit = None
+        checked = False  # a roll of one finger the whole torus cleared
         if nf == 2:  # an earlier prefix where the rivals in the way refit onto the truth
             usable = narrow.copy()
             usable[min(int(ok[0]) if ok.size else cut, cut) :] = False
@@ -1733,6 +1734,7 @@ def _option_length(
                     )
 
                 ok = _held_finger_checked(ok, clear)
+                checked = bool(ok.size)
         k = int(ok[0]) if ok.size else int(np.argmax(worst))
         length = span * (k + 1) / NEW_ROWS
         now = (length / max_roll, float(worst[k]), bool(ok.size))
@@ -1740,7 +1742,7 @@ def _option_length(
             found = verified  # a shorter roll, checked against the whole torus, stands
             break
         found = now
-        if hit is not None:
+        if hit is not None or checked:
             verified = now
         if not ok.size:
             if not separated or span >= max_roll:

@@ -24,6 +24,23 @@ def _profile(name: str, resolution: int = 4096) -> Profile:
     return Profile(load_shape(SHAPES / f"{name}.yaml").curve, resolution)
 
 
+def _spied(monkeypatch: pytest.MonkeyPatch, name: str) -> list[tuple[tuple[object, ...], object]]:
+    """Every call of ``tactloc.localize.advice.<name>`` from now on: its arguments and
+    what it returned (the function itself still runs)."""
+    from tactloc.localize import advice as adv
+
+    calls: list[tuple[tuple[object, ...], object]] = []
+    real = getattr(adv, name)
+
+    def spy(*args: object) -> object:
+        out = real(*args)
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(adv, name, spy)
+    return calls
+
+
 @pytest.mark.parametrize(("name", "order"), [("ellipse", 2), ("clover", 4), ("kidney", 1)])
 def test_the_symmetry_is_found_from_the_curvature(name: str, order: int) -> None:
     prof = _profile(name)
@@ -425,15 +442,7 @@ def test_a_non_linear_refit_ends_at_a_minimum_of_the_misfit(
     from tactloc.localize.result import CHI2_QUANTILE
 
     prof, _, loc = _two_finger_log("limacon", (0.1, 0.6), (2.3, -1.7), 0.4, 3)
-    calls: list[tuple[tuple[object, ...], tuple[np.ndarray, np.ndarray]]] = []
-    real = adv._refitted
-
-    def spy(*args: object) -> tuple[np.ndarray, np.ndarray]:
-        out = real(*args)  # type: ignore[arg-type]
-        calls.append((args, out))
-        return out
-
-    monkeypatch.setattr(adv, "_refitted", spy)
+    calls = _spied(monkeypatch, "_refitted")
     next_roll(prof, loc)
     assert calls, "no pair was refitted"
     (atlas, which, _, model, ends, pairs, reference, rows, prefix, unit, _), (z, end) = calls[0]
@@ -507,15 +516,8 @@ def test_a_roll_the_refits_shorten_is_checked_against_the_whole_torus(
     from tactloc.localize import advice as adv
 
     prof, _, loc = _two_finger_log("limacon", (0.2, 0.7), (2.3, -1.7), 0.4, 1)
-    calls: list[tuple[tuple[object, ...], bool]] = []
     real = adv._no_rival_left
-
-    def spy(*args: object) -> bool:
-        out = real(*args)  # type: ignore[arg-type]
-        calls.append((args, out))
-        return out
-
-    monkeypatch.setattr(adv, "_no_rival_left", spy)
+    calls = _spied(monkeypatch, "_no_rival_left")
     next_roll(prof, loc)
     assert calls, "no roll was shortened"
     atlas, pts, model, _, rows, _, separation, spread, possible = calls[0][0]
@@ -617,15 +619,7 @@ def test_a_roll_of_one_of_two_fingers_leaves_no_pair_that_still_fits(
     prof = _profile("ellipse", 8192)
     with pytest.raises(CapturedError):
         run_trial(prof, np.random.default_rng([14, 3]), 2)
-    checks: list[tuple[int, bool]] = []
-    real = adv._no_rival_left
-
-    def spy(*args: object) -> bool:
-        out = real(*args)  # type: ignore[arg-type]
-        checks.append((int(args[5]), out))  # type: ignore[call-overload]
-        return out
-
-    monkeypatch.setattr(adv, "_no_rival_left", spy)
+    checks = _spied(monkeypatch, "_no_rival_left")
     advice = next_roll(prof, seen["loc"], **seen["kw"])  # type: ignore[arg-type]
     assert checks
     assert not all(out for _, out in checks)  # some roll of one finger was refused

@@ -5,7 +5,8 @@ Usage::
 
     python benchmarks/active_touch.py [--trials 30] [--random 30] [--fingers 1] [--jobs 2]
                                       [--errors none|radius|latency|spikes|unstated]
-                                      [--shapes kidney,cam,...] [--json FILE]
+                                      [--shapes kidney,cam,...] [--first-seed N]
+                                      [--add PART.json ...] [--json FILE]
 
 Per trial (``tests/active_touch_trials.py``): a finger (or two on a free object)
 rolls 4-8 % of the perimeter from a random start, noise u 0.004 / angle 0.0005
@@ -18,6 +19,8 @@ confident wrong answer), and how many were still ambiguous after half the
 advised roll (the issue: >= 50 %, so the advice is not wildly conservative).
 Bundled shapes with an ambiguity, then ``--random`` random outlines (the
 tests' ``random_profile``). Exit status 1 when a pooled target is missed.
+A long run can be split: ``--first-seed 10`` runs seeds 10 on, and ``--add
+PART.json`` pools an earlier part's trials (its ``--json``) into the table.
 """
 
 from __future__ import annotations
@@ -141,16 +144,27 @@ def main() -> int:
     ap.add_argument("--errors", choices=sorted(ERRORS), default="none",
                     help="a departure from the model in every log")  # fmt: skip
     ap.add_argument("--shapes", default=",".join(SHAPES), help="bundled shapes, comma-separated")
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds from this one on")
+    ap.add_argument("--add", type=Path, action="append", default=[],
+                    help="an earlier part's --json: its trials join the table")  # fmt: skip
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     shapes = [s for s in args.shapes.split(",") if s]
-    jobs = [(s, k, args.fingers, args.errors) for s in shapes for k in range(args.trials)]
-    jobs += [("random", k, args.fingers, args.errors) for k in range(args.random)]
+    seeds = range(args.first_seed, args.first_seed + args.trials)
+    jobs = [(s, k, args.fingers, args.errors) for s in shapes for k in seeds]
+    jobs += [
+        ("random", k, args.fingers, args.errors)
+        for k in range(args.first_seed, args.first_seed + args.random)
+    ]
     t0 = time.time()
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(run_one, jobs, chunksize=2))
-    text, pooled = table(rows)
     print(f"{args.fingers} finger(s), {len(rows)} trials in {time.time() - t0:.0f} s\n")
+    for part in args.add:
+        rows += json.loads(part.read_text())["rows"]
+    order = {s: k for k, s in enumerate(shapes)}  # the bundled shapes, then the random ones
+    rows.sort(key=lambda r: (order.get(r["shape"], len(order)), r["seed"]))
+    text, pooled = table(rows)
     print(text)
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "pooled": pooled}, indent=1))

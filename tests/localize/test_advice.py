@@ -512,7 +512,8 @@ def test_a_roll_the_refits_shorten_is_checked_against_the_whole_torus(
     """A roll the non-linear refits make shorter must leave no contact pair anywhere that
     still passes (``advice._no_rival_left``): right after the log (the first row of the
     roll) the other candidates still fit, so it refuses there; further on, some shortened
-    roll stands."""
+    roll stands. Refitting from each basin's floor only gives the same verdicts as
+    refitting from every position."""
     from tactloc.localize import advice as adv
 
     prof, _, loc = _two_finger_log("limacon", (0.2, 0.7), (2.3, -1.7), 0.4, 1)
@@ -524,6 +525,20 @@ def test_a_roll_the_refits_shorten_is_checked_against_the_whole_torus(
     assert sum(c.feasible for c in loc.candidates) > 1
     assert not real(atlas, pts, model, loc, rows, 0, separation, spread, possible)  # type: ignore[arg-type]
     assert any(out for _, out in calls)  # and some shortened roll stood
+    # one refit from each basin's floor (advice._basin_floors) gives the verdict that a
+    # refit from every position that may still pass gives, with fewer refits
+    refits = _spied(monkeypatch, "_refitted")
+    monkeypatch.setattr(adv, "VERIFY_REFITS", 1 << 20)
+    for args, out in (next(c for c in calls if c[1]), next(c for c in calls if not c[1])):
+        refits.clear()
+        assert adv._no_rival_left(*args) == out  # type: ignore[arg-type]
+        floors = sum(int(a[5].shape[0]) for a, _ in refits)  # type: ignore[attr-defined]
+        with monkeypatch.context() as m:
+            m.setattr(adv, "_basin_floors", lambda misfit: np.ones(misfit.shape, dtype=bool))
+            refits.clear()
+            assert adv._no_rival_left(*args) == out  # type: ignore[arg-type]
+            every = sum(int(a[5].shape[0]) for a, _ in refits)  # type: ignore[attr-defined]
+        assert floors < every
 
 
 def test_the_truth_variants_lie_along_the_fits_valley() -> None:
@@ -637,3 +652,35 @@ def test_a_roll_of_one_of_two_fingers_leaves_no_pair_that_still_fits(
     # without the check, the linearized test alone offers it
     monkeypatch.setattr(adv, "_held_finger_checked", lambda ok, clear: ok)
     assert short_of_finger_0(next_roll(prof, seen["loc"], **seen["kw"]))  # type: ignore[arg-type]
+
+
+def test_basin_floors_are_the_grid_minima_of_the_wrapping_torus() -> None:
+    """``advice._basin_floors``: a position is a floor when no 8-neighbour (indices taken
+    modulo the grid: the torus wraps) is lower; against a loop over every neighbour."""
+    from tactloc.localize import advice as adv
+
+    k = 12
+    i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+
+    def well(ci: float, cj: float) -> np.ndarray:
+        di = np.minimum(np.abs(i - ci), k - np.abs(i - ci))
+        dj = np.minimum(np.abs(j - cj), k - np.abs(j - cj))
+        return np.asarray(di**2 + dj**2, dtype=float)
+
+    rng = np.random.default_rng(4)
+    two = np.minimum(well(0, 11), well(6, 5) + 3.0)  # one well across both seams
+    flat = np.maximum(well(3, 3) - 2.0, 0.0)  # a flat floor of five positions
+    noisy = rng.normal(size=(k, k))
+    misfit = np.stack([two.ravel(), flat.ravel(), noisy.ravel()])
+    floors = adv._basin_floors(misfit)
+    for grid, got in zip(misfit.reshape(3, k, k), floors.reshape(3, k, k), strict=True):
+        want = np.ones((k, k), dtype=bool)
+        for a in range(k):
+            for b in range(k):
+                for da in (-1, 0, 1):
+                    for db in (-1, 0, 1):
+                        if grid[(a + da) % k, (b + db) % k] < grid[a, b]:
+                            want[a, b] = False
+        assert np.array_equal(got, want)
+    assert np.flatnonzero(floors[0]).tolist() == [11, 6 * k + 5]
+    assert int(floors[1].sum()) == 9  # the 3 x 3 positions at 0

@@ -1454,6 +1454,21 @@ def _truths(pts: _Points, idx: np.ndarray) -> tuple[FloatArray, np.ndarray]:
     return np.array(ends), np.array(of, dtype=int)
 
 
+def _basin_floors(misfit: FloatArray) -> NDArray[np.bool_]:
+    """Which positions of the torus grid of :func:`_torus_misfit` are the floor of their
+    basin, per truth: no lower than any of their 8 neighbours (the torus wraps), shape
+    (n, N) as ``misfit`` (n, N), N = k * k. A flat floor keeps all its positions."""
+    n, size = misfit.shape
+    k = math.isqrt(size)
+    grid = misfit.reshape(n, k, k)
+    low = np.ones(grid.shape, dtype=bool)
+    for da in (-1, 0, 1):
+        for db in (-1, 0, 1):
+            if da or db:
+                low &= grid <= np.roll(grid, (da, db), axis=(1, 2))
+    return low.reshape(n, size)
+
+
 def _no_rival_left(
     atlas: _Atlas,
     pts: _Points,
@@ -1468,8 +1483,13 @@ def _no_rival_left(
     """Whether, after ``prefix + 1`` of the roll's rows (``rows``: :func:`_rows`), no contact
     pair anywhere on the torus would still pass the acceptance test were any centre (or a
     truth variant of one: ``pts.sigma`` as :func:`_variant_sigma` gives it) the truth:
-    every position of :func:`_torus_misfit` within ``separation`` of passing and apart
-    from the centre is refitted (:func:`_refitted`) and must merge with it or separate.
+    every basin of :func:`_torus_misfit` (its floor on the grid, :func:`_basin_floors`)
+    within ``separation`` of passing and apart from the centre is refitted
+    (:func:`_refitted`) and must merge with it or separate. A refit descends from
+    where it starts, so the floor of a basin stands for every position in it: on an
+    ellipse, tens of thousands of positions along the valleys the log's readings
+    leave came down to a few hundred floors, where the positions themselves were
+    past :data:`VERIFY_REFITS` and the check gave up (the refits' shorter roll lost).
 
     The probes stand for the candidates' windows and the bands of the log's readings
     (positions that fit the log); a roll the refits make shorter than the linearized
@@ -1498,6 +1518,7 @@ def _no_rival_left(
         limit = chdtri(pts.dof[of] + new, 1.0 - CHI2_QUANTILE)
         allowed = np.maximum(limit - pts.chi2[of] - new, 0.0)
         z = (np.sqrt(misfit) - np.sqrt(allowed)[:, None]) / np.sqrt(pts.inflation[of])[:, None]
+        z = np.where(_basin_floors(misfit), z, np.inf)  # one start per basin
         for e, c, zc in zip(truth, of, z, strict=True):
             near = np.nonzero(zc < separation)[0]
             if near.size == 0:

@@ -43,6 +43,52 @@ def test_a_mirrored_curve_is_the_mirror_image_counterclockwise() -> None:
     assert np.allclose(prof.curvature(s), orig.curvature(orig.perimeter - s), atol=1e-6)
 
 
+def test_a_mirrored_line_and_arc_outline_keeps_its_pieces_on_their_sides() -> None:
+    """A DXF part (lines and arcs: the speed and curvature jump at every joint): on a
+    breakpoint the mirror gives the piece to its right, as every curve does."""
+    base = load_shape(SHAPES / "rounded-rectangle.yaml").curve
+    mirror = MirroredCurve(base)
+    T = base.period
+    # 60 x 40 mm with 5 mm corners: the perimeter by hand
+    exact = 2 * (0.05 + 0.03) + 2 * np.pi * 0.005
+    assert Profile(mirror, 4096).perimeter == pytest.approx(exact, rel=1e-12)
+    assert np.array_equal(np.sort(np.mod(T - base.breakpoints, T)), mirror.breakpoints)
+    for b in base.breakpoints:
+        m = np.mod(T - b, T)  # the mirror's joint there
+        right = mirror.derivatives(np.array([m]), 2)[:, 0]
+        left = mirror.derivatives(np.array([np.nextafter(m if m > 0 else T, -np.inf)]), 2)[:, 0]
+        # right of the mirror's joint: the base's piece left of its joint, and vice versa
+        base_left = base.derivatives(np.array([np.nextafter(b if b > 0 else T, -np.inf)]), 2)
+        base_right = base.derivatives(np.array([b]), 2)
+        assert np.allclose(right[1], -base_left[1, 0] * [-1, 1], atol=1e-9)
+        assert np.allclose(right[2], base_left[2, 0] * [-1, 1], atol=1e-6)
+        assert np.allclose(left[1], -base_right[1, 0] * [-1, 1], atol=1e-9)
+    # the curvature read backwards, away from the joints
+    prof, orig = Profile(mirror, 4096), Profile(base, 4096)
+    s = (np.arange(400) + 0.5) / 400 * orig.perimeter
+    assert np.allclose(prof.curvature(s), orig.curvature(orig.perimeter - s), atol=1e-6)
+
+
+def test_a_symmetric_cad_part_is_its_own_mirror_image(tmp_path: Path) -> None:
+    rect = SHAPES / "rounded-rectangle.yaml"
+    prof = Profile(load_shape(rect).curve, 4096)
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.3 * prof.perimeter, PiecewiseLinear.constant(2.0)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=2,
+    )
+    log = tmp_path / "rect.mcap"
+    with log.open("wb") as fh:
+        write_log(simulate(sc, prof).log, fh)
+    rec = recognize(log, [rect, KIDNEY], allow_flipped=True)
+    assert "rounded-rectangle is its own mirror image: tried once" in rec.notes
+    assert [s.name for s in rec.shapes].count("rounded-rectangle (flipped)") == 0
+    assert rec.recognized is not None
+    assert rec.recognized.name == "rounded-rectangle"
+
+
 def test_similarity_finds_scaled_and_congruent_copies_only() -> None:
     a = Profile(ellipse_curve(0.05, 0.03), 4096)
     scaled = similarity(a, Profile(ellipse_curve(0.055, 0.033, (0.01, 0.0), 0.7), 4096))

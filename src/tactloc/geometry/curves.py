@@ -431,8 +431,38 @@ class MirroredCurve(Curve):
     def canonical(self) -> dict[str, Any]:
         return {"type": "mirrored", "of": self.base.canonical()}
 
+    def _base_parameter(self, t: ArrayLike) -> FloatArray:
+        """The base's parameter T - t for ``t``, on the side of a breakpoint the mirror's
+        convention asks for.
+
+        A curve evaluated exactly on a breakpoint gives the piece that starts there (the
+        right-hand limit; the left one is asked for at ``nextafter(t, -inf)``). Mirrored,
+        the piece to the right of t is the base's piece to the *left* of T - t: on a
+        mirrored breakpoint (or where T - t rounds onto one of the base's), and to its
+        right, the base is evaluated one step below its breakpoint. Otherwise the pieces
+        of a line-and-arc outline (a DXF part) swap sides at every joint: the speed jumps
+        there, and the mirror's perimeter came out 1e-5 short of the base's.
+        """
+        period = self.base.period
+        w = _wrap_parameter(t, period)
+        tt = period - w  # in (0, period]
+        base_bps = np.sort(np.asarray(self.base.breakpoints, dtype=float))
+        mirror_bps = np.mod(period - base_bps, period)  # base_bps[j] <-> mirror_bps[j]
+        order = np.argsort(mirror_bps)
+        i = np.minimum(np.searchsorted(mirror_bps[order], w), base_bps.size - 1)
+        on_mirror = mirror_bps[order][i] == w
+        k = np.minimum(np.searchsorted(base_bps, np.mod(tt, period)), base_bps.size - 1)
+        on_base = base_bps[k] == np.mod(tt, period)
+        hit = on_mirror | on_base
+        if np.any(hit):
+            j = np.where(on_mirror, order[i], k)[hit]
+            left = w[hit] >= mirror_bps[j]  # at or right of the mirror's breakpoint
+            b = np.where(base_bps[j] == 0.0, period, base_bps[j])  # 0 is T from the left
+            tt[hit] = np.where(left, np.nextafter(b, -np.inf), np.mod(b, period))
+        return tt
+
     def derivatives(self, t: ArrayLike, order: int = 3) -> FloatArray:
-        tt = self.base.period - _wrap_parameter(t, self.base.period)
+        tt = self._base_parameter(t)
         d = np.array(self.base.derivatives(tt, order), dtype=float)
         for k in range(order + 1):
             if k % 2:

@@ -26,6 +26,20 @@ ONE = SAMPLE_LOGS / "one-finger-kidney-noisy.mcap"
 LIBRARY = [SHAPES / f"{n}.yaml" for n in ("kidney", "cam", "ellipse", "limacon", "nurbs-lobe")]
 
 
+def _rolled_log(prof: Profile, seed: int, path: Path) -> Path:
+    """A 3 s one-finger log on ``prof`` from 30 % of its perimeter, written to ``path``."""
+    sc = Scenario(
+        fingers=(FingerMotion(0.006, 0.3 * prof.perimeter, PiecewiseLinear.constant(2.0)),),
+        duration=3.0,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=seed,
+    )
+    with path.open("wb") as fh:
+        write_log(simulate(sc, prof).log, fh)
+    return path
+
+
 def test_a_mirrored_curve_is_the_mirror_image_counterclockwise() -> None:
     base = load_shape(KIDNEY).curve
     mirror = MirroredCurve(base)
@@ -71,17 +85,7 @@ def test_a_mirrored_line_and_arc_outline_keeps_its_pieces_on_their_sides() -> No
 
 def test_a_symmetric_cad_part_is_its_own_mirror_image(tmp_path: Path) -> None:
     rect = SHAPES / "rounded-rectangle.yaml"
-    prof = Profile(load_shape(rect).curve, 4096)
-    sc = Scenario(
-        fingers=(FingerMotion(0.006, 0.3 * prof.perimeter, PiecewiseLinear.constant(2.0)),),
-        duration=3.0,
-        noise_u=0.004,
-        noise_angle=0.0005,
-        seed=2,
-    )
-    log = tmp_path / "rect.mcap"
-    with log.open("wb") as fh:
-        write_log(simulate(sc, prof).log, fh)
+    log = _rolled_log(Profile(load_shape(rect).curve, 4096), 2, tmp_path / "rect.mcap")
     rec = recognize(log, [rect, KIDNEY], allow_flipped=True)
     assert "rounded-rectangle is its own mirror image: tried once" in rec.notes
     assert [s.name for s in rec.shapes].count("rounded-rectangle (flipped)") == 0
@@ -109,18 +113,8 @@ def test_the_kidney_log_is_recognized_among_five_parts() -> None:
 
 
 def test_a_flipped_part_is_recognized_as_flipped(tmp_path: Path) -> None:
-    base = load_shape(KIDNEY).curve
-    prof = Profile(MirroredCurve(base), 4096)
-    sc = Scenario(
-        fingers=(FingerMotion(0.006, 0.3 * prof.perimeter, PiecewiseLinear.constant(2.0)),),
-        duration=3.0,
-        noise_u=0.004,
-        noise_angle=0.0005,
-        seed=5,
-    )
-    log = tmp_path / "flipped.mcap"
-    with log.open("wb") as fh:
-        write_log(simulate(sc, prof).log, fh)
+    prof = Profile(MirroredCurve(load_shape(KIDNEY).curve), 4096)
+    log = _rolled_log(prof, 5, tmp_path / "flipped.mcap")
     plain = recognize(log, [KIDNEY, SHAPES / "cam.yaml"])
     assert plain.recognized is None
     assert not plain.fitting

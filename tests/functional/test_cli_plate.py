@@ -182,3 +182,23 @@ def test_one_finger_on_an_edge_gives_one_parameter_families(tmp_path: Path, seed
         )
         hits += on and near
     assert hits == 1
+
+
+def test_a_roll_along_one_edge_is_warned_of_as_continua(tmp_path: Path) -> None:
+    """One finger 12 mm up the plate's right edge: every straight stretch long enough
+    fits, and the warning says the candidates are continua, not points."""
+    log = tmp_path / "edge.mcap"
+    r = run("simulate", "--shape", str(PLATE), "--duration", "1", "--radius", "0.006",
+            "--start-fraction", "0.02", "--omega", "2.0", "--noise-u", "0.003", "--seed", "1",
+            "-o", str(log))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    r = run("localize", str(log), "--shape", str(PLATE))
+    assert r.returncode == 0, r.stderr
+    loc = json.loads(r.stdout)
+    n = len(loc["candidates"])
+    assert n == 4  # the four edges (the short ones too: 30 mm against 12 rolled)
+    assert all("s_end_range" in c["contacts"][0] for c in loc["candidates"])
+    assert (
+        f"Warning: ambiguous: {n} feasible candidates fit the readings ({n} of them continua: "
+        "the contacts rolled only along arcs or straight edges" in r.stderr
+    )

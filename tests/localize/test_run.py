@@ -164,6 +164,31 @@ def test_barely_rolling_carries_too_little_information(log: str, at: list[float]
     assert len(rep.result.candidates) >= 1
 
 
+def test_one_very_uncertain_candidate_is_refused_in_the_singular(tmp_path: Path) -> None:
+    """Two fingers on a limacon twice the bundled size: one candidate fits, its +-3 sigma
+    as wide as 29 distinct locations."""
+    shape = tmp_path / "big-limacon.yaml"
+    text = (SHAPES / "limacon.yaml").read_text()
+    shape.write_text(text.replace("curve:\n", "curve:\n  scale: 2.0\n", 1))
+    doc = {
+        "shape": str(shape),
+        "duration": 3.0,
+        "fingers": [
+            {"radius": 0.00984, "start": 0.03884, "omega": 2.604},
+            {"radius": 0.00984, "start": 0.31341, "omega": -2.755},
+        ],
+        "noise": {"u": 0.004, "angle": 0.0005},
+        "seed": 27,
+        "object": {"free": True, "omega": 0.0233},
+    }
+    simulate_log(doc, tmp_path / "big.mcap")
+    with pytest.raises(
+        InsufficientDataError,
+        match=r"343.1 mm perimeter, and the 1 feasible candidate that fits is as ambiguous as \d+",
+    ):
+        localize(tmp_path / "big.mcap", shape)
+
+
 def test_equivalent_candidates() -> None:
     assert equivalent_candidates(np.array([0.0, 0.001, 0.05]), 1.0) == pytest.approx(1 + 1 + 5)
     assert equivalent_candidates(np.array([]), 1.0) == 0.0

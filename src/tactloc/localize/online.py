@@ -65,6 +65,7 @@ from tactloc.localize.run import (
     DISTINCT_FRACTION,
     MAX_CANDIDATES,
     MIN_CONSISTENT,
+    fitting_candidates,
     localize_readings,
     too_ambiguous,
     with_priors,
@@ -705,7 +706,7 @@ class Localizer:
         if outcome.many is not None:
             self.state = "insufficient"
             self.reason = (
-                f"the {outcome.many[0]} feasible candidates that fit are as ambiguous as "
+                f"{fitting_candidates(outcome.many[0])} as ambiguous as "
                 f"{outcome.many[1]:.0f} distinct ones (at least {self.max_candidates} is too "
                 "many): roll farther"
             )

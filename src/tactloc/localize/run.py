@@ -118,6 +118,14 @@ def equivalent_candidates(widths: np.ndarray, perimeter: float) -> float:
     return float(np.sum(np.maximum(1.0, np.asarray(widths, dtype=float) / unit)))
 
 
+def fitting_candidates(count: int) -> str:
+    """``the N feasible candidates that fit are`` (one: ``candidate that fits is``), the
+    subject of the too-little-information refusal's clause."""
+    if count == 1:
+        return "the 1 feasible candidate that fits is"
+    return f"the {count} feasible candidates that fit are"
+
+
 def too_ambiguous(
     loc: Localization, perimeter: float, max_candidates: int
 ) -> tuple[int, float] | None:
@@ -748,8 +756,8 @@ def _too_little(
     advice = next_roll(profile, loc)
     exc = InsufficientDataError(
         f"the readings carry too little information: finger 0 rolled "
-        f"{1000 * length:.3g} mm of the {1000 * profile.perimeter:.4g} mm perimeter, and the "
-        f"{count} feasible candidates that fit are as ambiguous as {equivalent:.0f} distinct "
+        f"{1000 * length:.3g} mm of the {1000 * profile.perimeter:.4g} mm perimeter, and "
+        f"{fitting_candidates(count)} as ambiguous as {equivalent:.0f} distinct "
         f"ones (at least {max_candidates} is too many); {advice.summary()} (`advise` says "
         "more), or lift the `max_candidates` limit to list them all",
         parameters=("max_candidates", "advise"),

@@ -95,6 +95,45 @@ def test_two_finger_radius_errors_are_absorbed(kidney: Profile) -> None:
         assert abs(k.radius_fitted - r) <= 3 * k.radius_sigma
 
 
+def test_two_finger_seeds_are_polished_at_the_radii_the_prior_allows(tmp_path: Path) -> None:
+    """A NURBS lobe twice the bundled size (42 cm), the radius stated 3 % too large (one
+    prior sigma): seeds polished at the stated radius alone ended 7 mm from the truth,
+    their fits went down into a wrong minimum 9 mm off (chi2 291 against the truth's 249),
+    and the truth was listed nowhere. The best candidate now holds it, and is the lowest
+    minimum that multi-start Levenberg-Marquardt from 200 random starts finds too."""
+    shape = tmp_path / "big-lobe.yaml"
+    text = (SHAPES / "nurbs-lobe.yaml").read_text()
+    shape.write_text(text.replace("curve:\n", "curve:\n  scale: 2.0\n", 1))
+    prof = Profile(load_shape(shape).curve, 4096)
+    sc = Scenario(
+        fingers=(
+            FingerMotion(0.0059185, 0.26181, PiecewiseLinear.constant(2.469)),
+            FingerMotion(0.0059185, 0.15024, PiecewiseLinear.constant(-1.581)),
+        ),
+        duration=3.0,
+        object_omega=PiecewiseLinear.constant(0.2988),
+        object_free=True,
+        noise_u=0.004,
+        noise_angle=0.0005,
+        seed=21,
+        errors=SensorErrors(radius=(0.03,)),
+    )
+    log = simulate(sc, prof).log
+    rd = readings_at(log)
+    loc = localize_readings(
+        prof, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR)
+    )
+    best = loc.candidates[0]
+    for k in best.contacts:
+        truth = true_s(log, k.finger, rd.t_ref_ns, loc.t_end, prof.perimeter)
+        assert arc_distance(k.s_end, truth, prof.perimeter) <= 3 * k.sigma_s
+    lm = localize_readings(
+        prof, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR),
+        method="lm", starts=200,
+    )  # fmt: skip
+    assert best.chi2 == pytest.approx(min(c.chi2 for c in lm.candidates), rel=1e-3)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("shape", "start", "err"), [("ellipse", 0.05, 0.04), ("kidney", 0.12, -0.04)]

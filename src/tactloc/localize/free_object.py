@@ -9,6 +9,7 @@ paper's multi-start baseline instead.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -360,6 +361,49 @@ def _polished(
     return x
 
 
+#: Radius errors (prior sigmas, both fingers alike) at which the seeds are also polished
+#: when radii are fitted: the steps follow the valley to where the stated radius puts
+#: the contacts, and a radius one prior sigma off puts them elsewhere along it (two
+#: fingers on a NURBS lobe of 42 cm, the radius stated 3 % too large: polished at the
+#: stated radius the seeds ended 7 mm from the truth, and their fits, the radius freed,
+#: went down into a wrong minimum 9 mm off at +3 %, the truth's basin never entered).
+POLISH_EPS = (-1.5, 1.5)
+#: The best screened seeds (after the stated radii's polish) polished so: the truth's
+#: seeds screen among the best few (the lobe's ranked 1-4 of 240).
+PAIR_RADIUS_SEEDS = 8
+#: ... those of them whose screen chi2 is at most this multiple of the acceptance limit
+#: (the lobe's screened at 0.86 of it; on a wrong outline, whose refusal should not pay
+#: for them, the best seeds of the speed benchmark's two-finger log screen at 12-800).
+PAIR_RADIUS_SCREEN = 4.0
+
+
+def _polished_at_radii(
+    profile: Profile,
+    readings: Readings,
+    noise: Noise,
+    seeds: FloatArray,
+    calibrated: bool,
+    priors: tuple[FingerPrior, FingerPrior],
+) -> FloatArray:
+    """The ``seeds`` (S, 2) :func:`_polished` at each radius error of :data:`POLISH_EPS`
+    of the fingers whose radius is fitted (the seeds then stand for the contacts at the
+    last reading whichever radius the prior allows); none when no radius is fitted.
+    In the stated radii's reference coordinates, ``a = s_last + r u_last``: at
+    ``r (1 + eps)`` the path is ``s_k = s_last - r (1 + eps) (u_k - u_last)``, so there
+    ``a' = a + r eps u_last``. Shape (S', 2)."""
+    out = [np.empty((0, 2))]
+    if not any(p.fitted for p in priors):
+        return out[0]
+    r = np.asarray(readings.radii[:2], dtype=float)
+    u_last = np.array([readings.u[0][-1], readings.u[1][-1]])
+    for k in POLISH_EPS:
+        eps = np.array([p.mean + k * p.sigma if p.fitted else 0.0 for p in priors])
+        moved = dataclasses.replace(readings, radii=tuple(r * (1.0 + eps)))
+        shift = r * eps * u_last
+        out.append(_polished(profile, moved, noise, seeds + shift, calibrated) - shift)
+    return np.concatenate(out)
+
+
 def _screen_chi2(
     profile: Profile,
     readings: Readings,
@@ -571,6 +615,13 @@ def localize_two_fingers(
                 np.argsort(chi2)[:PAIR_MIN_FITS],
             )
             seeds_ref = seeds_ref[keep]
+            # the best of them that may fit also polished where the prior's other radii
+            # put them
+            order = np.argsort(chi2[keep], kind="stable")[:PAIR_RADIUS_SEEDS]
+            top = seeds_ref[order[chi2[keep][order] <= PAIR_RADIUS_SCREEN * max(limit, 1.0)]]
+            seeds_ref = np.concatenate(
+                [seeds_ref, _polished_at_radii(profile, readings, noise, top, calibrated, priors)]
+            )
     # the search's seeds are fitted on a few readings (to SEED_XTOL: a misfit converges
     # only linearly, and most seeds misfit), the survivors refined on all of them; given
     # seeds (earlier minima, few) are fitted on all readings at once

@@ -15,10 +15,10 @@ from tactloc.io.log_file import read_log
 from tactloc.io.shape_file import load_shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.localize.noise import FingerPrior, Noise, Priors, resolve_priors
-from tactloc.localize.readings import readings_at, thinned
-from tactloc.localize.result import acceptance_limit
+from tactloc.localize.readings import Readings, readings_at, thinned
+from tactloc.localize.result import Localization, acceptance_limit
 from tactloc.localize.run import localize_readings
-from tactloc.series import LogSetup
+from tactloc.series import LogSetup, TactileLog
 from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
 from tests.conftest import SHAPES
 from tests.localize.reference_radius import brute_force_fits
@@ -67,24 +67,34 @@ def test_one_finger_radius_errors_are_absorbed(kidney: Profile, err: float, seed
         assert arc_distance(k.s_end, truth, kidney.perimeter) > 3 * k.sigma_s
 
 
-def test_two_finger_radius_errors_are_absorbed(kidney: Profile) -> None:
+def _two_fingers(
+    prof: Profile, fingers: tuple[tuple[float, float, float], ...], object_omega: float,
+    seed: int, radius_errors: tuple[float, ...],
+) -> tuple[TactileLog, Readings, Localization]:  # fmt: skip
+    """Two fingers ((radius, start, omega) each) for 3 s on the free ``prof``, the radii
+    stated (1 + err) times the true ones; the log, its readings and their localization
+    (calibrated angles, the 3 % radius prior)."""
     sc = Scenario(
-        fingers=(
-            FingerMotion(0.006, 0.03, PiecewiseLinear.constant(2.0)),
-            FingerMotion(0.005, 0.19, PiecewiseLinear.constant(-1.9)),
-        ),
+        fingers=tuple(FingerMotion(r, s, PiecewiseLinear.constant(w)) for r, s, w in fingers),
         duration=3.0,
-        object_omega=PiecewiseLinear.constant(0.25),
+        object_omega=PiecewiseLinear.constant(object_omega),
         object_free=True,
         noise_u=0.004,
         noise_angle=0.0005,
-        seed=4,
-        errors=SensorErrors(radius=(0.04, -0.03)),
+        seed=seed,
+        errors=SensorErrors(radius=radius_errors),
     )
-    log = simulate(sc, kidney).log
+    log = simulate(sc, prof).log
     rd = readings_at(log)
     loc = localize_readings(
-        kidney, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR)
+        prof, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR)
+    )
+    return log, rd, loc
+
+
+def test_two_finger_radius_errors_are_absorbed(kidney: Profile) -> None:
+    log, rd, loc = _two_fingers(
+        kidney, ((0.006, 0.03, 2.0), (0.005, 0.19, -1.9)), 0.25, 4, (0.04, -0.03)
     )
     best = loc.candidates[0]
     for k, r in zip(best.contacts, (0.006, 0.005), strict=True):
@@ -105,23 +115,8 @@ def test_two_finger_seeds_are_polished_at_the_radii_the_prior_allows(tmp_path: P
     text = (SHAPES / "nurbs-lobe.yaml").read_text()
     shape.write_text(text.replace("curve:\n", "curve:\n  scale: 2.0\n", 1))
     prof = Profile(load_shape(shape).curve, 4096)
-    sc = Scenario(
-        fingers=(
-            FingerMotion(0.0059185, 0.26181, PiecewiseLinear.constant(2.469)),
-            FingerMotion(0.0059185, 0.15024, PiecewiseLinear.constant(-1.581)),
-        ),
-        duration=3.0,
-        object_omega=PiecewiseLinear.constant(0.2988),
-        object_free=True,
-        noise_u=0.004,
-        noise_angle=0.0005,
-        seed=21,
-        errors=SensorErrors(radius=(0.03,)),
-    )
-    log = simulate(sc, prof).log
-    rd = readings_at(log)
-    loc = localize_readings(
-        prof, rd, NOISE, object_free=True, calibrated=True, priors=(PRIOR, PRIOR)
+    log, rd, loc = _two_fingers(
+        prof, ((0.0059185, 0.26181, 2.469), (0.0059185, 0.15024, -1.581)), 0.2988, 21, (0.03,)
     )
     best = loc.candidates[0]
     for k in best.contacts:

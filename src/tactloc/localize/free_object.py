@@ -391,9 +391,9 @@ def _polished_at_radii(
     In the stated radii's reference coordinates, ``a = s_last + r u_last``: at
     ``r (1 + eps)`` the path is ``s_k = s_last - r (1 + eps) (u_k - u_last)``, so there
     ``a' = a + r eps u_last``. Shape (S', 2)."""
-    out = [np.empty((0, 2))]
     if not any(p.fitted for p in priors):
-        return out[0]
+        return np.empty((0, 2))
+    out = []
     r = np.asarray(readings.radii[:2], dtype=float)
     u_last = np.array([readings.u[0][-1], readings.u[1][-1]])
     for k in POLISH_EPS:

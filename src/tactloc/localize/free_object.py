@@ -366,7 +366,8 @@ def _polished(
 #: the contacts, and a radius one prior sigma off puts them elsewhere along it (two
 #: fingers on a NURBS lobe of 42 cm, the radius stated 3 % too large: polished at the
 #: stated radius the seeds ended 7 mm from the truth, and their fits, the radius freed,
-#: went down into a wrong minimum 9 mm off at +3 %, the truth's basin never entered).
+#: went down into a wrong pair 9 and 12 mm off, the radii 3-5 % above the stated ones,
+#: the truth's basin never entered).
 POLISH_EPS = (-1.5, 1.5)
 #: The best screened seeds (after the stated radii's polish) polished so: the truth's
 #: seeds screen among the best few (the lobe's ranked 1-4 of 240).

@@ -18,7 +18,7 @@ import numpy as np
 from tactloc._types import FloatArray
 from tactloc.geometry.profile import Profile
 
-__all__ = ["SIMILARITY_TOLERANCE", "Similarity", "similarity"]
+__all__ = ["CONGRUENT_SCALE", "SIMILARITY_TOLERANCE", "Similarity", "similarity"]
 
 #: Normalized curvatures agreeing to this fraction of their largest magnitude
 #: count as equal (sampling and spline fits of one drawing agree far better;
@@ -26,6 +26,10 @@ __all__ = ["SIMILARITY_TOLERANCE", "Similarity", "similarity"]
 SIMILARITY_TOLERANCE = 1e-4
 #: Samples of the normalized curvature compared.
 SAMPLES = 2048
+#: Perimeter ratios within this of 1 are one size (congruent): the profiles of one outline,
+#: however drawn or mirrored, agree in perimeter to ~1e-14, and a part scaled by 1e-9 is
+#: a tenth of a nanometre on 10 cm.
+CONGRUENT_SCALE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -39,7 +43,7 @@ class Similarity:
     @property
     def congruent(self) -> bool:
         """The same size: the same outline (drawn from another start point, or twice)."""
-        return abs(self.scale - 1.0) <= 1e-9
+        return abs(self.scale - 1.0) <= CONGRUENT_SCALE
 
 
 def _normalized(profile: Profile, x: FloatArray) -> FloatArray:

@@ -318,7 +318,7 @@ def localize(
     notes(report.notes)
     doc = localization_to_json(report)
     if doc["ambiguous"]:
-        click.echo(f"Warning: ambiguous: {_ambiguity(doc['candidates'])}", err=True)
+        click.echo(f"Warning: ambiguous: {report.result.ambiguity()}", err=True)
     if fmt == "mcap":
         write_localization_mcap(report, output, with_input=with_input)
         return
@@ -326,27 +326,6 @@ def localize(
         raise click.UsageError("--with-input goes with --format mcap")
     with atomic_output(output) as fh:
         fh.write(dumps(doc) + "\n")
-
-
-def _ambiguity(candidates: list[dict[str, Any]]) -> str:
-    """What an ambiguous localization's warning says of its feasible ``candidates``."""
-    feasible = [c for c in candidates if c["feasible"]]
-    families = sum(
-        1
-        for c in feasible
-        if c.get("family") or any("s_end_range" in x for x in c.get("contacts", ()))
-    )
-    text = (
-        f"{len(feasible)} feasible candidate{'s' if len(feasible) != 1 else ''} "
-        f"fit{'s' if len(feasible) == 1 else ''} the readings"
-    )
-    if families:
-        text += (
-            f" ({'it is a continuum' if len(feasible) == 1 else f'{families} of them continua'}:"
-            " the contacts rolled only along arcs or straight edges, anywhere on which"
-            " the readings fit equally)"
-        )
-    return text
 
 
 #: Options of one localization that --follow does not take (what they would change

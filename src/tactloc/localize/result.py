@@ -170,6 +170,12 @@ class Candidate:
     #: a two-finger continuum of pairs (None: the candidate is a point)
     family: Family | None = None
 
+    @property
+    def continuum(self) -> bool:
+        """It stands for a continuum: a contact rolled only along an arc or a straight
+        edge, anywhere on which the readings fit (its ``s_start_range`` is set)."""
+        return any(k.s_start_range is not None for k in self.contacts)
+
 
 #: Candidates whose chi2 agree to this relative precision are tied (the copies
 #: of a symmetric shape fit equally well): they are ordered by where they end.
@@ -230,8 +236,24 @@ class Localization:
     def ambiguous(self) -> bool:
         """More than one feasible candidate is kept, or one stands for a continuum."""
         feasible = [c for c in self.candidates if c.feasible]
-        continuum = any(k.s_start_range is not None for c in feasible for k in c.contacts)
-        return len(feasible) > 1 or continuum
+        return len(feasible) > 1 or any(c.continuum for c in feasible)
+
+    def ambiguity(self) -> str:
+        """What makes it :attr:`ambiguous`, in words: ``N feasible candidates fit the
+        readings``, and how many of them are continua."""
+        feasible = [c for c in self.candidates if c.feasible]
+        continua = sum(c.continuum for c in feasible)
+        one = len(feasible) == 1
+        text = f"{len(feasible)} feasible " + (
+            "candidate fits the readings" if one else "candidates fit the readings"
+        )
+        if continua:
+            text += (
+                f" ({'it is a continuum' if one else f'{continua} of them continua'}: the"
+                " contacts rolled only along arcs or straight edges, anywhere on which the"
+                " readings fit equally)"
+            )
+        return text
 
 
 def acceptance_limit(dof: int, quantile: float = CHI2_QUANTILE) -> float:

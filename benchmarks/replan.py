@@ -5,15 +5,18 @@ Usage::
 
     python benchmarks/replan.py [--shapes NAME ...] [--omega 0.8] [--seeds 2] [--jobs 2]
                                 [--radius-sigma S] [--min-duration SECONDS]
+                                [--radius-error X]
                                 [--json FILE] [--check]
 
 For every shape (default: the bundled ones), both signs of a 30 % error in the
 object's angular velocity (the plan assumes omega_true / 1.3 or / 0.7) and a
 few seeds, one trial (``tests/replan_trials.py``): two fingers roll 2 s,
-that log is localized and a grasp planned with the wrong omega, then executed
-with the true one open loop, with one replan at half time, and with a replan
-every 0.5 s. The final contact error is the larger of the two fingers',
-against the original targets (and, for the replans, against the last plan's).
+that log is localized and a grasp planned with the wrong omega (a plan shorter
+than ``--min-duration``, by default 1 s, slowed to it), then executed with the
+true one open loop, with one replan at half time, and with a replan every 0.5 s
+(each replan's plan taking effect at once, from the contacts predicted to
+then). The final contact error is the larger of the two fingers', against the
+original targets (and, for the replans, against the last plan's).
 
 Targets (``--check`` exits 1 on a miss): every 0.5 s ends at least 10 times
 closer than open loop, one replan at half time at least 3 times (ratios of the
@@ -42,28 +45,36 @@ SHAPES = ["kidney", "ellipse", "nurbs-lobe", "cam", "clover", "limacon", "c-clip
 START = (0.08, 0.55)
 ROLL = (1.5, -1.2)
 TARGETS = {"every": 10.0, "half": 3.0}
+#: The replan period of "every 0.5 s" (s), and the first plan's shortest duration by
+#: default: two periods, so that the periodic loop replans at least once before the plan
+#: ends (a shorter plan replanned "every 0.5 s" is its open loop).
+PERIOD = 0.5
+MIN_DURATION = 2 * PERIOD
 
 
-def one(args: tuple[str, float, float, int, float | None, float | None]) -> dict[str, Any]:
+def one(args: tuple[str, float, float, int, float | None, float | None, float]) -> dict[str, Any]:
     from tests.replan_trials import Trial, every, run_trial
 
     from tactloc.errors import TactlocError
     from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
 
-    name, omega, error, seed, radius_sigma, min_duration = args
+    name, omega, error, seed, radius_sigma, min_duration, radius_error = args
     shape = load_shape(ROOT / "shapes" / f"{name}.yaml")
     prof = Profile(shape.curve)
     p = prof.perimeter
     trial = Trial(
         shape, prof, (START[0] * p, START[1] * p), ROLL, omega, error, seed=seed,
-        radius_sigma=radius_sigma, min_duration=min_duration,
+        radius_sigma=radius_sigma, min_duration=min_duration or None, radius_error=radius_error,
     )  # fmt: skip
-    out: dict[str, Any] = {"shape": name, "omega": omega, "error": error, "seed": seed}
+    out: dict[str, Any] = {
+        "shape": name, "omega": omega, "error": error, "seed": seed,
+        "radius_sigma": radius_sigma, "min_duration": min_duration, "radius_error": radius_error,
+    }  # fmt: skip
     try:
         open_loop = run_trial(trial, [])
         half = run_trial(trial, [0.5])
-        often = run_trial(trial, every(0.5, open_loop.duration))
+        often = run_trial(trial, every(PERIOD, open_loop.duration))
     except TactlocError as exc:
         out["skipped"] = str(exc)
         return out
@@ -96,16 +107,24 @@ def main() -> int:
     ap.add_argument(
         "--min-duration",
         type=float,
-        default=None,
-        help="slow every first plan shorter than this many seconds down to it (default: each "
-        "plan the shortest the fingers' fastest turn allows; some then last half a second, "
-        "where 'every 0.5 s' replans once or never)",
+        default=MIN_DURATION,
+        help="slow every first plan shorter than this many seconds down to it (default: two "
+        "replan periods, so that 'every 0.5 s' replans at least once before the plan ends; 0: "
+        "each plan the shortest the fingers' fastest turn allows, some then half a second "
+        "long, where 'every 0.5 s' never replans)",
+    )
+    ap.add_argument(
+        "--radius-error",
+        type=float,
+        default=0.0,
+        help="the logs state each fingertip's radius (1 + this) times the true one (a compliant "
+        "fingertip; default 0: as stated)",
     )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
     work = [
-        (name, args.omega, err, seed, args.radius_sigma, args.min_duration)
+        (name, args.omega, err, seed, args.radius_sigma, args.min_duration, args.radius_error)
         for name in args.shapes
         for err in (0.3, -0.3)
         for seed in range(args.seeds)

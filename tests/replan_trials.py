@@ -24,7 +24,7 @@ from tactloc.io.shape_file import Shape
 from tactloc.kinematics.rolling import PiecewiseLinear
 from tactloc.localize.advice import symmetry_of
 from tactloc.reports import PlanReport
-from tactloc.simulate import FingerMotion, Scenario, simulate
+from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
 
 #: A step in a finger's commanded omega is a ramp this short (s).
 STEP = 1e-6
@@ -50,6 +50,9 @@ class Trial:
     #: the first plan's shortest duration (s): a plan the fingers' fastest turn would end
     #: sooner is slowed to it (None: the shortest within max_omega, however short)
     min_duration: float | None = None
+    #: the logs state each radius (1 + radius_error) times the true one (a compliant
+    #: fingertip's effective radius, off the nominal one the hand reports)
+    radius_error: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,7 @@ def _simulate(trial: Trial, history: _History, duration: float):  # type: ignore
         noise_angle=trial.noise[1],
         seed=trial.seed,
         shape_name=trial.shape.name,
+        errors=SensorErrors(radius=(trial.radius_error,)),
     )
     return simulate(sc, trial.profile)
 
@@ -145,13 +149,13 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
         sim = _simulate(trial, history, at)
         t_ref = sim.log.t_ref_ns
         part = sim.log.between(t_ref + round(last_cut * 1e9) + 1, t_ref + round(at * 1e9) + 1)
+        # the robot follows the new plan from when it has it, at the cut (planning takes
+        # no time here): the plan starts there, from the contacts predicted to then
         new = replan(
             "<execution>", plan, trial.shape.source, recording=part,
-            radius_sigma=trial.radius_sigma,
+            radius_sigma=trial.radius_sigma, start_ns=t_ref + round(at * 1e9),
         )  # fmt: skip
         notes += list(new.notes)
-        # the robot follows the new plan from when it has it (the plan starts at the last
-        # reading, at most a sample before)
         history.add(new, at)
         plan, last_cut, done = new, at, done + 1
         end = at + new.plan.duration
@@ -204,3 +208,14 @@ def execution_files(trial: Trial, fraction: float, folder: Path) -> tuple[Path, 
     (folder / "plan.json").write_text(dumps(plan_to_json(plan)) + "\n")
     write_log(part, folder / "exec.mcap")
     return folder / "plan.json", folder / "exec.mcap"
+
+
+def contacts_following(trial: Trial, plan: PlanReport, t_ns: int) -> tuple[float, float]:
+    """The true contacts (m) at ``t_ns`` (the simulated logs' clock) while the fingers
+    follow ``plan`` from the end of the trial's first roll on."""
+    history = _History(trial)
+    history.add(plan, trial.roll)
+    t_ref = _simulate(trial, history, trial.roll).log.t_ref_ns
+    t = (t_ns - t_ref) / 1e9
+    sim = _simulate(trial, history, t)
+    return float(sim.paths[0](np.array([t]))[0]), float(sim.paths[1](np.array([t]))[0])

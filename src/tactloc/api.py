@@ -23,13 +23,16 @@ from tactloc.localize.run import MAX_CANDIDATES, MIN_CONSISTENT
 from tactloc.reports import AdviceReport, FollowUpdate, LocalizationReport, PlanReport
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterable, Iterator
+    from collections.abc import Callable, Iterable, Iterator, Sequence
+
+    import numpy as np
+    from numpy.typing import NDArray
 
     from tactloc.geometry.fit import OutlineFit
     from tactloc.io.topic_map import TopicMap
     from tactloc.localize.advice import Advice
     from tactloc.localize.calibration import HandCalibration
-    from tactloc.localize.result import Candidate, Localization
+    from tactloc.localize.result import Candidate, Contact, Localization
     from tactloc.series import LogSetup, TactileLog
     from tactloc.simulate import Simulation
 
@@ -822,7 +825,7 @@ def plan_grasp_from(
     plan = plan_grasp(
         profile,
         (contacts[0].s_end, contacts[1].s_end),
-        (contacts[0].radius, contacts[1].radius),
+        _effective_radii(contacts),
         omega_b,
         friction=friction,
         max_width=max_width,
@@ -864,6 +867,8 @@ def replan(
     *,
     text: str | None = None,
     max_gap: float = 1.0,
+    lead: float = 0.0,
+    start_ns: int | None = None,
     resolution: int = DEFAULT_RESOLUTION,
     **options: Any,
 ) -> PlanReport:
@@ -879,6 +884,14 @@ def replan(
     be reached at all (the object's rotation moved them out of reach), new
     targets are chosen.
 
+    The new plan takes effect ``lead`` seconds after the log's last reading (the
+    time it takes to plan and send it), or at ``start_ns`` (the log's clock,
+    nanoseconds); until then the fingers keep following the executed plan, and
+    the contacts it starts from are predicted to that instant along its controls
+    (:func:`~tactloc.grasp.plan.predict_contacts`). A finger that keeps rolling
+    at 20 mm/s moves 0.2 mm in 10 ms: a plan that starts from where the contacts
+    *were* starts that far off.
+
     Raises
     ------
     ResultError
@@ -888,8 +901,12 @@ def replan(
     NoSolutionError
         Nothing of the plan's start fits the log, or no grasp is reachable.
     """
-    from tactloc.errors import NoSolutionError, ResultError, TactlocError
-    from tactloc.grasp.plan import plan_grasp
+    import math
+
+    import numpy as np
+
+    from tactloc.errors import NoSolutionError, ParameterError, ResultError, TactlocError
+    from tactloc.grasp.plan import plan_grasp, predict_contacts
     from tactloc.io.results import read_plan
 
     shape = load_shape(shape_path)
@@ -912,6 +929,17 @@ def replan(
             f"{where}: the plan lacks its `start_localization` (written by an earlier "
             "tactloc): plan again from a localization, then replan"
         )
+    if start_ns is not None and lead:
+        raise ParameterError(
+            f"`lead` = {lead:g} s and `start_ns` = {start_ns} both say when the new plan "
+            "starts: give one"
+        )
+    if not (math.isfinite(lead) and lead >= 0.0):
+        raise ParameterError(
+            f"`lead` = {lead!r} s must be a finite number >= 0 (the seconds from the log's last "
+            "reading to when the new plan takes effect)",
+            parameters=("lead",),
+        )
     profile = cached_profile(shape.curve, resolution)
     now = localize(
         log_path, shape, prior=start, max_gap=max_gap, profile=profile, resolution=resolution,
@@ -921,11 +949,22 @@ def replan(
     contacts = sorted(best.contacts, key=lambda k: k.finger)
     old = plan_report.plan
     began = plan_report.t_ref_ns + round(plan_report.t_start * 1e9)
-    at = now.result.t_ref_ns + round(now.result.t_end * 1e9)
+    last = now.result.t_ref_ns + round(now.result.t_end * 1e9)
+    at = last + round(lead * 1e9) if start_ns is None else int(start_ns)
+    if at < last:
+        raise ParameterError(
+            f"`start_ns` = {at} is {(last - at) / 1e9:.6g} s before the log's last reading "
+            f"({last}): a plan starts from what the log has seen, at or after it"
+        )
     remaining = old.duration - (at - began) / 1e9
     omega_b = best.object_angular_velocity if now.result.object_free else 0.0
     here = (contacts[0].s_end, contacts[1].s_end)
-    radii = (contacts[0].radius, contacts[1].radius)
+    radii = _effective_radii(contacts)
+    jacobian = np.eye(2)
+    if at > last:
+        here, jacobian = predict_contacts(
+            profile, old, here, radii, omega_b, (last - began) / 1e9, (at - began) / 1e9
+        )
     goal = (old.targets[0].s, old.targets[1].s)
     notes: list[str] = []
     mu, top = old.friction, old.max_omega
@@ -955,27 +994,41 @@ def replan(
         perimeter=profile.perimeter,
         plan=plan,
         t_ref_ns=now.result.t_ref_ns,
-        t_start=now.result.t_end,
+        t_start=(at - now.result.t_ref_ns) / 1e9,
         ambiguous=now.result.ambiguous,
         resolution=resolution,
         profile=profile,
-        start_covariance=_start_covariance(best),
+        start_covariance=_start_covariance(best, jacobian),
         start_localization=_planned_from(now, best),
         notes=tuple(notes),
     )
 
 
+def _effective_radii(contacts: Sequence[Contact]) -> tuple[float, float]:
+    """The radii a plan rolls with: each finger's effective radius where the localization
+    fitted one (a compliant fingertip rolls on it, not on the stated one), else the stated."""
+    r = [k.radius_fitted if k.radius_fitted is not None else k.radius for k in contacts]
+    return (float(r[0]), float(r[1]))
+
+
 def _start_covariance(
-    best: Candidate,
+    best: Candidate, jacobian: NDArray[np.float64] | None = None
 ) -> tuple[tuple[float, float], tuple[float, float]] | None:
     """The covariance of the two fingers' current contacts (s0, s1), from the candidate's
-    fitted parameters (else its 2x2 ``covariance``)."""
+    fitted parameters (else its 2x2 ``covariance``); with ``jacobian`` (d s_new / d s, 2x2)
+    carried to contacts predicted from them, J C J^T."""
     f = best.fitted
     i, j = (f.index("s0"), f.index("s1")) if f is not None else (None, None)
+    cov: tuple[tuple[float, float], tuple[float, float]] | None = best.covariance
     if f is not None and i is not None and j is not None:
         c = f.covariance
-        return ((c[i][i], c[i][j]), (c[j][i], c[j][j]))
-    return best.covariance
+        cov = ((c[i][i], c[i][j]), (c[j][i], c[j][j]))
+    if cov is None or jacobian is None:
+        return cov
+    import numpy as np
+
+    m = jacobian @ np.array(cov) @ jacobian.T
+    return ((float(m[0, 0]), float(m[0, 1])), (float(m[1, 0]), float(m[1, 1])))
 
 
 # --- active touch ---

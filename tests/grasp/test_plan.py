@@ -119,3 +119,47 @@ def test_wider_friction_cone_gives_more_margin() -> None:
     high = plan_grasp(prof, (0.06, 0.21), (0.006, 0.005), 0.25, friction=1.0)
     assert high.grasp.margin > low.grasp.margin
     assert low.grasp.margin <= math.atan(0.2) + 1e-12
+
+
+@pytest.mark.parametrize("omega_b", [0.8, -0.3])
+def test_predicted_contacts_match_the_simulator(omega_b: float) -> None:
+    """``predict_contacts`` against the simulator running the same controls: mid-plan,
+    past the plan's end (the last command held), and its Jacobian against a shifted start."""
+    from tactloc.grasp.plan import predict_contacts
+
+    prof = Profile(load_shape(SHAPES / "kidney.yaml").curve)
+    start = (0.06, 0.21)
+    radii = (0.006, 0.005)
+    plan = plan_grasp(prof, start, radii, 0.25, max_omega=3.0)
+    p = prof.perimeter
+    delta = 1e-5  # small: the Jacobian is a derivative, and the kidney's curvature varies
+
+    def simulated(begin: tuple[float, float], t: float) -> list[float]:
+        sc = Scenario(
+            fingers=tuple(
+                FingerMotion(c.radius, begin[i], PiecewiseLinear(c.t, c.omega))
+                for i, c in enumerate(plan.controls)
+            ),
+            duration=t,
+            object_omega=PiecewiseLinear.constant(omega_b),
+            object_free=True,
+        )
+        sim = simulate(sc, prof)
+        return [float(sim.paths[i](np.array([t]))[0]) for i in range(2)]
+
+    t1, t2 = 0.3 * plan.duration, 0.55 * plan.duration
+    mid = simulated(start, t1)
+    for t_to in (t2, 1.2 * plan.duration):
+        got, jac = predict_contacts(prof, plan, (mid[0], mid[1]), radii, omega_b, t1, t_to)
+        want = simulated(start, t_to)
+        shifted = simulated((start[0] + delta, start[1] + delta), t_to)
+        shifted_mid = simulated((start[0] + delta, start[1] + delta), t1)
+        for i in range(2):
+            assert (got[i] - want[i] + p / 2) % p - p / 2 == pytest.approx(0.0, abs=1e-6 * p)
+            # d s(t_to) / d s(t1) = [d s(t_to) / d s(0)] / [d s(t1) / d s(0)]
+            ratio = (shifted[i] - want[i]) / (shifted_mid[i] - mid[i])
+            assert jac[i, i] == pytest.approx(ratio, rel=2e-3)
+        assert jac[0, 1] == jac[1, 0] == 0.0
+    same, eye = predict_contacts(prof, plan, (mid[0], mid[1]), radii, omega_b, t1, t1)
+    assert same == (mid[0], mid[1])
+    assert np.array_equal(eye, np.eye(2))

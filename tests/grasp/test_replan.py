@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tactloc.api import replan
-from tactloc.errors import NoSolutionError, ResultError
+from tactloc.errors import NoSolutionError, ParameterError, ResultError
 from tactloc.geometry.profile import Profile
 from tactloc.grasp.plan import plan_grasp
 from tactloc.io.shape_file import load_shape
 from tests.cli import run
 from tests.conftest import SHAPES
 from tests.grasp.test_plan import execute
-from tests.replan_trials import Trial, every, execution_files, run_trial
+from tests.replan_trials import Trial, contacts_following, every, execution_files, run_trial
 
 KIDNEY = SHAPES / "kidney.yaml"
 
@@ -94,6 +95,42 @@ def test_replan_from_the_command_line(tmp_path: Path) -> None:
     (tmp_path / "new.json").write_text(r.stdout)
 
 
+def test_replan_starts_where_the_contacts_will_be(tmp_path: Path) -> None:
+    """With ``lead`` the new plan starts that much after the log's last reading, from the
+    contacts predicted to then along the executed plan: where they truly are (within their
+    sigma), not where they were (a finger rolls millimetres in a tenth of a second)."""
+    from tactloc.io.results import read_plan
+
+    trial = _trial(-0.3)
+    plan_path, exe = execution_files(trial, 0.5, tmp_path)
+    old = read_plan("plan.json", plan_path.read_text())
+    now = replan(exe, old, KIDNEY)
+    later = replan(exe, old, KIDNEY, lead=0.1)
+    begin = now.t_ref_ns + round(now.t_start * 1e9)
+    assert later.t_ref_ns + round(later.t_start * 1e9) == begin + 100_000_000
+    at = replan(exe, old, KIDNEY, start_ns=begin + 100_000_000)
+    assert at.plan.start == later.plan.start
+    assert later.plan.duration == pytest.approx(now.plan.duration - 0.1, abs=2e-3)
+    for report, t_ns in ((now, begin), (later, begin + 100_000_000)):
+        truth = contacts_following(trial, old, t_ns)
+        cov = np.array(report.start_covariance)
+        for i in range(2):
+            off = report.plan.start[i][1] - truth[i]
+            assert abs(off) < 4.0 * math.sqrt(cov[i, i]), (i, off, cov)
+    moved = [later.plan.start[i][1] - now.plan.start[i][1] for i in range(2)]
+    assert max(abs(m) for m in moved) > 1e-3  # the prediction matters at this lead
+    with pytest.raises(ParameterError, match=r"`lead` = -0\.1 s must be a finite number >= 0"):
+        replan(exe, old, KIDNEY, lead=-0.1)
+    with pytest.raises(ParameterError, match=r"`lead` = 0\.1 s and `start_ns` = .* give one"):
+        replan(exe, old, KIDNEY, lead=0.1, start_ns=begin)
+    with pytest.raises(ParameterError, match=r"`start_ns` = .* is 0\.001 s before the log's last"):
+        replan(exe, old, KIDNEY, start_ns=begin - 1_000_000)
+    r = run("plan-grasp", "--replan", exe, "--plan", plan_path, "--shape", KIDNEY, "--lead", "0.1")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["t_ref_ns"] + doc["t_start"] * 1e9 == pytest.approx(begin + 1e8, abs=1e3)
+
+
 def test_replan_errors(tmp_path: Path) -> None:
     plan, exe = execution_files(_trial(-0.3), 0.5, tmp_path)
     doc = json.loads(plan.read_text())
@@ -108,6 +145,7 @@ def test_replan_errors(tmp_path: Path) -> None:
         (("--replan", exe), "--replan EXEC.mcap and --plan plan.json go together"),
         (("--replan", exe, "--plan", plan, "loc.json"), "--replan takes no LOCALIZATION|LOG"),
         (("--replan", exe, "--plan", plan, "--duration", "1"), "do not go with --replan"),
+        (("loc.json", "--lead", "0.1"), r"--lead goes with --replan"),
         ((), r"Missing argument 'LOCALIZATION\|LOG' \(or --replan and --plan\)"),
     ):
         r = run("plan-grasp", *args, "--shape", KIDNEY)
@@ -116,3 +154,53 @@ def test_replan_errors(tmp_path: Path) -> None:
 
         assert re.search(message, r.stderr), r.stderr
     assert np.isfinite(doc["duration"])
+
+
+def test_plans_roll_with_the_fitted_effective_radius() -> None:
+    """A compliant fingertip rolls on its effective radius, not the nominal one the log
+    states (here 4 % too large): a plan made with the localization's fitted radius ends
+    where it aims; one made with the stated radius ends millimetres off."""
+    from tactloc.api import localize, plan_grasp_from
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.simulate import FingerMotion, Scenario, simulate
+    from tests.replan_trials import _History, _simulate
+
+    shape, prof = _kidney()
+    p = prof.perimeter
+    trial = Trial(shape, prof, (0.08 * p, 0.55 * p), (1.5, -1.2), 0.8, 0.0, radius_error=0.04)  # type: ignore[arg-type]
+    first = _simulate(trial, _History(trial), trial.roll)
+    loc = localize("<sim>", shape, recording=first.log, profile=prof)  # type: ignore[arg-type]
+    report = plan_grasp_from(loc, KIDNEY, object_omega=0.8)
+    contacts = sorted(loc.result.candidates[0].contacts, key=lambda k: k.finger)
+    truth = [float(first.paths[i](np.array([trial.roll]))[0]) for i in range(2)]
+    for i, k in enumerate(contacts):
+        assert k.radius == pytest.approx(1.04 * trial.radii[i])
+        assert k.radius_fitted is not None
+        assert k.radius_sigma is not None
+        assert abs(k.radius_fitted - trial.radii[i]) < 3 * k.radius_sigma
+        assert report.plan.controls[i].radius == k.radius_fitted
+    stated = plan_grasp(
+        prof, (contacts[0].s_end, contacts[1].s_end), (contacts[0].radius, contacts[1].radius),
+        0.8, targets=(report.plan.targets[0].s, report.plan.targets[1].s),
+    )  # fmt: skip
+
+    def final_error(plan: object) -> float:
+        controls = plan.controls  # type: ignore[attr-defined]
+        sc = Scenario(
+            fingers=tuple(
+                FingerMotion(trial.radii[i], truth[i], PiecewiseLinear(c.t, c.omega))
+                for i, c in enumerate(controls)
+            ),
+            duration=plan.duration,  # type: ignore[attr-defined]
+            object_omega=PiecewiseLinear.constant(0.8),
+            object_free=True,
+        )
+        sim = simulate(sc, prof)
+        ends = [float(sim.paths[i](np.array([sc.duration]))[0]) for i in range(2)]
+        goal = [report.plan.targets[i].s for i in range(2)]
+        return max(abs((ends[i] - goal[i] + p / 2) % p - p / 2) for i in range(2))
+
+    sigma = max(k.sigma_s for k in contacts)
+    fitted_error, stated_error = final_error(report.plan), final_error(stated)
+    assert fitted_error < 4 * sigma
+    assert stated_error > 3 * fitted_error

@@ -76,6 +76,14 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     help="With --replan: the most seconds between the plan's start and the log's first sample.",
 )
 @click.option(
+    "--lead",
+    type=click.FloatRange(min=0.0),
+    default=0.0,
+    show_default=True,
+    help="With --replan: the seconds from the log's last reading to when the new plan takes "
+    "effect (the time to plan and send it); the contacts are predicted to then along --plan.",
+)
+@click.option(
     "--shape", "shape_path", required=True, type=click.Path(dir_okay=False), help="Shape file."
 )
 @friction_option
@@ -116,6 +124,7 @@ def plan_grasp(
     replan_log: str | None,
     plan_path: str | None,
     max_gap: float,
+    lead: float,
 ) -> None:
     """Plan the rolling of both fingers to a force-closure grasp.
 
@@ -151,12 +160,14 @@ def plan_grasp(
             )
         name, text = document_source(plan_path)
         report = replan(
-            replan_log, name, shape_path, text=text, max_gap=max_gap, topics=topics,
+            replan_log, name, shape_path, text=text, max_gap=max_gap, lead=lead, topics=topics,
             calibration=calibration,
         )  # fmt: skip
         notes(report.notes)
         _write_plan(report, output, fmt)
         return
+    if lead:
+        raise click.UsageError("--lead goes with --replan (a first plan starts at its log's end)")
     if source is None:
         raise click.UsageError("Missing argument 'LOCALIZATION|LOG' (or --replan and --plan)")
     name, text = document_source(source)

@@ -45,7 +45,7 @@ from tactloc.grasp.antipodal import (
 )
 from tactloc.kinematics.rolling import disk_centre, disks_conflict, single_contact_problem
 
-__all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp"]
+__all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp", "predict_contacts"]
 
 
 #: Grid of candidate grasp points per axis.
@@ -58,6 +58,10 @@ MIN_SAMPLES = 200
 SAMPLE_FRACTION = 1.0 / 4000
 #: Path samples checked for single contact and disk clearance.
 PATH_CHECKS = 200
+#: :func:`predict_contacts`' integration tolerances: relative, and absolute as a
+#: fraction of the perimeter (far below any sensor's resolution of a contact).
+PREDICT_RTOL = 1e-9
+PREDICT_ATOL_FRACTION = 1e-12
 
 
 @dataclass(frozen=True)
@@ -428,3 +432,79 @@ def _controls(
         omega = moves[i] / total * q[i] + omega_b
         out.append(FingerControl(i, radii[i], t, omega, s, disk_centre(profile, s, radii[i])))
     return out, total
+
+
+def predict_contacts(
+    profile: Profile,
+    plan: GraspPlan,
+    start: tuple[float, float],
+    radii: tuple[float, float],
+    omega_b: float,
+    t_from: float,
+    t_to: float,
+) -> tuple[tuple[float, float], FloatArray]:
+    r"""Where the contacts roll to while the fingers follow ``plan``'s controls.
+
+    Integrates, for each finger from its contact ``start[i]`` at plan time
+    ``t_from`` to ``t_to`` (seconds since the plan's start), the rolling relation
+    the plan is made of,
+
+    .. math::
+
+        \dot s_i = \frac{\omega_i(t) - \omega_B}{\kappa(s_i) + 1/r_i},
+
+    with :math:`\omega_i` the plan's commands (linear between its samples; after
+    its end the last one held, as by a velocity-controlled finger), and with it
+    the variational equation :math:`\dot y_i = -\dot s_i\,\kappa'(s_i)
+    / (\kappa(s_i) + 1/r_i)\, y_i`, :math:`y_i(t_{from}) = 1`.
+
+    Parameters
+    ----------
+    profile : Profile
+        The outline.
+    plan : GraspPlan
+        The plan being executed.
+    start : (float, float)
+        Finger 0's and finger 1's contacts (m) at ``t_from``.
+    radii : (float, float)
+        The fingers' effective radii (m).
+    omega_b : float
+        The object's angular velocity (rad/s).
+    t_from, t_to : float
+        Plan times (s); ``t_to`` before ``t_from`` integrates back.
+
+    Returns
+    -------
+    contacts : (float, float)
+        The contacts at ``t_to`` (m, wrapped into [0, P)).
+    jacobian : ndarray, shape (2, 2)
+        d s(t_to) / d s(t_from): diagonal, the fingers roll independently.
+    """
+    from scipy.integrate import solve_ivp
+
+    if t_to == t_from:
+        return (float(start[0]), float(start[1])), np.eye(2)
+    controls = plan.controls
+    inv_r = np.array([1.0 / radii[0], 1.0 / radii[1]])
+
+    def rates(t: float, y: FloatArray) -> FloatArray:
+        ev = profile.evaluate(y[:2])
+        q = ev.kappa + inv_r
+        w = np.array([float(np.interp(t, c.t, c.omega)) for c in controls]) - omega_b
+        ds = w / q
+        out: FloatArray = np.concatenate([ds, -ds * ev.dkappa / q * y[2:]])
+        return out
+
+    step = min(float(c.t[1] - c.t[0]) for c in controls if c.t.size > 1)
+    sol = solve_ivp(
+        rates,
+        (t_from, t_to),
+        np.array([start[0], start[1], 1.0, 1.0]),
+        rtol=PREDICT_RTOL,
+        atol=PREDICT_ATOL_FRACTION * profile.perimeter,
+        max_step=step,
+    )
+    end = sol.y[:, -1]
+    s = profile.wrap(end[:2])
+    jacobian: FloatArray = np.diag(end[2:])
+    return (float(s[0]), float(s[1])), jacobian

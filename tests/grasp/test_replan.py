@@ -46,7 +46,7 @@ def test_replanning_ends_closer_than_open_loop(error: float) -> None:
     assert open_loop.error > 1e-3
     assert half.replans == 1
     assert often.replans >= 3
-    # the targets on this shape (measured: 8-41x at half, 14-23x every 0.5 s)
+    # the targets on this shape (measured: 14-44x at half, 34-78x every 0.5 s)
     assert half.error < open_loop.error / 3
     assert often.error < open_loop.error / 10
     # and against the last plan's targets as well (the same ones here)

@@ -126,14 +126,17 @@ def run_trial(trial: Trial, replans: list[float]) -> Outcome:
         "<simulated>", trial.shape, recording=first.log, profile=trial.profile,
         radius_sigma=trial.radius_sigma,
     )  # fmt: skip
+    # the plan takes effect when the first roll ends (the log's last reading is up to a
+    # sample before): from the contacts predicted to then
+    begin_ns = first.log.t_ref_ns + round(trial.roll * 1e9)
     plan = plan_grasp_from(
         loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
-        max_omega=trial.max_omega,
+        max_omega=trial.max_omega, start_ns=begin_ns,
     )  # fmt: skip
     if trial.min_duration is not None and plan.plan.duration < trial.min_duration:
         plan = plan_grasp_from(
             loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
-            max_omega=trial.max_omega, duration=trial.min_duration,
+            max_omega=trial.max_omega, duration=trial.min_duration, start_ns=begin_ns,
         )  # fmt: skip
     original = plan
     begin = trial.roll
@@ -198,7 +201,7 @@ def execution_files(trial: Trial, fraction: float, folder: Path) -> tuple[Path, 
     loc = localize("<simulated>", trial.shape, recording=first.log, profile=trial.profile)
     plan = plan_grasp_from(
         loc, trial.shape.source, object_omega=trial.omega_true / (1.0 + trial.error),
-        max_omega=trial.max_omega,
+        max_omega=trial.max_omega, start_ns=first.log.t_ref_ns + round(trial.roll * 1e9),
     )  # fmt: skip
     history.add(plan, trial.roll)
     at = trial.roll + fraction * plan.plan.duration

@@ -780,6 +780,8 @@ def plan_grasp_from(
     max_omega: float = defaults.MAX_OMEGA,
     duration: float | None = None,
     object_omega: float | None = None,
+    lead: float = 0.0,
+    start_ns: int | None = None,
     resolution: int = DEFAULT_RESOLUTION,
     topics: str | Path | TopicMap | None = None,
     calibration: str | Path | HandCalibration | None = None,
@@ -790,6 +792,12 @@ def plan_grasp_from(
     A log is any MCAP file or ROS 2 bag directory; with ``topics`` (a topic map)
     ROS 2 recordings are read (``docs/ros2.md``).
 
+    The plan takes effect ``lead`` seconds after the localization's last reading,
+    or at ``start_ns`` (the log's clock, ns); until then the fingers are taken to
+    keep turning at their last angular velocities (the localization's
+    ``last_reading``), and the plan starts from the contacts predicted to then
+    (:func:`~tactloc.grasp.plan.predict_contacts`).
+
     Raises
     ------
     ResultError
@@ -797,9 +805,12 @@ def plan_grasp_from(
     NoSolutionError
         When no force-closure grasp is reachable (exit status 3).
     """
-    from tactloc.grasp.plan import plan_grasp
+    from tactloc.errors import ResultError
+    from tactloc.grasp.plan import plan_grasp, predict_contacts
     from tactloc.io.bags import is_log_path
+    from tactloc.kinematics.rolling import PiecewiseLinear
 
+    _check_lead(lead, start_ns)
     shape = load_shape(shape_path)
     if (
         not isinstance(source, LocalizationReport)
@@ -822,10 +833,26 @@ def plan_grasp_from(
         profile = report.profile
     else:
         profile = cached_profile(shape.curve, resolution)
+    radii = _effective_radii(contacts)
+    here = (contacts[0].s_end, contacts[1].s_end)
+    last = loc.t_ref_ns + round(loc.t_end * 1e9)
+    at = _start_instant(last, lead, start_ns)
+    jacobian = None
+    if at > last:
+        if loc.last is None:
+            raise ResultError(
+                f"{where}: the localization lacks its `last_reading` (written by an earlier "
+                "tactloc), which a plan that starts later (`lead`) rolls on from; localize again",
+                parameters=("lead",),
+            )
+        rates = tuple(PiecewiseLinear.constant(w) for w in loc.last.angle_rate)
+        here, jacobian = predict_contacts(
+            profile, (rates[0], rates[1]), here, radii, omega_b, 0.0, (at - last) / 1e9
+        )
     plan = plan_grasp(
         profile,
-        (contacts[0].s_end, contacts[1].s_end),
-        _effective_radii(contacts),
+        here,
+        radii,
         omega_b,
         friction=friction,
         max_width=max_width,
@@ -838,11 +865,11 @@ def plan_grasp_from(
         perimeter=profile.perimeter,
         plan=plan,
         t_ref_ns=loc.t_ref_ns,
-        t_start=loc.t_end,
+        t_start=(at - loc.t_ref_ns) / 1e9,
         ambiguous=loc.ambiguous,
         resolution=resolution,
         profile=profile,
-        start_covariance=_start_covariance(best),
+        start_covariance=_start_covariance(best, jacobian),
         start_localization=_planned_from(report, best),
     )
 
@@ -901,11 +928,9 @@ def replan(
     NoSolutionError
         Nothing of the plan's start fits the log, or no grasp is reachable.
     """
-    import math
-
     import numpy as np
 
-    from tactloc.errors import NoSolutionError, ParameterError, ResultError, TactlocError
+    from tactloc.errors import NoSolutionError, ResultError, TactlocError
     from tactloc.grasp.plan import plan_grasp, predict_contacts
     from tactloc.io.results import read_plan
 
@@ -929,17 +954,7 @@ def replan(
             f"{where}: the plan lacks its `start_localization` (written by an earlier "
             "tactloc): plan again from a localization, then replan"
         )
-    if start_ns is not None and lead:
-        raise ParameterError(
-            f"`lead` = {lead:g} s and `start_ns` = {start_ns} both say when the new plan "
-            "starts: give one"
-        )
-    if not (math.isfinite(lead) and lead >= 0.0):
-        raise ParameterError(
-            f"`lead` = {lead!r} s must be a finite number >= 0 (the seconds from the log's last "
-            "reading to when the new plan takes effect)",
-            parameters=("lead",),
-        )
+    _check_lead(lead, start_ns)
     profile = cached_profile(shape.curve, resolution)
     now = localize(
         log_path, shape, prior=start, max_gap=max_gap, profile=profile, resolution=resolution,
@@ -950,12 +965,7 @@ def replan(
     old = plan_report.plan
     began = plan_report.t_ref_ns + round(plan_report.t_start * 1e9)
     last = now.result.t_ref_ns + round(now.result.t_end * 1e9)
-    at = last + round(lead * 1e9) if start_ns is None else int(start_ns)
-    if at < last:
-        raise ParameterError(
-            f"`start_ns` = {at} is {(last - at) / 1e9:.6g} s before the log's last reading "
-            f"({last}): a plan starts from what the log has seen, at or after it"
-        )
+    at = _start_instant(last, lead, start_ns)
     remaining = old.duration - (at - began) / 1e9
     omega_b = best.object_angular_velocity if now.result.object_free else 0.0
     here = (contacts[0].s_end, contacts[1].s_end)
@@ -963,7 +973,7 @@ def replan(
     jacobian = np.eye(2)
     if at > last:
         here, jacobian = predict_contacts(
-            profile, old, here, radii, omega_b, (last - began) / 1e9, (at - began) / 1e9
+            profile, old.commands, here, radii, omega_b, (last - began) / 1e9, (at - began) / 1e9
         )
     goal = (old.targets[0].s, old.targets[1].s)
     notes: list[str] = []
@@ -1002,6 +1012,39 @@ def replan(
         start_localization=_planned_from(now, best),
         notes=tuple(notes),
     )
+
+
+def _check_lead(lead: float, start_ns: int | None) -> None:
+    """``lead`` and ``start_ns`` of a plan: at most one, and a lead finite and >= 0."""
+    import math
+
+    from tactloc.errors import ParameterError
+
+    if start_ns is not None and lead:
+        raise ParameterError(
+            f"`lead` = {lead:g} s and `start_ns` = {start_ns} both say when the new plan "
+            "starts: give one"
+        )
+    if not (math.isfinite(lead) and lead >= 0.0):
+        raise ParameterError(
+            f"`lead` = {lead!r} s must be a finite number >= 0 (the seconds from the log's last "
+            "reading to when the new plan takes effect)",
+            parameters=("lead",),
+        )
+
+
+def _start_instant(last: int, lead: float, start_ns: int | None) -> int:
+    """When a plan takes effect (ns, the log's clock): ``start_ns``, else ``lead`` seconds
+    after the log's last reading ``last``; never before it."""
+    from tactloc.errors import ParameterError
+
+    at = last + round(lead * 1e9) if start_ns is None else int(start_ns)
+    if at < last:
+        raise ParameterError(
+            f"`start_ns` = {at} is {(last - at) / 1e9:.6g} s before the log's last reading "
+            f"({last}): a plan starts from what the log has seen, at or after it"
+        )
+    return at
 
 
 def _effective_radii(contacts: Sequence[Contact]) -> tuple[float, float]:

@@ -150,7 +150,7 @@ def test_predicted_contacts_match_the_simulator(omega_b: float) -> None:
     t1, t2 = 0.3 * plan.duration, 0.55 * plan.duration
     mid = simulated(start, t1)
     for t_to in (t2, 1.2 * plan.duration):
-        got, jac = predict_contacts(prof, plan, (mid[0], mid[1]), radii, omega_b, t1, t_to)
+        got, jac = predict_contacts(prof, plan.commands, (mid[0], mid[1]), radii, omega_b, t1, t_to)
         want = simulated(start, t_to)
         shifted = simulated((start[0] + delta, start[1] + delta), t_to)
         shifted_mid = simulated((start[0] + delta, start[1] + delta), t1)
@@ -160,6 +160,23 @@ def test_predicted_contacts_match_the_simulator(omega_b: float) -> None:
             ratio = (shifted[i] - want[i]) / (shifted_mid[i] - mid[i])
             assert jac[i, i] == pytest.approx(ratio, rel=2e-3)
         assert jac[0, 1] == jac[1, 0] == 0.0
-    same, eye = predict_contacts(prof, plan, (mid[0], mid[1]), radii, omega_b, t1, t1)
+    same, eye = predict_contacts(prof, plan.commands, (mid[0], mid[1]), radii, omega_b, t1, t1)
     assert same == (mid[0], mid[1])
     assert np.array_equal(eye, np.eye(2))
+
+
+def test_predicted_contacts_refusals() -> None:
+    from tactloc.grasp.plan import predict_contacts
+
+    prof = Profile(load_shape(SHAPES / "kidney.yaml").curve)
+    hold = (PiecewiseLinear.constant(3.0), PiecewiseLinear.constant(-3.0))
+    with pytest.raises(TactlocError, match=r"`t_to` = 0\.1 s is before `t_from` = 0\.2 s"):
+        predict_contacts(prof, hold, (0.06, 0.21), (0.006, 0.005), 0.0, 0.2, 0.1)
+    # a 12 mm fingertip on the kidney (concave down to 8.3 mm): rolled on for long enough,
+    # finger 0 reaches the concave part and cannot touch it at one point
+    with pytest.raises(
+        NoSolutionError,
+        match=r"finger 0's contact, rolled on from s = 0\.06 m as commanded, loses its single "
+        r"point contact \(kappa \+ 1/r = .* <= 0",
+    ):
+        predict_contacts(prof, hold, (0.06, 0.21), (0.012, 0.005), 0.0, 0.0, 60.0)

@@ -145,7 +145,6 @@ def test_replan_errors(tmp_path: Path) -> None:
         (("--replan", exe), "--replan EXEC.mcap and --plan plan.json go together"),
         (("--replan", exe, "--plan", plan, "loc.json"), "--replan takes no LOCALIZATION|LOG"),
         (("--replan", exe, "--plan", plan, "--duration", "1"), "do not go with --replan"),
-        (("loc.json", "--lead", "0.1"), r"--lead goes with --replan"),
         ((), r"Missing argument 'LOCALIZATION\|LOG' \(or --replan and --plan\)"),
     ):
         r = run("plan-grasp", *args, "--shape", KIDNEY)
@@ -204,3 +203,45 @@ def test_plans_roll_with_the_fitted_effective_radius() -> None:
     fitted_error, stated_error = final_error(report.plan), final_error(stated)
     assert fitted_error < 4 * sigma
     assert stated_error > 3 * fitted_error
+
+
+def test_a_first_plan_starts_where_the_rolling_fingers_will_be(tmp_path: Path) -> None:
+    """``plan_grasp_from(lead=)``: until the plan takes effect the fingers roll on at their
+    last angular velocities; the plan starts from the contacts predicted to then."""
+    from tactloc.api import localize, plan_grasp_from
+    from tactloc.io.output import dumps
+    from tactloc.io.results import localization_to_json
+    from tests.replan_trials import _History, _simulate
+
+    trial = _trial(0.0)
+    history = _History(trial)  # the first roll's commands, held after its end
+    first = _simulate(trial, history, trial.roll)
+    loc = localize("<sim>", trial.shape, recording=first.log, profile=trial.profile)  # type: ignore[arg-type]
+    lead = 0.3
+    now = plan_grasp_from(loc, KIDNEY, object_omega=0.8)
+    later = plan_grasp_from(loc, KIDNEY, object_omega=0.8, lead=lead)
+    assert later.t_start == pytest.approx(now.t_start + lead, abs=1e-9)
+    end = now.t_ref_ns + round(now.t_start * 1e9)
+    assert plan_grasp_from(
+        loc, KIDNEY, object_omega=0.8, start_ns=end + 300_000_000
+    ).plan.start == (later.plan.start)
+    t_first = (end - first.log.t_ref_ns) / 1e9
+    on = _simulate(trial, history, t_first + lead)
+    for report, t in ((now, t_first), (later, t_first + lead)):
+        cov = np.array(report.start_covariance)
+        for i in range(2):
+            truth = float(on.paths[i](np.array([t]))[0])
+            assert abs(report.plan.start[i][1] - truth) < 4.0 * math.sqrt(cov[i, i])
+    moved = [later.plan.start[i][1] - now.plan.start[i][1] for i in range(2)]
+    assert max(abs(m) for m in moved) > 1e-3
+    for i in range(2):  # where the contacts are then: far closer than where they were
+        truth = float(on.paths[i](np.array([t_first + lead]))[0])
+        assert abs(later.plan.start[i][1] - truth) < 0.2 * abs(now.plan.start[i][1] - truth)
+    path = tmp_path / "loc.json"
+    path.write_text(dumps(localization_to_json(loc)) + "\n")
+    r = run("plan-grasp", path, "--shape", KIDNEY, "--object-omega", "0.8", "--lead", "0.3")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["t_start"] == pytest.approx(later.t_start, abs=1e-6)
+    for a, b in zip(doc["start"], later.plan.start, strict=True):
+        assert a["s"] == pytest.approx(b[1], abs=1e-9)

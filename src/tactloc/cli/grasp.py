@@ -80,8 +80,9 @@ def antipodal(shape_path: str, friction: float, as_json: bool) -> None:
     type=click.FloatRange(min=0.0),
     default=0.0,
     show_default=True,
-    help="With --replan: the seconds from the log's last reading to when the new plan takes "
-    "effect (the time to plan and send it); the contacts are predicted to then along --plan.",
+    help="The seconds from the log's last reading to when the plan takes effect (the time to "
+    "plan and send it); the contacts are predicted to then, along --plan with --replan, else "
+    "at the fingers' last angular velocities.",
 )
 @click.option(
     "--shape", "shape_path", required=True, type=click.Path(dir_okay=False), help="Shape file."
@@ -166,8 +167,6 @@ def plan_grasp(
         notes(report.notes)
         _write_plan(report, output, fmt)
         return
-    if lead:
-        raise click.UsageError("--lead goes with --replan (a first plan starts at its log's end)")
     if source is None:
         raise click.UsageError("Missing argument 'LOCALIZATION|LOG' (or --replan and --plan)")
     name, text = document_source(source)
@@ -180,6 +179,7 @@ def plan_grasp(
         max_omega=max_omega,
         duration=duration,
         object_omega=object_omega,
+        lead=lead,
         topics=topics,
         calibration=calibration,
     )

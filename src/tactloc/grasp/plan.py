@@ -33,7 +33,7 @@ import numpy as np
 
 from tactloc import defaults
 from tactloc._types import FloatArray
-from tactloc.errors import NoSolutionError, TactlocError, check_positive
+from tactloc.errors import NoSolutionError, ParameterError, TactlocError, check_positive
 from tactloc.geometry.periodic import cyclic_difference
 from tactloc.geometry.profile import Profile
 from tactloc.grasp.antipodal import (
@@ -43,7 +43,13 @@ from tactloc.grasp.antipodal import (
     in_family,
     parallel_families,
 )
-from tactloc.kinematics.rolling import disk_centre, disks_conflict, single_contact_problem
+from tactloc.kinematics.rolling import (
+    PiecewiseLinear,
+    disk_centre,
+    disks_conflict,
+    roll,
+    single_contact_problem,
+)
 
 __all__ = ["FingerControl", "GraspPlan", "GraspTarget", "plan_grasp", "predict_contacts"]
 
@@ -58,10 +64,6 @@ MIN_SAMPLES = 200
 SAMPLE_FRACTION = 1.0 / 4000
 #: Path samples checked for single contact and disk clearance.
 PATH_CHECKS = 200
-#: :func:`predict_contacts`' integration tolerances: relative, and absolute as a
-#: fraction of the perimeter (far below any sensor's resolution of a contact).
-PREDICT_RTOL = 1e-9
-PREDICT_ATOL_FRACTION = 1e-12
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,13 @@ class GraspPlan:
     grasp: GraspQuality
     controls: tuple[FingerControl, FingerControl]
     alternatives: tuple[dict[str, float], ...]
+
+    @property
+    def commands(self) -> tuple[PiecewiseLinear, PiecewiseLinear]:
+        """Each finger's commanded angular velocity as a function of the plan's time (s
+        since its start; linear between samples, the last one held after the end)."""
+        c0, c1 = self.controls
+        return PiecewiseLinear(c0.t, c0.omega), PiecewiseLinear(c1.t, c1.omega)
 
 
 def _candidates(
@@ -436,34 +445,35 @@ def _controls(
 
 def predict_contacts(
     profile: Profile,
-    plan: GraspPlan,
+    commands: tuple[PiecewiseLinear, PiecewiseLinear],
     start: tuple[float, float],
     radii: tuple[float, float],
     omega_b: float,
     t_from: float,
     t_to: float,
 ) -> tuple[tuple[float, float], FloatArray]:
-    r"""Where the contacts roll to while the fingers follow ``plan``'s controls.
+    r"""Where the contacts roll to while the fingers turn as commanded.
 
-    Integrates, for each finger from its contact ``start[i]`` at plan time
-    ``t_from`` to ``t_to`` (seconds since the plan's start), the rolling relation
-    the plan is made of,
+    Integrates, for each finger from its contact ``start[i]`` at time ``t_from``
+    to ``t_to`` (seconds on the commands' clock), the rolling relation plans are
+    made of (:func:`~tactloc.kinematics.rolling.roll`, as the simulator does),
 
     .. math::
 
-        \dot s_i = \frac{\omega_i(t) - \omega_B}{\kappa(s_i) + 1/r_i},
+        \dot s_i = \frac{\omega_i(t) - \omega_B}{q(s_i)}, \qquad q = \kappa + 1/r_i .
 
-    with :math:`\omega_i` the plan's commands (linear between its samples; after
-    its end the last one held, as by a velocity-controlled finger), and with it
-    the variational equation :math:`\dot y_i = -\dot s_i\,\kappa'(s_i)
-    / (\kappa(s_i) + 1/r_i)\, y_i`, :math:`y_i(t_{from}) = 1`.
+    Its variational equation :math:`\dot y = -\dot s\,(\kappa'/q)\,y` integrates
+    exactly, :math:`d \ln y = -d \ln q(s)` along the path, so the Jacobian is
+    :math:`\partial s_i(t_{to}) / \partial s_i(t_{from}) = q(s_i(t_{from})) / q(s_i(t_{to}))`.
 
     Parameters
     ----------
     profile : Profile
         The outline.
-    plan : GraspPlan
-        The plan being executed.
+    commands : (PiecewiseLinear, PiecewiseLinear)
+        Each finger's commanded angular velocity (rad/s; constant beyond its ends,
+        as a velocity-controlled finger holds its last command): a plan's
+        :attr:`GraspPlan.commands`, or a constant for fingers rolling on as they were.
     start : (float, float)
         Finger 0's and finger 1's contacts (m) at ``t_from``.
     radii : (float, float)
@@ -471,7 +481,7 @@ def predict_contacts(
     omega_b : float
         The object's angular velocity (rad/s).
     t_from, t_to : float
-        Plan times (s); ``t_to`` before ``t_from`` integrates back.
+        Instants (s), ``t_to >= t_from``.
 
     Returns
     -------
@@ -479,32 +489,36 @@ def predict_contacts(
         The contacts at ``t_to`` (m, wrapped into [0, P)).
     jacobian : ndarray, shape (2, 2)
         d s(t_to) / d s(t_from): diagonal, the fingers roll independently.
-    """
-    from scipy.integrate import solve_ivp
 
+    Raises
+    ------
+    NoSolutionError
+        When a finger would roll to where it loses its single point contact
+        (kappa + 1/r <= 0).
+    """
+    if not t_to >= t_from:
+        raise ParameterError(
+            f"`t_to` = {t_to!r} s is before `t_from` = {t_from!r} s: a prediction runs forward"
+        )
     if t_to == t_from:
         return (float(start[0]), float(start[1])), np.eye(2)
-    controls = plan.controls
-    inv_r = np.array([1.0 / radii[0], 1.0 / radii[1]])
-
-    def rates(t: float, y: FloatArray) -> FloatArray:
-        ev = profile.evaluate(y[:2])
-        q = ev.kappa + inv_r
-        w = np.array([float(np.interp(t, c.t, c.omega)) for c in controls]) - omega_b
-        ds = w / q
-        out: FloatArray = np.concatenate([ds, -ds * ev.dkappa / q * y[2:]])
-        return out
-
-    step = min(float(c.t[1] - c.t[0]) for c in controls if c.t.size > 1)
-    sol = solve_ivp(
-        rates,
-        (t_from, t_to),
-        np.array([start[0], start[1], 1.0, 1.0]),
-        rtol=PREDICT_RTOL,
-        atol=PREDICT_ATOL_FRACTION * profile.perimeter,
-        max_step=step,
-    )
-    end = sol.y[:, -1]
-    s = profile.wrap(end[:2])
-    jacobian: FloatArray = np.diag(end[2:])
+    ends, scale = [], []
+    for i in range(2):
+        shifted = PiecewiseLinear(commands[i].t - t_from, commands[i].value)
+        try:
+            path = roll(
+                profile, start[i], radii[i], shifted, PiecewiseLinear.constant(omega_b),
+                t_to - t_from,
+            )  # fmt: skip
+        except ValueError as exc:
+            raise NoSolutionError(
+                f"finger {i}'s contact, rolled on from s = {start[i]:.6g} m as commanded, loses "
+                f"its single point contact ({exc})"
+            ) from exc
+        end = float(path(np.array([t_to - t_from]))[0])
+        q = profile.curvature(np.array([start[i], end])) + 1.0 / radii[i]
+        ends.append(end)
+        scale.append(float(q[0] / q[1]))
+    s = profile.wrap(np.array(ends))
+    jacobian: FloatArray = np.diag(scale)
     return (float(s[0]), float(s[1])), jacobian

@@ -377,3 +377,40 @@ def test_a_reanchoring_spread_over_updates_ends_within_a_few_of_them(
     assert runs
     assert max(len(k) for k in runs) <= 12
     assert max(ends) < 0.05
+
+
+def test_a_confirmation_is_spread_over_updates(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A follower past the acceptance limit (within DROP_FACTOR of it) is confirmed on
+    the nonlinear fit a Gauss-Newton step per update, kept meanwhile, and dropped once
+    CONFIRM_ITERATIONS steps leave it failing: no update takes more than one refit step
+    of a follower (the paced p99 was those steps taken three at a time)."""
+    from tactloc.localize import online as online_module
+    from tactloc.localize import tracking
+
+    calls: list[tuple[int, int, int]] = []  # (update, follower, iterations)
+    refit = tracking.Follower.refit
+    seen: list[Follower] = []  # held, so that no id is reused
+
+    def counted(self: Follower, profile: Profile, stream: Stream, iterations: int = 0) -> bool:
+        seen.append(self)
+        calls.append((online.updates, id(self), iterations))
+        return refit(self, profile, stream, iterations)
+
+    monkeypatch.setattr(tracking.Follower, "refit", counted)
+    data, _ = _slipped("two-finger-kidney-noisy", 1, 0.8, 0.03)
+    online = Localizer(_profile("kidney"), data.setup)
+    most = 0
+    confirmations = 0
+    for smp in samples_of(data):
+        online.update([smp])
+        most = max([most, *online._confirming.values()])
+        confirmations += len(online._confirming)
+        if online.state == "lost":
+            break
+    assert online.state == "lost"  # the slip still ends it
+    assert confirmations > 0  # candidates near the limit went through it
+    assert most == online_module.CONFIRM_ITERATIONS - 1
+    following = [c for c in calls if c[2] == 1]
+    per_update = {(u, f) for u, f, _ in following}
+    assert len(per_update) == len(following)  # one step of a follower per update at most
+    assert not [c for c in calls if c[2] == online_module.CONFIRM_ITERATIONS]

@@ -1022,13 +1022,13 @@ def _check_lead(lead: float, start_ns: int | None) -> None:
 
     if start_ns is not None and lead:
         raise ParameterError(
-            f"`lead` = {lead:g} s and `start_ns` = {start_ns} both say when the new plan "
+            f"`lead` = {lead:g} s and `start_ns` = {start_ns} both say when the plan "
             "starts: give one"
         )
     if not (math.isfinite(lead) and lead >= 0.0):
         raise ParameterError(
             f"`lead` = {lead!r} s must be a finite number >= 0 (the seconds from the log's last "
-            "reading to when the new plan takes effect)",
+            "reading to when the plan takes effect)",
             parameters=("lead",),
         )
 

@@ -403,7 +403,7 @@ class Localizer:
         self._cached: tuple[int, Localization] | None = None
         self._dropped_samples = 0
         self._anchoring: Follower | None = None  # the follower being re-anchored, a step an update
-        self._confirming: dict[int, int] = {}  # id(follower): confirming steps taken so far
+        self._confirming: dict[Follower, int] = {}  # follower: confirming steps taken so far
         self._verify = False  # a follower dropped: the complete search is to confirm the rest
         self._unconfirmed = False  # ... and has not yet
         self._halves: list[int | None] = [None] * f
@@ -881,16 +881,16 @@ class Localizer:
             # one re-anchoring at a time, one step of it per update: the followers take
             # turns, and no update waits for a whole refit
             self._anchoring = None if anchoring.refit(self.profile, stream, 1) else anchoring
-        confirming = {}
+        confirming: dict[Follower, int] = {}
         for f, c in self._followers:
             if not f.fits() and f.chi2 <= DROP_FACTOR * acceptance_limit(max(f.dof, 1)):
                 # near the limit: confirm on the nonlinear fit (a few steps, one per
                 # update: the linearization errs by a fraction of a sigma); the
                 # re-anchoring's step of this update counts as one
-                steps = self._confirming.get(id(f), 0) + 1
+                steps = self._confirming.get(f, 0) + 1
                 settled = False if f is anchoring else f.refit(self.profile, stream, 1)
                 if not f.fits() and not settled and steps < CONFIRM_ITERATIONS:
-                    confirming[id(f)] = steps
+                    confirming[f] = steps
                     kept.append((f, c))  # not dropped before its confirmation ends
                     continue
             if f.fits():

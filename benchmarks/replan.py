@@ -5,8 +5,9 @@ Usage::
 
     python benchmarks/replan.py [--shapes NAME ...] [--omega 0.8] [--seeds 2] [--jobs 2]
                                 [--radius-sigma S] [--min-duration SECONDS]
-                                [--radius-error X]
-                                [--json FILE] [--check]
+                                [--radius-error X] [--latency SECONDS]
+                                [--spikes FRACTION] [--spike-size RAD]
+                                [--correlation SECONDS] [--json FILE] [--check]
 
 For every shape (default: the bundled ones), both signs of a 30 % error in the
 object's angular velocity (the plan assumes omega_true / 1.3 or / 0.7) and a
@@ -17,6 +18,9 @@ true one open loop, with one replan at half time, and with a replan every 0.5 s
 (each replan's plan taking effect at once, from the contacts predicted to
 then). The final contact error is the larger of the two fingers', against the
 original targets (and, for the replans, against the last plan's).
+``--radius-error``, ``--latency``, ``--spikes`` and ``--correlation`` make every
+simulated log depart from the model as a real hand's does (the logs do not say
+so: the localizations fit or absorb it).
 
 Targets (``--check`` exits 1 on a miss): every 0.5 s ends at least 10 times
 closer than open loop, one replan at half time at least 3 times (ratios of the
@@ -52,24 +56,26 @@ PERIOD = 0.5
 MIN_DURATION = 2 * PERIOD
 
 
-def one(args: tuple[str, float, float, int, float | None, float | None, float]) -> dict[str, Any]:
+def one(
+    args: tuple[str, float, float, int, float | None, float | None, dict[str, float]],
+) -> dict[str, Any]:
     from tests.replan_trials import Trial, every, run_trial
 
     from tactloc.errors import TactlocError
     from tactloc.geometry.profile import Profile
     from tactloc.io.shape_file import load_shape
 
-    name, omega, error, seed, radius_sigma, min_duration, radius_error = args
+    name, omega, error, seed, radius_sigma, min_duration, sensor = args
     shape = load_shape(ROOT / "shapes" / f"{name}.yaml")
     prof = Profile(shape.curve)
     p = prof.perimeter
     trial = Trial(
         shape, prof, (START[0] * p, START[1] * p), ROLL, omega, error, seed=seed,
-        radius_sigma=radius_sigma, min_duration=min_duration or None, radius_error=radius_error,
+        radius_sigma=radius_sigma, min_duration=min_duration or None, **sensor,
     )  # fmt: skip
     out: dict[str, Any] = {
         "shape": name, "omega": omega, "error": error, "seed": seed,
-        "radius_sigma": radius_sigma, "min_duration": min_duration, "radius_error": radius_error,
+        "radius_sigma": radius_sigma, "min_duration": min_duration, **sensor,
     }  # fmt: skip
     try:
         open_loop = run_trial(trial, [])
@@ -120,11 +126,38 @@ def main() -> int:
         help="the logs state each fingertip's radius (1 + this) times the true one (a compliant "
         "fingertip; default 0: as stated)",
     )
+    ap.add_argument(
+        "--latency",
+        type=float,
+        default=0.0,
+        help="seconds every contact stream lags the finger angles (the logs do not say; the "
+        "localizations fit it under their latency prior, 10 ms by default)",
+    )
+    ap.add_argument(
+        "--spikes",
+        type=float,
+        default=0.0,
+        help="this fraction of the contact-angle samples is off by +- --spike-size",
+    )
+    ap.add_argument("--spike-size", type=float, default=0.05, help="rad (default 0.05)")
+    ap.add_argument(
+        "--correlation",
+        type=float,
+        default=0.0,
+        help="seconds: the sensor noise is AR(1) with this correlation time (default 0: white)",
+    )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
+    sensor = {
+        "radius_error": args.radius_error,
+        "latency": args.latency,
+        "spike_fraction": args.spikes,
+        "spike_size": args.spike_size if args.spikes else 0.0,
+        "correlation_time": args.correlation,
+    }
     work = [
-        (name, args.omega, err, seed, args.radius_sigma, args.min_duration, args.radius_error)
+        (name, args.omega, err, seed, args.radius_sigma, args.min_duration, sensor)
         for name in args.shapes
         for err in (0.3, -0.3)
         for seed in range(args.seeds)

@@ -53,6 +53,24 @@ class Trial:
     #: the logs state each radius (1 + radius_error) times the true one (a compliant
     #: fingertip's effective radius, off the nominal one the hand reports)
     radius_error: float = 0.0
+    #: seconds the contact stream lags behind the angle stream (the same for both fingers)
+    latency: float = 0.0
+    #: this fraction of the u samples is off by +-spike_size rad
+    spike_fraction: float = 0.0
+    spike_size: float = 0.0
+    #: seconds: the sensor noise is AR(1) with this correlation time (0: white)
+    correlation_time: float = 0.0
+
+    @property
+    def sensor_errors(self) -> SensorErrors:
+        """How every simulated log departs from the model."""
+        return SensorErrors(
+            radius=(self.radius_error,),
+            latency=(self.latency,),
+            spike_fraction=self.spike_fraction,
+            spike_size=self.spike_size,
+            correlation_time=self.correlation_time,
+        )
 
 
 @dataclass(frozen=True)
@@ -108,7 +126,7 @@ def _simulate(trial: Trial, history: _History, duration: float):  # type: ignore
         noise_angle=trial.noise[1],
         seed=trial.seed,
         shape_name=trial.shape.name,
-        errors=SensorErrors(radius=(trial.radius_error,)),
+        errors=trial.sensor_errors,
     )
     return simulate(sc, trial.profile)
 

@@ -53,6 +53,29 @@ def test_replanning_ends_closer_than_open_loop(error: float) -> None:
     assert often.error_final < open_loop.error / 10
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("latency", "spikes"),
+    [(0.02, 0.0), (0.0, 0.01)],
+    ids=["contact-stream-20ms-late", "1%-spikes"],
+)
+def test_replanning_off_the_model_still_closes_in(latency: float, spikes: float) -> None:
+    """The logs do not say their contact streams lag, or that they spike: each replan's
+    continuation fits the lag across the plan's speed step (realigning its readings by
+    it) and leaves the spikes out, its last reading's too. Before, every replan was
+    refused, blaming a slip (measured now: 16-17x and 15x)."""
+    shape, prof = _kidney()
+    p = prof.perimeter
+    trial = Trial(
+        shape, prof, (0.08 * p, 0.55 * p), (1.5, -1.2), 0.8, 0.3, min_duration=1.0,  # type: ignore[arg-type]
+        latency=latency, spike_fraction=spikes, spike_size=0.05 if spikes else 0.0,
+    )  # fmt: skip
+    open_loop = run_trial(trial, [])
+    often = run_trial(trial, every(0.5, open_loop.duration))
+    assert often.replans >= 3
+    assert often.error < open_loop.error / 5
+
+
 def test_plan_to_given_targets_reaches_them() -> None:
     _, prof = _kidney()
     p = prof.perimeter

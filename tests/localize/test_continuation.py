@@ -191,3 +191,87 @@ def test_fitted_parameters_round_trip_and_match_sigma(tmp_path: Path) -> None:
         assert f.values[i] == pytest.approx(k.s_end)
         # the linearized covariance; sigma_s is the profile likelihood's, at least as wide
         assert np.sqrt(cov[i, i]) <= k.sigma_s * 1.0001
+
+
+def test_spikes_in_a_whole_continuation_are_left_out_even_its_last(tmp_path: Path) -> None:
+    """A continuation given at once (``--prior``, a replan) judges its spikes as the fits
+    judge a whole log's, and leaves out a spike on its last reading (what comes next
+    will say whether it was one): before, a single 0.05 rad spike refused it."""
+    prior, rest = _split(tmp_path, "two-finger-kidney-noisy", 0.6)
+    clean = localize(rest, KIDNEY, prior=prior).result
+    log = read_log(rest)
+    f0 = log.fingers[0]
+    u = f0.u.value.copy()
+    # the continuation's last reading is at finger 0's contact sample that every stream
+    # covers last (on the realigned clock)
+    lag = clean.latency[0] if clean.latency else 0.0
+    last = int(np.argmin(np.abs(f0.u.t_ns - (clean.t_ref_ns + (clean.t_end + lag) * 1e9))))
+    hit = [len(u) // 3, 2 * len(u) // 3, last]
+    u[hit] += 0.05  # 10-25 sigma
+    spiked = dataclasses.replace(
+        log, fingers=(dataclasses.replace(f0, u=TimeSeries(f0.u.t_ns, u)), *log.fingers[1:])
+    )
+    write_log(spiked, tmp_path / "spiked.mcap")
+    got = localize(tmp_path / "spiked.mcap", KIDNEY, prior=prior).result
+    (c,) = got.candidates
+    (w,) = clean.candidates
+    assert len(c.outliers) >= len(hit)
+    assert max(c.outliers) == pytest.approx(got.t_end, abs=1e-3)
+    for kc, kw in zip(c.contacts, w.contacts, strict=True):
+        assert abs(kc.s_end - kw.s_end) < 0.5 * kw.sigma_s
+
+
+def _step_roll(latency: float, t_step: float, duration: float) -> object:
+    """Two fingers on the free kidney whose speeds step at ``t_step`` (a plan taking
+    over), the contact streams ``latency`` s late (the logs do not say)."""
+    from tactloc.geometry.profile import Profile
+    from tactloc.io.shape_file import load_shape
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
+
+    prof = Profile(load_shape(KIDNEY).curve)
+    p = prof.perimeter
+
+    def omega(a: float, b: float) -> PiecewiseLinear:
+        return PiecewiseLinear(
+            np.array([0.0, t_step, t_step + 1e-6, duration]), np.array([a, a, b, b])
+        )
+
+    sc = Scenario(
+        fingers=(
+            FingerMotion(0.006, 0.08 * p, omega(1.5, 3.5)),
+            FingerMotion(0.005, 0.55 * p, omega(-1.2, 0.4)),
+        ),
+        duration=duration,
+        object_omega=PiecewiseLinear.constant(0.8),
+        object_free=True,
+        noise_u=0.002,
+        noise_angle=0.0005,
+        seed=3,
+        errors=SensorErrors(latency=(latency,)),
+    )
+    return simulate(sc, prof)
+
+
+def test_a_late_contact_stream_is_realigned_across_a_speed_step(tmp_path: Path) -> None:
+    """At steady speeds a contact stream's lag hides (the first log's fit has it wrong by
+    about 2 sigma); where the continuation's speeds step, the linear term tau du/dt on a
+    rate smoothed over 0.2 s errs by several sigma. Realigned by the fitted latency the
+    continuation fits, and finds both the lag and the contacts."""
+    sim = _step_roll(0.02, 2.0, 2.6)
+    log = sim.log  # type: ignore[attr-defined]
+    t0 = log.t_ref_ns
+    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
+    write_log(cut(log, t0 + 2_000_000_001, log.t_end_ns + 1), tmp_path / "b.mcap")
+    first = localize(tmp_path / "a.mcap", KIDNEY)
+    got = localize(tmp_path / "b.mcap", KIDNEY, prior=first).result
+    (c,) = got.candidates
+    te = (got.t_ref_ns - t0) / 1e9 + got.t_end  # the simulation's clock
+    for k in c.contacts:
+        assert k.latency is not None
+        assert k.latency_sigma is not None
+        assert abs(k.latency - 0.02) < 3 * k.latency_sigma
+        truth = float(sim.paths[k.finger](np.array([te]))[0])  # type: ignore[attr-defined]
+        assert abs(k.s_end - truth) < 3 * k.sigma_s
+    # the readings were realigned by what the continuation fitted (the results say by what)
+    assert all(abs(lat - 0.02) < 0.01 for lat in got.latency)

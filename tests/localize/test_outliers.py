@@ -81,3 +81,17 @@ def test_one_percent_of_spikes_leave_the_answer_within_3_sigma(
     for k in best.contacts:
         truth = true_s(log, k.finger, rd.t_ref_ns, loc.t_end, kidney.perimeter)
         assert arc_distance(k.s_end, truth, kidney.perimeter) <= 3 * k.sigma_s
+
+
+def test_a_continuation_may_reject_runs_at_the_ends_and_count_earlier_readings() -> None:
+    rng = np.random.default_rng(1)
+    z = rng.normal(0.0, 1.0, 50)
+    z[[0, 20, 35, 49]] += 30.0
+    # alone: the runs at either end stay (a slip's step?) and 2 of 50 are at the 5 % cap
+    assert np.flatnonzero(outliers(z)).tolist() == [20, 35]
+    # a continuation knows what came before and leaves its last readings out, pending
+    # (4 of 50 are over the cap of this log alone ...)
+    assert not outliers(z, ends=True).any()
+    # ... not of the earlier logs' readings too, with which it is judged as one fit
+    budget = 0.05 * (50 + 300)
+    assert np.flatnonzero(outliers(z, budget, ends=True)).tolist() == [0, 20, 35, 49]

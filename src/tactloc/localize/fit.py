@@ -135,23 +135,26 @@ def noise_correlation(z: FloatArray, dt: float) -> tuple[float, float]:
     return rho, (1 + rho) / (1 - rho)
 
 
-def outliers(z: FloatArray) -> NDArray[np.bool_]:
+def outliers(z: FloatArray, budget: float | None = None, ends: bool = False) -> NDArray[np.bool_]:
     """Which weighted residuals ``z`` (K,) are isolated spikes (see :data:`OUTLIER_SIGMAS`).
 
     The scale is the residuals' own (1.4826 x the median absolute value, at least
     1: the stated noise), so a misstated noise does not make every reading an
-    outlier. None is rejected when the outliers are too many or come in a run
-    longer than :data:`MAX_OUTLIER_RUN`; a run that reaches the first or the last
-    reading is never rejected (whether it ends, as a spike does, cannot be seen:
-    it may be a slip's lasting step).
+    outlier. None is rejected when the outliers are more than ``budget`` (default
+    :data:`MAX_OUTLIER_FRACTION` of K) or come in a run longer than
+    :data:`MAX_OUTLIER_RUN`; a run that reaches the first or the last reading is
+    never rejected (whether it ends, as a spike does, cannot be seen: it may be a
+    slip's lasting step), unless ``ends`` (a continuation: what came before is
+    known, and its last readings are left out as a live judge leaves them pending,
+    for the next readings to confirm).
     """
     scale = max(1.4826 * float(np.median(np.abs(z))), 1.0)
     bad = np.abs(z) > OUTLIER_SIGMAS * scale
-    for ends in (bad, bad[::-1]):  # leave runs at either end alone
-        k = int(np.argmin(ends)) if not ends.all() else ends.size
-        ends[:k] = False
+    for edge in () if ends else (bad, bad[::-1]):  # leave runs at either end alone
+        k = int(np.argmin(edge)) if not edge.all() else edge.size
+        edge[:k] = False
     n = int(np.count_nonzero(bad))
-    if n == 0 or n > MAX_OUTLIER_FRACTION * z.size:
+    if n == 0 or n > (MAX_OUTLIER_FRACTION * z.size if budget is None else budget):
         return np.zeros(z.shape, dtype=bool)
     edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
     runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)

@@ -60,7 +60,14 @@ from tactloc.localize.readings import (
     readings_at,
     stream_rate,
 )
-from tactloc.localize.result import Candidate, Contact, Localization, acceptance_limit, ranked
+from tactloc.localize.result import (
+    Candidate,
+    Contact,
+    LastReading,
+    Localization,
+    acceptance_limit,
+    ranked,
+)
 from tactloc.localize.run import (
     DISTINCT_FRACTION,
     MAX_CANDIDATES,
@@ -116,6 +123,28 @@ SAME_CANDIDATE_SIGMAS = 3.0
 CONFIRM_ITERATIONS = 3
 #: No search is attempted on fewer finger-0 contact samples than this.
 MIN_ATTEMPT_READINGS = 10
+#: A continuation realigns its contact streams again, by its best candidate's fitted
+#: latency, when the fit left more than this (s) of it to the linear term
+#: tau (du/dt - R): that term is a first-order Taylor step on a rate smoothed over
+#: RATE_WINDOW (0.2 s), good where the fingers turn steadily, but where a commanded
+#: speed steps (a plan taking over) the smoothed rate is wrong for a tenth of a
+#: second either side and tau times that error is several sigmas of u (a 20 ms lag
+#: on the kidney's first replan: chi2 433 against a limit of 396, 45 of it in the
+#: ten readings after the step). Realigned, what is left of tau is at most half of
+#: REALIGN_QUANTUM, and that error a tenth of a sigma.
+REALIGN_LATENCY = 2e-3
+#: Realignments of a continuation at most (each one refits its followers from the
+#: prior; each leaves a tenth or less of what the one before left: -2 ms and 26 ms
+#: fitted before, 20 and 3.5 ms left, then 0.8 and 3.4, then 0.04 and 0.13 ms).
+REALIGN_PASSES = 3
+#: A continuation's streams are realigned by whole multiples of this (s): at its end,
+#: to the multiple nearest its best candidate's fitted latency (at most
+#: REALIGN_FINAL_PASSES times), so that the answer is the same however the samples
+#: came (at once, or one by one and realigned at other instants): realigned by
+#: latencies 0.07 ms apart, the readings interpolate u at other instants and the
+#: answers differed by 1.5e-3 sigma.
+REALIGN_QUANTUM = 1e-3
+REALIGN_FINAL_PASSES = 6
 
 
 @dataclass(frozen=True)
@@ -362,9 +391,22 @@ class Localizer:
         self._lag_ns = [round(p.latency * 1e9) for p in self.priors.fingers]
         #: whether the fits use du/dt (a latency is fitted): readings then wait for it
         self._rated = any(p.latency_fitted for p in self.priors.fingers)
+        #: the prior's last reading, its contact angles referred to this input's
+        #: realignment (:meth:`_realign`)
+        self._last: LastReading | None = None
+        #: the latencies (s) the last reading's contact angles are realigned by
+        self._last_lags = [0.0] * setup.fingers
         if prior is not None:
             self._rated = any("latency" in n for n in self._prior_names())
+            self._last = prior.last
+            self._last_lags = list(prior.latency) or self._last_lags
         self._reset()
+        if prior is not None:
+            # realigned from the start by what the prior fitted (its best candidate)
+            fitted = {k.finger: k.latency for k in prior.candidates[0].contacts}
+            self._realign(
+                [_quantized(fitted.get(i)) if i in fitted else 0 for i in range(setup.fingers)]
+            )
         self.state: State = "insufficient"
         #: instant (s after :attr:`t_ref_ns`) from which nothing fits, when ``lost``
         self.lost_at: float | None = None
@@ -568,13 +610,61 @@ class Localizer:
         if len({c.fitted.names for c in prior.candidates if c.fitted is not None}) != 1:
             raise refuse("its candidates were fitted with different parameters")
 
+    def _realign(self, lags_ns: list[int]) -> None:
+        """A continuation's contact streams realigned by ``lags_ns`` (per finger): the
+        samples held move, the latency priors' means follow (the fits' latency is what is
+        left after them, and the results add them back), and the prior's last reading is
+        referred to the new realignment (u at t_K + L' = u at t_K + L + (L' - L) du/dt)."""
+        assert self._last is not None
+        for i, lag in enumerate(lags_ns):
+            self._u[i].t[: self._u[i].n] -= lag - self._lag_ns[i]
+            self._lag_ns[i] = lag
+        lags = [lag / 1e9 for lag in self._lag_ns]
+        last = self._last
+        self._last = dataclasses.replace(
+            last,
+            u=tuple(
+                u + (new - old) * rate
+                for u, rate, new, old in zip(
+                    last.u, last.u_rate, lags, self._last_lags, strict=True
+                )
+            ),
+        )
+        self._last_lags = lags
+        self.priors = dataclasses.replace(
+            self.priors,
+            fingers=tuple(
+                dataclasses.replace(p, latency=lag)
+                for p, lag in zip(self.priors.fingers, lags, strict=True)
+            ),
+        )
+
+    def _realignment(self, followers: list[Follower], final: bool = False) -> list[int] | None:
+        """The realignment (ns, per finger: the multiple of :data:`REALIGN_QUANTUM`
+        nearest the best of ``followers``' fitted latency) the streams are to move to,
+        when it is not the current one and the fit left more than
+        :data:`REALIGN_LATENCY` of the latency to the linear term (or any, ``final``);
+        else None."""
+        if not followers or not self._rated:
+            return None
+        best = min(followers, key=lambda f: f.chi2)
+        left = [best.calibration(i)[2] or 0.0 for i in range(self.setup.fingers)]
+        if not final and max(abs(x) for x in left) <= REALIGN_LATENCY:
+            return None
+        lags = [_quantized(lag / 1e9 + x) for lag, x in zip(self._lag_ns, left, strict=True)]
+        return lags if lags != self._lag_ns else None
+
     def _continue(self) -> None:
         """The first readings of a continuation: check it continues the prior (gap, the
         encoders' continuity), then follow the prior's candidates from there."""
         assert self.prior is not None
-        assert self.prior.last is not None
-        last = self.prior.last
-        t_first = min(int(s.times[0]) for s in (*self._u, *self._angle))
+        assert self._last is not None
+        last = self._last
+        # the gap on the recorded clock (the contact streams are held realigned)
+        t_first = min(
+            *(int(s.times[0]) + lag for s, lag in zip(self._u, self._lag_ns, strict=True)),
+            *(int(s.times[0]) for s in self._angle),
+        )
         gap = (t_first - last.t_ns) / 1e9
         src = self.prior_source
         if not 0.0 <= gap <= self.max_gap:
@@ -589,39 +679,38 @@ class Localizer:
                 ("contact angle u", self._u[i], last.u[i], last.u_rate[i], su),
                 ("finger angle", self._angle[i], last.angle[i], last.angle_rate[i], sa),
             ):
+                # each stream's own gap: from the earlier last reading to its first sample
+                # (a contact stream realigned by another latency than the earlier log's may
+                # start a little before that reading)
+                span = (int(series.times[0]) - last.t_ns) / 1e9
                 # the same angle on the earlier log's scale: the turn count nearest the roll
                 first = float(series.values[0])
-                turns = round((value + rate * gap - first) / (2.0 * math.pi))
+                turns = round((value + rate * span - first) / (2.0 * math.pi))
                 series.v[: series.n] += 2.0 * math.pi * turns
                 change = float(series.values[0]) - value
                 later = _early_rate(series)
-                allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * gap
+                allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * abs(span)
                 allowed += CONTINUITY_SIGMAS * math.sqrt(2.0) * sd
-                if abs(change - rate * gap) > allowed:
+                if abs(change - rate * span) > allowed:
                     raise LogError(
                         f"finger {i}'s {name} changed by {change:+.4g} rad across the gap of "
-                        f"{gap:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
-                        f"allows {rate * gap:+.4g} +- {allowed:.2g}: the encoders were reset, "
+                        f"{span:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
+                        f"allows {rate * span:+.4g} +- {allowed:.2g}: the encoders were reset, "
                         f"or this log does not continue {src}"
                     )
         readings = self._readings()
-        names = self._prior_names()
-        pr = tuple(
-            FingerPrior(
-                sigma=1.0 if f"eps{i}" in names else 0.0,
-                latency_sigma=1.0 if f"latency{i}" in names else 0.0,
-                latency=self.priors.fingers[i].latency,
-                gain_sigma=1.0 if f"gamma{i}" in names else 0.0,
-            )
-            for i in range(self.setup.fingers)
+        made = self._from_prior(
+            readings, list(zip(self._loc_keys, self.prior.candidates, strict=True))
         )
-        calibrated = not any(n.startswith("offset") for n in names)
-        model = Model.of(readings.radii, self.setup.object_free, calibrated, pr, self.noise)
-        stream = Stream.of(readings, max(256, 2 * readings.count))
-        self._stream = stream
+        for _ in range(REALIGN_PASSES):
+            lags = self._realignment([f for _, f, _ in made])
+            if lags is None:
+                break
+            self._realign(lags)
+            readings = self._readings()
+            made = self._from_prior(readings, [(k, c) for k, _, c in made])
         followers = []
-        for k, c in zip(self._loc_keys, self.prior.candidates, strict=True):
-            f = Follower.continued(self.profile, model, c, last, stream)
+        for k, f, c in made:
             if f.fits():
                 followers.append((f, c))
                 self._keys[id(f)] = k
@@ -640,6 +729,31 @@ class Localizer:
             )
             return
         self.state = "unique" if len(followers) == 1 else "ambiguous"
+
+    def _from_prior(
+        self, readings: Readings, which: list[tuple[int, Candidate]]
+    ) -> list[tuple[int, Follower, Candidate]]:
+        """Followers of the prior's candidates ``which`` (identity, candidate) on ``readings``
+        (the continuation's, from its first instant), each fitted on all of them; the
+        stream they follow becomes the localizer's."""
+        assert self._last is not None
+        names = self._prior_names()
+        pr = tuple(
+            FingerPrior(
+                sigma=1.0 if f"eps{i}" in names else 0.0,
+                latency_sigma=1.0 if f"latency{i}" in names else 0.0,
+                latency=self.priors.fingers[i].latency,
+                gain_sigma=1.0 if f"gamma{i}" in names else 0.0,
+            )
+            for i in range(self.setup.fingers)
+        )
+        calibrated = not any(n.startswith("offset") for n in names)
+        model = Model.of(readings.radii, self.setup.object_free, calibrated, pr, self.noise)
+        stream = Stream.of(readings, max(256, 2 * readings.count))
+        self._stream = stream
+        return [
+            (k, Follower.continued(self.profile, model, c, self._last, stream), c) for k, c in which
+        ]
 
     def _attempt(self, force: bool = False) -> None:
         """The complete search, when the roll has grown enough since the last one (by
@@ -1108,11 +1222,21 @@ class Localizer:
         readings = self._readings()
         stream = Stream.of(readings, readings.count)
         self._stream = stream
+        made = [(self._keys.get(id(f), -1), f, c) for f, c in self._followers]
+        for _, f, _ in made:
+            f.screened(self.profile, stream)
+        for _ in range(REALIGN_FINAL_PASSES):
+            lags = self._realignment([f for _, f, _ in made], final=True)
+            if lags is None:
+                break
+            self._realign(lags)
+            readings = self._readings()
+            made = self._from_prior(readings, [(k, c) for k, _, c in made])
         kept = []
-        for f, c in self._followers:
-            f.refit(self.profile, stream)
+        for k, f, c in made:
             if f.fits():
                 kept.append((f, c))
+                self._keys[id(f)] = k
         if not kept:
             self._lose(
                 float(readings.t[-1]),
@@ -1277,6 +1401,12 @@ def _state_of(loc: Localization) -> State:
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     continuum = any(k.s_start_range is not None for c in feasible for k in c.contacts)
     return "unique" if len(feasible) == 1 and not continuum else "ambiguous"
+
+
+def _quantized(latency: float | None) -> int:
+    """A latency (s; None: 0) as a realignment: ns, a multiple of :data:`REALIGN_QUANTUM`."""
+    q = round(REALIGN_QUANTUM * 1e9)
+    return q * round((latency or 0.0) * 1e9 / q)
 
 
 def _early_rate(series: _Series) -> float:

@@ -62,6 +62,7 @@ from tactloc.localize.fit import (
     MAX_OUTLIER_RUN,
     OUTLIER_SIGMAS,
     noise_correlation,
+    outliers,
 )
 from tactloc.localize.noise import (
     NO_PRIOR,
@@ -283,6 +284,11 @@ class Follower:
         #: calibration priors; and what the earlier readings add to chi2 and the dof
         self.prior_mean: FloatArray | None = None
         self.prior_info: FloatArray | None = None
+        #: the weight of that prior in the fit: the earlier readings' noise correlation
+        #: inflation (phi), so that the new readings, correlated alike, count by their
+        #: own information J^T J / phi against it (``||z||^2 + phi d^T P d``, the
+        #: minimum of ``||z||^2 / phi + d^T P d``); chi2 is judged unweighted
+        self.prior_scale = 1.0
         self.chi2_base = 0.0
         self.dof_base = -self.lay.structural
 
@@ -437,15 +443,19 @@ class Follower:
             raws.append(rc)
         return zs, jms, raws
 
-    def _prior(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+    def _prior(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray, float]:
         """The priors' term of chi2 at ``x``, its gradient (half of it: the convention of
-        J^T z) and its information: the calibration priors (one row each), or the general
-        Gaussian prior of a continuation (:meth:`continued`) in their place."""
+        J^T z), its information, and the term as the fit weighs it: the calibration
+        priors (one row each), or the general Gaussian prior of a continuation
+        (:meth:`continued`) in their place (its gradient and information weighted by
+        :attr:`prior_scale`)."""
         p = self.lay.size
         if self.prior_mean is not None and self.prior_info is not None:
             d = x - self.prior_mean
             g = self.prior_info @ d
-            return float(d @ g), g, self.prior_info
+            w = self.prior_scale
+            value = float(d @ g)
+            return value, w * g, w * self.prior_info, w * value
         lay, pr = self.lay, self.model.priors
         rows = (
             [(j, pr[i].mean, pr[i].sigma) for i, j in lay.eps.items()]
@@ -460,7 +470,8 @@ class Follower:
         grad[slots] = res * inv
         info = np.zeros((p, p))
         info[slots, slots] = inv**2
-        return float(res @ res), grad, info
+        value = float(res @ res)
+        return value, grad, info, value
 
     def prior_chi2(self) -> float:
         return self._prior(self.x)[0]
@@ -602,8 +613,38 @@ class Follower:
         f.prior_info = np.linalg.pinv(cov)
         f.chi2_base = float(candidate.chi2)
         f.dof_base = int(candidate.dof)
-        f.refit(profile, stream)
+        t = stream.view()[0]
+        if candidate.noise_correlation_time > 0 and t.size > 1:
+            rho = math.exp(-float(np.median(np.diff(t))) / candidate.noise_correlation_time)
+            f.prior_scale = (1.0 + rho) / (1.0 - rho)
+        f.screened(profile, stream)
         return f
+
+    def screened(self, profile: Profile, stream: Stream) -> None:
+        """Refit on every reading of ``stream``, then leave out the spikes among them
+        (:func:`~tactloc.localize.fit.outliers` of each block's residuals, as the fits
+        judge a whole log) and refit once more: readings taken many at once (a whole
+        continuation log) are not judged one by one as :meth:`update` judges them.
+
+        The spikes allowed are :data:`~tactloc.localize.fit.MAX_OUTLIER_FRACTION` of
+        the readings of the earlier logs too (the fit is judged as one of them all:
+        a continuation of half a second holds 50 readings, and a sensor spiking one
+        sample in a hundred on each finger hits 2-4 of them, more than 5 % of 50),
+        and a run at either end may be one (the prior says what came before; the last
+        readings are left out as :meth:`update` leaves them pending)."""
+        self.refit(profile, stream)
+        n = stream.count
+        nb = len(self.model.blocks)
+        keep = np.tile(self._keep(n), nb)
+        z = self._objective(profile, self.x, stream, keep)[1]
+        budget = MAX_OUTLIER_FRACTION * (n + self.dof_base / nb)
+        bad = np.zeros(n, dtype=bool)
+        for b in range(nb):
+            bad |= outliers(z[b * n : (b + 1) * n], budget, ends=self.dof_base > 0)
+        new = set(np.flatnonzero(bad).tolist()) - set(self.dropped)
+        if new:
+            self.dropped = sorted({*self.dropped, *new})
+            self.refit(profile, stream)
 
     def fitted(self, stream: Stream) -> Fitted:
         """The parameters as a localization publishes them (at the last reading of
@@ -644,7 +685,7 @@ class Follower:
                 row[j] = 1.0
                 rows.append(row)
         grad = np.array(rows)
-        return fitted_of(names, np.array(values), self.covariance * self.inflation, grad)
+        return fitted_of(names, np.array(values), self.inflated, grad)
 
     def _keep(self, count: int) -> FloatArray:
         keep = np.ones(count)
@@ -659,19 +700,21 @@ class Follower:
         stream: Stream,
         keep: FloatArray,
         weigh: FloatArray | None = None,
-    ) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, float, FloatArray]:
-        """(chi2, weighted residuals, Jacobian, information, gradient, sum of the squared
-        residuals in radians, the curvatures at the paths) at ``x`` over every reading
-        (``keep`` masks the spikes out), the priors included; weights as in :meth:`rows_at`."""
+    ) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, float, FloatArray, float]:
+        """(the objective, weighted residuals, Jacobian, information, gradient, sum of the
+        squared residuals in radians, the curvatures at the paths, chi2) at ``x`` over
+        every reading (``keep`` masks the spikes out), the priors included (weighted in
+        the objective, not in chi2: :attr:`prior_scale`); weights as in :meth:`rows_at`."""
         _, u, angle, rate = stream.view()
         psi, kappa = self._evaluate(profile, x, u, rate)
         z, jm, raw = self.rows_at(x, u, angle, rate, psi, kappa, weigh, stream.factors())
         z, jm = z * keep, jm * keep[:, None]
-        value, pgrad, pinfo = self._prior(x)
+        value, pgrad, pinfo, weighed = self._prior(x)
         info = jm.T @ jm + pinfo
         grad = jm.T @ z + pgrad
         ss = float(np.sum((raw * keep) ** 2))
-        return float(z @ z) + value + self.chi2_base, z, jm, info, grad, ss, kappa
+        data = float(z @ z) + self.chi2_base
+        return data + weighed, z, jm, info, grad, ss, kappa, data + value
 
     def refit(self, profile: Profile, stream: Stream, iterations: int = 0) -> bool:
         """Re-anchor: Levenberg-Marquardt over every reading so far (spikes left out),
@@ -682,7 +725,7 @@ class Follower:
         n = stream.count
         keep = np.tile(self._keep(n), len(self.model.blocks))
         x = self.x.copy()
-        chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+        chi2, z, _, info, grad, raw_ss, kappa, judged = self._objective(profile, x, stream, keep)
         damping = REFIT_DAMPING
         converged = False
         steps = iterations or REFIT_ITERATIONS
@@ -710,18 +753,20 @@ class Follower:
             if k == steps - 1 and iterations:
                 # the last of a step-at-a-time re-anchoring: its trial stands (the weights
                 # of the point before; the next step starts afresh anyway)
-                chi2, z, _, info, grad, raw_ss, kappa = trial
+                chi2, z, _, info, grad, raw_ss, kappa, judged = trial
                 sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
                 converged = bool(
                     np.all(np.abs(taken) <= ANCHOR_TOLERANCE * np.where(sd > 0, sd, 1.0))
                 )
                 break
-            chi2, z, _, info, grad, raw_ss, kappa = self._objective(profile, x, stream, keep)
+            chi2, z, _, info, grad, raw_ss, kappa, judged = self._objective(
+                profile, x, stream, keep
+            )
             sd = np.sqrt(np.clip(np.diag(_inverse(info)), 0.0, None))
             if np.all(np.abs(taken) <= REFIT_TOLERANCE * np.where(sd > 0, sd, 1.0)):
                 converged = True
                 break
-        self.x, self.info, self.chi2, self._raw_ss = x, info, chi2, raw_ss
+        self.x, self.info, self.chi2, self._raw_ss = x, info, judged, raw_ss
         self.rows = int(np.count_nonzero(keep))
         self.anchored_at = n
         self._covariance = None
@@ -760,7 +805,7 @@ class Follower:
         n = level.size
         nb = len(self.model.blocks)
         keep = np.ones(n, dtype=bool)
-        budget = MAX_OUTLIER_FRACTION * (self.rows / nb + n) - len(self.dropped)
+        budget = MAX_OUTLIER_FRACTION * ((self.rows + self.dof_base) / nb + n) - len(self.dropped)
         for k in range(n):  # n is a handful per update
             if level[k] > OUTLIER_SIGMAS**2 and budget > 0:
                 self.pending.append(start + k)
@@ -815,6 +860,19 @@ class Follower:
         return self._covariance
 
     @property
+    def inflated(self) -> FloatArray:
+        """Covariance of the parameters (size, size) with the readings' information
+        deflated for correlated noise (by :attr:`inflation`, as the fits do). A
+        continuation's prior information is not: it was deflated when its log was
+        fitted (inflating the whole covariance compounded it along a chain of
+        continuations: a replan every 0.5 s under 50 ms AR(1) noise saw sigma_s grow
+        0.6, 0.8, 1.2, 2.1 mm over four of them)."""
+        if self.prior_info is None or (self.inflation == 1.0 and self.prior_scale == 1.0):
+            return self.covariance * self.inflation
+        data = self.info - self.prior_scale * self.prior_info
+        return _inverse(self.prior_info + data / self.inflation)
+
+    @property
     def residual(self) -> float:
         """RMS of the residuals in radians over the readings taken."""
         return math.sqrt(self._raw_ss / max(self.rows, 1))
@@ -852,13 +910,13 @@ class Follower:
         """Covariance of the fingers' current contacts (F, F), m^2, inflated for
         correlated noise as the fits are."""
         g = self.end_gradient(stream)
-        return np.asarray(g @ self.covariance @ g.T * self.inflation)
+        return np.asarray(g @ self.inflated @ g.T)
 
     def calibration(self, i: int) -> tuple[float | None, float | None, float | None,
                                              float | None, float | None, float | None]:  # fmt: skip
         """Finger i's (radius error, its sigma, latency (after realignment), its sigma,
         gain g, its sigma); None where not fitted."""
-        lay, x, cov = self.lay, self.x, self.covariance * self.inflation
+        lay, x, cov = self.lay, self.x, self.inflated
 
         def sd(j: int) -> float:
             return math.sqrt(max(float(cov[j, j]), 0.0))

@@ -67,7 +67,7 @@ def test_a_continuation_agrees_with_the_whole_log(
     # ... which the continuation alone is not
     best = min(alone.candidates, key=lambda x: x.chi2)
     assert len(alone.candidates) > 1 or best.contacts[0].sigma_s > 1.2 * c.contacts[0].sigma_s
-    # judged as one fit of both logs: the earlier readings count in chi2 and dof
+    # reported as one fit of both logs: the earlier readings count in chi2 and dof
     assert c.dof > alone.candidates[0].dof
     # the result carries what a further continuation needs
     assert c.fitted is not None
@@ -195,8 +195,9 @@ def test_fitted_parameters_round_trip_and_match_sigma(tmp_path: Path) -> None:
 
 def test_spikes_in_a_whole_continuation_are_left_out_even_its_last(tmp_path: Path) -> None:
     """A continuation given at once (``--prior``, a replan) judges its spikes as the fits
-    judge a whole log's, and leaves out a spike on its last reading (what comes next
-    will say whether it was one): before, a single 0.05 rad spike refused it."""
+    judge a whole log's, and a spike on its last reading too: its readings then end at
+    the one before (a wild u would move the contact it is reported at), as if the log
+    ended there, and a note says so. Before, a single 0.05 rad spike refused it."""
     prior, rest = _split(tmp_path, "two-finger-kidney-noisy", 0.6)
     clean = localize(rest, KIDNEY, prior=prior).result
     log = read_log(rest)
@@ -214,9 +215,14 @@ def test_spikes_in_a_whole_continuation_are_left_out_even_its_last(tmp_path: Pat
     write_log(spiked, tmp_path / "spiked.mcap")
     got = localize(tmp_path / "spiked.mcap", KIDNEY, prior=prior).result
     (c,) = got.candidates
-    (w,) = clean.candidates
-    assert len(c.outliers) >= len(hit)
-    assert max(c.outliers) == pytest.approx(got.t_end, abs=1e-3)
+    assert len(c.outliers) >= 2
+    assert any("look like spikes and were left out" in n for n in got.notes)
+    # the same as the clean log ended before that spike
+    write_log(cut(log, 0, int(f0.u.t_ns[last])), tmp_path / "shorter.mcap")
+    ref = localize(tmp_path / "shorter.mcap", KIDNEY, prior=prior).result
+    (w,) = ref.candidates
+    # (on the recorded clock: the readings are at finger 0's contact samples, realigned)
+    assert got.t_end + got.latency[0] == pytest.approx(ref.t_end + ref.latency[0], abs=1e-6)
     for kc, kw in zip(c.contacts, w.contacts, strict=True):
         assert abs(kc.s_end - kw.s_end) < 0.5 * kw.sigma_s
 
@@ -275,3 +281,99 @@ def test_a_late_contact_stream_is_realigned_across_a_speed_step(tmp_path: Path) 
         assert abs(k.s_end - truth) < 3 * k.sigma_s
     # the readings were realigned by what the continuation fitted (the results say by what)
     assert all(abs(lat - 0.02) < 0.01 for lat in got.latency)
+
+
+def test_a_spike_on_the_first_sample_is_not_a_reset_encoder(tmp_path: Path) -> None:
+    """The encoders' continuity is judged on the stream's start median-filtered: one
+    wild first sample (0.05 rad, 25 sigma) is not a jump across the gap."""
+    prior, rest = _split(tmp_path, "two-finger-kidney-noisy", 0.6)
+    log = read_log(rest)
+    f0 = log.fingers[0]
+    u = f0.u.value.copy()
+    u[0] += 0.05
+    spiked = dataclasses.replace(
+        log, fingers=(dataclasses.replace(f0, u=TimeSeries(f0.u.t_ns, u)), *log.fingers[1:])
+    )
+    write_log(spiked, tmp_path / "spiked.mcap")
+    got = localize(tmp_path / "spiked.mcap", KIDNEY, prior=prior).result
+    assert len(got.candidates) == 1
+
+
+def test_correlated_noise_is_counted_once_along_a_chain(tmp_path: Path) -> None:
+    """AR(1) sensor noise (20 ms): along a chain of short continuations (0.3 s each)
+    sigma_s does not grow, and every one stays honest (within 3 sigma of the truth)."""
+    from tactloc.geometry.profile import Profile
+    from tactloc.io.shape_file import load_shape
+    from tactloc.kinematics.rolling import PiecewiseLinear
+    from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
+
+    prof = Profile(load_shape(KIDNEY).curve)
+    p = prof.perimeter
+    sc = Scenario(
+        fingers=(
+            FingerMotion(0.006, 0.08 * p, PiecewiseLinear.constant(1.5)),
+            FingerMotion(0.005, 0.55 * p, PiecewiseLinear.constant(-1.2)),
+        ),
+        duration=4.0,
+        object_omega=PiecewiseLinear.constant(0.8),
+        object_free=True,
+        noise_u=0.002,
+        noise_angle=0.0005,
+        seed=0,
+        errors=SensorErrors(correlation_time=0.02),
+    )
+    sim = simulate(sc, prof)
+    log = sim.log
+    t0 = log.t_ref_ns
+    cuts = [t0 + round(x * 1e9) for x in (0.0, 2.0, 2.3, 2.6, 2.9, 3.2, 3.5, 3.8)]
+    prior = None
+    sigmas, z = [], []
+    for k in range(len(cuts) - 1):
+        path = tmp_path / f"part{k}.mcap"
+        write_log(cut(log, cuts[k] + (1 if k else 0), cuts[k + 1] + 1), path)
+        rep = localize(path, KIDNEY, prior=prior) if prior is not None else localize(path, KIDNEY)
+        prior = rep
+        res = rep.result
+        (c,) = res.candidates
+        te = (res.t_ref_ns - t0) / 1e9 + res.t_end
+        for kk in c.contacts:
+            truth = float(sim.paths[kk.finger](np.array([te]))[0])
+            z.append(abs((kk.s_end - truth + p / 2) % p - p / 2) / kk.sigma_s)
+        sigmas.append(max(kk.sigma_s for kk in c.contacts))
+    assert sigmas[-1] < 1.2 * sigmas[1]
+    assert max(z) < 3.0
+
+
+def test_a_continuation_inflates_only_its_own_readings_information(tmp_path: Path) -> None:
+    """Correlated noise inflates the information of a continuation's readings, not the
+    prior's (its own log's fit inflated that already): with no readings' information the
+    covariance is the prior's whatever the inflation, and with some it lies between the
+    uninflated one and the prior's."""
+    from tactloc.localize import tracking
+
+    made: list[tracking.Follower] = []
+    original = tracking.Follower.continued.__func__  # type: ignore[attr-defined]
+
+    def spy(cls: type, *args: object) -> tracking.Follower:
+        f = original(cls, *args)
+        made.append(f)
+        return f
+
+    prior, rest = _split(tmp_path, "two-finger-kidney-noisy", 0.6)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(tracking.Follower, "continued", classmethod(spy))
+        localize(rest, KIDNEY, prior=prior)
+    f = made[-1]
+    assert f.prior_info is not None
+    f.inflation = 4.0
+    prior_cov = np.linalg.inv(f.prior_info)
+    plain = np.linalg.inv(f.info)
+    got = f.inflated
+    # between the uninflated covariance and the prior's (each parameter's variance)
+    assert np.all(np.diag(got) >= np.diag(plain) * (1 - 1e-9))
+    assert np.all(np.diag(got) <= np.diag(prior_cov) * (1 + 1e-9))
+    # and not the whole covariance inflated (which can pass the prior's)
+    assert np.any(np.diag(got) < 0.99 * 4.0 * np.diag(plain))
+    f.info = f.prior_scale * f.prior_info  # no readings' information at all
+    f._covariance = None
+    np.testing.assert_allclose(f.inflated, prior_cov, rtol=1e-6)

@@ -58,6 +58,7 @@ from tactloc.localize.readings import (
     Readings,
     interpolation_variance,
     readings_at,
+    running_median,
     stream_rate,
 )
 from tactloc.localize.result import (
@@ -65,7 +66,6 @@ from tactloc.localize.result import (
     Contact,
     LastReading,
     Localization,
-    acceptance_limit,
     ranked,
 )
 from tactloc.localize.run import (
@@ -109,8 +109,10 @@ MAX_GAP = 1.0
 #: Across the gap each finger's u and angle may change by what their rates at the
 #: prior's end (or the continuation's start, the larger) allow, times this...
 CONTINUITY_SLACK = 1.5
-#: ... plus this many sigmas of the reading noise.
+#: ... plus this many sigmas of the reading noise; judged on each of a stream's first
+#: this many samples, most of which must agree (a spike on the first is not a reset).
 CONTINUITY_SIGMAS = 6.0
+CONTINUITY_SAMPLES = 3
 #: A follower whose chi2 (linearized) exceeds the acceptance limit is refitted
 #: before it is dropped, unless it exceeds it this many times over: the
 #: linearization errs by a fraction of a sigma, not by the limit itself.
@@ -679,23 +681,30 @@ class Localizer:
                 ("contact angle u", self._u[i], last.u[i], last.u_rate[i], su),
                 ("finger angle", self._angle[i], last.angle[i], last.angle_rate[i], sa),
             ):
-                # each stream's own gap: from the earlier last reading to its first sample
-                # (a contact stream realigned by another latency than the earlier log's may
-                # start a little before that reading)
-                span = (int(series.times[0]) - last.t_ns) / 1e9
                 # the same angle on the earlier log's scale: the turn count nearest the roll
                 first = float(series.values[0])
+                span = (int(series.times[0]) - last.t_ns) / 1e9
                 turns = round((value + rate * span - first) / (2.0 * math.pi))
                 series.v[: series.n] += 2.0 * math.pi * turns
-                change = float(series.values[0]) - value
                 later = _early_rate(series)
-                allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * abs(span)
-                allowed += CONTINUITY_SIGMAS * math.sqrt(2.0) * sd
-                if abs(change - rate * span) > allowed:
+                # each of the first samples against the earlier end rolled on by its own gap
+                # (a contact stream realigned by another latency than the earlier log's
+                # may start a little before that reading); most of them must agree, so
+                # that one wild first sample is not taken for a reset encoder
+                checked = min(CONTINUITY_SAMPLES, series.n)
+                judged = []
+                for k in range(checked):
+                    gap_k = (int(series.times[k]) - last.t_ns) / 1e9
+                    change = float(series.values[k]) - value
+                    allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * abs(gap_k)
+                    allowed += CONTINUITY_SIGMAS * math.sqrt(2.0) * sd
+                    judged.append((abs(change - rate * gap_k) <= allowed, change, gap_k, allowed))
+                if 2 * sum(ok for ok, *_ in judged) < checked:
+                    _, change, gap_k, allowed = judged[0]
                     raise LogError(
                         f"finger {i}'s {name} changed by {change:+.4g} rad across the gap of "
-                        f"{span:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
-                        f"allows {rate * span:+.4g} +- {allowed:.2g}: the encoders were reset, "
+                        f"{gap_k:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
+                        f"allows {rate * gap_k:+.4g} +- {allowed:.2g}: the encoders were reset, "
                         f"or this log does not continue {src}"
                     )
         readings = self._readings()
@@ -997,7 +1006,7 @@ class Localizer:
             self._anchoring = None if anchoring.refit(self.profile, stream, 1) else anchoring
         confirming: dict[Follower, int] = {}
         for f, c in self._followers:
-            if not f.fits() and f.chi2 <= DROP_FACTOR * acceptance_limit(max(f.dof, 1)):
+            if not f.fits() and f.excess <= DROP_FACTOR:
                 # near the limit: confirm on the nonlinear fit (a few steps, one per
                 # update: the linearization errs by a fraction of a sigma); the
                 # re-anchoring's step of this update counts as one
@@ -1232,6 +1241,25 @@ class Localizer:
             self._realign(lags)
             readings = self._readings()
             made = self._from_prior(readings, [(k, c) for k, _, c in made])
+        # a spike on the last readings (left out by every follower) ends them before it:
+        # the contacts are reported where the last reading that counts has them, not
+        # where a wild u would put them (its u is what the fits roll the contact by)
+        stream = self._stream
+        end = stream.count
+        while made and end > 1 and all(end - 1 in f.dropped for _, f, _ in made):
+            end -= 1
+        note: tuple[str, ...] = ()
+        if end < stream.count:
+            text = (
+                f"the last {stream.count - end} reading(s) (from t = {float(stream.t[end]):.6g} "
+                "s) look like spikes and were left out: the contacts are given at the one "
+                "before; the next readings will tell a spike from a slip"
+            )
+            note = (text,)
+            stream.count = end
+            for _, f, _ in made:
+                f.dropped = [k for k in f.dropped if k < end]
+                f.refit(self.profile, stream)
         kept = []
         for k, f, c in made:
             if f.fits():
@@ -1248,6 +1276,7 @@ class Localizer:
         self._followers = kept
         self._cached = None
         self._loc = self._current()
+        self._loc = dataclasses.replace(self._loc, notes=(*self._loc.notes, *note))
         self._loc_keys = tuple(self._keys.get(id(f), -1) for f, _ in kept)
         self._followers = []
         self.state = _state_of(self._loc)
@@ -1410,12 +1439,16 @@ def _quantized(latency: float | None) -> int:
 
 
 def _early_rate(series: _Series) -> float:
-    """A stream's rate over its first :data:`RATE_WINDOW` (rad/s; 0 with too few samples)."""
+    """A stream's rate over its first :data:`RATE_WINDOW` (rad/s; 0 with too few
+    samples): the straight line's slope through its values there, median-filtered over
+    :data:`DESPIKE_WINDOW` samples first (a spike does not tilt it)."""
     t = (series.times - series.times[0]) / 1e9
     sel = t <= RATE_WINDOW
     if np.count_nonzero(sel) < 2:
         return 0.0
     x, y = t[sel], series.values[sel]
+    if y.size >= DESPIKE_WINDOW:
+        y = running_median(y, DESPIKE_WINDOW)
     xc = x - x.mean()
     den = float(xc @ xc)
     return float(xc @ (y - y.mean())) / den if den > 0 else 0.0

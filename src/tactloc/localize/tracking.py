@@ -547,7 +547,8 @@ class Follower:
         starting from everything the earlier readings said: the candidate's parameters at
         the earlier last reading ``last`` carried across the gap (the fingers roll on:
         s = s_K - r (1 + eps) (v - v_K)) as a Gaussian prior with their covariance, its
-        chi2 and dof added (the continuation is judged as one fit of both logs).
+        chi2 and dof added (reported as one fit of both logs; judged also on what
+        the continuation's readings add: :attr:`excess`).
 
         Raises
         ------
@@ -881,9 +882,26 @@ class Follower:
     def dof(self) -> int:
         return self.rows + self.dof_base
 
+    @property
+    def excess(self) -> float:
+        """chi2 over its acceptance limit (<= 1: it fits): of every reading so far, or for
+        a continuation (:meth:`continued`) the smaller of that and of what its own readings
+        add to the earlier logs' (chi2 - chi2_base over its own rows: the innovation test
+        of a sequential fit). Judged only as one fit of all the logs, an earlier log
+        accepted near its limit refused every continuation of it (a 20 ms late stream on
+        the ellipse: the first log at chi2 259 for 197 dof, a replan's readings adding
+        352 for 298, 611 against 598); judged only on its own readings, a short one is
+        refused by a chance excess the earlier readings dilute (model-exact, the ellipse:
+        86.6 for 49 rows against 85.4, 477 against 594 with them). Readings that do not
+        fit (a slip, another roll) fail both."""
+        whole = self.chi2 / acceptance_limit(max(self.dof, 1))
+        if self.prior_info is None:
+            return whole
+        return min(whole, (self.chi2 - self.chi2_base) / acceptance_limit(max(self.rows, 1)))
+
     def fits(self) -> bool:
-        """The localization's own acceptance test on every reading so far."""
-        return self.chi2 <= acceptance_limit(max(self.dof, 1))
+        """The localization's own acceptance test on every reading so far (:attr:`excess`)."""
+        return self.excess <= 1.0
 
     def current(self, stream: Stream) -> FloatArray:
         """Each finger's contact arc length (unwrapped) at the last reading, (F,)."""

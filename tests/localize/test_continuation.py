@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 
@@ -11,9 +12,12 @@ import pytest
 
 from tactloc.api import localize
 from tactloc.errors import LogError, NoSolutionError, ParameterError, ResultError
+from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
 from tactloc.io.results import localization_from_json, localization_to_json
+from tactloc.io.shape_file import load_shape
 from tactloc.series import TactileLog, TimeSeries
+from tactloc.simulate import FingerMotion, Scenario, SensorErrors, Simulation, simulate
 from tests.conftest import SAMPLE_LOGS, SHAPES
 
 KIDNEY = SHAPES / "kidney.yaml"
@@ -109,7 +113,7 @@ def test_reset_encoders_are_refused(tmp_path: Path) -> None:
     with pytest.raises(
         LogError,
         match=r"finger 0's contact angle u changed by \+.* rad across the gap of 0\.0.* s, where "
-        r"its rate .* allows .*: the encoders were reset, or this log does not continue",
+        r"its rates .* allow .* to .*: the encoders were reset, or this log does not continue",
     ):
         localize(rest, KIDNEY, prior=prior)
 
@@ -209,9 +213,7 @@ def test_spikes_in_a_whole_continuation_are_left_out_even_its_last(tmp_path: Pat
     last = int(np.argmin(np.abs(f0.u.t_ns - (clean.t_ref_ns + (clean.t_end + lag) * 1e9))))
     hit = [len(u) // 3, 2 * len(u) // 3, last]
     u[hit] += 0.05  # 10-25 sigma
-    spiked = dataclasses.replace(
-        log, fingers=(dataclasses.replace(f0, u=TimeSeries(f0.u.t_ns, u)), *log.fingers[1:])
-    )
+    spiked = _with_u0(log, u)
     write_log(spiked, tmp_path / "spiked.mcap")
     got = localize(tmp_path / "spiked.mcap", KIDNEY, prior=prior).result
     (c,) = got.candidates
@@ -227,21 +229,34 @@ def test_spikes_in_a_whole_continuation_are_left_out_even_its_last(tmp_path: Pat
         assert abs(kc.s_end - kw.s_end) < 0.5 * kw.sigma_s
 
 
-def _step_roll(latency: float, t_step: float, duration: float) -> object:
-    """Two fingers on the free kidney whose speeds step at ``t_step`` (a plan taking
-    over), the contact streams ``latency`` s late (the logs do not say)."""
-    from tactloc.geometry.profile import Profile
-    from tactloc.io.shape_file import load_shape
-    from tactloc.kinematics.rolling import PiecewiseLinear
-    from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
+def _with_u0(log: TactileLog, u: np.ndarray) -> TactileLog:
+    """``log`` with finger 0's contact angles replaced by ``u`` (the same instants)."""
+    f0 = log.fingers[0]
+    return dataclasses.replace(
+        log, fingers=(dataclasses.replace(f0, u=TimeSeries(f0.u.t_ns, u)), *log.fingers[1:])
+    )
 
-    prof = Profile(load_shape(KIDNEY).curve)
+
+@functools.cache
+def _kidney_profile() -> Profile:
+    return Profile(load_shape(KIDNEY).curve)
+
+
+def _kidney_roll(
+    duration: float, errors: SensorErrors, seed: int, step: float | None = None
+) -> Simulation:
+    """Two fingers on the free kidney (1.5 and -1.2 rad/s; from ``step`` s on, if given,
+    3.5 and 0.4 rad/s: a plan taking over), the logs departing from the model by
+    ``errors`` (:class:`~tactloc.simulate.SensorErrors`; the logs do not say)."""
+    from tactloc.kinematics.rolling import PiecewiseLinear
+
+    prof = _kidney_profile()
     p = prof.perimeter
 
     def omega(a: float, b: float) -> PiecewiseLinear:
-        return PiecewiseLinear(
-            np.array([0.0, t_step, t_step + 1e-6, duration]), np.array([a, a, b, b])
-        )
+        if step is None:
+            return PiecewiseLinear.constant(a)
+        return PiecewiseLinear(np.array([0.0, step, step + 1e-6, duration]), np.array([a, a, b, b]))
 
     sc = Scenario(
         fingers=(
@@ -253,8 +268,8 @@ def _step_roll(latency: float, t_step: float, duration: float) -> object:
         object_free=True,
         noise_u=0.002,
         noise_angle=0.0005,
-        seed=3,
-        errors=SensorErrors(latency=(latency,)),
+        seed=seed,
+        errors=errors,
     )
     return simulate(sc, prof)
 
@@ -264,8 +279,8 @@ def test_a_late_contact_stream_is_realigned_across_a_speed_step(tmp_path: Path) 
     about 2 sigma); where the continuation's speeds step, the linear term tau du/dt on a
     rate smoothed over 0.2 s errs by several sigma. Realigned by the fitted latency the
     continuation fits, and finds both the lag and the contacts."""
-    sim = _step_roll(0.02, 2.0, 2.6)
-    log = sim.log  # type: ignore[attr-defined]
+    sim = _kidney_roll(2.6, SensorErrors(latency=(0.02,)), seed=3, step=2.0)
+    log = sim.log
     t0 = log.t_ref_ns
     write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
     write_log(cut(log, t0 + 2_000_000_001, log.t_end_ns + 1), tmp_path / "b.mcap")
@@ -277,7 +292,7 @@ def test_a_late_contact_stream_is_realigned_across_a_speed_step(tmp_path: Path) 
         assert k.latency is not None
         assert k.latency_sigma is not None
         assert abs(k.latency - 0.02) < 3 * k.latency_sigma
-        truth = float(sim.paths[k.finger](np.array([te]))[0])  # type: ignore[attr-defined]
+        truth = float(sim.paths[k.finger](np.array([te]))[0])
         assert abs(k.s_end - truth) < 3 * k.sigma_s
     # the readings were realigned by what the continuation fitted (the results say by what)
     assert all(abs(lat - 0.02) < 0.01 for lat in got.latency)
@@ -291,9 +306,7 @@ def test_a_spike_on_the_first_sample_is_not_a_reset_encoder(tmp_path: Path) -> N
     f0 = log.fingers[0]
     u = f0.u.value.copy()
     u[0] += 0.05
-    spiked = dataclasses.replace(
-        log, fingers=(dataclasses.replace(f0, u=TimeSeries(f0.u.t_ns, u)), *log.fingers[1:])
-    )
+    spiked = _with_u0(log, u)
     write_log(spiked, tmp_path / "spiked.mcap")
     got = localize(tmp_path / "spiked.mcap", KIDNEY, prior=prior).result
     assert len(got.candidates) == 1
@@ -302,27 +315,8 @@ def test_a_spike_on_the_first_sample_is_not_a_reset_encoder(tmp_path: Path) -> N
 def test_correlated_noise_is_counted_once_along_a_chain(tmp_path: Path) -> None:
     """AR(1) sensor noise (20 ms): along a chain of short continuations (0.3 s each)
     sigma_s does not grow, and every one stays honest (within 3 sigma of the truth)."""
-    from tactloc.geometry.profile import Profile
-    from tactloc.io.shape_file import load_shape
-    from tactloc.kinematics.rolling import PiecewiseLinear
-    from tactloc.simulate import FingerMotion, Scenario, SensorErrors, simulate
-
-    prof = Profile(load_shape(KIDNEY).curve)
-    p = prof.perimeter
-    sc = Scenario(
-        fingers=(
-            FingerMotion(0.006, 0.08 * p, PiecewiseLinear.constant(1.5)),
-            FingerMotion(0.005, 0.55 * p, PiecewiseLinear.constant(-1.2)),
-        ),
-        duration=4.0,
-        object_omega=PiecewiseLinear.constant(0.8),
-        object_free=True,
-        noise_u=0.002,
-        noise_angle=0.0005,
-        seed=0,
-        errors=SensorErrors(correlation_time=0.02),
-    )
-    sim = simulate(sc, prof)
+    sim = _kidney_roll(4.0, SensorErrors(correlation_time=0.02), seed=0)
+    p = _kidney_profile().perimeter
     log = sim.log
     t0 = log.t_ref_ns
     cuts = [t0 + round(x * 1e9) for x in (0.0, 2.0, 2.3, 2.6, 2.9, 3.2, 3.5, 3.8)]

@@ -106,8 +106,9 @@ VERIFY_GROWTH = 2.0
 #: A continuation (``prior``) may start at most this many seconds after the prior
 #: localization's last reading (``max_gap``).
 MAX_GAP = 1.0
-#: Across the gap each finger's u and angle may change by what their rates at the
-#: prior's end (or the continuation's start, the larger) allow, times this...
+#: Across the gap each finger's u and angle may change by anything between rolling on
+#: at their rates at the prior's end and at the continuation's start, plus the larger
+#: of those rates times the gap times (this - 1)...
 CONTINUITY_SLACK = 1.5
 #: ... plus this many sigmas of the reading noise; judged on each of a stream's first
 #: this many samples, most of which must agree (a spike on the first is not a reset).
@@ -696,16 +697,20 @@ class Localizer:
                 for k in range(checked):
                     gap_k = (int(series.times[k]) - last.t_ns) / 1e9
                     change = float(series.values[k]) - value
-                    allowed = CONTINUITY_SLACK * max(abs(rate), abs(later)) * abs(gap_k)
+                    # between rolling on at the earlier end's rate and at the later start's
+                    # (the speed may change in the gap: a plan taking over, reversing it)
+                    lo, hi = sorted((rate * gap_k, later * gap_k))
+                    allowed = (CONTINUITY_SLACK - 1.0) * max(abs(rate), abs(later)) * abs(gap_k)
                     allowed += CONTINUITY_SIGMAS * math.sqrt(2.0) * sd
-                    judged.append((abs(change - rate * gap_k) <= allowed, change, gap_k, allowed))
-                if 2 * sum(ok for ok, *_ in judged) < checked:
-                    _, change, gap_k, allowed = judged[0]
+                    off = max(lo - change, change - hi, 0.0)
+                    judged.append((off <= allowed, change, gap_k, lo, hi, allowed))
+                if 2 * sum(j[0] for j in judged) < checked:
+                    _, change, gap_k, lo, hi, allowed = judged[0]
                     raise LogError(
                         f"finger {i}'s {name} changed by {change:+.4g} rad across the gap of "
-                        f"{gap_k:.4g} s, where its rate ({rate:+.4g} rad/s at the end of {src}) "
-                        f"allows {rate * gap_k:+.4g} +- {allowed:.2g}: the encoders were reset, "
-                        f"or this log does not continue {src}"
+                        f"{gap_k:.4g} s, where its rates ({rate:+.4g} rad/s at the end of {src}, "
+                        f"{later:+.4g} after) allow {lo:+.4g} to {hi:+.4g} +- {allowed:.2g}: "
+                        f"the encoders were reset, or this log does not continue {src}"
                     )
         readings = self._readings()
         made = self._from_prior(

@@ -243,11 +243,15 @@ def _kidney_profile() -> Profile:
 
 
 def _kidney_roll(
-    duration: float, errors: SensorErrors, seed: int, step: float | None = None
+    duration: float,
+    errors: SensorErrors,
+    seed: int,
+    step: float | None = None,
+    after: tuple[float, float] = (3.5, 0.4),
 ) -> Simulation:
     """Two fingers on the free kidney (1.5 and -1.2 rad/s; from ``step`` s on, if given,
-    3.5 and 0.4 rad/s: a plan taking over), the logs departing from the model by
-    ``errors`` (:class:`~tactloc.simulate.SensorErrors`; the logs do not say)."""
+    ``after``: a plan taking over), the logs departing from the model by ``errors``
+    (:class:`~tactloc.simulate.SensorErrors`; the logs do not say)."""
     from tactloc.kinematics.rolling import PiecewiseLinear
 
     prof = _kidney_profile()
@@ -260,8 +264,8 @@ def _kidney_roll(
 
     sc = Scenario(
         fingers=(
-            FingerMotion(0.006, 0.08 * p, omega(1.5, 3.5)),
-            FingerMotion(0.005, 0.55 * p, omega(-1.2, 0.4)),
+            FingerMotion(0.006, 0.08 * p, omega(1.5, after[0])),
+            FingerMotion(0.005, 0.55 * p, omega(-1.2, after[1])),
         ),
         duration=duration,
         object_omega=PiecewiseLinear.constant(0.8),
@@ -371,3 +375,21 @@ def test_a_continuation_inflates_only_its_own_readings_information(tmp_path: Pat
     f.info = f.prior_scale * f.prior_info  # no readings' information at all
     f._covariance = None
     np.testing.assert_allclose(f.inflated, prior_cov, rtol=1e-6)
+
+
+def test_a_plan_reversing_the_fingers_where_it_takes_over_continues(tmp_path: Path) -> None:
+    """Across the gap u may change by anything between rolling on at the earlier end's
+    rate and at the later start's: a plan that reverses both fingers where it takes
+    over is no reset encoder (judged on the earlier rate alone, with 1.5 times the
+    larger rate as slack, a reversal 40 ms before the next log was refused)."""
+    sim = _kidney_roll(2.5, SensorErrors(), seed=4, step=2.0, after=(-1.5, 1.2))
+    log = sim.log
+    t0 = log.t_ref_ns
+    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
+    # 40 ms later (the plan's first command took that long to arrive)
+    write_log(cut(log, t0 + 2_040_000_000, log.t_end_ns + 1), tmp_path / "b.mcap")
+    got = localize(tmp_path / "b.mcap", KIDNEY, prior=localize(tmp_path / "a.mcap", KIDNEY)).result
+    (c,) = got.candidates
+    te = (got.t_ref_ns - t0) / 1e9 + got.t_end
+    for k in c.contacts:
+        assert abs(k.s_end - float(sim.paths[k.finger](np.array([te]))[0])) < 3 * k.sigma_s

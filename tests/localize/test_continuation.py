@@ -248,10 +248,12 @@ def _kidney_roll(
     seed: int,
     step: float | None = None,
     after: tuple[float, float] = (3.5, 0.4),
+    stated_latency: float | None = None,
 ) -> Simulation:
     """Two fingers on the free kidney (1.5 and -1.2 rad/s; from ``step`` s on, if given,
     ``after``: a plan taking over), the logs departing from the model by ``errors``
-    (:class:`~tactloc.simulate.SensorErrors`; the logs do not say)."""
+    (:class:`~tactloc.simulate.SensorErrors`; the logs do not say, unless
+    ``stated_latency``: the logs state that contact latency, exactly)."""
     from tactloc.kinematics.rolling import PiecewiseLinear
 
     prof = _kidney_profile()
@@ -262,10 +264,13 @@ def _kidney_roll(
             return PiecewiseLinear.constant(a)
         return PiecewiseLinear(np.array([0.0, step, step + 1e-6, duration]), np.array([a, a, b, b]))
 
+    stated: dict[str, float] = {}
+    if stated_latency is not None:
+        stated = {"contact_latency": stated_latency, "contact_latency_sigma": 0.0}
     sc = Scenario(
         fingers=(
-            FingerMotion(0.006, 0.08 * p, omega(1.5, after[0])),
-            FingerMotion(0.005, 0.55 * p, omega(-1.2, after[1])),
+            FingerMotion(0.006, 0.08 * p, omega(1.5, after[0]), **stated),
+            FingerMotion(0.005, 0.55 * p, omega(-1.2, after[1]), **stated),
         ),
         duration=duration,
         object_omega=PiecewiseLinear.constant(0.8),
@@ -392,4 +397,25 @@ def test_a_plan_reversing_the_fingers_where_it_takes_over_continues(tmp_path: Pa
     (c,) = got.candidates
     te = (got.t_ref_ns - t0) / 1e9 + got.t_end
     for k in c.contacts:
+        assert abs(k.s_end - float(sim.paths[k.finger](np.array([te]))[0])) < 3 * k.sigma_s
+
+
+def test_a_stated_exact_latency_stays_as_stated(tmp_path: Path) -> None:
+    """A hand that states its contact streams' latency exactly (15.3 ms, sigma 0) has
+    its continuation realigned by just that: only a fitted latency is realigned to,
+    in whole milliseconds."""
+    sim = _kidney_roll(
+        2.6, SensorErrors(latency=(0.0153,)), seed=2, step=2.0, stated_latency=0.0153
+    )
+    log = sim.log
+    t0 = log.t_ref_ns
+    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
+    write_log(cut(log, t0 + 2_000_000_001, log.t_end_ns + 1), tmp_path / "b.mcap")
+    first = localize(tmp_path / "a.mcap", KIDNEY)
+    got = localize(tmp_path / "b.mcap", KIDNEY, prior=first).result
+    assert got.latency == pytest.approx((0.0153, 0.0153), abs=1e-9)
+    (c,) = got.candidates
+    te = (got.t_ref_ns - t0) / 1e9 + got.t_end
+    for k in c.contacts:
+        assert k.latency is None  # not fitted
         assert abs(k.s_end - float(sim.paths[k.finger](np.array([te]))[0])) < 3 * k.sigma_s

@@ -406,9 +406,13 @@ class Localizer:
         self._reset()
         if prior is not None:
             # realigned from the start by what the prior fitted (its best candidate)
+            # (a finger whose latency is not fitted keeps the stated one, exactly)
             fitted = {k.finger: k.latency for k in prior.candidates[0].contacts}
             self._realign(
-                [_quantized(fitted.get(i)) if i in fitted else 0 for i in range(setup.fingers)]
+                [
+                    lag if (x := fitted.get(i)) is None else _quantized(x)
+                    for i, lag in enumerate(self._lag_ns)
+                ]
             )
         self.state: State = "insufficient"
         #: instant (s after :attr:`t_ref_ns`) from which nothing fits, when ``lost``
@@ -651,10 +655,13 @@ class Localizer:
         if not followers or not self._rated:
             return None
         best = min(followers, key=lambda f: f.chi2)
-        left = [best.calibration(i)[2] or 0.0 for i in range(self.setup.fingers)]
-        if not final and max(abs(x) for x in left) <= REALIGN_LATENCY:
+        left = [best.calibration(i)[2] for i in range(self.setup.fingers)]
+        if not final and max(abs(x or 0.0) for x in left) <= REALIGN_LATENCY:
             return None
-        lags = [_quantized(lag / 1e9 + x) for lag, x in zip(self._lag_ns, left, strict=True)]
+        lags = [
+            lag if x is None else _quantized(lag / 1e9 + x)  # (not fitted: as stated)
+            for lag, x in zip(self._lag_ns, left, strict=True)
+        ]
         return lags if lags != self._lag_ns else None
 
     def _continue(self) -> None:
@@ -1437,10 +1444,10 @@ def _state_of(loc: Localization) -> State:
     return "unique" if len(feasible) == 1 and not continuum else "ambiguous"
 
 
-def _quantized(latency: float | None) -> int:
-    """A latency (s; None: 0) as a realignment: ns, a multiple of :data:`REALIGN_QUANTUM`."""
+def _quantized(latency: float) -> int:
+    """A latency (s) as a realignment: ns, a multiple of :data:`REALIGN_QUANTUM`."""
     q = round(REALIGN_QUANTUM * 1e9)
-    return q * round((latency or 0.0) * 1e9 / q)
+    return q * round(latency * 1e9 / q)
 
 
 def _early_rate(series: _Series) -> float:

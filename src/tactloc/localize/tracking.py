@@ -287,7 +287,9 @@ class Follower:
         #: the weight of that prior in the fit: the earlier readings' noise correlation
         #: inflation (phi), so that the new readings, correlated alike, count by their
         #: own information J^T J / phi against it (``||z||^2 + phi d^T P d``, the
-        #: minimum of ``||z||^2 / phi + d^T P d``); chi2 is judged unweighted
+        #: minimum of ``||z||^2 / phi + d^T P d``); chi2 is judged unweighted (a refit sets
+        #: it so; between refits the recursive steps add the weighted objective's change,
+        #: which differs by (phi - 1) times the prior term's, a fraction of a unit a step)
         self.prior_scale = 1.0
         self.chi2_base = 0.0
         self.dof_base = -self.lay.structural

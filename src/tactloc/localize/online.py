@@ -723,13 +723,7 @@ class Localizer:
         made = self._from_prior(
             readings, list(zip(self._loc_keys, self.prior.candidates, strict=True))
         )
-        for _ in range(REALIGN_PASSES):
-            lags = self._realignment([f for _, f, _ in made])
-            if lags is None:
-                break
-            self._realign(lags)
-            readings = self._readings()
-            made = self._from_prior(readings, [(k, c) for k, _, c in made])
+        made, readings = self._settled(made, readings, REALIGN_PASSES)
         followers = []
         for k, f, c in made:
             if f.fits():
@@ -750,6 +744,37 @@ class Localizer:
             )
             return
         self.state = "unique" if len(followers) == 1 else "ambiguous"
+
+    def _settled(
+        self,
+        made: list[tuple[int, Follower, Candidate]],
+        readings: Readings,
+        passes: int,
+        final: bool = False,
+    ) -> tuple[list[tuple[int, Follower, Candidate]], Readings]:
+        """The followers ``made`` (on ``readings``) after realigning the contact streams by
+        their fitted latency (:meth:`_realignment`) at most ``passes`` times; a
+        realignment that fits worse than the one before (its best follower's
+        :attr:`~tactloc.localize.tracking.Follower.excess` higher) is taken back and
+        ends it: a latency fitted within its noise (a few ms) is no reason to move the
+        readings, and moved, a spike interpolated into two readings may hide below the
+        spike threshold in one of them."""
+        score = min((f.excess for _, f, _ in made), default=math.inf)
+        for _ in range(passes):
+            lags = self._realignment([f for _, f, _ in made], final)
+            if lags is None:
+                break
+            before = (list(self._lag_ns), self._stream)
+            self._realign(lags)
+            trial_readings = self._readings()
+            trial = self._from_prior(trial_readings, [(k, c) for k, _, c in made])
+            new = min((f.excess for _, f, _ in trial), default=math.inf)
+            if new > score:
+                self._realign(before[0])
+                self._stream = before[1]
+                break
+            made, readings, score = trial, trial_readings, new
+        return made, readings
 
     def _from_prior(
         self, readings: Readings, which: list[tuple[int, Candidate]]
@@ -1246,13 +1271,7 @@ class Localizer:
         made = [(self._keys.get(id(f), -1), f, c) for f, c in self._followers]
         for _, f, _ in made:
             f.screened(self.profile, stream)
-        for _ in range(REALIGN_FINAL_PASSES):
-            lags = self._realignment([f for _, f, _ in made], final=True)
-            if lags is None:
-                break
-            self._realign(lags)
-            readings = self._readings()
-            made = self._from_prior(readings, [(k, c) for k, _, c in made])
+        made, readings = self._settled(made, readings, REALIGN_FINAL_PASSES, final=True)
         # a spike on the last readings (left out by every follower) ends them before it:
         # the contacts are reported where the last reading that counts has them, not
         # where a wild u would put them (its u is what the fits roll the contact by)

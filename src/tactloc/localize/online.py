@@ -414,6 +414,8 @@ class Localizer:
                     for i, lag in enumerate(self._lag_ns)
                 ]
             )
+        #: the realignment a continuation starts from (ns; its end refits from it again)
+        self._initial_lags = list(self._lag_ns)
         self.state: State = "insufficient"
         #: instant (s after :attr:`t_ref_ns`) from which nothing fits, when ``lost``
         self.lost_at: float | None = None
@@ -1265,17 +1267,20 @@ class Localizer:
             self._continue()
             if self.lost:
                 return
+        # refitted from the prior on every reading, realigned from where the continuation
+        # started: the same computation whether the samples came at once or one by one
+        # (the realignments on the way depend on when they were judged)
+        self._realign(self._initial_lags)
         readings = self._readings()
-        stream = Stream.of(readings, readings.count)
-        self._stream = stream
-        made = [(self._keys.get(id(f), -1), f, c) for f, c in self._followers]
-        for _, f, _ in made:
-            f.screened(self.profile, stream)
+        made = self._from_prior(
+            readings, [(self._keys.get(id(f), -1), c) for f, c in self._followers]
+        )
         made, readings = self._settled(made, readings, REALIGN_FINAL_PASSES, final=True)
         # a spike on the last readings (left out by every follower) ends them before it:
         # the contacts are reported where the last reading that counts has them, not
         # where a wild u would put them (its u is what the fits roll the contact by)
         stream = self._stream
+        assert stream is not None  # (set by _from_prior)
         end = stream.count
         while made and end > 1 and all(end - 1 in f.dropped for _, f, _ in made):
             end -= 1

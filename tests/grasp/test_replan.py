@@ -55,20 +55,23 @@ def test_replanning_ends_closer_than_open_loop(error: float) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("latency", "spikes"),
-    [(0.02, 0.0), (0.0, 0.01)],
-    ids=["contact-stream-20ms-late", "1%-spikes"],
+    ("latency", "spikes", "seed"),
+    [(0.02, 0.0, 0), (0.0, 0.01, 0), (0.0, 0.01, 2)],
+    ids=["contact-stream-20ms-late", "1%-spikes", "1%-spikes-seed-2"],
 )
-def test_replanning_off_the_model_still_closes_in(latency: float, spikes: float) -> None:
+def test_replanning_off_the_model_still_closes_in(latency: float, spikes: float, seed: int) -> None:
     """The logs do not say their contact streams lag, or that they spike: each replan's
     continuation fits the lag across the plan's speed step (realigning its readings by
     it) and leaves the spikes out, its last reading's too. Before, every replan was
-    refused, blaming a slip (measured now: 16-17x and 15x)."""
+    refused, blaming a slip (measured now: 17x and 15x). Seed 2: a realignment by a
+    latency fitted within its noise moved a spike into two readings, one below the
+    spike threshold, and refused the replan; a realignment that fits worse is now
+    taken back."""
     shape, prof = _kidney()
     p = prof.perimeter
     trial = Trial(
         shape, prof, (0.08 * p, 0.55 * p), (1.5, -1.2), 0.8, 0.3, min_duration=1.0,  # type: ignore[arg-type]
-        latency=latency, spike_fraction=spikes, spike_size=0.05 if spikes else 0.0,
+        latency=latency, spike_fraction=spikes, spike_size=0.05 if spikes else 0.0, seed=seed,
     )  # fmt: skip
     open_loop = run_trial(trial, [])
     often = run_trial(trial, every(0.5, open_loop.duration))

@@ -140,7 +140,34 @@ def test_a_log_of_another_roll_fits_none(tmp_path: Path) -> None:
     )
     path = tmp_path / "other.mcap"
     write_log(moved, path)
-    with pytest.raises((LogError, NoSolutionError)):
+    with pytest.raises(LogError, match=r"the encoders were reset, or this log does not"):
+        localize(path, KIDNEY, prior=prior, max_gap=5.0)
+    # made continuous across the gap (each stream offset to where the prior's end rolls
+    # on to): it passes that check, and the readings say it is another roll
+    last = doc["last_reading"]
+
+    def joined(x: TimeSeries, value: float, rate: float) -> TimeSeries:
+        gap = (int(x.t_ns[0]) - int(last["t_ns"])) / 1e9
+        return TimeSeries(x.t_ns, x.value + (value + rate * gap - float(x.value[0])))
+
+    matched = dataclasses.replace(
+        moved,
+        fingers=tuple(
+            dataclasses.replace(
+                f,
+                u=joined(f.u, last["u"][i], last["u_rate"][i]),
+                angle=joined(f.angle, last["angle"][i], last["angle_rate"][i]),
+            )
+            for i, f in enumerate(moved.fingers)
+        ),
+    )
+    write_log(matched, path)
+    with pytest.raises(
+        NoSolutionError,
+        match=r"none of the 1 candidates of .* fits this log's readings with its own \(the best: "
+        r"its \d+ readings add chi2 .*, at most .* fits\): a finger slipped .* or the sensors "
+        r"depart from the model more than its priors allow",
+    ):
         localize(path, KIDNEY, prior=prior, max_gap=5.0)
 
 

@@ -66,6 +66,7 @@ from tactloc.localize.result import (
     Contact,
     LastReading,
     Localization,
+    acceptance_limit,
     ranked,
 )
 from tactloc.localize.run import (
@@ -741,8 +742,9 @@ class Localizer:
             self._lose(
                 float(readings.t[0]),
                 f"none of the {len(self.prior.candidates)} candidates of {src} fits this log's "
-                "readings with its own: a finger slipped or lost contact between the logs, or "
-                "they are not of one roll",
+                f"readings with its own{_misfit(made)}: a finger slipped or lost contact between "
+                "the logs, they are not of one roll, or the sensors depart from the model more "
+                "than its priors allow (a contact stream's lag, spikes, correlated noise)",
             )
             return
         self.state = "unique" if len(followers) == 1 else "ambiguous"
@@ -1305,8 +1307,9 @@ class Localizer:
             self._lose(
                 float(readings.t[-1]),
                 f"none of the candidates of {self.prior_source} fits all of this log's "
-                "readings with its own: a finger slipped or lost contact, or they are not "
-                "of one roll",
+                f"readings with its own{_misfit(made)}: a finger slipped or lost contact, they "
+                "are not of one roll, or the sensors depart from the model more than its "
+                "priors allow (a contact stream's lag, spikes, correlated noise)",
             )
             return
         self._followers = kept
@@ -1466,6 +1469,17 @@ def _state_of(loc: Localization) -> State:
     feasible = [c for c in loc.candidates if c.feasible] or list(loc.candidates)
     continuum = any(k.s_start_range is not None for c in feasible for k in c.contacts)
     return "unique" if len(feasible) == 1 and not continuum else "ambiguous"
+
+
+def _misfit(made: list[tuple[int, Follower, Candidate]]) -> str:
+    """How far the best of a continuation's followers misses, for a refusal: what its own
+    readings add to chi2 against their limit (empty without followers)."""
+    if not made:
+        return ""
+    best = min((f for _, f, _ in made), key=lambda f: f.excess)
+    added = best.chi2 - best.chi2_base
+    limit = acceptance_limit(max(best.rows, 1))
+    return f" (the best: its {best.rows} readings add chi2 {added:.4g}, at most {limit:.4g} fits)"
 
 
 def _quantized(latency: float) -> int:

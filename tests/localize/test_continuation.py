@@ -16,6 +16,7 @@ from tactloc.geometry.profile import Profile
 from tactloc.io.log_file import read_log, write_log
 from tactloc.io.results import localization_from_json, localization_to_json
 from tactloc.io.shape_file import load_shape
+from tactloc.localize.result import Localization
 from tactloc.series import TactileLog, TimeSeries
 from tactloc.simulate import FingerMotion, Scenario, SensorErrors, Simulation, simulate
 from tests.conftest import SAMPLE_LOGS, SHAPES
@@ -310,20 +311,26 @@ def _kidney_roll(
     return simulate(sc, prof)
 
 
+def _continued_at(sim: Simulation, tmp_path: Path, gap_ns: int = 1) -> tuple[Localization, float]:
+    """The simulated log cut at 2 s, its first part localized and the rest (from
+    ``gap_ns`` later) as its continuation: the continuation's result, and its last
+    instant on the simulation's clock (s)."""
+    log = sim.log
+    t0 = log.t_ref_ns
+    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
+    write_log(cut(log, t0 + 2_000_000_000 + gap_ns, log.t_end_ns + 1), tmp_path / "b.mcap")
+    got = localize(tmp_path / "b.mcap", KIDNEY, prior=localize(tmp_path / "a.mcap", KIDNEY))
+    return got.result, (got.result.t_ref_ns - t0) / 1e9 + got.result.t_end
+
+
 def test_a_late_contact_stream_is_realigned_across_a_speed_step(tmp_path: Path) -> None:
     """At steady speeds a contact stream's lag hides (the first log's fit has it wrong by
     about 2 sigma); where the continuation's speeds step, the linear term tau du/dt on a
     rate smoothed over 0.2 s errs by several sigma. Realigned by the fitted latency the
     continuation fits, and finds both the lag and the contacts."""
     sim = _kidney_roll(2.6, SensorErrors(latency=(0.02,)), seed=3, step=2.0)
-    log = sim.log
-    t0 = log.t_ref_ns
-    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
-    write_log(cut(log, t0 + 2_000_000_001, log.t_end_ns + 1), tmp_path / "b.mcap")
-    first = localize(tmp_path / "a.mcap", KIDNEY)
-    got = localize(tmp_path / "b.mcap", KIDNEY, prior=first).result
+    got, te = _continued_at(sim, tmp_path)
     (c,) = got.candidates
-    te = (got.t_ref_ns - t0) / 1e9 + got.t_end  # the simulation's clock
     for k in c.contacts:
         assert k.latency is not None
         assert k.latency_sigma is not None
@@ -415,14 +422,9 @@ def test_a_plan_reversing_the_fingers_where_it_takes_over_continues(tmp_path: Pa
     over is no reset encoder (judged on the earlier rate alone, with 1.5 times the
     larger rate as slack, a reversal 40 ms before the next log was refused)."""
     sim = _kidney_roll(2.5, SensorErrors(), seed=4, step=2.0, after=(-1.5, 1.2))
-    log = sim.log
-    t0 = log.t_ref_ns
-    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
     # 40 ms later (the plan's first command took that long to arrive)
-    write_log(cut(log, t0 + 2_040_000_000, log.t_end_ns + 1), tmp_path / "b.mcap")
-    got = localize(tmp_path / "b.mcap", KIDNEY, prior=localize(tmp_path / "a.mcap", KIDNEY)).result
+    got, te = _continued_at(sim, tmp_path, gap_ns=40_000_000)
     (c,) = got.candidates
-    te = (got.t_ref_ns - t0) / 1e9 + got.t_end
     for k in c.contacts:
         assert abs(k.s_end - float(sim.paths[k.finger](np.array([te]))[0])) < 3 * k.sigma_s
 
@@ -434,15 +436,9 @@ def test_a_stated_exact_latency_stays_as_stated(tmp_path: Path) -> None:
     sim = _kidney_roll(
         2.6, SensorErrors(latency=(0.0153,)), seed=2, step=2.0, stated_latency=0.0153
     )
-    log = sim.log
-    t0 = log.t_ref_ns
-    write_log(cut(log, t0, t0 + 2_000_000_000), tmp_path / "a.mcap")
-    write_log(cut(log, t0 + 2_000_000_001, log.t_end_ns + 1), tmp_path / "b.mcap")
-    first = localize(tmp_path / "a.mcap", KIDNEY)
-    got = localize(tmp_path / "b.mcap", KIDNEY, prior=first).result
+    got, te = _continued_at(sim, tmp_path)
     assert got.latency == pytest.approx((0.0153, 0.0153), abs=1e-9)
     (c,) = got.candidates
-    te = (got.t_ref_ns - t0) / 1e9 + got.t_end
     for k in c.contacts:
         assert k.latency is None  # not fitted
         assert abs(k.s_end - float(sim.paths[k.finger](np.array([te]))[0])) < 3 * k.sigma_s

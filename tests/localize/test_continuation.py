@@ -355,7 +355,7 @@ def test_a_spike_on_the_first_sample_is_not_a_reset_encoder(tmp_path: Path) -> N
     assert len(got.candidates) == 1
 
 
-def test_correlated_noise_is_counted_once_along_a_chain(tmp_path: Path) -> None:
+def test_a_chain_of_short_continuations_under_correlated_noise_stays_honest(tmp_path: Path) -> None:
     """AR(1) sensor noise (20 ms): along a chain of short continuations (0.3 s each)
     sigma_s does not grow, and every one stays honest (within 3 sigma of the truth)."""
     sim = _kidney_roll(4.0, SensorErrors(correlation_time=0.02), seed=0)

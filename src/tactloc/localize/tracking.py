@@ -276,6 +276,8 @@ class Follower:
         self.pending: list[int] = []  # a run of suspected spikes, not yet judged
         self.anchored_at = 0  # readings at the last re-anchoring
         self._covariance: FloatArray | None = None  # inverse of info, when computed
+        #: (info, inflation, prior_scale, the inflated covariance) last computed
+        self._inflated: tuple[FloatArray, float, float, FloatArray] | None = None
         self._gate = np.full((self.lay.size, self.lay.size), np.inf)  # a recent covariance
         self._gate_cache: tuple[FloatArray, list[list[float]]] | None = None  # (_gate_rows)
         self.inflation = 1.0
@@ -872,8 +874,13 @@ class Follower:
         0.6, 0.8, 1.2, 2.1 mm over four of them)."""
         if self.prior_info is None or (self.inflation == 1.0 and self.prior_scale == 1.0):
             return self.covariance * self.inflation
-        data = self.info - self.prior_scale * self.prior_info
-        return _inverse(self.prior_info + data / self.inflation)
+        key = (self.info, self.inflation, self.prior_scale)
+        cached = self._inflated
+        if cached is None or cached[0] is not key[0] or cached[1:3] != key[1:]:
+            # (an update's digest asks for it; info is replaced, never changed in place)
+            data = self.info - self.prior_scale * self.prior_info
+            cached = self._inflated = (*key, _inverse(self.prior_info + data / self.inflation))
+        return cached[3]
 
     @property
     def residual(self) -> float:
